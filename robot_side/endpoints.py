@@ -1,0 +1,38 @@
+"""Which endpoint class serves which ``--endpoint`` URL: an explicit table of lazy imports.
+
+Nothing registers itself by being imported; adding an endpoint is adding a row here.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from robot_side.endpoint import RobotEndpoint
+
+# scheme -> "module:Class". The class is built as Class(**options) where options come
+# from the daemon config's [endpoint] table plus what the URL carries (host, port).
+ENDPOINTS: dict[str, str] = {
+    "standin": "robot_side.standin_endpoint:StandInEndpoint",
+    "sim": "sim_bridge.sim_endpoint:SimNaoEndpoint",
+}
+
+
+def load_class(spec: str) -> type:
+    module_name, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module_name), attr)
+
+
+def scheme_of(url: str) -> str:
+    return url.split("://", 1)[0] if "://" in url else url
+
+
+def create_endpoint(url: str, options: dict[str, Any] | None = None) -> RobotEndpoint:
+    """Build (not yet enter) the endpoint named by ``url``, e.g. ``sim`` or ``standin``."""
+    scheme = scheme_of(url)
+    if scheme not in ENDPOINTS:
+        raise ValueError(f"unknown endpoint {url!r}; known: {', '.join(sorted(ENDPOINTS))}")
+    opts = dict(options or {})
+    if "://" in url:
+        opts["url"] = url
+    return load_class(ENDPOINTS[scheme])(**opts)

@@ -1,0 +1,51 @@
+"""Zenoh sessions and key expressions, one place for both sides.
+
+Defaults follow the measured pitfalls: peer mode on loopback only, multicast scouting and
+gossip off, so nothing listens on every interface and nothing scouts the LAN.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import zenoh
+
+DEFAULT_PREFIX = "mrmc"
+DEFAULT_ROBOT = "nao"
+DEFAULT_PORT = 7447
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions under ``<prefix>/<robot>/``."""
+
+    prefix: str = DEFAULT_PREFIX
+    robot: str = DEFAULT_ROBOT
+
+    @property
+    def correction(self) -> str:
+        return f"{self.prefix}/{self.robot}/teleop/correction"
+
+    @property
+    def command(self) -> str:
+        return f"{self.prefix}/{self.robot}/teleop/command"
+
+    @property
+    def state(self) -> str:
+        return f"{self.prefix}/{self.robot}/state"
+
+
+def loopback_endpoint(port: int = DEFAULT_PORT) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+def make_config(*, listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
+    """A peer configuration that only uses the endpoints it is given."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    conf.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
+    conf.insert_json5("connect/endpoints", json.dumps(list(connect or [])))
+    return conf

@@ -1,0 +1,121 @@
+"""The walk cycle wc_j(t) and its per-phase sensor normal model (thesis 4.2.1).
+
+A cycle file is a versioned ``.npz`` holding the mean joint command per phase, the sensor
+model mu_s(t), sigma_s(t), and a JSON provenance record (who made it, from what, with
+which parameters and seed, which advice operators changed it).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_side.nao_body import BODY_JOINT_NAMES
+
+CYCLE_FORMAT = "mrmc.walk_cycle"
+CYCLE_VERSION = 1
+
+# The sensors of the normal model, in this order (names as SensorFrame / NAOqi).
+MODEL_SENSOR_NAMES: tuple[str, ...] = (
+    "AccelerometerX",
+    "AccelerometerY",
+    "AccelerometerZ",
+    "GyroscopeX",
+    "GyroscopeY",
+    "AngleX",
+    "AngleY",
+)
+
+
+class CycleFileError(ValueError):
+    """A cycle file that cannot be used; the message names the file and what is wrong."""
+
+
+@dataclass(frozen=True)
+class WalkCycle:
+    """One walk cycle: T phases of (26,) body-order joint commands plus the sensor model.
+
+    Attributes:
+        commands_rad: (T, 26) mean joint command per phase, ``BODY_JOINT_NAMES`` order.
+        sensor_mean: (T, S) mu_s(t) for ``MODEL_SENSOR_NAMES``.
+        sensor_std: (T, S) sigma_s(t).
+        period_s: control period the cycle was captured at (0.02).
+        provenance: JSON-able record: engine parameters, seed, counts, advice history.
+    """
+
+    commands_rad: np.ndarray
+    sensor_mean: np.ndarray
+    sensor_std: np.ndarray
+    period_s: float = 0.02
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t, j = self.commands_rad.shape
+        if j != len(BODY_JOINT_NAMES):
+            raise CycleFileError(f"commands have {j} joints, expected {len(BODY_JOINT_NAMES)}")
+        expected = (t, len(MODEL_SENSOR_NAMES))
+        if self.sensor_mean.shape != expected or self.sensor_std.shape != expected:
+            raise CycleFileError(f"sensor model must be {expected}")
+        if not (np.all(np.isfinite(self.commands_rad)) and np.all(np.isfinite(self.sensor_mean))):
+            raise CycleFileError("cycle holds non-finite values")
+
+    @property
+    def length(self) -> int:
+        """T, the number of ticks in one cycle."""
+        return int(self.commands_rad.shape[0])
+
+    def command(self, phase: int) -> np.ndarray:
+        """wc(t) for phase t (taken modulo T)."""
+        return self.commands_rad[phase % self.length]
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        meta = {"format": CYCLE_FORMAT, "version": CYCLE_VERSION, "period_s": self.period_s,
+                "joint_names": list(BODY_JOINT_NAMES), "sensor_names": list(MODEL_SENSOR_NAMES),
+                "provenance": self.provenance}
+        with path.open("wb") as fh:
+            np.savez_compressed(
+                fh,
+                commands_rad=self.commands_rad,
+                sensor_mean=self.sensor_mean,
+                sensor_std=self.sensor_std,
+                meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+            )
+        return path
+
+    def with_commands(self, commands_rad: np.ndarray, advice: dict[str, Any]) -> "WalkCycle":
+        """A new cycle with changed commands and one more entry in the advice history."""
+        prov = dict(self.provenance)
+        prov["advice"] = [*prov.get("advice", []), advice]
+        return WalkCycle(commands_rad, self.sensor_mean, self.sensor_std, self.period_s, prov)
+
+
+def load_cycle(path: str | Path) -> WalkCycle:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(bytes(data["meta"]).decode())
+            arrays = {k: np.array(data[k]) for k in ("commands_rad", "sensor_mean", "sensor_std")}
+    except (OSError, KeyError, ValueError) as exc:
+        raise CycleFileError(f"{path}: not a walk cycle file ({exc})") from exc
+    if meta.get("format") != CYCLE_FORMAT:
+        raise CycleFileError(f"{path}: format {meta.get('format')!r} is not {CYCLE_FORMAT!r}")
+    if meta.get("version") != CYCLE_VERSION:
+        raise CycleFileError(f"{path}: version {meta.get('version')} is not {CYCLE_VERSION}")
+    if tuple(meta.get("joint_names", ())) != BODY_JOINT_NAMES:
+        raise CycleFileError(f"{path}: joint order differs from NAOqi Body order")
+    if tuple(meta.get("sensor_names", ())) != MODEL_SENSOR_NAMES:
+        raise CycleFileError(f"{path}: sensor names differ from {MODEL_SENSOR_NAMES}")
+    try:
+        return WalkCycle(period_s=float(meta["period_s"]), provenance=meta.get("provenance", {}), **arrays)
+    except CycleFileError as exc:
+        raise CycleFileError(f"{path}: {exc}") from exc
+
+
+def default_cycle_path() -> Path:
+    """The cycle shipped with the package (made by ``mrmc walk capture`` from its seed)."""
+    return Path(__file__).with_name("default_cycle.npz")

@@ -1,0 +1,261 @@
+"""The wire schema: the daemon's public interface, shared with the teleop side.
+
+Every message is little-endian, starts with a common header and has a size fixed by its
+counts, so a decoder checks the size exactly before reading a value:
+
+    header  (16 bytes)  magic "MR" (2s) | version u8 | kind u8 | sequence u32 | t_send_mono_ns i64
+
+    CORRECTION   (kind 1)  sender_id u32 | buttons u32 | deadman u8 | space u8 | n u8 | pad u8
+                            | n x float32 channel values
+    COMMAND      (kind 2)  sender_id u32 | command u8 | resolution u8 | action_code u16
+                            | decision_seq u32 | n u8 | pad 3 | n x float32 parameters
+    ROBOT_STATE  (kind 3)  tick u32 | walk_phase u16 | resolution u8 | flags u8 | action_code u16
+                            | n_sensors u8 | n_action u8 | n_sensors x float32 | n_action x float32
+
+Decoding is strict: a wrong magic, version, kind or size, a count above its maximum, a
+non-finite value or a value outside its allowed range raises a :class:`WireError` whose
+``reason`` is one of :data:`REJECT_REASONS`, so callers count rejections by reason.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from dataclasses import dataclass, field
+
+MAGIC = b"MR"
+WIRE_VERSION = 1
+
+# Corrections are angles (rad) or foot offsets (m) after the teacher's scaling; anything
+# beyond this magnitude is a corrupt or hostile message, never a real correction.
+MAX_CORRECTION_ABS = 2.0
+MAX_CHANNELS = 16
+MAX_COMMAND_PARAMS = 8
+MAX_STATE_VALUES = 64
+# Robot-state values are sensor readings and actions in SI units; bound them loosely.
+MAX_STATE_ABS = 1.0e4
+MAX_COMMAND_PARAM_ABS = 1.0e4
+
+REJECT_REASONS = ("magic", "version", "kind", "size", "count", "non_finite", "range", "enum")
+
+_HEADER = struct.Struct("<2sBBIq")
+_CORRECTION_FIXED = struct.Struct("<IIBBBx")
+_COMMAND_FIXED = struct.Struct("<IBBHIB3x")
+_STATE_FIXED = struct.Struct("<IHBBHBB")
+
+
+class MessageKind(enum.IntEnum):
+    CORRECTION = 1
+    COMMAND = 2
+    ROBOT_STATE = 3
+
+
+class CorrectionSpace(enum.IntEnum):
+    """What the channel values of a correction sample mean."""
+
+    # [C_roll_left, C_pitch_left, C_roll_right, C_pitch_right] in rad (thesis 4.3.2).
+    JOINT = 0
+    # [x_left, y_left, x_right, y_right] foot offsets in m (thesis 4.3.3).
+    TASK = 1
+
+
+class TeacherCommandKind(enum.IntEnum):
+    """A discrete-task demonstration: substitute the action, or ask for a finer resolution."""
+
+    CORRECT = 1
+    ELABORATE = 2
+
+
+class WireError(ValueError):
+    """A message that must not be applied; ``reason`` names why, for counting."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        assert reason in REJECT_REASONS, reason
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class CorrectionSample:
+    """One teacher sample, sent at ~1 kHz."""
+
+    sequence: int
+    t_send_mono_ns: int
+    sender_id: int
+    values: tuple[float, ...]
+    buttons: int = 0
+    deadman: bool = False
+    space: CorrectionSpace = CorrectionSpace.JOINT
+
+
+@dataclass(frozen=True)
+class TeacherCommand:
+    """A correct/elaborate command for the task domains (thesis figs. 3.3, 5.7)."""
+
+    sequence: int
+    t_send_mono_ns: int
+    sender_id: int
+    command: TeacherCommandKind
+    resolution: int
+    action_code: int
+    decision_seq: int
+    params: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """The robot's broadcast each tick or decision: resolution, action, sensors."""
+
+    sequence: int
+    t_send_mono_ns: int
+    tick: int
+    walk_phase: int
+    resolution: int
+    action_code: int
+    intervening: bool
+    fallen: bool
+    sensors: tuple[float, ...] = field(default=())
+    action: tuple[float, ...] = field(default=())
+
+
+_FLAG_INTERVENING = 0x01
+_FLAG_FALLEN = 0x02
+
+
+def _check_values(values: tuple[float, ...], limit: float, what: str) -> None:
+    for i, v in enumerate(values):
+        if not math.isfinite(v):
+            raise WireError("non_finite", f"{what}[{i}] is {v}")
+        if abs(v) > limit:
+            raise WireError("range", f"{what}[{i}] = {v} outside +-{limit}")
+
+
+def _header(kind: MessageKind, sequence: int, t_send_mono_ns: int) -> bytes:
+    return _HEADER.pack(MAGIC, WIRE_VERSION, int(kind), sequence & 0xFFFFFFFF, t_send_mono_ns)
+
+
+def encode_correction(msg: CorrectionSample) -> bytes:
+    n = len(msg.values)
+    if n > MAX_CHANNELS:
+        raise WireError("count", f"{n} channels > {MAX_CHANNELS}")
+    _check_values(msg.values, MAX_CORRECTION_ABS, "values")
+    return (
+        _header(MessageKind.CORRECTION, msg.sequence, msg.t_send_mono_ns)
+        + _CORRECTION_FIXED.pack(msg.sender_id, msg.buttons, int(msg.deadman), int(msg.space), n)
+        + struct.pack(f"<{n}f", *msg.values)
+    )
+
+
+def encode_command(msg: TeacherCommand) -> bytes:
+    n = len(msg.params)
+    if n > MAX_COMMAND_PARAMS:
+        raise WireError("count", f"{n} params > {MAX_COMMAND_PARAMS}")
+    _check_values(msg.params, MAX_COMMAND_PARAM_ABS, "params")
+    return (
+        _header(MessageKind.COMMAND, msg.sequence, msg.t_send_mono_ns)
+        + _COMMAND_FIXED.pack(
+            msg.sender_id, int(msg.command), msg.resolution, msg.action_code, msg.decision_seq, n
+        )
+        + struct.pack(f"<{n}f", *msg.params)
+    )
+
+
+def encode_state(msg: RobotState) -> bytes:
+    ns, na = len(msg.sensors), len(msg.action)
+    if ns > MAX_STATE_VALUES or na > MAX_STATE_VALUES:
+        raise WireError("count", f"{ns} sensors / {na} action values > {MAX_STATE_VALUES}")
+    _check_values(msg.sensors, MAX_STATE_ABS, "sensors")
+    _check_values(msg.action, MAX_STATE_ABS, "action")
+    flags = (_FLAG_INTERVENING if msg.intervening else 0) | (_FLAG_FALLEN if msg.fallen else 0)
+    return (
+        _header(MessageKind.ROBOT_STATE, msg.sequence, msg.t_send_mono_ns)
+        + _STATE_FIXED.pack(
+            msg.tick & 0xFFFFFFFF, msg.walk_phase, msg.resolution, flags, msg.action_code, ns, na
+        )
+        + struct.pack(f"<{ns + na}f", *msg.sensors, *msg.action)
+    )
+
+
+def peek_kind(data: bytes) -> MessageKind:
+    """Check the common header and return the message kind."""
+    if len(data) < _HEADER.size:
+        raise WireError("size", f"{len(data)} bytes < header {_HEADER.size}")
+    magic, version, kind, _, _ = _HEADER.unpack_from(data)
+    if magic != MAGIC:
+        raise WireError("magic", f"magic {magic!r} != {MAGIC!r}")
+    if version != WIRE_VERSION:
+        raise WireError("version", f"version {version} != {WIRE_VERSION}")
+    try:
+        return MessageKind(kind)
+    except ValueError:
+        raise WireError("kind", f"unknown kind {kind}") from None
+
+
+def _expect(data: bytes, kind: MessageKind) -> tuple[int, int]:
+    got = peek_kind(data)
+    if got != kind:
+        raise WireError("kind", f"expected {kind.name}, got {got.name}")
+    _, _, _, seq, t_ns = _HEADER.unpack_from(data)
+    return seq, t_ns
+
+
+def _floats(data: bytes, offset: int, n: int) -> tuple[float, ...]:
+    if len(data) != offset + 4 * n:
+        raise WireError("size", f"{len(data)} bytes, expected {offset + 4 * n}")
+    return struct.unpack_from(f"<{n}f", data, offset)
+
+
+def decode_correction(data: bytes) -> CorrectionSample:
+    seq, t_ns = _expect(data, MessageKind.CORRECTION)
+    off = _HEADER.size
+    if len(data) < off + _CORRECTION_FIXED.size:
+        raise WireError("size", f"{len(data)} bytes is too short for a correction")
+    sender, buttons, deadman, space, n = _CORRECTION_FIXED.unpack_from(data, off)
+    if n > MAX_CHANNELS:
+        raise WireError("count", f"{n} channels > {MAX_CHANNELS}")
+    if deadman > 1:
+        raise WireError("enum", f"deadman byte {deadman}")
+    try:
+        space_enum = CorrectionSpace(space)
+    except ValueError:
+        raise WireError("enum", f"unknown correction space {space}") from None
+    values = _floats(data, off + _CORRECTION_FIXED.size, n)
+    _check_values(values, MAX_CORRECTION_ABS, "values")
+    return CorrectionSample(seq, t_ns, sender, values, buttons, bool(deadman), space_enum)
+
+
+def decode_command(data: bytes) -> TeacherCommand:
+    seq, t_ns = _expect(data, MessageKind.COMMAND)
+    off = _HEADER.size
+    if len(data) < off + _COMMAND_FIXED.size:
+        raise WireError("size", f"{len(data)} bytes is too short for a command")
+    sender, command, resolution, action, decision_seq, n = _COMMAND_FIXED.unpack_from(data, off)
+    if n > MAX_COMMAND_PARAMS:
+        raise WireError("count", f"{n} params > {MAX_COMMAND_PARAMS}")
+    try:
+        command_enum = TeacherCommandKind(command)
+    except ValueError:
+        raise WireError("enum", f"unknown command {command}") from None
+    params = _floats(data, off + _COMMAND_FIXED.size, n)
+    _check_values(params, MAX_COMMAND_PARAM_ABS, "params")
+    return TeacherCommand(seq, t_ns, sender, command_enum, resolution, action, decision_seq, params)
+
+
+def decode_state(data: bytes) -> RobotState:
+    seq, t_ns = _expect(data, MessageKind.ROBOT_STATE)
+    off = _HEADER.size
+    if len(data) < off + _STATE_FIXED.size:
+        raise WireError("size", f"{len(data)} bytes is too short for a robot state")
+    tick, phase, resolution, flags, action_code, ns, na = _STATE_FIXED.unpack_from(data, off)
+    if ns > MAX_STATE_VALUES or na > MAX_STATE_VALUES:
+        raise WireError("count", f"{ns} sensors / {na} action values > {MAX_STATE_VALUES}")
+    if flags & ~(_FLAG_INTERVENING | _FLAG_FALLEN):
+        raise WireError("enum", f"unknown state flags {flags:#x}")
+    values = _floats(data, off + _STATE_FIXED.size, ns + na)
+    _check_values(values, MAX_STATE_ABS, "state")
+    return RobotState(
+        seq, t_ns, tick, phase, resolution, action_code,
+        bool(flags & _FLAG_INTERVENING), bool(flags & _FLAG_FALLEN),
+        tuple(values[:ns]), tuple(values[ns:]),
+    )

@@ -1,0 +1,74 @@
+"""``mrmc``: the single front door to every process of the stack.
+
+Subcommands come from an explicit table of lazy ``module`` paths; each module provides
+``add_arguments(parser)`` and ``main(args) -> int``. Nothing is imported until its
+subcommand runs, so ``mrmc teleop`` never pays for PyBullet and vice versa.
+Progress and logs go to stderr; a ``--json`` result is the only thing on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+# (command words) -> (module, one-line help). Nested commands share their first word.
+COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
+    ("demo",): ("tools.demo", "the main job: simulated Nao, daemon, scripted teacher over Zenoh"),
+    ("teleop",): ("teleop.cli", "stream a teacher's corrections from a device over Zenoh"),
+    ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
+    ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
+    ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
+    ("sim", "snapshot"): ("sim_bridge.snapshot_cli", "render the simulated Nao to a PNG"),
+    ("bench", "transport"): ("tools.bench_transport", "Zenoh vs raw UDP latency and loss"),
+    ("bench", "loop"): ("tools.bench_loop", "the daemon's tick timing under a 1 kHz stream"),
+    ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
+}
+
+
+def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, object | None]:
+    parser = argparse.ArgumentParser(prog="mrmc", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
+    top = parser.add_subparsers(dest="command", metavar="COMMAND")
+    groups: dict[str, argparse._SubParsersAction] = {}
+    words = [w for w in argv if not w.startswith("-")]
+    chosen = None
+    for path, (module_name, help_text) in COMMANDS.items():
+        if len(path) == 1:
+            sub = top.add_parser(path[0], help=help_text)
+        else:
+            if path[0] not in groups:
+                group = top.add_parser(path[0], help=f"{path[0]} commands")
+                groups[path[0]] = group.add_subparsers(dest=f"{path[0]}_command", metavar="SUBCOMMAND")
+            sub = groups[path[0]].add_parser(path[1], help=help_text)
+        # Import only the module the command line names.
+        if tuple(words[: len(path)]) == path:
+            module = importlib.import_module(module_name)
+            module.add_arguments(sub)
+            sub.set_defaults(_main=module.main)
+            chosen = module
+    return parser, chosen
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser, chosen = _build_parser(argv)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s: %(message)s",
+        stream=sys.stderr,
+    )
+    run = getattr(args, "_main", None)
+    if run is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
