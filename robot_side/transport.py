@@ -49,3 +49,17 @@ def make_config(*, listen: list[str] | None = None, connect: list[str] | None = 
     conf.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect or [])))
     return conf
+
+
+def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """The teacher stream's publisher QoS, in one place for teleop and the benchmark.
+
+    Express (no batching) with congestion control BLOCK: batching adds latency at 1 kHz,
+    and DROP was measured to lose up to 0.5 % of the stream under CPU load here.
+    """
+    return session.declare_publisher(
+        key,
+        express=True,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        priority=zenoh.Priority.REAL_TIME,
+    )

@@ -1,0 +1,186 @@
+"""``mrmc bench transport``: one-way latency and loss of the teacher stream, Zenoh vs raw UDP.
+
+Two processes on loopback: this one receives, a child process sends correction samples at
+``--rate-hz`` for ``--seconds``, first over Zenoh (the real key, the real wire encoding, the
+default QoS the publisher uses), then the same stream over a raw UDP socket as the baseline.
+Both processes read the same system-wide monotonic clock, so receipt time minus the
+sample's ``t_send_mono_ns`` is the one-way latency. The receiver only stamps and stores in
+its callback/thread; decoding and statistics happen after the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from robot_side import wire
+from robot_side.pacing import RatePacer
+from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
+
+log = logging.getLogger("mrmc.bench.transport")
+
+_WARMUP_S = 0.8
+_DRAIN_S = 0.5
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stream(send, rate_hz: float, count: int) -> int:
+    """Send ``count`` paced samples through ``send(bytes)``; returns how many were late."""
+    pacer = RatePacer(rate_hz)
+    pacer.wait_next()
+    values = (0.01, -0.02, 0.03, -0.04)
+    for seq in range(count):
+        msg = wire.CorrectionSample(seq, time.monotonic_ns(), 1, values, 0, True)
+        send(wire.encode_correction(msg))
+        pacer.wait_next()
+    return pacer.late
+
+
+def run_sender(*, zenoh_port: int, udp_port: int, rate_hz: float, seconds: float, key: str) -> None:
+    """The child process: the Zenoh stream, a pause, then the UDP stream."""
+    count = int(rate_hz * seconds)
+    with zenoh.open(make_config(connect=[loopback_endpoint(zenoh_port)])) as session:
+        pub = declare_correction_publisher(session, key)
+        time.sleep(_WARMUP_S)
+        late = _stream(pub.put, rate_hz, count)
+        time.sleep(_DRAIN_S)
+        pub.undeclare()
+    print(f"zenoh sender done, {late} late", file=sys.stderr)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        target = ("127.0.0.1", udp_port)
+        late = _stream(lambda b: sock.sendto(b, target), rate_hz, count)
+    print(f"udp sender done, {late} late", file=sys.stderr)
+
+
+@dataclass
+class _Received:
+    t_recv_ns: list[int]
+    payloads: list[bytes]
+
+
+def _latency_stats(rx: _Received) -> tuple[dict[str, float], set[int]]:
+    lat_ms, seqs = [], set()
+    for t_ns, data in zip(rx.t_recv_ns, rx.payloads):
+        msg = wire.decode_correction(data)
+        seqs.add(msg.sequence)
+        lat_ms.append((t_ns - msg.t_send_mono_ns) / 1e6)
+    if not lat_ms:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}, seqs
+    arr = np.asarray(lat_ms)
+    return {"p50": float(np.percentile(arr, 50)), "p99": float(np.percentile(arr, 99)),
+            "max": float(arr.max())}, seqs
+
+
+def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
+    zenoh_port, udp_port = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
+    key = Keys(robot="bench").correction
+    expected = int(rate_hz * seconds)
+    zrx, urx = _Received([], []), _Received([], [])
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        # Hand over only: stamp and store.
+        zrx.t_recv_ns.append(time.monotonic_ns())
+        zrx.payloads.append(sample.payload.to_bytes())
+
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    udp.bind(("127.0.0.1", udp_port))
+    udp.settimeout(0.2)
+    stop = threading.Event()
+
+    def udp_loop() -> None:
+        while not stop.is_set():
+            try:
+                data = udp.recv(2048)
+            except TimeoutError:
+                continue
+            urx.t_recv_ns.append(time.monotonic_ns())
+            urx.payloads.append(data)
+
+    thread = threading.Thread(target=udp_loop, name="udp-rx", daemon=True)
+    thread.start()
+    cmd = [sys.executable, "-m", "tools.bench_transport", "--sender", "--zenoh-port", str(zenoh_port),
+           "--udp-port", str(udp_port), "--rate-hz", str(rate_hz), "--seconds", str(seconds), "--key", key]
+    try:
+        with zenoh.open(make_config(listen=[loopback_endpoint(zenoh_port)])) as session:
+            sub = session.declare_subscriber(key, on_sample)
+            log.info("sending %d samples at %.0f Hz over Zenoh, then over UDP", expected, rate_hz)
+            child = subprocess.Popen(cmd, stderr=sys.stderr, stdout=subprocess.DEVNULL)
+            total_s = 2 * seconds + _WARMUP_S + _DRAIN_S + 30
+            deadline = time.monotonic() + total_s
+            while child.poll() is None:
+                if time.monotonic() > deadline:
+                    child.kill()
+                    raise RuntimeError("sender did not finish in time")
+                time.sleep(0.5)
+                log.info("received %d zenoh, %d udp samples", len(zrx.payloads), len(urx.payloads))
+            time.sleep(0.3)
+            sub.undeclare()
+            if child.returncode != 0:
+                raise RuntimeError(f"sender exited with {child.returncode}")
+    finally:
+        stop.set()
+        thread.join(timeout=2)
+        udp.close()
+    z_lat, z_seqs = _latency_stats(zrx)
+    u_lat, u_seqs = _latency_stats(urx)
+    return {
+        "rate_hz": rate_hz,
+        "sent": expected,
+        "received": len(z_seqs),
+        "loss": 1.0 - len(z_seqs) / expected if expected else 0.0,
+        "latency_ms": z_lat,
+        "udp_received": len(u_seqs),
+        "udp_latency_ms": u_lat,
+        "p99_ratio_vs_udp": z_lat["p99"] / u_lat["p99"] if u_lat["p99"] > 0 else None,
+    }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--rate-hz", type=float, default=1000.0)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def main(args: argparse.Namespace) -> int:
+    result = run(rate_hz=args.rate_hz, seconds=args.seconds)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        z, u = result["latency_ms"], result["udp_latency_ms"]
+        print(f"sent {result['sent']}  received {result['received']}  loss {result['loss']:.4%}")
+        print(f"zenoh one-way ms  p50 {z['p50']:.3f}  p99 {z['p99']:.3f}  max {z['max']:.3f}")
+        print(f"udp   one-way ms  p50 {u['p50']:.3f}  p99 {u['p99']:.3f}  max {u['max']:.3f}")
+    return 0
+
+
+def _sender_main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--sender", action="store_true")
+    p.add_argument("--zenoh-port", type=int, required=True)
+    p.add_argument("--udp-port", type=int, required=True)
+    p.add_argument("--rate-hz", type=float, required=True)
+    p.add_argument("--seconds", type=float, required=True)
+    p.add_argument("--key", required=True)
+    a = p.parse_args(argv)
+    run_sender(zenoh_port=a.zenoh_port, udp_port=a.udp_port, rate_hz=a.rate_hz, seconds=a.seconds, key=a.key)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_sender_main(sys.argv[1:]))
