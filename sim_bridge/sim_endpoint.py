@@ -1,0 +1,549 @@
+"""``SimNaoEndpoint``: the mesh-free Nao H25 V5 in PyBullet behind the ``RobotEndpoint`` protocol.
+
+Control and physics:
+
+* The control tick is 50 Hz (``period_s = 0.02``, as ALMotion on a V5). Each tick runs
+  ``physics_hz / 50`` physics substeps. The default is 250 Hz (5 substeps, 20 solver
+  iterations), the issue's floor and close to PyBullet's own 240 Hz default. Why not more:
+  one substep of this 24-motor multibody on the carpet heightfield costs about 0.24 ms
+  whatever the rate, so 500 Hz gave a real-time factor of only 5-7 on this shared 2-core
+  machine (10 iterations or merging the fixed frame links saved under 10 %), against about
+  12 at 250 Hz (``mrmc bench sim``), and the episode runs and walk-cycle capture need many
+  simulated minutes. What 250 Hz costs: foot impacts are resolved more softly (at 1000 Hz
+  a landing foot's FSR peak is about twice the body weight, at 250 Hz barely above it).
+  Pass ``physics_hz=500`` (or 1000) where contact detail matters more than speed.
+* Joints are PyBullet position motors whose force is capped at the joint's ``max_effort_nm``
+  (times the episode's motor-strength factor) and whose speed is capped at its
+  ``max_velocity_radps``. The position gain gives a first-order response with a time
+  constant of ``JOINT_TIME_CONSTANT_S`` (about two ticks, like a Nao following ALMotion),
+  so joints lag their command rather than snapping to it as PyBullet's unlimited default
+  would. Under load a Nao servo (a P controller) also sags: each tick the target is offset
+  by the joint's motor torque over its stiffness, which is set so that holding the full
+  rated effort costs ``compliance_rad_at_max_effort`` (0.08 rad); weaker motors of an
+  episode sag more. This is the actuation error of thesis figure 4.2 (the stance ankle
+  diverging from its command under the body's weight).
+* LHipYawPitch and RHipYawPitch are one motor: every command is passed through
+  ``clamp_to_limits``, which makes the right one equal to the left.
+* The hands are not joints in the model; ``LHand``/``RHand`` report their last command.
+
+Sensors (``read_sensors``), in NAOqi units and signs, computed once at the end of each tick
+(so reading twice in a tick returns the same values, as ALMemory does between DCM cycles):
+
+* accelerometer, m/s^2 in the torso frame, NAOqi's sign: it reports gravity minus the
+  frame's acceleration, so a Nao standing upright reads (0, 0, -9.81) and one leaning forward
+  by theta reads +g sin(theta) on X. The frame's acceleration is the change of the IMU
+  frame's velocity over the tick. With ``accelerometer_scale="v2_counts"`` the values are
+  quantised to the thesis's Nao V2 scale (-128..127 for +-2 g); the integer counts are in
+  ``accelerometer_counts``.
+* gyroscope, rad/s, torso angular velocity in the torso frame (right-hand).
+* AngleX/AngleY, rad: torso roll and pitch (pitch positive leaning forward).
+* joint positions as measured (per-episode offset, noise; gear backlash acts on actuation).
+* FSRs, kg: each foot's contact normal forces, shared bilinearly among its four FSRs.
+
+``t_mono_ns`` is ``time.monotonic_ns()`` when the frame was read; simulated time is
+``sim_time_s``. Ground truth is a separate method for metrics and scripted teachers.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as p
+
+from robot_side.endpoint import (
+    STANDARD_GRAVITY_MPS2,
+    EndpointError,
+    GroundTruth,
+    SensorFrame,
+    v2_accelerometer_counts,
+)
+from robot_side.nao_body import BODY_JOINT_NAMES, BODY_JOINTS, JOINT_INDEX, clamp_to_limits
+from sim_bridge.nao_model import params
+from sim_bridge.nao_model.urdf import write_urdf
+from sim_bridge.uncertainty import UncertaintyConfig, draw_episode, resolve_uncertainty
+from sim_bridge.world import Floor, build_floor
+
+CONTROL_PERIOD_S = 0.02
+DEFAULT_PHYSICS_HZ = 250
+DEFAULT_SOLVER_ITERATIONS = 20
+# First-order time constant of a joint following its position command (unloaded).
+JOINT_TIME_CONSTANT_S = 0.03
+# Servo compliance: the sag of a joint holding its full rated effort (P-controller error).
+DEFAULT_COMPLIANCE_RAD = 0.08
+# Per-tick low-pass on the sag (time constant ~0.2 s): faster, the load feedback through the
+# contacts rings (at 0.5 a standing Nao shuffles round on its feet); the fast lag is the
+# motor's own first-order response.
+SAG_FILTER = 0.1
+SETTLE_S = 0.5
+# Fallen: torso frame lower than this, or tilted more than this.
+FALLEN_TORSO_HEIGHT_M = 0.2
+FALLEN_TILT_RAD = math.radians(50.0)
+ACCELEROMETER_SCALES = ("mps2", "v2_counts")
+
+_GRAVITY_WORLD = np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2])
+
+
+def stand_init_posture() -> np.ndarray:
+    """A Nao "StandInit"-like crouch in body order: knees bent, torso upright, arms down."""
+    q = {
+        "LShoulderPitch": 1.4, "LShoulderRoll": 0.15, "LElbowYaw": -1.2, "LElbowRoll": -0.5,
+        "RShoulderPitch": 1.4, "RShoulderRoll": -0.15, "RElbowYaw": 1.2, "RElbowRoll": 0.5,
+        "LHand": 0.25, "RHand": 0.25,
+        "LHipPitch": -0.45, "LKneePitch": 0.9, "LAnklePitch": -0.45,
+        "RHipPitch": -0.45, "RKneePitch": 0.9, "RAnklePitch": -0.45,
+    }
+    out = np.zeros(len(BODY_JOINT_NAMES))
+    for name, value in q.items():
+        out[JOINT_INDEX[name]] = value
+    return out
+
+
+def _rot(quat: tuple[float, ...]) -> np.ndarray:
+    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+class SimNaoEndpoint:
+    """A simulated Nao H25 V5 (PyBullet, DIRECT); RobotEndpoint + SteppedEndpoint + GroundTruthSource."""
+
+    joint_names: tuple[str, ...] = BODY_JOINT_NAMES
+    period_s: float = CONTROL_PERIOD_S
+
+    def __init__(
+        self,
+        *,
+        seed: int = 0,
+        uncertainty: str | UncertaintyConfig | dict[str, Any] = "none",
+        physics_hz: int = DEFAULT_PHYSICS_HZ,
+        solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
+        accelerometer_scale: str = "mps2",
+        compliance_rad_at_max_effort: float = DEFAULT_COMPLIANCE_RAD,
+        initial_joint_positions_rad: np.ndarray | list[float] | None = None,
+        gui: bool = False,
+        url: str | None = None,
+    ) -> None:
+        self.seed = int(seed)
+        self.uncertainty = resolve_uncertainty(uncertainty)
+        physics_hz = int(physics_hz)
+        if physics_hz < 250 or physics_hz % round(1.0 / CONTROL_PERIOD_S) != 0:
+            raise ValueError(f"physics_hz = {physics_hz}: must be >= 250 and a multiple of 50")
+        self.physics_hz = physics_hz
+        self.substeps_per_tick = physics_hz // round(1.0 / CONTROL_PERIOD_S)
+        if not 1 <= int(solver_iterations) <= 500:
+            raise ValueError(f"solver_iterations = {solver_iterations}: must be in 1..500")
+        self.solver_iterations = int(solver_iterations)
+        if accelerometer_scale not in ACCELEROMETER_SCALES:
+            raise ValueError(f"accelerometer_scale = {accelerometer_scale!r}: must be one of {ACCELEROMETER_SCALES}")
+        self.accelerometer_scale = accelerometer_scale
+        if not 0.0 <= float(compliance_rad_at_max_effort) <= 0.5:
+            raise ValueError(f"compliance_rad_at_max_effort = {compliance_rad_at_max_effort}: must be in 0..0.5")
+        self.compliance_rad_at_max_effort = float(compliance_rad_at_max_effort)
+        if initial_joint_positions_rad is None:
+            initial = stand_init_posture()
+        else:
+            initial = np.asarray(initial_joint_positions_rad, dtype=float)
+            if initial.shape != (len(BODY_JOINT_NAMES),) or not np.all(np.isfinite(initial)):
+                raise ValueError(f"initial_joint_positions_rad must be ({len(BODY_JOINT_NAMES)},) finite values")
+        self.initial_joint_positions_rad = clamp_to_limits(initial)
+        self.gui = bool(gui)
+        if url is not None and not str(url).startswith("sim"):
+            raise ValueError(f"url {url!r} is not a sim:// URL")
+        # Set on __enter__:
+        self.client_id: int = -1
+        self.robot_id: int = -1
+        self.floor: Floor | None = None
+        self.link_index: dict[str, int] = {}
+        self.joint_index: dict[str, int] = {}
+        self.sim_time_s = 0.0
+        self.tick = 0
+        self.accelerometer_counts = np.zeros(3, dtype=np.int16)
+        # Wall-clock duration of every physics substep, when a benchmark asks for it.
+        self.record_step_times = False
+        self.step_times_ns: list[int] = []
+        self._urdf_dir: Path | None = None
+
+    # ----------------------------------------------------------------- session
+    def __enter__(self) -> "SimNaoEndpoint":
+        if self.client_id >= 0:
+            raise EndpointError("SimNaoEndpoint is already entered")
+        self.client_id = p.connect(p.GUI if self.gui else p.DIRECT)
+        if self.client_id < 0:
+            raise EndpointError("PyBullet refused a new physics client")
+        try:
+            self._urdf_dir = Path(tempfile.mkdtemp(prefix="mrmc-nao-"))
+            self._urdf_path = write_urdf(self._urdf_dir)
+            self._build_episode(self.seed)
+        except BaseException:
+            self._disconnect()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._disconnect()
+
+    def _disconnect(self) -> None:
+        try:
+            if self.client_id >= 0 and p.isConnected(self.client_id):
+                p.disconnect(self.client_id)
+        finally:
+            self.client_id = -1
+            self.robot_id = -1
+            if self._urdf_dir is not None:
+                shutil.rmtree(self._urdf_dir, ignore_errors=True)
+                self._urdf_dir = None
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode in the same physics client (``seed`` None: the same seed again)."""
+        self._require()
+        if seed is not None:
+            self.seed = int(seed)
+        self._build_episode(self.seed)
+
+    def _require(self) -> None:
+        if self.client_id < 0 or not p.isConnected(self.client_id):
+            raise EndpointError("SimNaoEndpoint is not entered (or its physics client is gone)")
+
+    # ----------------------------------------------------------------- building
+    def _build_episode(self, seed: int) -> None:
+        cid = self.client_id
+        p.resetSimulation(physicsClientId=cid)
+        dt = 1.0 / self.physics_hz
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=dt, numSubSteps=0, numSolverIterations=self.solver_iterations,
+            deterministicOverlappingPairs=1, physicsClientId=cid,
+        )
+        p.setGravity(0.0, 0.0, -STANDARD_GRAVITY_MPS2, physicsClientId=cid)
+        u = self.uncertainty
+        # Independent streams, so that e.g. turning pushes off leaves the sensor noise alone.
+        episode_rng = np.random.default_rng([seed, 1])
+        self._sensor_rng = np.random.default_rng([seed, 2])
+        self._push_rng = np.random.default_rng([seed, 3])
+        n_model = len(BODY_JOINT_NAMES)
+        self.episode = draw_episode(u, episode_rng, n_model)
+        self.floor = build_floor(
+            cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
+            carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
+        )
+        self.robot_id = p.loadURDF(
+            str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
+            flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid,
+        )
+        self._index_model()
+        self._masses = np.array(
+            [p.getDynamicsInfo(self.robot_id, i, physicsClientId=cid)[0] for i in range(-1, self._n_links)]
+        )
+        dyn = p.getDynamicsInfo(self.robot_id, -1, physicsClientId=cid)
+        self._base_inertial_pose = (tuple(dyn[3]), tuple(dyn[4]))
+        # No artificial damping: the servo model (lag, effort cap, sag) is the joints' dynamics.
+        for j in self._pb_joints:
+            p.changeDynamics(self.robot_id, j, linearDamping=0.0, angularDamping=0.0,
+                             jointDamping=0.0, physicsClientId=cid)
+        p.changeDynamics(self.robot_id, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        for foot in params.FOOT_LINKS:
+            p.changeDynamics(self.robot_id, self.link_index[foot], lateralFriction=1.0, physicsClientId=cid)
+        spec = {j.name: j for j in BODY_JOINTS}
+        self._max_force = np.array([spec[BODY_JOINT_NAMES[b]].max_effort_nm for b in self._body_of_pb])
+        self._max_force = self._max_force * self.episode.motor_strength[self._body_of_pb]
+        self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
+        self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
+        self._spawn(self.initial_joint_positions_rad)
+        self.sim_time_s = 0.0
+        self.tick = 0
+        self._holds: list[int] = []
+        self._next_push_s = self._draw_push_interval()
+        self.pushes_applied = 0
+        # Settle in the initial posture (not counted as episode time).
+        for _ in range(int(round(SETTLE_S / CONTROL_PERIOD_S))):
+            self.command_joints(self.initial_joint_positions_rad)
+            self._apply_motors()
+            self._substeps(apply_pushes=False)
+            self._update_sag(np.array([s[3] for s in p.getJointStates(
+                self.robot_id, self._pb_joints, physicsClientId=cid)]))
+        self.sim_time_s = 0.0
+        self.tick = 0
+        self._start_x_m = float(self.torso_pose()[0][0])
+        self._prev_imu_velocity = None
+        self._update_sensors()
+
+    def _index_model(self) -> None:
+        cid, rid = self.client_id, self.robot_id
+        self._n_links = p.getNumJoints(rid, physicsClientId=cid)
+        self.link_index = {params.ROOT_LINK: -1}
+        self.joint_index = {}
+        for j in range(self._n_links):
+            info = p.getJointInfo(rid, j, physicsClientId=cid)
+            self.link_index[info[12].decode()] = j
+            if info[2] == p.JOINT_REVOLUTE:
+                self.joint_index[info[1].decode()] = j
+        model_joints = [n for n in BODY_JOINT_NAMES if n not in params.HAND_JOINTS]
+        missing = set(model_joints) - set(self.joint_index)
+        if missing:
+            raise EndpointError(f"generated model lacks joints {sorted(missing)}")
+        self._body_of_pb = np.array([JOINT_INDEX[n] for n in model_joints])
+        self._pb_joints = [self.joint_index[n] for n in model_joints]
+        self._hand_body = np.array([JOINT_INDEX[n] for n in params.HAND_JOINTS])
+        self._hyp_pair = np.array([model_joints.index("LHipYawPitch"), model_joints.index("RHipYawPitch")])
+
+    def _spawn(self, q_body: np.ndarray) -> None:
+        """Put the robot in posture ``q_body`` with both soles flat on the floor at the origin."""
+        cid, rid = self.client_id, self.robot_id
+        for b, j in zip(self._body_of_pb, self._pb_joints):
+            p.resetJointState(rid, j, float(q_body[b]), 0.0, physicsClientId=cid)
+        self._set_torso_pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        # Tilt the torso so that the left sole is level (a posture with the torso leaning
+        # forward still lands flat-footed); the sole keeps its yaw.
+        sole_quat = p.getLinkState(rid, self.link_index["l_sole"], computeForwardKinematics=1,
+                                   physicsClientId=cid)[5]
+        yaw = p.getQuaternionFromEuler((0.0, 0.0, p.getEulerFromQuaternion(sole_quat)[2]))
+        torso_quat = p.multiplyTransforms((0, 0, 0), yaw, (0, 0, 0), p.invertTransform((0, 0, 0), sole_quat)[1])[1]
+        self._set_torso_pose((0.0, 0.0, 0.0), torso_quat)
+        soles = [p.getLinkState(rid, self.link_index[s], computeForwardKinematics=1, physicsClientId=cid)
+                 for s in params.SOLE_LINKS]
+        # Torso height above the lower sole, on the highest floor point under either foot
+        # (the carpet is flat around the spawn point, so both feet land flat).
+        drop = -min(s[4][2] for s in soles)
+        ground = max(self.floor.height_at(s[4][0], s[4][1]) for s in soles)
+        self._set_torso_pose((0.0, 0.0, drop + ground + 1e-4), torso_quat)
+        self._command = np.array(q_body, dtype=float)
+        self._gear = np.array(q_body, dtype=float)
+        self._sag = np.zeros(len(self._pb_joints))
+        self.command_joints(q_body)
+
+    def _set_torso_pose(self, position_m: tuple[float, ...], quat: tuple[float, ...]) -> None:
+        pos, orn = p.multiplyTransforms(position_m, quat, *self._base_inertial_pose)
+        p.resetBasePositionAndOrientation(self.robot_id, pos, orn, physicsClientId=self.client_id)
+        p.resetBaseVelocity(self.robot_id, (0, 0, 0), (0, 0, 0), physicsClientId=self.client_id)
+
+    # ----------------------------------------------------------------- protocol
+    def read_sensors(self) -> SensorFrame:
+        self._require()
+        f = self._frame
+        return SensorFrame(
+            t_mono_ns=time.monotonic_ns(),
+            accelerometer_mps2=f["acc"].copy(),
+            gyroscope_radps=f["gyr"].copy(),
+            torso_angle_rad=f["ang"].copy(),
+            joint_positions_rad=f["q"].copy(),
+            fsr_kg=f["fsr"].copy(),
+        )
+
+    def command_joints(self, targets_rad: np.ndarray) -> None:
+        self._require()
+        targets = np.asarray(targets_rad, dtype=float)
+        if targets.shape != (len(BODY_JOINT_NAMES),):
+            raise ValueError(f"command must have shape ({len(BODY_JOINT_NAMES)},), got {targets.shape}")
+        if not np.all(np.isfinite(targets)):
+            raise ValueError("command holds non-finite values")
+        command = clamp_to_limits(targets)
+        self._command = command
+        b = self.uncertainty.joint_backlash_rad
+        if b > 0.0:
+            # Gear play: the output moves only once the command has crossed the dead band.
+            half = 0.5 * b
+            d = command - self._gear
+            self._gear = np.where(d > half, command - half, np.where(d < -half, command + half, self._gear))
+        else:
+            self._gear = command
+        # The motors take the new targets at the start of the next physics step (step_tick).
+
+    def _apply_motors(self) -> None:
+        # The servo's target: the (backlashed) command, minus the sag its load causes.
+        drive = self._gear[self._body_of_pb] + self._sag
+        cid, rid = self.client_id, self.robot_id
+        for k, j in enumerate(self._pb_joints):
+            p.setJointMotorControl2(
+                rid, j, p.POSITION_CONTROL, targetPosition=float(drive[k]),
+                targetVelocity=0.0, force=float(self._max_force[k]), positionGain=self._position_gain,
+                velocityGain=1.0, maxVelocity=float(self._max_velocity[k]), physicsClientId=cid,
+            )
+
+    def _update_sag(self, torques: np.ndarray) -> None:
+        if self.compliance_rad_at_max_effort <= 0.0:
+            return
+        # A Nao servo is a P controller: holding torque tau costs an error tau / Kp, with Kp
+        # such that the joint's full (episode-scaled) effort costs compliance_rad_at_max_effort.
+        target = -torques / self._max_force * self.compliance_rad_at_max_effort
+        # One motor drives both HipYawPitch joints: one sag for both.
+        target[self._hyp_pair] = target[self._hyp_pair].mean()
+        self._sag += SAG_FILTER * (target - self._sag)
+
+    def step_tick(self) -> None:
+        """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""
+        self._require()
+        self._apply_motors()
+        self._substeps(apply_pushes=True)
+        self.tick += 1
+        self.sim_time_s = self.tick * CONTROL_PERIOD_S
+        self._update_sensors()
+
+    def ground_truth(self) -> GroundTruth:
+        self._require()
+        pos, quat = self.torso_pose()
+        rpy = np.array(p.getEulerFromQuaternion(quat))
+        fallen = bool(pos[2] < FALLEN_TORSO_HEIGHT_M or abs(rpy[0]) > FALLEN_TILT_RAD or abs(rpy[1]) > FALLEN_TILT_RAD)
+        return GroundTruth(
+            base_position_m=np.array(pos),
+            base_rpy_rad=rpy,
+            com_position_m=self.center_of_mass(),
+            fallen=fallen,
+            distance_walked_m=float(pos[0]) - self._start_x_m,
+        )
+
+    # ----------------------------------------------------------------- helpers for others
+    def torso_pose(self) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+        """The torso frame's world position and quaternion (x, y, z, w) — ground truth."""
+        self._require()
+        pos, orn = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client_id)
+        inv = p.invertTransform(*self._base_inertial_pose)
+        tpos, torn = p.multiplyTransforms(pos, orn, *inv)
+        return np.array(tpos), tuple(torn)
+
+    def link_pose(self, link: str) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+        """World pose of a model frame, e.g. ``l_sole``, ``r_sole``, ``CameraTop_frame``."""
+        self._require()
+        j = self.link_index[link]
+        if j < 0:
+            return self.torso_pose()
+        state = p.getLinkState(self.robot_id, j, computeForwardKinematics=1, physicsClientId=self.client_id)
+        return np.array(state[4]), tuple(state[5])
+
+    def sole_poses(self) -> dict[str, tuple[np.ndarray, tuple[float, float, float, float]]]:
+        """World poses of ``l_sole`` and ``r_sole`` (sole plane, under the ankle)."""
+        return {s: self.link_pose(s) for s in params.SOLE_LINKS}
+
+    def true_joint_positions_rad(self) -> np.ndarray:
+        """Joint positions without sensing error (hands: their command) — ground truth."""
+        self._require()
+        states = p.getJointStates(self.robot_id, self._pb_joints, physicsClientId=self.client_id)
+        q = self._command.copy()
+        q[self._body_of_pb] = [s[0] for s in states]
+        return q
+
+    def last_command_rad(self) -> np.ndarray:
+        """The last command after clamping and HipYawPitch mirroring."""
+        return self._command.copy()
+
+    def center_of_mass(self) -> np.ndarray:
+        self._require()
+        cid, rid = self.client_id, self.robot_id
+        base = p.getBasePositionAndOrientation(rid, physicsClientId=cid)[0]
+        links = p.getLinkStates(rid, list(range(self._n_links)), physicsClientId=cid)
+        coms = np.array([base] + [s[0] for s in links])
+        return (self._masses[:, None] * coms).sum(axis=0) / self._masses.sum()
+
+    def total_mass_kg(self) -> float:
+        return float(self._masses.sum())
+
+    def hold_torso(self, position_m: tuple[float, float, float], rpy_rad: tuple[float, float, float]) -> None:
+        """Fix the torso in the world at this pose (a robot held in the air, for tests)."""
+        self._require()
+        quat = p.getQuaternionFromEuler(rpy_rad)
+        self._set_torso_pose(tuple(position_m), quat)
+        com_pos, com_orn = p.multiplyTransforms(tuple(position_m), quat, *self._base_inertial_pose)
+        c = p.createConstraint(self.robot_id, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0), (0, 0, 0), com_pos,
+                               childFrameOrientation=com_orn, physicsClientId=self.client_id)
+        p.changeConstraint(c, maxForce=1e4, physicsClientId=self.client_id)
+        self._holds.append(c)
+        self._prev_imu_velocity = None
+        self._update_sensors()
+
+    def release_torso(self) -> None:
+        for c in self._holds:
+            p.removeConstraint(c, physicsClientId=self.client_id)
+        self._holds = []
+
+    # ----------------------------------------------------------------- internals
+    def _draw_push_interval(self) -> float:
+        mean = self.uncertainty.push_mean_interval_s
+        if mean <= 0.0 or self.uncertainty.push_impulse_ns <= 0.0:
+            return math.inf
+        return float(self._push_rng.exponential(mean))
+
+    def _substeps(self, *, apply_pushes: bool) -> None:
+        cid = self.client_id
+        dt = 1.0 / self.physics_hz
+        t0 = self.sim_time_s
+        for k in range(self.substeps_per_tick):
+            if apply_pushes and t0 + k * dt >= self._next_push_s:
+                self._push()
+            if self.record_step_times:
+                s = time.perf_counter_ns()
+                p.stepSimulation(physicsClientId=cid)
+                self.step_times_ns.append(time.perf_counter_ns() - s)
+            else:
+                p.stepSimulation(physicsClientId=cid)
+
+    def _push(self) -> None:
+        # One impulse spread over one substep, horizontal, at the torso's centre of mass.
+        angle = float(self._push_rng.uniform(0.0, 2.0 * math.pi))
+        force = self.uncertainty.push_impulse_ns * self.physics_hz
+        com = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client_id)[0]
+        p.applyExternalForce(self.robot_id, -1, (force * math.cos(angle), force * math.sin(angle), 0.0), com,
+                             p.WORLD_FRAME, physicsClientId=self.client_id)
+        self.pushes_applied += 1
+        self._next_push_s += self._draw_push_interval()
+
+    def _update_sensors(self) -> None:
+        cid, rid = self.client_id, self.robot_id
+        u = self.uncertainty
+        rng = self._sensor_rng
+        _, torso_quat = self.torso_pose()
+        rot = _rot(torso_quat)
+        imu = p.getLinkState(rid, self.link_index[params.IMU_LINK], computeLinkVelocity=1,
+                             computeForwardKinematics=1, physicsClientId=cid)
+        v = np.array(imu[6])
+        if self._prev_imu_velocity is None:
+            accel_world = np.zeros(3)
+        else:
+            accel_world = (v - self._prev_imu_velocity) / CONTROL_PERIOD_S
+        self._prev_imu_velocity = v
+        # NAOqi's sign: gravity minus acceleration, so upright at rest reads (0, 0, -g).
+        acc = rot.T @ (_GRAVITY_WORLD - accel_world)
+        omega = np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1])
+        gyr = rot.T @ omega
+        roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
+        ang = np.array([roll, pitch])
+        states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
+        q = self._command.copy()
+        q[self._body_of_pb] = [s[0] for s in states]
+        self._update_sag(np.array([s[3] for s in states]))
+        if u.accelerometer_noise_std_mps2:
+            acc = acc + rng.normal(0.0, u.accelerometer_noise_std_mps2, 3)
+        if u.gyroscope_noise_std_radps:
+            gyr = gyr + rng.normal(0.0, u.gyroscope_noise_std_radps, 3)
+        if u.torso_angle_noise_std_rad:
+            ang = ang + rng.normal(0.0, u.torso_angle_noise_std_rad, 2)
+        q = q + self.episode.joint_sensing_offset_rad
+        if u.joint_sensing_noise_std_rad:
+            q = q + rng.normal(0.0, u.joint_sensing_noise_std_rad, q.shape)
+        q[self._hand_body] = self._command[self._hand_body]
+        self.accelerometer_counts = v2_accelerometer_counts(acc)
+        if self.accelerometer_scale == "v2_counts":
+            acc = self.accelerometer_counts.astype(float) * (2.0 * STANDARD_GRAVITY_MPS2 / 128.0)
+        self._frame = {"acc": acc, "gyr": gyr, "ang": ang, "q": q, "fsr": self._fsr_kg()}
+
+    def _fsr_kg(self) -> np.ndarray:
+        cid, rid = self.client_id, self.robot_id
+        out = np.zeros(8)
+        for f, foot in enumerate(params.FOOT_LINKS):
+            link = self.link_index[foot]
+            contacts = p.getContactPoints(bodyA=rid, bodyB=self.floor.body_id, linkIndexA=link, physicsClientId=cid)
+            if not contacts:
+                continue
+            state = p.getLinkState(rid, link, computeForwardKinematics=1, physicsClientId=cid)
+            origin, rot = np.array(state[4]), _rot(state[5])
+            (fl, fr, rl, rr) = params.FSR_XY_M[foot]
+            x_front, x_rear = 0.5 * (fl[0] + fr[0]), 0.5 * (rl[0] + rr[0])
+            y_left, y_right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
+            for c in contacts:
+                local = rot.T @ (np.array(c[5]) - origin)
+                force = max(0.0, float(c[9]))
+                a = min(1.0, max(0.0, (local[0] - x_rear) / (x_front - x_rear)))
+                b = min(1.0, max(0.0, (local[1] - y_right) / (y_left - y_right)))
+                out[4 * f: 4 * f + 4] += force * np.array([a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b)])
+        return out / STANDARD_GRAVITY_MPS2

@@ -1,0 +1,143 @@
+"""``mrmc teleop``: stream a teacher's corrections from a device over Zenoh.
+
+Examples::
+
+    mrmc teleop --device gamepad --view terminal
+    mrmc teleop --device wiimote --profile wiimote_nunchuk_joint
+    mrmc teleop --device scripted --script balance --seconds 20 --json   # what `mrmc demo` runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+from contextlib import contextmanager
+from typing import Iterator
+
+from robot_side.transport import DEFAULT_PORT, DEFAULT_PREFIX, DEFAULT_ROBOT, Keys, loopback_endpoint, make_config
+from teleop.conditioning import SIGNAL_NAMES
+from teleop.devices import DEVICES, DeviceError, create_device
+from teleop.devices.scripted.configuration_scripted import SCRIPTS
+from teleop.live_view import VIEWS, make_view
+from teleop.profiles import DEFAULT_PROFILES, ProfileError, available_profiles, load_profile
+from teleop.publisher import main as publish
+
+log = logging.getLogger("teleop")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = "Stream a teacher's corrections from an input device over Zenoh (thesis 4.3.1)."
+    parser.add_argument("--device", choices=sorted(DEVICES), required=True, help="input device")
+    parser.add_argument("--profile", metavar="NAME|FILE", default=None,
+                        help=f"teacher profile; shipped: {', '.join(available_profiles())} "
+                             "(default: the device's own)")
+    parser.add_argument("--script", choices=SCRIPTS, default=None,
+                        help="scripted device: what the teacher does (default balance)")
+    parser.add_argument("--rate-hz", type=float, default=1000.0, help="samples per second (default 1000)")
+    parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until Ctrl-C)")
+    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
+    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
+                             "where the robot daemon listens)")
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                        help="Zenoh endpoint to listen on (repeatable; default none)")
+    parser.add_argument("--sender-id", type=int, default=None, help="u32 sender id (default random per process)")
+    parser.add_argument("--view", choices=VIEWS, default=None,
+                        help="live view (default terminal when stderr is a terminal, else none)")
+    parser.add_argument("--screenshot", metavar="PNG", default=None, help="window view: save a screenshot on exit")
+    parser.add_argument("--gamepad-index", type=int, default=0, help="gamepad: use the N-th joystick (default 0)")
+    parser.add_argument("--cutoff-hz", type=float, default=None,
+                        help="wiimote: low-pass cutoff on the accelerometers (default 5)")
+    parser.add_argument("--motion-sensors", default="wiimote_nunchuk",
+                        choices=("wiimote_nunchuk", "wiimote", "playstation", "switch"),
+                        help="wiimote device: which evdev motion sensors (default wiimote_nunchuk)")
+    parser.add_argument("--json", action="store_true", help="print the exit counters as one JSON object on stdout")
+
+
+def _device_options(args: argparse.Namespace) -> dict:
+    if args.device == "scripted":
+        from teleop.devices.scripted.configuration_scripted import ScriptedConfig
+
+        return {"config": ScriptedConfig(script=args.script or "balance")}
+    if args.device == "gamepad":
+        from teleop.devices.gamepad.configuration_gamepad import GamepadConfig
+
+        return {"config": GamepadConfig(index=args.gamepad_index)}
+    if args.device == "wiimote":
+        from teleop.devices.orientation.configuration_orientation import CONTROLLER_PRESETS, OrientationConfig
+
+        cfg = OrientationConfig(controllers=CONTROLLER_PRESETS[args.motion_sensors])
+        if args.cutoff_hz is not None:
+            from dataclasses import replace
+
+            cfg = replace(cfg, cutoff_hz=args.cutoff_hz)
+        return {"config": cfg}
+    return {}
+
+
+@contextmanager
+def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
+    """SIGINT/SIGTERM end the loop at the next tick, so the session closes in ``finally``."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+
+    def handler(signum: int, _frame: object) -> None:
+        log.info("teleop: %s, stopping", signal.Signals(signum).name)
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.script is not None and args.device != "scripted":
+        log.error("--script is only for --device scripted")
+        return 2
+    try:
+        profile = load_profile(args.profile or DEFAULT_PROFILES[args.device])
+    except ProfileError as exc:
+        log.error("%s", exc)
+        return 2
+    if profile.device not in (args.device, "any"):
+        log.warning("profile %s is written for the %s device, not %s", profile.name, profile.device, args.device)
+    if not args.rate_hz > 0:
+        log.error("--rate-hz must be > 0")
+        return 2
+    connect = args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
+    conf = make_config(listen=args.listen or [], connect=connect)
+    # The teacher may start before the robot daemon: retry the connect often (zenoh's default
+    # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
+    conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")
+    keys = Keys(prefix=args.prefix, robot=args.robot)
+    stop = threading.Event()
+    view_kind = args.view or ("terminal" if sys.stderr.isatty() else "none")
+    names = SIGNAL_NAMES[profile.space]
+    full_scale = tuple(s.clamp for s in profile.signals)
+    try:
+        device = create_device(args.device, **_device_options(args))
+        view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale)
+        with _stop_on_signals(stop):
+            stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,
+                            seconds=args.seconds, sender_id=args.sender_id, stop=stop, view=view)
+    except (DeviceError, ValueError) as exc:
+        log.error("teleop: %s", exc)
+        return 1
+    result = {"device": args.device, "profile": profile.name, "space": profile.space.name.lower(),
+              "rate_hz": args.rate_hz, "key": keys.correction, **stats.as_dict()}
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print("teleop: " + " ".join(f"{k}={v}" for k, v in result.items()))
+    return 0

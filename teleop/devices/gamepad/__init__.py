@@ -1,0 +1,1 @@
+"""pygame gamepad/joystick device (axes, buttons, hats; unplug and re-plug while running)."""

@@ -1,0 +1,24 @@
+"""Configuration of the pygame gamepad device."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class GamepadConfig:
+    """Which joystick to use.
+
+    Attributes:
+        index: use the index-th attached joystick that matches ``name_contains`` (0 = first).
+        name_contains: only joysticks whose name contains this text (case-insensitive); "" = any.
+    """
+
+    # Use the index-th matching joystick; a re-plugged one is picked up again by the same rule.
+    index: int = 0
+    # Case-insensitive filter on the joystick's name; empty matches every joystick.
+    name_contains: str = ""
+
+    def __post_init__(self) -> None:
+        if self.index < 0:
+            raise ValueError(f"GamepadConfig.index must be >= 0, got {self.index}")

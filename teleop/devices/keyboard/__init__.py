@@ -1,0 +1,1 @@
+"""Keyboard as a teacher device (arrow keys / WASD -> axes, space -> deadman)."""

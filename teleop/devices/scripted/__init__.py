@@ -1,0 +1,1 @@
+"""Scripted teacher: corrections as a function of time or of the robot's broadcast state."""

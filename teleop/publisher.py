@@ -1,0 +1,199 @@
+"""The teacher's 1 kHz correction stream over Zenoh (thesis 4.3.1: 1 kHz so that drops still
+leave ~50 Hz at the robot).
+
+Every tick: poll the device, hand the newest robot state to devices that react to it, run
+the profile's conditioning, publish one CorrectionSample, then wait for the next deadline on
+the shared :class:`robot_side.pacing.RatePacer`. The loop runs in the calling thread, which
+is the thread that owns pygame for the pygame devices.
+
+``main(conf, keys, device=..., profile=...)`` is the typed entry point tests call directly
+(zenoh-python's idiom); argument parsing lives in :mod:`teleop.cli`.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Protocol
+
+import zenoh
+
+from robot_side.pacing import RatePacer
+from robot_side.transport import Keys, declare_correction_publisher
+from robot_side.wire import CorrectionSample, WireError, decode_state, encode_correction
+from teleop.conditioning import Conditioned
+from teleop.devices.protocol import DeviceReading, InputDevice, ReportsCounters, RobotStateObserver
+from teleop.profiles import Profile
+
+log = logging.getLogger(__name__)
+
+# A robot state broadcast older than this means the link to the robot is down (the daemon
+# broadcasts every 20 ms tick).
+LINK_TIMEOUT_S = 0.25
+# Sleep-then-spin margin: at 1 kHz a 0.2 ms spin keeps sub-ms pacing without burning half a
+# core (the robot consumes the newest sample every 20 ms; the machines have 2 cores).
+DEFAULT_SPIN_S = 0.0002
+VIEW_PERIOD_S = 0.1
+
+
+@dataclass
+class PublisherStats:
+    """Counters of one publisher run (printed on exit; the JSON of ``mrmc teleop --json``).
+
+    Attributes:
+        sent: correction samples published.
+        late: ticks that started after their deadline.
+        overruns: ticks more than a whole period late.
+        device_errors: polls that raised (the tick then sends no deadman).
+        disconnected_ticks: ticks with the device gone.
+        deadman_ticks: ticks whose sample held the deadman.
+        states_received: robot state broadcasts decoded.
+        states_rejected: robot state broadcasts that failed to decode.
+        sender_id: this stream's sender id.
+        seconds: wall time of the run, session opening included.
+        device_counters: the device's own counters, if it reports any.
+    """
+
+    sent: int = 0
+    late: int = 0
+    overruns: int = 0
+    device_errors: int = 0
+    disconnected_ticks: int = 0
+    deadman_ticks: int = 0
+    states_received: int = 0
+    states_rejected: int = 0
+    sender_id: int = 0
+    seconds: float = 0.0
+    device_counters: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LinkState:
+    """What the view shows about the robot link."""
+
+    up: bool
+    last_state_age_s: float | None
+    robot_intervening: bool
+    robot_fallen: bool
+
+
+class LiveView(Protocol):
+    """Something that shows the teacher what is being sent (terminal line, pygame window)."""
+
+    def update(self, reading: DeviceReading, conditioned: Conditioned, link: LinkState,
+               stats: PublisherStats) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def main(
+    conf: zenoh.Config,
+    keys: Keys,
+    *,
+    device: InputDevice,
+    profile: Profile,
+    rate_hz: float = 1000.0,
+    seconds: float | None = None,
+    sender_id: int | None = None,
+    stop: threading.Event | None = None,
+    view: LiveView | None = None,
+    spin_s: float = DEFAULT_SPIN_S,
+) -> PublisherStats:
+    """Stream ``device`` through ``profile`` on ``keys.correction`` until ``seconds`` or ``stop``.
+
+    The device is opened here (a DeviceError propagates before any session opens); the
+    Zenoh session and the device are released in ``finally``. On the way out one last
+    sample with zero values and no deadman is sent, so the robot stops applying at once
+    instead of at its staleness timeout.
+    """
+    stop = stop or threading.Event()
+    stats = PublisherStats(sender_id=secrets.randbits(32) if sender_id is None else sender_id & 0xFFFFFFFF)
+    conditioner = profile.conditioner()
+    observer = device if isinstance(device, RobotStateObserver) else None
+    t_start = time.monotonic()
+    try:
+        with device:
+            session = zenoh.open(conf)
+            try:
+                # The stream's QoS lives in one place for teleop and the benchmark.
+                pub = declare_correction_publisher(session, keys.correction)
+                # The newest robot state only, read without blocking (RingChannel(1) + try_recv).
+                state_sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
+                pacer = RatePacer(rate_hz, spin_s=spin_s)
+                seq = 0
+                last_state_ns: int | None = None
+                last_state = None
+                next_view_ns = 0
+                warned_missing = False
+                t_end = None if seconds is None else time.monotonic_ns() + int(seconds * 1e9)
+                log.info("teleop: %s -> %s at %.0f Hz, profile %s (%s), sender %08x",
+                         device.name, keys.correction, rate_hz, profile.name, profile.space.name,
+                         stats.sender_id)
+                while not stop.is_set():
+                    now_ns = time.monotonic_ns()
+                    if t_end is not None and now_ns >= t_end:
+                        break
+                    sample = state_sub.try_recv()
+                    if sample is not None:
+                        try:
+                            last_state = decode_state(sample.payload.to_bytes())
+                            last_state_ns = now_ns
+                            stats.states_received += 1
+                            if observer is not None:
+                                observer.observe_state(last_state, now_ns)
+                        except WireError as exc:
+                            stats.states_rejected += 1
+                            log.debug("rejected robot state: %s", exc)
+                    try:
+                        reading = device.poll()
+                    except Exception as exc:  # a flaky device must not stop the stream
+                        stats.device_errors += 1
+                        if stats.device_errors == 1 or stats.device_errors % 1000 == 0:
+                            log.warning("device poll failed (%d so far): %s", stats.device_errors, exc)
+                        reading = DeviceReading(time.monotonic_ns(), False)
+                    if not reading.connected:
+                        stats.disconnected_ticks += 1
+                    elif not warned_missing:
+                        warned_missing = True
+                        missing = conditioner.missing_sources(reading)
+                        if missing:
+                            log.warning("profile %s: the %s device lacks %s (read as 0)",
+                                        profile.name, device.name, ", ".join(missing))
+                    cond = conditioner(reading)
+                    stats.deadman_ticks += cond.deadman
+                    msg = CorrectionSample(seq, time.monotonic_ns(), stats.sender_id, cond.values,
+                                           cond.buttons, cond.deadman, profile.space)
+                    pub.put(encode_correction(msg))
+                    stats.sent += 1
+                    seq += 1
+                    if view is not None and now_ns >= next_view_ns:
+                        next_view_ns = now_ns + int(VIEW_PERIOD_S * 1e9)
+                        age = None if last_state_ns is None else (now_ns - last_state_ns) * 1e-9
+                        link = LinkState(
+                            up=age is not None and age < LINK_TIMEOUT_S,
+                            last_state_age_s=age,
+                            robot_intervening=bool(last_state and last_state.intervening),
+                            robot_fallen=bool(last_state and last_state.fallen),
+                        )
+                        view.update(reading, cond, link, stats)
+                    pacer.wait_next()
+                    stats.late, stats.overruns = pacer.late, pacer.overruns
+                # Release: the robot stops applying now, not at its staleness timeout.
+                zero = (0.0,) * len(profile.signals)
+                pub.put(encode_correction(CorrectionSample(
+                    seq, time.monotonic_ns(), stats.sender_id, zero, 0, False, profile.space)))
+            finally:
+                stats.seconds = time.monotonic() - t_start
+                if isinstance(device, ReportsCounters):
+                    stats.device_counters = dict(device.counters())
+                session.close()
+    finally:
+        if view is not None:
+            view.close()
+    return stats

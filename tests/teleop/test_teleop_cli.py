@@ -1,0 +1,73 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from robot_side.transport import Keys, loopback_endpoint, make_config
+from robot_side.wire import decode_correction
+
+MRMC = [sys.executable, "-m", "tools.cli"]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_env() -> dict:
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", PYTHONPATH=str(ROOT))
+    return env
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_teleop_scripted_exits_on_signal_within_2_s(tcp_port, signum):
+    keys = Keys(prefix="mrmctest", robot=f"cli{tcp_port}")
+    got: list[bytes] = []
+    with zenoh.open(make_config(listen=[loopback_endpoint(tcp_port)])) as robot:
+        robot.declare_subscriber(keys.correction, lambda s: got.append(s.payload.to_bytes()))
+        proc = subprocess.Popen(
+            [*MRMC, "teleop", "--device", "scripted", "--script", "sine", "--prefix", "mrmctest",
+             "--robot", f"cli{tcp_port}", "--connect", loopback_endpoint(tcp_port), "--json"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env(), cwd=ROOT)
+        try:
+            deadline = time.monotonic() + 20
+            while len(got) < 200 and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.05)
+            assert len(got) >= 200, proc.stderr.read() if proc.poll() is not None else "no samples"
+            t0 = time.monotonic()
+            proc.send_signal(signum)
+            out, err = proc.communicate(timeout=5)
+            exit_s = time.monotonic() - t0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert exit_s < 2.0, exit_s
+    assert proc.returncode == 0, err
+    lines = [line for line in out.splitlines() if line.strip()]
+    assert len(lines) == 1  # exactly one JSON object on stdout
+    result = json.loads(lines[0])
+    assert result["device"] == "scripted" and result["profile"] == "scripted_joint"
+    for key in ("sent", "late", "device_errors", "disconnected_ticks"):
+        assert isinstance(result[key], int)
+    assert result["sent"] >= 200
+    last = decode_correction(got[-1])
+    assert not last.deadman  # released on the way out
+
+
+def test_bad_profile_fails_with_file_and_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('space = "joint"\nscale = 2\n')
+    proc = subprocess.run([*MRMC, "teleop", "--device", "scripted", "--profile", str(bad), "--seconds", "1"],
+                          capture_output=True, text=True, env=run_env(), cwd=ROOT, timeout=30)
+    assert proc.returncode == 2
+    assert str(bad) in proc.stderr and "scale" in proc.stderr and "allowed" in proc.stderr
+
+
+def test_missing_wiimote_fails_clearly():
+    proc = subprocess.run([*MRMC, "teleop", "--device", "wiimote", "--seconds", "1"],
+                          capture_output=True, text=True, env=run_env(), cwd=ROOT, timeout=30)
+    assert proc.returncode == 1
+    assert "Nintendo Wii Remote" in proc.stderr
