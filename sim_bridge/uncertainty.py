@@ -89,8 +89,8 @@ DEFAULT_UNCERTAINTY = UncertaintyConfig(
     floor_friction_std=0.1,
     carpet_amplitude_m=0.003,
     carpet_wavelength_m=0.3,
-    push_mean_interval_s=10.0,
-    push_impulse_ns=0.4,
+    push_mean_interval_s=4.0,
+    push_impulse_ns=1.4,
 )
 
 UNCERTAINTY_LEVELS: dict[str, UncertaintyConfig] = {

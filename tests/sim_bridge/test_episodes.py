@@ -1,0 +1,71 @@
+import json
+
+import numpy as np
+
+from robot_side.endpoint import SensorFrame
+from sim_bridge.episodes import PlaybackController, WalkController, engine_stand_pose_rad, run_episode, summarize
+from sim_bridge.walk_engine.engine import EngineParams, ZmpWalkEngine
+from tools.cli import main as mrmc
+
+
+def test_engine_walks_forward_without_falling_when_uncertainty_is_off():
+    result = run_episode(ZmpWalkEngine(EngineParams()), seed=0, uncertainty="none", max_seconds=8.0)
+    assert not result.fell
+    assert result.time_s == 8.0
+    # About 7 s of walking at the planned ~9.6 cm/s.
+    assert result.distance_m > 0.4
+
+
+class _FrameSpy:
+    """A controller that stands still and keeps what it was given."""
+
+    def __init__(self) -> None:
+        self.pose = engine_stand_pose_rad()
+        self.seen: list[object] = []
+
+    def command(self, frame: SensorFrame, tick: int) -> np.ndarray:
+        self.seen.append(frame)
+        return self.pose
+
+
+def test_controllers_get_sensor_frames_only_and_standing_still_goes_nowhere():
+    spy = _FrameSpy()
+    assert isinstance(spy, WalkController)
+    result = run_episode(spy, seed=1, uncertainty="none", max_seconds=1.0)
+    assert len(spy.seen) == 50 and all(type(f) is SensorFrame for f in spy.seen)
+    assert not result.fell and abs(result.distance_m) < 0.02
+
+
+def test_walk_run_json_shape(capsys):
+    rc = mrmc(["walk", "run", "--controller", "openloop", "--runs", "2", "--seed", "5",
+               "--max-seconds", "1.5", "--uncertainty", "default", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"runs", "mean_distance_m", "max_distance_m", "fall_fraction"}
+    assert [r["seed"] for r in out["runs"]] == [5, 6]
+    for r in out["runs"]:
+        assert set(r) == {"seed", "distance_m", "fell", "time_s"}
+        assert isinstance(r["fell"], bool) and isinstance(r["distance_m"], float)
+        assert 0 < r["time_s"] <= 1.5
+    assert out["max_distance_m"] >= out["mean_distance_m"]
+    assert 0.0 <= out["fall_fraction"] <= 1.0
+
+
+def test_summary_of_known_results():
+    from sim_bridge.episodes import EpisodeResult
+
+    s = summarize([EpisodeResult(0, 1.0, True, 10.0), EpisodeResult(1, 3.0, False, 60.0)])
+    assert s["mean_distance_m"] == 2.0 and s["max_distance_m"] == 3.0 and s["fall_fraction"] == 0.5
+
+
+def test_playback_controller_blends_in_then_loops_the_cycle():
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    cycle = load_cycle(default_cycle_path())
+    start = engine_stand_pose_rad()
+    ctrl = PlaybackController(cycle, start_posture_rad=start, blend_ticks=10)
+    out = [ctrl.command(None, k) for k in range(10 + 2 * cycle.length)]  # type: ignore[arg-type]
+    np.testing.assert_allclose(out[9], cycle.commands_rad[0])
+    np.testing.assert_allclose(out[10 : 10 + cycle.length], cycle.commands_rad)
+    np.testing.assert_allclose(out[10 + cycle.length], cycle.commands_rad[0])
+    assert np.abs(out[0] - start).max() < np.abs(cycle.commands_rad[0] - start).max()

@@ -1,0 +1,57 @@
+import numpy as np
+
+from robot_side.walk.cycle import MODEL_SENSOR_NAMES, default_cycle_path, load_cycle
+from sim_bridge.walk_capture import CaptureConfig, capture_cycle
+
+
+def test_capture_is_deterministic_and_round_trips(tmp_path):
+    config = CaptureConfig(walks=1, seed=11, seconds=5.0, skip_cycles=1, uncertainty="default")
+    a = capture_cycle(config, command_line="test")
+    b = capture_cycle(config, command_line="test")
+    assert a.length == 52
+    np.testing.assert_array_equal(a.commands_rad, b.commands_rad)
+    np.testing.assert_array_equal(a.sensor_mean, b.sensor_mean)
+    path = a.save(tmp_path / "c.npz")
+    back = load_cycle(path)
+    np.testing.assert_array_equal(back.commands_rad, a.commands_rad)
+    np.testing.assert_array_equal(back.sensor_mean, a.sensor_mean)
+    np.testing.assert_array_equal(back.sensor_std, a.sensor_std)
+    assert back.provenance == a.provenance
+    assert back.provenance["seeds_used"] == [11] and back.provenance["cycles_used"] == 2
+    # Upright: the accelerometer's z axis reads about -g and its std is positive (noise on).
+    z = MODEL_SENSOR_NAMES.index("AccelerometerZ")
+    assert -11.0 < back.sensor_mean[:, z].mean() < -8.5
+    assert np.all(back.sensor_std[:, z] > 0)
+
+
+def test_shipped_cycle_records_how_it_was_made():
+    cycle = load_cycle(default_cycle_path())
+    assert 48 <= cycle.length <= 56
+    prov = cycle.provenance
+    assert prov["made_by"] == "mrmc walk capture"
+    assert prov["command"].startswith("mrmc walk capture")
+    for key in ("engine_params", "seed", "walks_used", "cycles_used", "seeds_used"):
+        assert key in prov
+    assert prov["walks_used"] == len(prov["seeds_used"]) >= 1
+
+
+def test_shipped_cycle_is_reproducible_from_its_provenance():
+    import json
+
+    from sim_bridge.uncertainty import resolve_uncertainty
+    from sim_bridge.walk_engine.engine import EngineParams
+
+    shipped = load_cycle(default_cycle_path())
+    prov = shipped.provenance
+    params = EngineParams().with_feedback(True)
+    # A changed engine or uncertainty default means the shipped file must be captured again
+    # with the command in its provenance.
+    assert prov["engine_params"] == json.loads(json.dumps(params.as_dict())), prov["command"]
+    assert prov["uncertainty_config"] == resolve_uncertainty(prov["uncertainty"]).to_dict(), prov["command"]
+    config = CaptureConfig(walks=prov["walks_requested"], seed=prov["seed"], seconds=prov["seconds_per_walk"],
+                           skip_cycles=prov["skip_cycles"], uncertainty=prov["uncertainty"])
+    again = capture_cycle(config, params, command_line=prov["command"])
+    np.testing.assert_array_equal(again.commands_rad, shipped.commands_rad)
+    np.testing.assert_array_equal(again.sensor_mean, shipped.sensor_mean)
+    np.testing.assert_array_equal(again.sensor_std, shipped.sensor_std)
+    assert again.provenance == prov
