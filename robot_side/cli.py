@@ -1,0 +1,91 @@
+"""``mrmc robot``: the robot-side 50 Hz daemon.
+
+    mrmc robot --endpoint standin|sim [--config FILE] [--seconds T] [--record OUT.rrd]
+               [--spawn] [--connect URL] [--listen ENDPOINT] [--json]
+
+SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
+recording are released before it exits. With ``--json`` the session summary is the one
+JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import signal
+import sys
+import threading
+
+from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
+from robot_side.endpoints import ENDPOINTS, scheme_of
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({', '.join(ENDPOINTS)})")
+    parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
+    parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
+    parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
+    parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
+    parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
+                        help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
+    parser.add_argument("--policy", metavar="POLICY.npz",
+                        help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
+    parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
+
+
+def main(args: argparse.Namespace) -> int:
+    from robot_side.daemon import RobotDaemon
+
+    try:
+        config = load_config(args.config)
+        if args.endpoint:
+            endpoint = dataclasses.replace(config.endpoint, url=args.endpoint)
+            # Options in the config belong to the configured endpoint class; a different one starts clean.
+            if scheme_of(endpoint.url) != scheme_of(config.endpoint.url):
+                endpoint = EndpointConfig(url=args.endpoint)
+            if scheme_of(endpoint.url) not in ENDPOINTS:
+                raise ConfigError(f"--endpoint {args.endpoint!r}: allowed values are {', '.join(ENDPOINTS)}")
+            config = dataclasses.replace(config, endpoint=endpoint)
+        if args.listen:
+            config = dataclasses.replace(
+                config, zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, tuple(args.listen), config.zenoh.connect)
+            )
+        if args.seconds is not None and not args.seconds > 0:
+            raise ConfigError(f"--seconds {args.seconds}: must be > 0")
+        # Build (not yet enter) the daemon here so a bad config or policy file exits 2 before anything starts.
+        daemon = RobotDaemon(config, record_path=args.record, spawn=args.spawn, connect_url=args.connect,
+                             policy_path=args.policy)
+    except (ConfigError, ValueError) as exc:  # PolicyFileError and CycleFileError are ValueErrors
+        print(f"mrmc robot: {exc}", file=sys.stderr)
+        return 2
+
+    stop = threading.Event()
+
+    def _stop(signum: int, _frame: object) -> None:
+        log.info("%s: stopping after this tick", signal.Signals(signum).name)
+        stop.set()
+
+    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
+        with daemon:
+            summary = daemon.run(seconds=args.seconds, stop_event=stop)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    result = summary.to_json()
+    log.info(
+        "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",
+        summary.ticks, summary.overruns, summary.corrected_ticks, summary.rejected,
+        "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
+        f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
+    )
+    if args.json:
+        print(json.dumps(result))
+    # 3: the robot went away (the summary says why); scripts can tell it from a full run.
+    return 3 if summary.endpoint_error else 0

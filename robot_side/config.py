@@ -1,0 +1,290 @@
+"""The robot daemon's configuration: frozen dataclasses loaded from TOML and validated on load.
+
+Every error names the file, the ``[section] key`` and what is allowed; unknown sections and
+keys are errors too (a typo must not silently fall back to a default). The defaults are
+``configs/default.toml`` beside this file; a user file may set any subset of keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be used; the message names the file, key and allowed values."""
+
+
+def _rng(lo: float | None, hi: float | None, help_text: str) -> dict[str, Any]:
+    return {"range": (lo, hi), "help": help_text}
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The control loop.
+
+    Attributes:
+        rate_hz: control rate; the Nao's sensors and actuators update at 50 Hz.
+        spin_s: how long before each deadline the pacer stops sleeping and spins.
+    """
+
+    rate_hz: float = field(default=50.0, metadata=_rng(1.0, 1000.0, "control rate, Hz"))
+    spin_s: float = field(default=0.0005, metadata=_rng(0.0, 0.01, "busy-spin before each deadline, s"))
+
+
+@dataclass(frozen=True)
+class EndpointConfig:
+    """Which robot to drive.
+
+    Attributes:
+        url: a scheme from ``robot_side.endpoints.ENDPOINTS`` ("sim", "standin"), optionally
+            with "://host:port" for endpoints that take one.
+        options: keyword arguments for the endpoint class (the TOML table [endpoint.options]).
+    """
+
+    url: str = field(default="sim", metadata={"choices": tuple(ENDPOINTS), "help": "endpoint URL"})
+    options: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True)
+class IntakeConfig:
+    """The correction intake.
+
+    Attributes:
+        staleness_timeout_ms: past this age (robot's monotonic clock, at receipt) the
+            correction is zero and the teacher is not intervening.
+        require_deadman: a correction counts only while the teacher holds the deadman.
+        queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
+            the oldest are dropped beyond it, and the drop shows up as sequence gaps.
+    """
+
+    staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
+    require_deadman: bool = True
+    queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    """How received corrections become joint deltas.
+
+    Attributes:
+        space: "joint" (thesis 4.3.2: hip roll/pitch, ankles compensate) or "task" (4.3.3:
+            feet offsets through leg FK/IK); the teacher's samples must say the same space.
+        apply_every_m_ticks: m of fig. 4.15, 1 <= m <= T (the walk cycle's length).
+        gain: a robot-side factor on the received values (the teacher's gamma is already
+            applied by teleop; keep 1.0 unless the robot needs a gentler correction).
+        max_abs_rad: joint space: received values are clipped to +- this before they are applied.
+        max_abs_m: task space: received feet offsets are clipped to +- this.
+    """
+
+    space: str = field(default="joint", metadata={"choices": ("joint", "task"), "help": "correction space"})
+    apply_every_m_ticks: int = field(default=1, metadata=_rng(1, 100000, "ticks"))
+    gain: float = field(default=1.0, metadata=_rng(0.0, 10.0, "factor"))
+    max_abs_rad: float = field(default=0.5, metadata=_rng(0.0, 2.0, "rad"))
+    max_abs_m: float = field(default=0.05, metadata=_rng(0.0, 0.2, "m"))
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits between the controller and the robot.
+
+    Attributes:
+        max_joint_speed_radps: cap on any joint's commanded speed (each joint's own
+            maximum from the joint table caps it further).
+        fall_angle_rad: torso roll or pitch beyond this counts toward a fall.
+        fall_debounce_ticks: ticks in a row beyond the angle before the fall is declared.
+    """
+
+    max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
+    fall_angle_rad: float = field(default=0.7, metadata=_rng(0.05, 1.57, "rad"))
+    fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """The walk's model.
+
+    Attributes:
+        cycle: "default" (the shipped cycle; a synthetic standing sway if it is absent),
+            "standing" (the synthetic sway), or a path to a cycle .npz (relative to the
+            config file).
+    """
+
+    cycle: str = field(default="default", metadata={"help": "default | standing | PATH"})
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    """The daemon's Zenoh session (peer, loopback by default, no multicast scouting).
+
+    Attributes:
+        prefix: key-expression prefix.
+        robot: the robot's name in key expressions.
+        listen: endpoints the daemon listens on (teleop connects here).
+        connect: endpoints the daemon connects to.
+    """
+
+    prefix: str = DEFAULT_PREFIX
+    robot: str = DEFAULT_ROBOT
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    """Rerun logging.
+
+    Attributes:
+        application_id: the Rerun application id of the recording.
+        flush_tick_s: the recording's batcher flushes at least this often; longer makes fewer,
+            larger chunks (the .rrd footer grows with the number of chunks).
+        flush_num_bytes: ... or when this many bytes are pending.
+        write_footer: write the .rrd footer (a chunk manifest kept in RAM until the end; turn
+            off for sessions of many hours).
+        teacher_samples: also log the raw 1 kHz teacher samples.
+        batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
+            costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
+            one is sent per tick). A live viewer sees data this many periods late.
+    """
+
+    application_id: str = "mrmc"
+    flush_tick_s: float = field(default=1.0, metadata=_rng(0.01, 60.0, "s"))
+    flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
+    write_footer: bool = True
+    teacher_samples: bool = True
+    batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    """Everything the robot daemon is built from; ``source`` names the file(s) it came from."""
+
+    loop: LoopConfig = LoopConfig()
+    endpoint: EndpointConfig = EndpointConfig()
+    intake: IntakeConfig = IntakeConfig()
+    correction: CorrectionConfig = CorrectionConfig()
+    safety: SafetyConfig = SafetyConfig()
+    walk: WalkConfig = WalkConfig()
+    zenoh: ZenohConfig = ZenohConfig()
+    log: LogConfig = LogConfig()
+    source: str = "<defaults>"
+
+
+_SECTION_TYPES: dict[str, type] = {
+    "loop": LoopConfig, "endpoint": EndpointConfig, "intake": IntakeConfig,
+    "correction": CorrectionConfig, "safety": SafetyConfig, "walk": WalkConfig,
+    "zenoh": ZenohConfig, "log": LogConfig,
+}
+
+
+def default_config_path() -> Path:
+    return Path(__file__).with_name("configs") / "default.toml"
+
+
+def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any:
+    where = f"{source}: [{section}] {f.name}"
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+    if f.name == "options":
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table, got {value!r}")
+        return MappingProxyType(dict(value))
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: must be true or false")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where} = {value!r}: must be a list of strings")
+        return tuple(value)
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} = {value!r}: must be an integer")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} = {value!r}: must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: must be finite")
+    elif isinstance(default, str):
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
+    lo, hi = f.metadata.get("range", (None, None))
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(f"{where} = {value!r}: allowed range is {lo} .. {hi} ({f.metadata.get('help', '')})")
+    choices = f.metadata.get("choices")
+    if choices is not None:
+        probe = scheme_of(value) if f.name == "url" else value
+        if probe not in choices:
+            raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(choices)}")
+    return value
+
+
+def _build_section(source: str, section: str, cls: type, table: Any, base: Any) -> Any:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{source}: [{section}] unknown key {unknown[0]!r}; allowed keys: {', '.join(fields)}"
+        )
+    changes = {name: _convert(source, section, fields[name], value) for name, value in table.items()}
+    return dataclasses.replace(base, **changes)
+
+
+def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig | None = None) -> DaemonConfig:
+    """Validate a parsed TOML document on top of ``base`` (the built-in defaults if None)."""
+    config = base or DaemonConfig()
+    unknown = sorted(set(data) - set(_SECTION_TYPES))
+    if unknown:
+        raise ConfigError(f"{source}: unknown section [{unknown[0]}]; allowed: {', '.join(_SECTION_TYPES)}")
+    sections = {
+        name: _build_section(source, name, cls, data[name], getattr(config, name))
+        for name, cls in _SECTION_TYPES.items()
+        if name in data
+    }
+    result = dataclasses.replace(config, **sections, source=source)
+    _check_cross(result)
+    return result
+
+
+def _check_cross(config: DaemonConfig) -> None:
+    period_ms = 1000.0 / config.loop.rate_hz
+    if config.intake.staleness_timeout_ms < period_ms:
+        raise ConfigError(
+            f"{config.source}: [intake] staleness_timeout_ms = {config.intake.staleness_timeout_ms}: "
+            f"must be at least one control period ({period_ms:.1f} ms at [loop] rate_hz = {config.loop.rate_hz})"
+        )
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+
+
+def load_config(path: str | Path | None = None) -> DaemonConfig:
+    """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file."""
+    default_path = default_config_path()
+    config = config_from_dict(_read_toml(default_path), source=str(default_path))
+    if path is None:
+        return config
+    path = Path(path)
+    config = config_from_dict(_read_toml(path), source=str(path), base=config)
+    cycle = config.walk.cycle
+    if cycle not in ("default", "standing") and not Path(cycle).is_absolute():
+        config = dataclasses.replace(config, walk=WalkConfig(cycle=str((path.parent / cycle).resolve())))
+    return config

@@ -1,0 +1,466 @@
+"""The robot-side 50 Hz daemon: endpoint + model + correction + intake + safety + logger.
+
+One tick (thesis fig. 4.15, with a teacher in the loop):
+
+    read sensors -> smooth (running mean, 5) -> intake reading -> model action wc(t)
+    -> + the teacher's correction if intervening and tick % m == 0 (joint space, eqs. 4.1/4.2,
+         or task space, eqs. 4.3-4.8, per [correction] space); with --policy and no teacher,
+         + the correction policy's answer through its gate (autonomous M+C)
+    -> safety (limits, joint speed; after a fall: hold the crouch) -> command the joints
+    -> step the simulator (SteppedEndpoint) -> log the frame -> broadcast RobotState
+    -> t <- t + 1 mod T (not after a fall) -> wait for the next deadline
+
+:func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
+wraps it for ``mrmc robot``. The endpoint, the Zenoh session and the recording are released
+in ``finally`` whatever happens.
+"""
+
+from __future__ import annotations
+
+import collections
+import gc
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_side import wire
+from robot_side.config import ConfigError, DaemonConfig
+from robot_side.endpoint import EndpointError, GroundTruthSource, RobotEndpoint, SensorFrame, SteppedEndpoint
+from robot_side.endpoints import create_endpoint, load_class
+from robot_side.intake import CorrectionIntake, IntakeReading
+from robot_side.logger import TickFrame, TickLogger
+from robot_side.pacing import RatePacer
+from robot_side.safety import CommandLimiter, FallDetector, safe_posture
+from robot_side.smoothing import RunningMean
+from robot_side.transport import Keys, make_config
+from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle, default_cycle_path, load_cycle
+from robot_side.walk.playback import OpenLoopPlayback
+
+log = logging.getLogger(__name__)
+
+SMOOTHING_WINDOW = 5
+
+# [correction] space -> (the mapping class, "module:NAME" of its signal names, wire space).
+# Lazy, so the joint-space daemon never imports the task-space FK/IK.
+CORRECTION_SPACES: dict[str, tuple[str, str, wire.CorrectionSpace]] = {
+    "joint": ("robot_side.walk.joint_space:JointSpaceCorrection", "robot_side.walk.joint_space:SIGNAL_NAMES",
+              wire.CorrectionSpace.JOINT),
+    "task": ("robot_side.walk.task_space:TaskSpaceCorrection", "robot_side.walk.task_space:TASK_SIGNAL_NAMES",
+             wire.CorrectionSpace.TASK),
+}
+
+
+def model_sensor_vector(frame: SensorFrame) -> np.ndarray:
+    """The (7,) MODEL_SENSOR_NAMES values of a frame: AccX/Y/Z, GyroX/Y, AngleX/Y."""
+    return np.concatenate([
+        np.asarray(frame.accelerometer_mps2, dtype=float),
+        np.asarray(frame.gyroscope_radps, dtype=float)[:2],
+        np.asarray(frame.torso_angle_rad, dtype=float),
+    ])
+
+
+def resolve_cycle(config: DaemonConfig) -> WalkCycle:
+    """The walk cycle ``[walk] cycle`` names (see :class:`robot_side.config.WalkConfig`)."""
+    from robot_side.standin_endpoint import standing_cycle
+
+    name = config.walk.cycle
+    if name == "standing":
+        return standing_cycle(period_s=1.0 / config.loop.rate_hz)
+    if name == "default":
+        path = default_cycle_path()
+        if not path.exists():
+            log.warning("no shipped walk cycle at %s yet; using the synthetic standing sway", path)
+            return standing_cycle(period_s=1.0 / config.loop.rate_hz)
+        return load_cycle(path)
+    return load_cycle(Path(name))
+
+
+@dataclass(frozen=True)
+class TickTimings:
+    """Per-tick timing a benchmark reads (ms). ``period_error_ms[k]`` is tick k's start minus
+    its nominal start relative to tick k-1 (NaN for tick 0); ``sample_age_ms`` is the
+    newest correction sample's age on the robot's clock at the tick (NaN before the first)."""
+
+    period_ms: np.ndarray
+    period_error_ms: np.ndarray
+    tick_work_ms: np.ndarray
+    logging_ms: np.ndarray
+    sample_age_ms: np.ndarray  # age of the newest correction sample at the tick (NaN: none yet)
+
+
+@dataclass(frozen=True)
+class DaemonSummary:
+    """What a daemon session did.
+
+    Attributes:
+        ticks: control ticks run.
+        overruns: ticks more than a whole period late (pacer re-anchored).
+        late: ticks whose deadline had passed (any amount).
+        corrected_ticks: ticks on which a teacher's correction was applied (intervening, due).
+        nonzero_corrected_ticks: of those, ticks with a non-zero correction.
+        intervening_ticks: ticks with the teacher intervening (deadman held, stream fresh).
+        rejected: correction messages rejected (all reasons).
+        rejected_by_reason: the same by reason.
+        intake: the intake's counters (accepted, gaps, reordered, ...).
+        distance_m: distance walked from the endpoint's ground truth, None without one.
+        fallen: whether a fall was detected; fell_at_tick: when.
+        endpoint_error: why the run stopped early if the endpoint was lost, else None.
+        autonomous_ticks: ticks on which the correction policy (``--policy``) changed the command.
+        clipped_ticks / speed_limited_ticks: ticks whose command safety clipped to the joint
+            limits / slowed to the joint speed limit.
+        duration_s: wall time of the tick loop.
+        rrd: the recording written, if any.
+        endpoint: the endpoint URL.
+        timings: per-tick timing record.
+    """
+
+    ticks: int
+    overruns: int
+    late: int
+    corrected_ticks: int
+    nonzero_corrected_ticks: int
+    intervening_ticks: int
+    rejected: int
+    rejected_by_reason: dict[str, int]
+    intake: dict[str, Any]
+    distance_m: float | None
+    fallen: bool
+    fell_at_tick: int | None
+    endpoint_error: str | None
+    autonomous_ticks: int
+    clipped_ticks: int
+    speed_limited_ticks: int
+    duration_s: float
+    rrd: str | None
+    endpoint: str
+    timings: TickTimings = field(repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        def pct(a: np.ndarray) -> dict[str, float | None]:
+            a = a[np.isfinite(a)]
+            if a.size == 0:
+                return {"p50": None, "p99": None, "max": None}
+            return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+        return {
+            "ticks": self.ticks, "overruns": self.overruns, "late": self.late,
+            "corrected_ticks": self.corrected_ticks, "nonzero_corrected_ticks": self.nonzero_corrected_ticks,
+            "intervening_ticks": self.intervening_ticks, "rejected": self.rejected,
+            "rejected_by_reason": dict(self.rejected_by_reason), "intake": dict(self.intake),
+            "distance_m": self.distance_m, "fallen": self.fallen, "fell_at_tick": self.fell_at_tick,
+            "endpoint_error": self.endpoint_error, "autonomous_ticks": self.autonomous_ticks,
+            "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
+            "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
+            "period_error_ms": pct(np.abs(self.timings.period_error_ms)),
+            "tick_work_ms": pct(self.timings.tick_work_ms),
+            "logging_ms": pct(self.timings.logging_ms),
+            "sample_age_ms": pct(self.timings.sample_age_ms),
+        }
+
+
+class RobotDaemon:
+    """The tick loop's state; enter it (opens endpoint, session, recording), then :meth:`run`."""
+
+    def __init__(
+        self,
+        config: DaemonConfig,
+        *,
+        record_path: str | Path | None = None,
+        spawn: bool = False,
+        connect_url: str | None = None,
+        endpoint: RobotEndpoint | None = None,
+        session: Any = None,
+        policy_path: str | Path | None = None,
+    ) -> None:
+        if config.correction.space not in CORRECTION_SPACES:
+            raise ConfigError(f"{config.source}: [correction] space = {config.correction.space!r}: "
+                              f"allowed values are {', '.join(CORRECTION_SPACES)}")
+        self.config = config
+        self.record_path = Path(record_path) if record_path is not None else None
+        self._spawn = spawn
+        self._connect_url = connect_url
+        self._endpoint_given = endpoint
+        self._session_given = session
+        self.cycle = resolve_cycle(config)
+        # Autonomous M+C (thesis figs. 4.15/4.16): a correction policy the daemon asks when no
+        # teacher is intervening; a teacher who intervenes overrides it.
+        self.autonomous: Any = None
+        if policy_path is not None:
+            from robot_side.walk.controller import load_applier
+
+            self.autonomous = load_applier(policy_path, self.cycle)
+        mapping_spec, names_spec, wire_space = CORRECTION_SPACES[config.correction.space]
+        self.signal_names: tuple[str, ...] = load_class(names_spec)
+        self.correction_bound = (config.correction.max_abs_rad if config.correction.space == "joint"
+                                 else config.correction.max_abs_m)
+        m = config.correction.apply_every_m_ticks
+        if m > self.cycle.length:
+            raise ConfigError(
+                f"{config.source}: [correction] apply_every_m_ticks = {m}: allowed range is 1 .. "
+                f"{self.cycle.length} (T, the walk cycle's length)"
+            )
+        self.period_s = 1.0 / config.loop.rate_hz
+        if abs(self.cycle.period_s - self.period_s) > 1e-6:
+            log.warning("walk cycle captured at %.3f s per tick, loop runs at %.3f s: playback speed differs",
+                        self.cycle.period_s, self.period_s)
+        self.keys = Keys(config.zenoh.prefix, config.zenoh.robot)
+        self.playback = OpenLoopPlayback(self.cycle)
+        self.correction = load_class(mapping_spec)(apply_every_m_ticks=m, cycle_length=self.cycle.length)
+        self.intake = CorrectionIntake(
+            channels=len(self.signal_names), space=wire_space,
+            staleness_timeout_ms=config.intake.staleness_timeout_ms,
+            require_deadman=config.intake.require_deadman, queue_capacity=config.intake.queue_capacity,
+        )
+        self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
+        self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
+        self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
+        self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
+        self._safe_posture = safe_posture()
+        self.endpoint: Any = None
+        self.session: Any = None
+        self.logger: TickLogger | None = None
+        self._state_pub: Any = None
+        self._entered: list[Any] = []
+        self._stepped = False
+        self._previous_command: np.ndarray | None = None
+        self.tick_index = 0
+        self.corrected_ticks = 0
+        self.nonzero_corrected_ticks = 0
+        self.intervening_ticks = 0
+        self.autonomous_ticks = 0
+        self.endpoint_error: str | None = None
+        self._last_logging_ms = 0.0
+        self._timing: list[tuple[float, float, float, float, float]] = []
+        self.last_reading: IntakeReading | None = None
+        # Teacher commands (correct / elaborate) are kept for the task domains; the walk ignores them.
+        self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
+
+    # -- lifetime -----------------------------------------------------------------------
+    def __enter__(self) -> "RobotDaemon":
+        try:
+            if self._session_given is None:
+                import zenoh
+
+                self.session = zenoh.open(
+                    make_config(listen=list(self.config.zenoh.listen), connect=list(self.config.zenoh.connect))
+                )
+                self._entered.append(self.session.close)
+            else:
+                self.session = self._session_given
+            self.intake.subscribe(self.session, self.keys)
+            self._entered.append(self.intake.close)
+            self._state_pub = self.session.declare_publisher(self.keys.state)
+            self._entered.append(self._state_pub.undeclare)
+            self.logger = TickLogger(
+                self.config.log, record_path=self.record_path, spawn=self._spawn,
+                connect_url=self._connect_url, channel_names=self.signal_names,
+            )
+            self._entered.append(self.logger.close)
+            ep = self._endpoint_given or create_endpoint(self.config.endpoint.url, dict(self.config.endpoint.options))
+            self.endpoint = ep.__enter__()
+            self._entered.append(lambda: ep.__exit__(None, None, None))
+            self._stepped = isinstance(self.endpoint, SteppedEndpoint)
+            if abs(float(self.endpoint.period_s) - self.period_s) > 1e-6:
+                log.warning("endpoint expects %.3f s per tick, the loop runs at %.3f s",
+                            self.endpoint.period_s, self.period_s)
+        except BaseException:
+            self._release()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._release()
+
+    def _release(self) -> None:
+        # Release in reverse order: the endpoint first (motors), the session last.
+        errors = []
+        while self._entered:
+            closer = self._entered.pop()
+            try:
+                closer()
+            except Exception as exc:  # noqa: BLE001 - keep releasing the rest; report once below
+                errors.append(exc)
+        for exc in errors:
+            log.error("while releasing the daemon: %s", exc)
+
+    # -- one tick -----------------------------------------------------------------------
+    def tick(self) -> None:
+        t_start_ns = time.perf_counter_ns()
+        k = self.tick_index
+        ep = self.endpoint
+        frame = ep.read_sensors()
+        raw = model_sensor_vector(frame)
+        smoothed = self.smoother.update(raw)
+        reading = self.intake.poll()
+        self.last_reading = reading
+        self.teacher_commands.extend(reading.commands)
+        fallen = self.fall.update(frame.torso_angle_rad, k)
+        phase = self.playback.phase
+        measured = np.asarray(frame.joint_positions_rad, dtype=float)
+        if self._previous_command is None:
+            self._previous_command = measured.copy()
+        cc = self.config.correction
+        scaled = None
+        if reading.values is not None:
+            bound = self.correction_bound
+            scaled = np.clip(np.asarray(reading.values, dtype=float) * cc.gain, -bound, bound)
+        by_teacher = False
+        if fallen:
+            model_action = self._safe_posture.copy()
+            command, applied_signals, deltas = model_action, np.zeros(len(self.signal_names)), np.zeros(model_action.shape)
+            applied = False
+        else:
+            model_action = self.playback.command()
+            signals = scaled if reading.intervening else None
+            if self.autonomous is not None and signals is None:
+                step = self.autonomous.apply(model_action, smoothed, phase=phase, tick=k)
+                command, applied_signals, deltas, applied = (
+                    step.command, step.applied_signals, step.joint_deltas, step.applied)
+                self.autonomous_ticks += int(applied)
+            else:
+                command, applied_signals, deltas = self.correction.apply(model_action, signals, k)
+                applied = by_teacher = signals is not None and self.correction.due(k)
+        command = self.limiter.limit(command, self._previous_command)
+        self._previous_command = command
+        ep.command_joints(command)
+        if self._stepped:
+            ep.step_tick()
+        if reading.intervening:
+            self.intervening_ticks += 1
+        if applied and by_teacher:
+            self.corrected_ticks += 1
+            if np.any(applied_signals != 0.0):
+                self.nonzero_corrected_ticks += 1
+        t_log_ns = time.perf_counter_ns()
+        work_ms = (t_log_ns - t_start_ns) / 1e6
+        first = self.pacer.ticks == 0
+        period_ms = float("nan") if first else self.pacer.last_period_s * 1e3
+        period_error_ms = float("nan") if first else self.pacer.last_period_error_s * 1e3
+        if self.logger is not None and self.logger.enabled:
+            c = reading.counters
+            self.logger.log_frame(TickFrame(
+                tick=k, t_mono_ns=reading.t_mono_ns, period_ms=period_ms, period_error_ms=period_error_ms,
+                tick_work_ms=work_ms, logging_ms=self._last_logging_ms, walk_phase=phase,
+                sensors_raw=raw, sensors_smoothed=smoothed,
+                sensor_mean=self.cycle.sensor_mean[phase], sensor_std=self.cycle.sensor_std[phase],
+                model_action=model_action, command=command, measured_joints=measured,
+                received_values=None if reading.values is None else np.asarray(reading.values, dtype=float),
+                scaled_values=scaled, applied_correction=applied_signals, joint_deltas=deltas,
+                received=reading.received, fresh=reading.fresh, deadman=reading.deadman,
+                intervening=reading.intervening, applied=applied, fallen=fallen,
+                counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
+                sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
+            ))
+            self.logger.log_teacher(reading.batch, k)
+        logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
+        self._last_logging_ms = logging_ms
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening, fallen)
+        age = reading.sample_age_ms
+        self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
+        if not fallen:
+            self.playback.advance()
+        self.tick_index += 1
+
+    def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
+                       intervening: bool, fallen: bool) -> None:
+        if self._state_pub is None:
+            return
+        state = wire.RobotState(
+            sequence=k, t_send_mono_ns=time.monotonic_ns(), tick=k, walk_phase=phase, resolution=0,
+            action_code=0, intervening=intervening, fallen=fallen,
+            sensors=tuple(float(v) for v in np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS)),
+            action=tuple(float(v) for v in action),
+        )
+        self._state_pub.put(wire.encode_state(state))
+
+    def run(self, *, seconds: float | None = None, stop_event: threading.Event | None = None) -> DaemonSummary:
+        """Tick until ``seconds`` of ticks (rate * seconds ticks) ran or ``stop_event`` is set."""
+        if self.endpoint is None:
+            raise RuntimeError("RobotDaemon.run() needs the daemon entered ('with RobotDaemon(...) as d')")
+        max_ticks = None if seconds is None else max(1, int(round(seconds * self.config.loop.rate_hz)))
+        if self.fall.fallen:
+            log.warning("the robot has fallen; holding the safe posture")
+        # Everything built so far lives for the session: keep it out of the collector's full
+        # passes, which would otherwise walk it during ticks.
+        gc.collect()
+        gc.freeze()
+        t0 = time.perf_counter()
+        self.pacer.reset()
+        self.pacer.wait_next()  # anchor the schedule
+        fell_reported = False
+        while (max_ticks is None or self.tick_index < max_ticks) and not (stop_event and stop_event.is_set()):
+            try:
+                self.tick()
+            except EndpointError as exc:
+                # The robot went away: stop, keep what was logged, report it in the summary.
+                log.error("endpoint lost at tick %d: %s; stopping", self.tick_index, exc)
+                self.endpoint_error = str(exc)
+                break
+            if self.fall.fallen and not fell_reported:
+                fell_reported = True
+                log.warning("fall detected at tick %d: walking stopped, holding the crouch", self.fall.fell_at_tick)
+            self.pacer.wait_next()
+        return self.summary(duration_s=time.perf_counter() - t0)
+
+    def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
+        counters = self.intake.counters()
+        distance = None
+        if self.endpoint is not None and isinstance(self.endpoint, GroundTruthSource):
+            try:
+                distance = float(self.endpoint.ground_truth().distance_walked_m)
+            except EndpointError as exc:
+                log.error("no ground truth from the endpoint: %s", exc)
+        t = np.array(self._timing, dtype=float).reshape(-1, 5)
+        return DaemonSummary(
+            ticks=self.tick_index, overruns=self.pacer.overruns, late=self.pacer.late,
+            corrected_ticks=self.corrected_ticks, nonzero_corrected_ticks=self.nonzero_corrected_ticks,
+            intervening_ticks=self.intervening_ticks, rejected=counters.rejected_total,
+            rejected_by_reason=dict(counters.rejected), intake=counters.as_dict(), distance_m=distance,
+            fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.endpoint_error,
+            autonomous_ticks=self.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
+            speed_limited_ticks=self.limiter.speed_limited_ticks, duration_s=duration_s,
+            rrd=str(self.record_path) if self.record_path is not None else None,
+            endpoint=self.config.endpoint.url,
+            timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
+        )
+
+
+def run_daemon(
+    config: DaemonConfig,
+    *,
+    seconds: float | None = None,
+    record_path: str | Path | None = None,
+    stop_event: threading.Event | None = None,
+    spawn: bool = False,
+    connect_url: str | None = None,
+    endpoint: RobotEndpoint | None = None,
+    session: Any = None,
+    policy_path: str | Path | None = None,
+) -> DaemonSummary:
+    """Run the daemon in-process until ``seconds`` or ``stop_event``; everything is released on return.
+
+    Args:
+        config: the validated daemon config (``robot_side.config.load_config``).
+        seconds: run ``round(seconds * rate_hz)`` ticks; None runs until ``stop_event``.
+        record_path: write the session's .rrd here (None: no recording unless a viewer).
+        stop_event: set it (from another thread or a signal handler) to stop after the tick.
+        spawn: also stream to a newly spawned Rerun viewer.
+        connect_url: also stream to a viewer at this gRPC URL (rerun+http://host:port/proxy).
+        endpoint: an endpoint object to use instead of ``config.endpoint`` (not yet entered).
+        session: an open Zenoh session to use instead of opening one from ``config.zenoh``
+            (the caller keeps ownership and closes it).
+        policy_path: a correction policy file (``mrmc fit``): run autonomous M+C, the policy
+            correcting whenever no teacher intervenes.
+    """
+    with RobotDaemon(
+        config, record_path=record_path, spawn=spawn, connect_url=connect_url, endpoint=endpoint,
+        session=session, policy_path=policy_path,
+    ) as daemon:
+        summary = daemon.run(seconds=seconds, stop_event=stop_event)
+        # Distance is read while the endpoint is still entered.
+        return summary

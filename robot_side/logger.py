@@ -1,0 +1,318 @@
+"""One Rerun frame per control tick (DESIGN.md "data path"), plus the raw teacher stream.
+
+Entity paths (all ``Scalars``; series names are logged once, statically, with ``SeriesLines``):
+
+    robot/timing                [period_ms, period_error_ms, tick_work_ms, logging_ms]
+                                (logging_ms is the previous tick's: this one's is not over yet)
+    robot/walk/phase            [phase]
+    robot/sensors/raw           MODEL_SENSOR_NAMES (7)          as read this tick
+    robot/sensors/smoothed      MODEL_SENSOR_NAMES (7)          running mean, window 5
+    robot/sensors/band/<name>   [smoothed, mu, mu - sigma, mu + sigma] for AccelerometerX/Y, AngleX/Y
+    robot/action/model          (26) the model's command wc(t)
+    robot/action/command        (26) the final joint command after safety
+    robot/joints/measured       (26) the endpoint's measured joints
+    robot/correction/received   (C)  newest fresh sample as received -- ABSENT when there is none
+    robot/correction/scaled     (C)  the same after the robot-side gain and clip -- ABSENT likewise
+    robot/correction/applied    (4)  signals applied this tick (zeros when none), named as the
+                                     correction space's signals (joint: C_roll_left...; task: C_x_left...)
+    robot/correction/joint_deltas (26) the joint-space deltas applied this tick
+    robot/flags                 [received, fresh, deadman, intervening, applied, fallen, policy] as 0/1
+                                (applied: a correction changed the command; policy: it came from
+                                the autonomous correction policy, not the teacher)
+    robot/intake/counters       [accepted, rejected, gaps, reordered, duplicates] (totals)
+    robot/intake/sample_age_ms  [age] of the newest sample -- ABSENT until one arrived
+    teacher/samples             (n, C + 1) per tick via one send_columns: the C channel values
+                                as received, then deadman as 0/1; on "teacher_time" and "tick"
+    robot/session               static: start_mono_ns (the "time" origin), AnyValues
+
+Timelines: "tick" (sequence = tick index) and "time" (duration since the session's first
+tick on the monotonic clock); the teacher samples use "teacher_time" (receipt time, same
+origin). "No correction" (an absent row) and "correction = 0" (a row of zeros) stay apart.
+
+Cost: a Python ``rr.log`` call costs ~30 us and a ``send_columns`` 0.1-0.5 ms whatever its row
+count, so rows are buffered per entity and each entity is sent as one column chunk every
+``[log] batch_ticks`` ticks, the entities' turns spread round-robin over the ticks. Every
+tick still has its own row on the "tick" timeline; a live viewer sees the data
+``batch_ticks`` periods late. ``close()`` sends what is left.
+
+A recording is only created when it has a sink (a file, a spawned or a connected viewer):
+a sink-less ``RecordingStream`` buffers in RAM without bound.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_side.config import LogConfig
+from robot_side.intake import TeacherBatch
+from robot_side.nao_body import BODY_JOINT_NAMES
+from robot_side.walk.cycle import MODEL_SENSOR_NAMES
+from robot_side.walk.joint_space import SIGNAL_NAMES
+
+log = logging.getLogger(__name__)
+
+TIMING_SERIES = ("period_ms", "period_error_ms", "tick_work_ms", "logging_ms")
+FLAG_SERIES = ("received", "fresh", "deadman", "intervening", "applied", "fallen", "policy")
+COUNTER_SERIES = ("accepted", "rejected", "gaps", "reordered", "duplicates")
+BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
+BAND_SERIES = ("smoothed", "model mean", "mean - std", "mean + std")
+_FLUSH_TIMEOUT_S = 3.0
+_BAND_INDEX = tuple(MODEL_SENSOR_NAMES.index(s) for s in BAND_SENSORS)
+
+
+@dataclass(frozen=True)
+class TickFrame:
+    """Everything one tick logs (see the module docstring for where each goes)."""
+
+    tick: int
+    t_mono_ns: int
+    period_ms: float
+    period_error_ms: float
+    tick_work_ms: float
+    logging_ms: float
+    walk_phase: int
+    sensors_raw: np.ndarray
+    sensors_smoothed: np.ndarray
+    sensor_mean: np.ndarray
+    sensor_std: np.ndarray
+    model_action: np.ndarray
+    command: np.ndarray
+    measured_joints: np.ndarray
+    received_values: np.ndarray | None
+    scaled_values: np.ndarray | None
+    applied_correction: np.ndarray
+    joint_deltas: np.ndarray
+    received: bool
+    fresh: bool
+    deadman: bool
+    intervening: bool
+    applied: bool
+    fallen: bool
+    counters: tuple[int, int, int, int, int]
+    sample_age_ms: float | None
+    policy_applied: bool = False
+
+
+class _Column:
+    """One entity's rows waiting to be sent as a column chunk."""
+
+    __slots__ = ("path", "turn", "ticks", "t_ns", "rows")
+
+    def __init__(self, path: str, *, turn: int) -> None:
+        self.path = path
+        self.turn = turn
+        self.ticks: list[int] = []
+        self.t_ns: list[int] = []
+        self.rows: list[Any] = []
+
+    def clear(self) -> None:
+        self.ticks.clear()
+        self.t_ns.clear()
+        self.rows.clear()
+
+
+class TickLogger:
+    """Writes tick frames to an .rrd and/or a viewer; a no-op when it has no sink."""
+
+    def __init__(
+        self,
+        config: LogConfig,
+        *,
+        record_path: str | Path | None = None,
+        spawn: bool = False,
+        connect_url: str | None = None,
+        channel_names: tuple[str, ...] = SIGNAL_NAMES,
+        recording_name: str | None = None,
+    ) -> None:
+        self.config = config
+        self.record_path = Path(record_path) if record_path is not None else None
+        self.channel_names = channel_names
+        self.enabled = bool(record_path is not None or spawn or connect_url)
+        self._t0_ns: int | None = None
+        self.frames = 0
+        self.teacher_samples = 0
+        self._rec = None
+        self._batch_ticks = config.batch_ticks
+        self._columns: dict[str, _Column] = {}
+        self._teacher: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._teacher_turn = 0
+        if not self.enabled:
+            return
+        import rerun as rr
+
+        from robot_side.blueprint import default_blueprint
+
+        self._rr = rr
+        self._rec = rr.RecordingStream(
+            config.application_id,
+            batcher_config=rr.ChunkBatcherConfig(
+                flush_tick=config.flush_tick_s, flush_num_bytes=config.flush_num_bytes
+            ),
+        )
+        blueprint = default_blueprint()
+        sinks = []
+        if self.record_path is not None:
+            self.record_path.parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(str(self.record_path), write_footer=config.write_footer))
+        if spawn:
+            # Start a viewer without connecting the global recording, then add it as a sink.
+            rr.spawn(connect=False, port=9876)
+            sinks.append(rr.GrpcSink("rerun+http://127.0.0.1:9876/proxy"))
+        if connect_url:
+            sinks.append(rr.GrpcSink(connect_url))
+        self._rec.set_sinks(*sinks, default_blueprint=blueprint)
+        if recording_name:
+            self._rec.send_recording_name(recording_name)
+        self._log_static()
+
+    def _log_static(self) -> None:
+        rr, rec = self._rr, self._rec
+        assert rec is not None
+        named = {
+            "robot/timing": TIMING_SERIES,
+            "robot/walk/phase": ("phase",),
+            "robot/sensors/raw": MODEL_SENSOR_NAMES,
+            "robot/sensors/smoothed": MODEL_SENSOR_NAMES,
+            "robot/action/model": BODY_JOINT_NAMES,
+            "robot/action/command": BODY_JOINT_NAMES,
+            "robot/joints/measured": BODY_JOINT_NAMES,
+            "robot/correction/received": self.channel_names,
+            "robot/correction/scaled": self.channel_names,
+            "robot/correction/applied": self.channel_names,
+            "robot/correction/joint_deltas": BODY_JOINT_NAMES,
+            "robot/flags": FLAG_SERIES,
+            "robot/intake/counters": COUNTER_SERIES,
+            "robot/intake/sample_age_ms": ("sample_age_ms",),
+            "teacher/samples": (*self.channel_names, "deadman"),
+        }
+        for name in BAND_SENSORS:
+            named[f"robot/sensors/band/{name}"] = BAND_SERIES
+        for path, names in named.items():
+            rec.log(path, rr.SeriesLines(names=list(names)), static=True)
+
+    def __enter__(self) -> "TickLogger":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _column(self, path: str) -> "_Column":
+        col = self._columns.get(path)
+        if col is None:
+            # Turn 0 is the teacher stream's; the entities take the next turns in order.
+            col = self._columns[path] = _Column(path, turn=(len(self._columns) + 1) % self._batch_ticks)
+        return col
+
+    def log_frame(self, frame: TickFrame) -> None:
+        if self._rec is None:
+            return
+        if self._t0_ns is None:
+            self._t0_ns = frame.t_mono_ns
+            self._rec.log("robot/session", self._rr.AnyValues(start_mono_ns=frame.t_mono_ns), static=True)
+        k = frame.tick
+        t = frame.t_mono_ns - self._t0_ns
+        add = self._add
+        add("robot/timing", k, t, (frame.period_ms, frame.period_error_ms, frame.tick_work_ms, frame.logging_ms))
+        add("robot/walk/phase", k, t, (float(frame.walk_phase),))
+        add("robot/sensors/raw", k, t, frame.sensors_raw)
+        add("robot/sensors/smoothed", k, t, frame.sensors_smoothed)
+        for name, i in zip(BAND_SENSORS, _BAND_INDEX):
+            mu, sd = frame.sensor_mean[i], frame.sensor_std[i]
+            add(f"robot/sensors/band/{name}", k, t, (frame.sensors_smoothed[i], mu, mu - sd, mu + sd))
+        add("robot/action/model", k, t, frame.model_action)
+        add("robot/action/command", k, t, frame.command)
+        add("robot/joints/measured", k, t, frame.measured_joints)
+        if frame.received_values is not None:
+            add("robot/correction/received", k, t, frame.received_values)
+        if frame.scaled_values is not None:
+            add("robot/correction/scaled", k, t, frame.scaled_values)
+        add("robot/correction/applied", k, t, frame.applied_correction)
+        add("robot/correction/joint_deltas", k, t, frame.joint_deltas)
+        add("robot/flags", k, t, (float(frame.received), float(frame.fresh), float(frame.deadman),
+                                   float(frame.intervening), float(frame.applied), float(frame.fallen),
+                                   float(frame.policy_applied)))
+        add("robot/intake/counters", k, t, tuple(float(c) for c in frame.counters))
+        if frame.sample_age_ms is not None:
+            add("robot/intake/sample_age_ms", k, t, (frame.sample_age_ms,))
+        self.frames += 1
+        self._tick_done(k)
+
+    def _add(self, path: str, tick: int, t_ns: int, row: Any) -> None:
+        col = self._columns.get(path) or self._column(path)
+        col.ticks.append(tick)
+        col.t_ns.append(t_ns)
+        col.rows.append(row)
+
+    def _tick_done(self, tick: int) -> None:
+        turn = tick % self._batch_ticks
+        for col in self._columns.values():
+            if col.turn == turn and col.rows:
+                self._send(col)
+        if self._teacher and turn == self._teacher_turn:
+            self._send_teacher()
+
+    def _send(self, col: "_Column") -> None:
+        rr = self._rr
+        assert self._rec is not None
+        self._rec.send_columns(
+            col.path,
+            indexes=[
+                rr.TimeColumn("tick", sequence=np.asarray(col.ticks, dtype=np.int64)),
+                rr.TimeColumn("time", duration=np.asarray(col.t_ns, dtype="timedelta64[ns]")),
+            ],
+            columns=rr.Scalars.columns(scalars=np.asarray(col.rows, dtype=float)),
+        )
+        col.clear()
+
+    def log_teacher(self, batch: TeacherBatch, tick: int) -> None:
+        """The raw samples of one tick: values then deadman, on the receipt-time timeline."""
+        n = len(batch)
+        if self._rec is None or n == 0 or not self.config.teacher_samples:
+            return
+        t0 = self._t0_ns if self._t0_ns is not None else int(batch.t_recv_mono_ns[0])
+        samples = np.hstack([batch.values, batch.deadman.astype(float).reshape(n, 1)])
+        self._teacher.append((batch.t_recv_mono_ns - t0, np.full(n, tick, dtype=np.int64), samples))
+        self.teacher_samples += n
+
+    def _send_teacher(self) -> None:
+        rr = self._rr
+        assert self._rec is not None
+        t_ns = np.concatenate([b[0] for b in self._teacher])
+        ticks = np.concatenate([b[1] for b in self._teacher])
+        samples = np.vstack([b[2] for b in self._teacher])
+        self._teacher.clear()
+        self._rec.send_columns(
+            "teacher/samples",
+            indexes=[
+                rr.TimeColumn("teacher_time", duration=t_ns.astype("timedelta64[ns]")),
+                rr.TimeColumn("tick", sequence=ticks),
+            ],
+            columns=rr.Scalars.columns(scalars=samples),
+        )
+
+    def close(self) -> None:
+        rec = self._rec
+        if rec is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            for col in self._columns.values():
+                if col.rows:
+                    self._send(col)
+            if self._teacher:
+                self._send_teacher()
+            # Bounded: an unreachable viewer would otherwise block the exit forever.
+            rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
+            log.error("rerun recording not fully flushed within %.0f s: %s", _FLUSH_TIMEOUT_S, exc)
+        finally:
+            self._rec = None
+            # Disconnecting finishes the file sink (footer) so the .rrd is complete on return.
+            rec.disconnect()
+        log.debug("rerun recording closed in %.1f ms", (time.perf_counter() - t0) * 1e3)

@@ -1,0 +1,84 @@
+"""Daemon config: defaults load; errors name the file, the key and the allowed range."""
+
+import dataclasses
+
+import pytest
+
+from robot_side.config import ConfigError, DaemonConfig, default_config_path, load_config
+from robot_side.daemon import RobotDaemon
+
+
+def _write(tmp_path, text, name="robot.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_default_file_matches_dataclass_defaults():
+    loaded = load_config()
+    assert dataclasses.replace(loaded, source="x") == dataclasses.replace(DaemonConfig(), source="x")
+    assert loaded.source == str(default_config_path())
+    assert loaded.loop.rate_hz == 50.0 and loaded.intake.staleness_timeout_ms == 100.0
+    assert loaded.zenoh.listen == ("tcp/127.0.0.1:7447",)
+
+
+def test_overlay_sets_a_subset_and_options_table(tmp_path):
+    path = _write(tmp_path, '[correction]\napply_every_m_ticks = 4\n[endpoint]\nurl = "standin"\n'
+                            '[endpoint.options]\ntilt_gain = 0.25\n')
+    config = load_config(path)
+    assert config.correction.apply_every_m_ticks == 4
+    assert dict(config.endpoint.options) == {"tilt_gain": 0.25}
+    assert config.safety.fall_angle_rad == 0.7  # untouched default
+    assert config.source == str(path)
+
+
+@pytest.mark.parametrize(
+    "text, key, allowed",
+    [
+        ("[loop]\nrate_hz = 5000.0\n", "[loop] rate_hz", "1.0 .. 1000.0"),
+        ("[intake]\nstaleness_timeout_ms = 0\n", "[intake] staleness_timeout_ms", "1.0 .. 10000.0"),
+        ("[safety]\nfall_angle_rad = 3.0\n", "[safety] fall_angle_rad", "0.05 .. 1.57"),
+        ("[correction]\napply_every_m_ticks = 0\n", "[correction] apply_every_m_ticks", "1 .. 100000"),
+        ("[correction]\nspace = \"polar\"\n", "[correction] space", "joint"),
+        ("[endpoint]\nurl = \"mars\"\n", "[endpoint] url", "standin"),
+        ("[intake]\nrequire_deadman = 1\n", "[intake] require_deadman", "true or false"),
+        ("[correction]\napply_every_m_ticks = 1.5\n", "[correction] apply_every_m_ticks", "integer"),
+        ("[zenoh]\nlisten = \"tcp/127.0.0.1:1\"\n", "[zenoh] listen", "list of strings"),
+    ],
+)
+def test_bad_values_name_file_key_and_range(tmp_path, text, key, allowed):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert str(path) in msg and key in msg and allowed in msg
+
+
+def test_unknown_key_and_section_rejected(tmp_path):
+    with pytest.raises(ConfigError, match=r"robot\.toml: \[safety\] unknown key 'max_speed'"):
+        load_config(_write(tmp_path, "[safety]\nmax_speed = 1.0\n"))
+    with pytest.raises(ConfigError, match=r"unknown section \[gui\]"):
+        load_config(_write(tmp_path, "[gui]\nx = 1\n"))
+
+
+def test_invalid_toml_and_missing_file_name_the_file(tmp_path):
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(_write(tmp_path, "[loop\n"))
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "absent.toml")
+
+
+def test_staleness_shorter_than_a_period_rejected(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[intake\] staleness_timeout_ms = 10.0.*one control period"):
+        load_config(_write(tmp_path, "[intake]\nstaleness_timeout_ms = 10.0\n"))
+
+
+def test_relative_cycle_path_resolves_against_the_file(tmp_path):
+    config = load_config(_write(tmp_path, '[walk]\ncycle = "cycles/mine.npz"\n'))
+    assert config.walk.cycle == str(tmp_path / "cycles" / "mine.npz")
+
+
+def test_m_beyond_the_cycle_length_rejected(tmp_path):
+    config = load_config(_write(tmp_path, '[walk]\ncycle = "standing"\n[correction]\napply_every_m_ticks = 60\n'))
+    with pytest.raises(ConfigError, match=r"apply_every_m_ticks = 60: allowed range is 1 \.\. 52"):
+        RobotDaemon(config)

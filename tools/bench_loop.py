@@ -1,0 +1,71 @@
+"""``mrmc bench loop``: the daemon's real tick under a real 1 kHz teacher stream.
+
+Everything a live session does per tick — PyBullet step, control, intake drain, Rerun
+logging to a file, state broadcast — with a scripted ``mrmc teleop`` process streaming at
+1 kHz over Zenoh on loopback. Reports the period error (actual tick start spacing minus
+20 ms), overruns, tick work and logging time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from tools.scripted_session import run_scripted_session
+
+log = logging.getLogger("mrmc.bench.loop")
+
+
+def _pct(a: np.ndarray, keys: tuple[str, ...]) -> dict[str, float | None]:
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {k: None for k in keys}
+    table = {"p50": np.percentile(a, 50), "p99": np.percentile(a, 99), "max": a.max()}
+    return {k: float(table[k]) for k in keys}
+
+
+def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url,
+                                       record_path=Path(tmp) / "bench.rrd")
+    s = session.summary
+    t = s.timings
+    budget_ms = 1e3 / 50.0
+    period_error = np.abs(t.period_error_ms)
+    return {
+        "ticks": s.ticks,
+        "overruns": s.overruns,
+        "late": s.late,
+        "overruns_beyond_2_periods": int(np.sum(period_error[np.isfinite(period_error)] > 2 * budget_ms)),
+        "period_error_ms": _pct(period_error, ("p50", "p99", "max")),
+        "tick_work_ms": _pct(t.tick_work_ms, ("p50", "p99")),
+        "logging_ms": _pct(t.logging_ms, ("p50", "p99")),
+        "logging_share_of_budget_p99": (_pct(t.logging_ms, ("p99",))["p99"] or 0.0) / budget_ms,
+        "teacher_sent": session.teacher.get("sent"),
+        "samples_accepted": s.intake.get("accepted"),
+        "endpoint": endpoint_url,
+    }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--endpoint", default="sim")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def main(args: argparse.Namespace) -> int:
+    result = run(seconds=args.seconds, endpoint_url=args.endpoint)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    pe, tw, lg = result["period_error_ms"], result["tick_work_ms"], result["logging_ms"]
+    print(f"ticks {result['ticks']}  overruns {result['overruns']}  (beyond 2 periods: {result['overruns_beyond_2_periods']})")
+    print(f"period error ms  p50 {pe['p50']:.3f}  p99 {pe['p99']:.3f}  max {pe['max']:.3f}")
+    print(f"tick work ms     p50 {tw['p50']:.3f}  p99 {tw['p99']:.3f}")
+    print(f"logging ms       p50 {lg['p50']:.3f}  p99 {lg['p99']:.3f}  ({result['logging_share_of_budget_p99']:.1%} of the 20 ms budget at p99)")
+    return 0

@@ -1,0 +1,95 @@
+"""A daemon session in this process with a scripted teacher as a separate ``mrmc teleop`` process.
+
+The shape of ``mrmc demo`` and ``mrmc bench loop``: both need the real path (a second
+process streaming over Zenoh on loopback at 1 kHz) with the daemon measured in-process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robot_side.config import DaemonConfig, EndpointConfig, ZenohConfig, load_config
+from robot_side.transport import loopback_endpoint
+
+log = logging.getLogger("mrmc.session")
+
+_TELEOP_GRACE_S = 5.0
+
+
+@dataclass(frozen=True)
+class ScriptedSession:
+    summary: Any  # robot_side.daemon.DaemonSummary
+    teacher: dict[str, Any]
+    teacher_exit_code: int
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def loopback_config(*, endpoint_url: str, port: int, base: DaemonConfig | None = None) -> DaemonConfig:
+    """The default daemon config on ``endpoint_url``, listening on loopback ``port``."""
+    config = base or load_config()
+    return dataclasses.replace(
+        config,
+        endpoint=EndpointConfig(url=endpoint_url),
+        zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, (loopback_endpoint(port),), ()),
+    )
+
+
+def _stop_process(proc: subprocess.Popen, name: str) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=_TELEOP_GRACE_S)
+        except subprocess.TimeoutExpired:
+            log.warning("%s did not exit on SIGINT; killing it", name)
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run_scripted_session(
+    *, seconds: float, endpoint_url: str = "sim", record_path: Path | None = None,
+    rate_hz: float = 1000.0, script: str | None = None,
+) -> ScriptedSession:
+    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it."""
+    from robot_side.daemon import run_daemon
+
+    port = free_tcp_port()
+    config = loopback_config(endpoint_url=endpoint_url, port=port)
+    cmd = [
+        sys.executable, "-m", "tools.cli", "teleop", "--device", "scripted",
+        "--connect", loopback_endpoint(port), "--seconds", str(seconds + 10.0),
+        "--rate-hz", str(rate_hz), "--view", "none", "--json",
+    ]
+    if script:
+        cmd += ["--script", script]
+    with tempfile.TemporaryFile("w+") as out:
+        log.info("starting the scripted teacher: %s", " ".join(cmd[2:]))
+        teacher = subprocess.Popen(cmd, stdout=out, stderr=sys.stderr, env=dict(os.environ))
+        try:
+            summary = run_daemon(config, seconds=seconds, record_path=record_path)
+        finally:
+            rc = _stop_process(teacher, "mrmc teleop")
+        out.seek(0)
+        text = out.read()
+    try:
+        counters = json.loads(text) if text.strip() else {}
+    except json.JSONDecodeError:
+        log.warning("the teacher's counters are not JSON: %r", text[:200])
+        counters = {}
+    return ScriptedSession(summary, counters, rc)
