@@ -22,7 +22,8 @@ Control and physics:
   rated effort costs ``compliance_rad_at_max_effort`` (0.08 rad); weaker motors of an
   episode sag more. This is the actuation error of thesis figure 4.2 (the stance ankle
   diverging from its command under the body's weight).
-* LHipYawPitch and RHipYawPitch are one motor: every command is passed through
+* LHipYawPitch and RHipYawPitch are one motor: the right joint has no motor of its own and
+  follows the left through a gear constraint; every command is also passed through
   ``clamp_to_limits``, which makes the right one equal to the left.
 * The hands are not joints in the model; ``LHand``/``RHand`` report their last command.
 
@@ -80,6 +81,8 @@ DEFAULT_COMPLIANCE_RAD = 0.08
 # contacts rings (at 0.5 a standing Nao shuffles round on its feet); the fast lag is the
 # motor's own first-order response.
 SAG_FILTER = 0.1
+# The HipYawPitch linkage is rigid next to the motors: its constraint may push far harder (N m).
+HIP_YAW_PITCH_LINK_MAX_FORCE = 100.0
 SETTLE_S = 0.5
 # Fallen: torso frame lower than this, or tilted more than this.
 FALLEN_TORSO_HEIGHT_M = 0.2
@@ -251,6 +254,7 @@ class SimNaoEndpoint:
         self._max_force = self._max_force * self.episode.motor_strength[self._body_of_pb]
         self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
+        self._couple_hip_yaw_pitch()
         self._spawn(self.initial_joint_positions_rad)
         self.sim_time_s = 0.0
         self.tick = 0
@@ -269,6 +273,19 @@ class SimNaoEndpoint:
         self._start_x_m = float(self.torso_pose()[0][0])
         self._prev_imu_velocity = None
         self._update_sensors()
+
+    def _couple_hip_yaw_pitch(self) -> None:
+        # One motor drives both HipYawPitch joints through a rigid linkage: a gear constraint
+        # (ratio -1 in Bullet's convention makes the two joint angles equal) carries the left
+        # motor's motion to the right joint, whose own motor is switched off.
+        cid, rid = self.client_id, self.robot_id
+        left, right = (self._pb_joints[k] for k in self._hyp_pair)
+        gear = p.createConstraint(rid, left, rid, right, p.JOINT_GEAR, (1.0, 0.0, 0.0),
+                                  (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=cid)
+        p.changeConstraint(gear, gearRatio=-1.0, maxForce=HIP_YAW_PITCH_LINK_MAX_FORCE, erp=0.5,
+                           physicsClientId=cid)
+        self._drive_force = self._max_force.copy()
+        self._drive_force[self._hyp_pair[1]] = 0.0
 
     def _index_model(self) -> None:
         cid, rid = self.client_id, self.robot_id
@@ -358,7 +375,7 @@ class SimNaoEndpoint:
         for k, j in enumerate(self._pb_joints):
             p.setJointMotorControl2(
                 rid, j, p.POSITION_CONTROL, targetPosition=float(drive[k]),
-                targetVelocity=0.0, force=float(self._max_force[k]), positionGain=self._position_gain,
+                targetVelocity=0.0, force=float(self._drive_force[k]), positionGain=self._position_gain,
                 velocityGain=1.0, maxVelocity=float(self._max_velocity[k]), physicsClientId=cid,
             )
 

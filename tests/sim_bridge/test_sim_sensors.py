@@ -179,3 +179,41 @@ def test_reset_with_a_seed_reproduces_a_fresh_episode():
         again = run(ep)
     assert np.array_equal(fresh, again)
     assert not np.array_equal(fresh, other)
+
+
+def _hip_yaw_pitch_after_loading_the_right_leg(torque_nm: float) -> tuple[float, float]:
+    import pybullet as p
+
+    from robot_side.nao_body import JOINT_INDEX
+
+    with SimNaoEndpoint(seed=0, uncertainty="none") as ep:
+        ep.hold_torso((0.0, 0.0, 0.6), (0.0, 0.0, 0.0))
+        q = ep.true_joint_positions_rad()
+        q[JOINT_INDEX["LHipYawPitch"]] = -0.3
+        thigh = ep.link_index["RThigh"]
+        axis = np.array([0.0, 0.7071, 0.7071])  # the right HipYawPitch axis
+        arm = np.cross(axis, [1.0, 0.0, 0.0])
+        arm /= np.linalg.norm(arm)
+        force = np.cross(axis, arm) * torque_nm / 0.1
+        for tick in range(80):
+            ep.command_joints(q)
+            if tick >= 40:
+                # A force couple about the right HipYawPitch axis: a load on the right leg only.
+                pos, _ = ep.link_pose("RThigh")
+                for sign in (1.0, -1.0):
+                    p.applyExternalForce(ep.robot_id, thigh, tuple(sign * force), tuple(pos + sign * 0.05 * arm),
+                                         p.WORLD_FRAME, physicsClientId=ep.client_id)
+            ep.step_tick()
+        truth = ep.true_joint_positions_rad()
+        return float(truth[JOINT_INDEX["LHipYawPitch"]]), float(truth[JOINT_INDEX["RHipYawPitch"]])
+
+
+def test_hip_yaw_pitch_is_one_motor_a_load_on_the_right_leg_moves_the_left_joint():
+    """Only the left joint has a motor and a gear carries it to the right: loading the right
+    leg must drag the left joint too (two mirrored motors would leave the left one alone)."""
+    left_free, right_free = _hip_yaw_pitch_after_loading_the_right_leg(0.0)
+    left_loaded, right_loaded = _hip_yaw_pitch_after_loading_the_right_leg(2.0)
+    assert left_free < -0.2, "the motor did not move the joints"
+    assert abs(left_free - right_free) < 0.02
+    assert abs(left_loaded - right_loaded) < 0.02
+    assert abs(left_loaded - left_free) > 0.01

@@ -1,0 +1,36 @@
+"""`mrmc demo --seconds 20`: the main job end to end, its .rrd read back frame by frame."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from robot_side.logger import FLAG_SERIES
+from tools.log_reader import RrdLog
+
+
+def test_demo_20_s_records_1000_tick_frames_with_corrections(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "tools.cli", "demo", "--seconds", "20", "--out", str(tmp_path), "--json"],
+        capture_output=True, text=True, timeout=180,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    result = json.loads(out.stdout)
+    assert set(result) >= {"rrd", "ticks", "overruns", "corrected_ticks", "distance_m"}
+    assert result["ticks"] == 1000
+    assert result["corrected_ticks"] > 0
+    log = RrdLog.load(result["rrd"])
+    phase = log.series("robot/walk/phase")
+    assert abs(len(phase) - 1000) <= 20
+    assert np.all(np.diff(phase.index) == 1), "one frame per tick, none missing"
+    applied = log.series("robot/correction/applied")
+    nonzero = np.any(np.abs(applied.values) > 1e-9, axis=1)
+    assert nonzero.sum() > 0
+    flags = log.series("robot/flags")
+    intervening = flags.values[:, FLAG_SERIES.index("intervening")] > 0.5
+    # A correction is only ever applied while the teacher intervenes.
+    same = np.intersect1d(applied.index[nonzero], flags.index[~intervening])
+    assert same.size == 0
+    # The simulated Nao walked forward on its model.
+    assert result["distance_m"] is not None and result["distance_m"] > 0.5
