@@ -41,7 +41,10 @@ def joint_space_deltas(signals: np.ndarray) -> np.ndarray:
 
 
 class JointSpaceCorrection:
-    """Adds the joint-space correction to the model's command on every m-th tick."""
+    """Adds the joint-space correction to the model's command on every m-th tick.
+
+    Subclasses change only :meth:`corrected_command` (the mapping from signals to joints).
+    """
 
     def __init__(self, *, apply_every_m_ticks: int = 1, cycle_length: int | None = None) -> None:
         m = int(apply_every_m_ticks)
@@ -53,6 +56,10 @@ class JointSpaceCorrection:
     def due(self, tick: int) -> bool:
         """Whether tick ``tick`` is one on which corrections are applied."""
         return tick % self.apply_every_m_ticks == 0
+
+    def corrected_command(self, command: np.ndarray, signals: np.ndarray) -> np.ndarray:
+        """The model's command with the four signals applied (eqs. 4.1, 4.2)."""
+        return command + joint_space_deltas(signals)
 
     def apply(
         self, model_command: np.ndarray, signals: np.ndarray | None, tick: int
@@ -66,5 +73,5 @@ class JointSpaceCorrection:
         if signals is None or not self.due(tick):
             return command, np.zeros(len(SIGNAL_NAMES)), np.zeros(_N)
         applied = np.asarray(signals, dtype=float).copy()
-        deltas = joint_space_deltas(applied)
-        return command + deltas, applied, deltas
+        corrected = self.corrected_command(command, applied)
+        return corrected, applied, corrected - command

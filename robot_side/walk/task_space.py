@@ -42,6 +42,7 @@ from robot_side.nao_body import (
     THIGH_LENGTH_M,
     TIBIA_LENGTH_M,
 )
+from robot_side.walk.joint_space import JointSpaceCorrection
 
 LEG_JOINTS: tuple[str, ...] = ("HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
 SIDES: tuple[str, ...] = ("L", "R")
@@ -174,33 +175,14 @@ def task_space_command(command_rad: np.ndarray, offsets_m: np.ndarray) -> np.nda
     return with_feet_positions(command_rad, left, right)
 
 
-class TaskSpaceCorrection:
-    """Adds the task-space correction to the model's command on every m-th tick.
+class TaskSpaceCorrection(JointSpaceCorrection):
+    """Adds the task-space correction (foot offsets, m) to the model's command on every m-th tick.
 
-    The same shape as :class:`robot_side.walk.joint_space.JointSpaceCorrection`, so a caller
-    chooses by ``[correction] space = "joint" | "task"`` and calls ``apply`` either way.
+    The same interface as :class:`robot_side.walk.joint_space.JointSpaceCorrection`, so a caller
+    chooses by ``[correction] space = "joint" | "task"`` and calls ``apply`` either way; the
+    signals are ``TASK_SIGNAL_NAMES`` and the mapping goes through FK and the leg IK (fig. 4.16).
     """
 
-    def __init__(self, *, apply_every_m_ticks: int = 1, cycle_length: int | None = None) -> None:
-        m = int(apply_every_m_ticks)
-        if m < 1 or (cycle_length is not None and m > cycle_length):
-            upper = cycle_length if cycle_length is not None else "T"
-            raise ValueError(f"apply_every_m_ticks must be in 1..{upper}, got {apply_every_m_ticks}")
-        self.apply_every_m_ticks = m
+    def corrected_command(self, command: np.ndarray, signals: np.ndarray) -> np.ndarray:
+        return task_space_command(command, signals)
 
-    def due(self, tick: int) -> bool:
-        return tick % self.apply_every_m_ticks == 0
-
-    def apply(
-        self, model_command: np.ndarray, signals: np.ndarray | None, tick: int
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return (command, applied signals (4,), joint deltas (26,)) for this tick.
-
-        ``signals`` None means no correction; the command is then the model's.
-        """
-        command = np.array(model_command, dtype=float)
-        if signals is None or not self.due(tick):
-            return command, np.zeros(len(TASK_SIGNAL_NAMES)), np.zeros(_N)
-        applied = np.asarray(signals, dtype=float).copy()
-        corrected = task_space_command(command, applied)
-        return corrected, applied, corrected - command
