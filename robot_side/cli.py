@@ -19,6 +19,7 @@ import sys
 import threading
 
 from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
+from robot_side.endpoint import EndpointError
 from robot_side.endpoints import ENDPOINTS, scheme_of
 
 log = logging.getLogger(__name__)
@@ -75,6 +76,10 @@ def main(args: argparse.Namespace) -> int:
         log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
         with daemon:
             summary = daemon.run(seconds=args.seconds, stop_event=stop)
+    except EndpointError as exc:
+        # Raised on enter: the robot is not there or not usable; what was opened is released.
+        print(f"mrmc robot: {exc}", file=sys.stderr)
+        return 3
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

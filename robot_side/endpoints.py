@@ -15,6 +15,7 @@ from robot_side.endpoint import RobotEndpoint
 ENDPOINTS: dict[str, str] = {
     "standin": "robot_side.standin_endpoint:StandInEndpoint",
     "sim": "sim_bridge.sim_endpoint:SimNaoEndpoint",
+    "naoqi": "robot_side.naoqi_endpoint:NaoqiEndpoint",
 }
 
 

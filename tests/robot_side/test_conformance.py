@@ -5,16 +5,17 @@ from __future__ import annotations
 import pytest
 
 from robot_side.conformance import check_endpoint
-from robot_side.endpoints import ENDPOINTS, create_endpoint, load_class
+from robot_side.endpoints import ENDPOINTS, create_endpoint
 
 
 @pytest.mark.parametrize("scheme", sorted(ENDPOINTS))
 def test_registered_endpoint_conforms(scheme):
-    module_name = ENDPOINTS[scheme].partition(":")[0]
-    try:
-        load_class(ENDPOINTS[scheme])
-    except ModuleNotFoundError as exc:
-        if exc.name != module_name:
-            raise
-        pytest.skip(f"{module_name} is not written yet")
+    if scheme == "naoqi":
+        # A real Nao's endpoint, checked against the simulated Nao served over real libqi.
+        pytest.importorskip("qi")
+        from sim_bridge.naoqi_server import NaoqiSimServer
+
+        with NaoqiSimServer(port=0) as server:
+            check_endpoint(create_endpoint(server.naoqi_url))
+        return
     check_endpoint(create_endpoint(scheme))

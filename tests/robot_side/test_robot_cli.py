@@ -28,3 +28,15 @@ def test_lost_robot_exits_3_with_the_summary(tmp_path, tcp_port, capsys):
     assert rc == 3
     summary = json.loads(out)
     assert summary["ticks"] == 5 and "lost" in summary["endpoint_error"]
+
+
+def test_unreachable_robot_is_a_one_line_error_and_exit_3(tcp_port, capsys):
+    import pytest
+
+    pytest.importorskip("qi")
+    # Nothing listens on this port: the endpoint cannot start.
+    rc = main(["robot", "--endpoint", f"naoqi://127.0.0.1:{tcp_port}", "--seconds", "1",
+               "--listen", loopback_endpoint(tcp_port + 1 if tcp_port < 65535 else tcp_port - 1)])
+    err = capsys.readouterr().err
+    assert rc == 3
+    assert "cannot reach NAOqi" in err and "Traceback" not in err

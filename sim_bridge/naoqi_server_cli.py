@@ -1,0 +1,73 @@
+"""``mrmc sim naoqi``: serve the simulated Nao as NAOqi services (ALMemory, ALMotion, DCM).
+
+    mrmc sim naoqi [--port 9559] [--host 127.0.0.1] [--uncertainty none|default] [--seed S]
+                   [--seconds T] [--json]
+
+Then drive it as a real Nao: ``mrmc robot --endpoint naoqi://127.0.0.1:9559``. It runs until
+SIGINT / SIGTERM (or ``--seconds``); with ``--json`` it prints one summary object on exit
+(ticks, late/overruns of its 50 Hz stepping, the ground truth: distance walked, fallen).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", type=int, default=9559, help="TCP port to serve NAOqi on (default 9559, as a Nao)")
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default loopback)")
+    parser.add_argument("--uncertainty", choices=("none", "default"), default="none",
+                        help="the simulator's uncertainty model (default none, as --endpoint sim)")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed")
+    parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until SIGINT)")
+    parser.add_argument("--json", action="store_true", help="print a summary as one JSON object on exit")
+
+
+def main(args: argparse.Namespace) -> int:
+    if not 0 < args.port < 65536:
+        print(f"mrmc sim naoqi: --port {args.port}: allowed range is 1 .. 65535", file=sys.stderr)
+        return 2
+    if args.seconds is not None and not args.seconds > 0:
+        print(f"mrmc sim naoqi: --seconds {args.seconds}: must be > 0", file=sys.stderr)
+        return 2
+    try:
+        import qi  # noqa: F401
+    except ImportError:
+        print("mrmc sim naoqi: libqi's Python bindings are missing: install mrmc[naoqi] (pip install qi)",
+              file=sys.stderr)
+        return 2
+    from sim_bridge.naoqi_server import NaoqiSimServer
+
+    stop = threading.Event()
+
+    def _stop(signum: int, _frame: object) -> None:
+        log.info("%s: stopping the NAOqi server", signal.Signals(signum).name)
+        stop.set()
+
+    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server = NaoqiSimServer(port=args.port, host=args.host,
+                                sim_options={"seed": args.seed, "uncertainty": args.uncertainty})
+        with server:
+            log.info("serving; connect with: mrmc robot --endpoint %s", server.naoqi_url)
+            server.wait(args.seconds, stop_event=stop)
+            summary = server.summary()
+    except RuntimeError as exc:
+        print(f"mrmc sim naoqi: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    log.info("served %d ticks (%d late, %d overruns); distance walked %.3f m%s", summary["ticks"],
+             summary.get("late", 0), summary.get("overruns", 0), summary.get("distance_walked_m", 0.0),
+             ", fallen" if summary.get("fallen") else "")
+    if args.json:
+        print(json.dumps(summary))
+    return 0
