@@ -20,10 +20,14 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
     ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
     ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
+    ("walk", "advise"): ("robot_side.walk.advice_cli", "apply advice operators (A-OPI) to a walk cycle"),
     ("sim", "snapshot"): ("sim_bridge.snapshot_cli", "render the simulated Nao to a PNG"),
+    ("sim", "naoqi"): ("sim_bridge.naoqi_server_cli", "serve the simulated Nao as NAOqi services"),
     ("bench", "transport"): ("tools.bench_transport", "Zenoh vs raw UDP latency and loss"),
     ("bench", "loop"): ("tools.bench_loop", "the daemon's tick timing under a 1 kHz stream"),
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
+    ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
+    ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
 }
 
 
