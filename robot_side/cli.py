@@ -14,12 +14,11 @@ import argparse
 import dataclasses
 import json
 import logging
-import signal
 import sys
-import threading
 
 from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
+from robot_side.stop_signals import stop_on_signals
 from robot_side.endpoints import ENDPOINTS, scheme_of
 
 log = logging.getLogger(__name__)
@@ -65,24 +64,15 @@ def main(args: argparse.Namespace) -> int:
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 2
 
-    stop = threading.Event()
-
-    def _stop(signum: int, _frame: object) -> None:
-        log.info("%s: stopping after this tick", signal.Signals(signum).name)
-        stop.set()
-
-    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
-        with daemon:
-            summary = daemon.run(seconds=args.seconds, stop_event=stop)
+        with stop_on_signals("robot daemon") as stop:
+            log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
+            with daemon:
+                summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 3
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",

@@ -13,9 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import sys
-import threading
 
 log = logging.getLogger(__name__)
 
@@ -44,27 +42,18 @@ def main(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     from sim_bridge.naoqi_server import NaoqiSimServer
+    from robot_side.stop_signals import stop_on_signals
 
-    stop = threading.Event()
-
-    def _stop(signum: int, _frame: object) -> None:
-        log.info("%s: stopping the NAOqi server", signal.Signals(signum).name)
-        stop.set()
-
-    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         server = NaoqiSimServer(port=args.port, host=args.host,
                                 sim_options={"seed": args.seed, "uncertainty": args.uncertainty})
-        with server:
+        with stop_on_signals("NAOqi server") as stop, server:
             log.info("serving; connect with: mrmc robot --endpoint %s", server.naoqi_url)
             server.wait(args.seconds, stop_event=stop)
             summary = server.summary()
     except RuntimeError as exc:
         print(f"mrmc sim naoqi: {exc}", file=sys.stderr)
         return 1
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
     log.info("served %d ticks (%d late, %d overruns); distance walked %.3f m%s", summary["ticks"],
              summary.get("late", 0), summary.get("overruns", 0), summary.get("distance_walked_m", 0.0),
              ", fallen" if summary.get("fallen") else "")

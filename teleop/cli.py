@@ -12,12 +12,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import sys
 import threading
-from contextlib import contextmanager
-from typing import Iterator
 
+from robot_side.stop_signals import stop_on_signals
 from robot_side.transport import DEFAULT_PORT, DEFAULT_PREFIX, DEFAULT_ROBOT, Keys, loopback_endpoint, make_config
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
@@ -80,27 +78,6 @@ def _device_options(args: argparse.Namespace) -> dict:
     return {}
 
 
-@contextmanager
-def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
-    """SIGINT/SIGTERM end the loop at the next tick, so the session closes in ``finally``."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {}
-
-    def handler(signum: int, _frame: object) -> None:
-        log.info("teleop: %s, stopping", signal.Signals(signum).name)
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, handler)
-    try:
-        yield
-    finally:
-        for sig, h in previous.items():
-            signal.signal(sig, h)
-
-
 def main(args: argparse.Namespace) -> int:
     if args.script is not None and args.device != "scripted":
         log.error("--script is only for --device scripted")
@@ -128,7 +105,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         device = create_device(args.device, **_device_options(args))
         view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale)
-        with _stop_on_signals(stop):
+        with stop_on_signals("teleop", stop):
             stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,
                             seconds=args.seconds, sender_id=args.sender_id, stop=stop, view=view)
     except (DeviceError, ValueError) as exc:
