@@ -1,21 +1,65 @@
 """Read a daemon's .rrd back: one ``Scalars`` series per entity, indexed by a timeline.
 
-Small on purpose (tests and quick checks); it reads the chunks with ``rerun.chunk.RrdReader``
-and needs nothing beyond pyarrow. Rows are sorted by the chosen index.
+It reads the chunks with ``rerun.chunk.RrdReader`` and needs nothing beyond pyarrow. Rows are
+sorted by the chosen index.
 
     log = RrdLog.load("session.rrd")
-    ticks, flags = log.series("robot/flags")            # (n,), (n, 6)
+    ticks, flags = log.series("robot/flags")            # (n,), (n, 7)
     log.index_values("robot/flags")                      # the tick numbers
+
+Damaged files. ``RrdReader`` gives up on the first damaged or truncated message (and on a
+truncated file it yields nothing at all), so :func:`read_chunks` first walks the file's
+framing itself -- a 12-byte file header ("RRF2", version, encoding options), then messages of
+``kind (u64 LE), length (u64 LE), payload``, ended by an End message and a 32-byte file
+footer -- keeps every complete message, and hands a rebuilt file of those to ``RrdReader``.
+A message whose payload does not decode is found by bisection and dropped. What was lost is
+reported in a :class:`Recovery` and logged once as a warning naming the file; a file that is
+not an .rrd at all raises :class:`NotAnRrdError`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
+import struct
+import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+log = logging.getLogger(__name__)
+
 _SCALARS = "Scalars:scalars"
+_NAMES = "SeriesLines:names"
+_FOURCC = b"RRF2"
+_FILE_HEADER_BYTES = 12
+_MESSAGE_HEADER_BYTES = 16
+_FILE_FOOTER_BYTES = 32
+# Message kinds of the RRD framing (re_log_encoding): End carries the footer/manifest.
+_KIND_END, _KIND_STORE_INFO, _KIND_ARROW, _KIND_BLUEPRINT_ACTIVATION = 0, 1, 2, 3
+_KNOWN_KINDS = (_KIND_END, _KIND_STORE_INFO, _KIND_ARROW, _KIND_BLUEPRINT_ACTIVATION)
+
+
+class NotAnRrdError(ValueError):
+    """The file is not a Rerun .rrd recording (or holds no recording); the message names it."""
+
+
+@dataclass
+class Recovery:
+    """What reading a file recovered: messages kept/dropped and why (empty ``problems``: intact)."""
+
+    path: Path
+    messages_total: int = 0
+    messages_dropped: int = 0
+    truncated_bytes: int = 0
+    problems: list[str] = field(default_factory=list)
+    # (kind, start, end) of the messages that decoded, when the file had to be recovered.
+    kept_messages: list[tuple[int, int, int]] = field(default_factory=list)
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.problems)
 
 
 @dataclass(frozen=True)
@@ -29,34 +73,259 @@ class Series:
         return int(self.index.shape[0])
 
 
+def _scan_messages(data: bytes, recovery: Recovery) -> list[tuple[int, int, int]]:
+    """(kind, start, end) of every complete message before the End message or the damage."""
+    messages = []
+    pos = _FILE_HEADER_BYTES
+    while pos < len(data):
+        if pos + _MESSAGE_HEADER_BYTES > len(data):
+            recovery.truncated_bytes = len(data) - pos
+            recovery.problems.append(f"file ends inside a message header at byte {pos}")
+            break
+        kind, length = struct.unpack_from("<QQ", data, pos)
+        start, end = pos + _MESSAGE_HEADER_BYTES, pos + _MESSAGE_HEADER_BYTES + length
+        if kind not in _KNOWN_KINDS:
+            # The framing is lost from here on (a damaged header): nothing after it can be trusted.
+            recovery.truncated_bytes = len(data) - pos
+            recovery.problems.append(f"unknown message kind {kind} at byte {pos}; the rest is unreadable")
+            break
+        if end > len(data):
+            recovery.truncated_bytes = len(data) - pos
+            recovery.problems.append(
+                f"file truncated: message at byte {pos} needs {length} bytes, {len(data) - start} left")
+            break
+        if kind == _KIND_END:
+            # The manifest and a 32-byte file footer follow; the data is complete without them.
+            if len(data) - end != _FILE_FOOTER_BYTES:
+                recovery.problems.append(f"file footer damaged or truncated ({len(data) - end} bytes after "
+                                         f"the End message, expected {_FILE_FOOTER_BYTES})")
+            return messages
+        messages.append((kind, start, end))
+        pos = end
+    return messages
+
+
+def _wanted(chunk: Any, entities: set[str] | None) -> bool:
+    return entities is None or chunk.is_static or chunk.entity_path.lstrip("/") in entities
+
+
+def _decode(data: bytes, messages: list[tuple[int, int, int]], tmpdir: Path,
+            entities: set[str] | None = None) -> list[Any]:
+    """Chunks of a rebuilt file holding the header and ``messages``; raises if one is damaged."""
+    from rerun.chunk import RrdReader
+
+    path = tmpdir / "part.rrd"
+    with path.open("wb") as fh:
+        fh.write(data[:_FILE_HEADER_BYTES])
+        for _, start, end in messages:
+            fh.write(data[start - _MESSAGE_HEADER_BYTES:end])
+    import warnings
+
+    with warnings.catch_warnings():
+        # A rebuilt file has no footer; rerun warns about the legacy scan every time.
+        warnings.simplefilter("ignore")
+        reader = RrdReader(path)
+        try:
+            stream = reader.stream()
+        except ValueError:  # no recording store among these messages
+            return []
+        return [(chunk, chunk.to_record_batch()) for chunk in stream if _wanted(chunk, entities)]
+
+
+def _decode_robust(data: bytes, messages: list[tuple[int, int, int]], recovery: Recovery,
+                   entities: set[str] | None = None) -> list[Any]:
+    """Decode, bisecting to drop messages whose payload does not decode."""
+    store_info = [m for m in messages if m[0] == _KIND_STORE_INFO]
+    recovery.kept_messages.extend(store_info)
+    others = [m for m in messages if m[0] != _KIND_STORE_INFO]
+    with tempfile.TemporaryDirectory(prefix="mrmc_rrd_") as tmp:
+        tmpdir = Path(tmp)
+
+        def decode(part: list[tuple[int, int, int]]) -> list[Any]:
+            try:
+                chunks = _decode(data, store_info + part, tmpdir, entities)
+                recovery.kept_messages.extend(part)
+                return chunks
+            except (RuntimeError, OSError, ValueError) as exc:
+                if len(part) <= 1:
+                    if part:
+                        recovery.messages_dropped += 1
+                        reason = str(exc)
+                        if reason.startswith("Failed to read RRD file at"):
+                            reason = reason.split(": ", 1)[-1]  # drop the temporary file's name
+                        recovery.problems.append(f"message at byte {part[0][1]} does not decode: {reason}")
+                    return []
+                mid = len(part) // 2
+                return decode(part[:mid]) + decode(part[mid:])
+
+        return decode(others)
+
+
+def read_chunks(path: str | Path, *, entities: set[str] | None = None) -> tuple[list[tuple[Any, Any]], Recovery]:
+    """Every intact chunk of the first recording as ``(chunk, record_batch)``, and what was lost.
+
+    ``entities`` limits the decoded chunks to those entities (static chunks always come).
+
+    Raises:
+        NotAnRrdError: the file is not an .rrd (wrong magic, too short) or holds no recording.
+        FileNotFoundError: there is no such file.
+    """
+    path = Path(path)
+    data = path.read_bytes()
+    recovery = Recovery(path)
+    if data[:4] != _FOURCC:
+        raise NotAnRrdError(f"{path}: not a Rerun .rrd file (starts with {data[:4]!r}, expected {_FOURCC!r})")
+    if len(data) < _FILE_HEADER_BYTES:
+        raise NotAnRrdError(f"{path}: truncated .rrd: {len(data)} bytes, shorter than the file header")
+    messages = _scan_messages(data, recovery)
+    recovery.messages_total = len(messages)
+    chunks: list[Any] | None = None
+    if not recovery.problems:
+        # Fast path: an intact file is read as it is.
+        try:
+            chunks = _read_whole(path, entities)
+        except (RuntimeError, ValueError) as exc:
+            recovery.problems.append(f"whole-file read failed ({exc}); recovering message by message")
+    if chunks is None:
+        chunks = _decode_robust(data, messages, recovery, entities)
+    if not any(m[0] == _KIND_STORE_INFO for m in messages) and not chunks:
+        raise NotAnRrdError(f"{path}: no readable recording in this .rrd "
+                            f"({'; '.join(recovery.problems) or 'no messages'})")
+    return chunks, recovery
+
+
+def repair_rrd(path: str | Path, out_path: str | Path) -> Recovery:
+    """Write a readable copy of a damaged .rrd: its header and every message that decodes, in order.
+
+    For the viewer and other tools that stop at the first damaged message. An intact file is
+    copied as it is.
+    """
+    path, out_path = Path(path), Path(out_path)
+    data = path.read_bytes()
+    _, recovery = read_chunks(path)
+    if not recovery.damaged:
+        out_path.write_bytes(data)
+        return recovery
+    with out_path.open("wb") as fh:
+        fh.write(data[:_FILE_HEADER_BYTES])
+        for _, start, end in sorted(set(recovery.kept_messages), key=lambda m: m[1]):
+            fh.write(data[start - _MESSAGE_HEADER_BYTES:end])
+    return recovery
+
+
+def _read_whole(path: Path, entities: set[str] | None = None) -> list[Any]:
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        # An .rrd written without a footer reads fine; rerun's legacy-format warning is noise here.
+        warnings.simplefilter("ignore")
+        return [(chunk, chunk.to_record_batch()) for chunk in RrdReader(path).stream() if _wanted(chunk, entities)]
+
+
+def _list_rows(column: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A list<double> column as (valid (n,) bool, values (n, k) NaN-padded)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(column, pa.ChunkedArray):
+        column = column.combine_chunks()
+    n = len(column)
+    lengths = np.asarray(pc.list_value_length(column).to_numpy(zero_copy_only=False))
+    lengths = np.nan_to_num(lengths.astype(float), nan=0.0).astype(np.int64)  # null rows -> 0
+    valid = lengths > 0
+    width = int(lengths.max()) if n else 0
+    out = np.full((n, width), np.nan)
+    if width == 0:
+        return valid, out
+    flat = np.asarray(pc.list_flatten(column).to_numpy(zero_copy_only=False), dtype=float)
+    if np.all(lengths[valid] == width) and flat.size == int(valid.sum()) * width:
+        out[valid] = flat.reshape(-1, width)
+    else:
+        offs = np.concatenate([[0], np.cumsum(lengths)])
+        for i in np.flatnonzero(valid):
+            out[i, : lengths[i]] = flat[offs[i]:offs[i + 1]]
+    return valid, out
+
+
+@dataclass
+class ScalarTables:
+    """Every entity's Scalars per timeline as arrays, the static series names, and the recovery."""
+
+    path: Path
+    series: dict[str, dict[str, Series]]
+    names: dict[str, tuple[str, ...]]
+    static: dict[str, dict[str, Any]]
+    recovery: Recovery
+
+
+def read_scalar_tables(path: str | Path, *, entities: set[str] | None = None) -> ScalarTables:
+    """Read an .rrd (recovering what a damaged file still holds) into sorted arrays per entity.
+
+    Args:
+        path: the .rrd.
+        entities: only these entities' Scalars (None: all); static names are always read.
+    """
+    import pyarrow as pa
+
+    chunks, recovery = read_chunks(path, entities=entities)
+    # Per (entity, timeline): the arrow index and value arrays of every chunk, converted once
+    # at the end -- per-chunk numpy work costs ~1 ms a chunk, and a session has thousands.
+    parts: dict[str, dict[str, tuple[list[Any], list[Any]]]] = {}
+    names: dict[str, tuple[str, ...]] = {}
+    static: dict[str, dict[str, Any]] = {}
+    for chunk, batch in chunks:
+        entity = chunk.entity_path.lstrip("/")
+        cols = batch.schema.names
+        if chunk.is_static:
+            if _NAMES in cols:
+                rows = batch.column(cols.index(_NAMES)).to_pylist()
+                if rows and rows[-1] is not None:
+                    names[entity] = tuple(rows[-1])
+            for c in cols:
+                if c != _NAMES and not c.startswith("rerun."):
+                    vals = batch.column(cols.index(c)).to_pylist()
+                    if vals and vals[-1] is not None:
+                        static.setdefault(entity, {})[c] = vals[-1]
+            continue
+        if _SCALARS not in cols or (entities is not None and entity not in entities):
+            continue
+        values = batch.column(cols.index(_SCALARS))
+        for timeline in chunk.timeline_names:
+            idx, vals = parts.setdefault(entity, {}).setdefault(timeline, ([], []))
+            idx.append(batch.column(cols.index(timeline)).cast(pa.int64()))
+            vals.append(values)
+    series: dict[str, dict[str, Series]] = {}
+    for entity, per in parts.items():
+        for timeline, (idx_parts, val_parts) in per.items():
+            idx_arr = pa.concat_arrays(idx_parts)
+            ok_idx = np.asarray(idx_arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+            idx = np.asarray(idx_arr.fill_null(0).to_numpy(zero_copy_only=False), dtype=np.int64)
+            valid, vals = _list_rows(pa.concat_arrays(val_parts))
+            keep = valid & ok_idx
+            idx, vals = idx[keep], vals[keep]
+            order = np.argsort(idx, kind="stable")
+            series.setdefault(entity, {})[timeline] = Series(idx[order], vals[order])
+    return ScalarTables(Path(path), series, names, static, recovery)
+
+
 class RrdLog:
     """The Scalars of every entity of the first recording in an .rrd, per timeline."""
 
-    def __init__(self, path: Path, rows: dict[str, dict[str, list[tuple[int, list[float]]]]]) -> None:
+    def __init__(self, path: Path, rows: dict[str, dict[str, Series]],
+                 names: dict[str, tuple[str, ...]] | None = None, recovery: Recovery | None = None) -> None:
         self.path = path
         self._rows = rows
+        self.names = names or {}
+        self.recovery = recovery or Recovery(path)
 
     @classmethod
     def load(cls, path: str | Path) -> "RrdLog":
-        from rerun.chunk import RrdReader
-
-        path = Path(path)
-        rows: dict[str, dict[str, list[tuple[int, list[float]]]]] = {}
-        for chunk in RrdReader(path).stream():
-            if chunk.is_static:
-                continue
-            batch = chunk.to_record_batch()
-            names = batch.schema.names
-            if _SCALARS not in names:
-                continue
-            values = batch.column(names.index(_SCALARS)).to_pylist()
-            entity = chunk.entity_path.lstrip("/")
-            for timeline in chunk.timeline_names:
-                col = batch.column(names.index(timeline))
-                idx = col.cast("int64").to_pylist()
-                per = rows.setdefault(entity, {}).setdefault(timeline, [])
-                per.extend((i, v) for i, v in zip(idx, values) if v is not None and i is not None)
-        return cls(path, rows)
+        tables = read_scalar_tables(path)
+        if tables.recovery.damaged:
+            log.warning("%s: damaged .rrd, read what is intact: %s", tables.path, "; ".join(tables.recovery.problems))
+        return cls(tables.path, tables.series, tables.names, tables.recovery)
 
     @property
     def entities(self) -> list[str]:
@@ -71,13 +340,7 @@ class RrdLog:
             raise KeyError(f"{self.path}: no Scalars entity {entity!r}; have {', '.join(self.entities)}")
         if index not in self._rows[entity]:
             raise KeyError(f"{self.path}: {entity!r} is not on timeline {index!r}; on {self.timelines(entity)}")
-        rows = sorted(self._rows[entity][index], key=lambda r: r[0])
-        idx = np.array([r[0] for r in rows], dtype=np.int64)
-        width = max((len(r[1]) for r in rows), default=0)
-        vals = np.full((len(rows), width), np.nan)
-        for i, (_, v) in enumerate(rows):
-            vals[i, : len(v)] = v
-        return Series(idx, vals)
+        return self._rows[entity][index]
 
     def index_values(self, entity: str, index: str = "tick") -> np.ndarray:
         return self.series(entity, index).index

@@ -1,0 +1,414 @@
+"""Offline review of a walk session: a summary and the plots a researcher wants.
+
+Each plot has a *data* function (pure: log in, arrays out -- what the tests check) and a
+*render* function (matplotlib, Agg backend, writes one PNG):
+
+- :func:`band_plot_data` / :func:`render_bands` -- the sensor model like thesis fig. 4.3:
+  mu_s(t) +- 3 sigma_s(t) over the cycle phase, the session's smoothed readings on top;
+- :func:`normal_fit_plot_data` / :func:`render_normal_fits` -- correction vs accelerometer
+  like fig. 4.14: AccX vs left/right roll, AccY vs left/right pitch, the selected
+  demonstrations as points and the per-bin normal fit (mean +- sigma over the V2 integer
+  scale, the same fit as ``mrmc fit --method nf``);
+- :func:`intervention_plot_data` / :func:`render_interventions` -- corrections and sensors
+  over time around a few interventions.
+
+The sensor model is the cycle's when one is given, else the one the daemon logged per tick
+(its band entities), averaged per phase.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_side.walk.cycle import WalkCycle
+from tools.selection import DEFAULT_SENSORS, Selection, select
+from tools.walk_log import COUNTER_NAMES, SENSOR_INDEX, WalkSessionLog, read_walk_log
+
+log = logging.getLogger(__name__)
+
+# A tick overran when its period exceeded this many nominal periods.
+OVERRUN_FACTOR = 2.0
+DEFAULT_NOMINAL_PERIOD_MS = 20.0
+# fig. 4.14's panels: (sensor, correction channel index), AccX -> roll L/R, AccY -> pitch L/R.
+NORMAL_FIT_PANELS: tuple[tuple[str, int], ...] = (
+    ("AccelerometerX", 0), ("AccelerometerX", 2), ("AccelerometerY", 1), ("AccelerometerY", 3))
+_COUNT_COLUMN = {"AccelerometerX": 0, "AccelerometerY": 1}
+BAND_K = 3.0
+
+
+def _pct(values: np.ndarray, q: float) -> float | None:
+    v = values[np.isfinite(values)]
+    return float(np.percentile(v, q)) if v.size else None
+
+
+def summarize(log_: WalkSessionLog, selection: Selection | None = None, *,
+              nominal_period_ms: float = DEFAULT_NOMINAL_PERIOD_MS) -> dict[str, Any]:
+    """The session summary: duration, ticks, overruns, link quality, interventions, selection."""
+    n = len(log_)
+    period = log_.period_ms
+    overruns = int(np.sum(period > OVERRUN_FACTOR * nominal_period_ms))
+    counters = {name: None for name in COUNTER_NAMES}
+    if log_.counters is not None and n:
+        last = log_.counters[-1]
+        counters = {name: (None if np.isnan(v) else int(v)) for name, v in zip(COUNTER_NAMES, last)}
+    fresh_share = float(np.mean(log_.fresh)) if log_.fresh is not None and n else None
+    out: dict[str, Any] = {
+        "source": log_.source,
+        "space": log_.space,
+        "duration_s": log_.duration_s,
+        "ticks": n,
+        "nominal_period_ms": float(nominal_period_ms),
+        "overruns": overruns,
+        "period_ms": {"p50": _pct(period, 50), "p99": _pct(period, 99), "max": _pct(period, 100)},
+        "link": {
+            "fresh_share": fresh_share,
+            "sample_age_ms": {"p50": _pct(log_.sample_age_ms, 50), "p99": _pct(log_.sample_age_ms, 99)},
+            **counters,
+        },
+        "intervention_share": float(np.mean(log_.intervening)) if n else 0.0,
+        "intervening_ticks": int(log_.intervening.sum()),
+        "fallen": bool(log_.fallen.any()) if log_.fallen is not None else None,
+    }
+    if selection is not None:
+        out["selection"] = {k: v for k, v in selection.report.items() if k != "parameters"}
+        out["selection_parameters"] = selection.report["parameters"]
+    return out
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """The summary as text for a terminal."""
+    link = summary["link"]
+    age = link["sample_age_ms"]
+
+    def f(v: Any, spec: str = ".1f") -> str:
+        return "-" if v is None else format(v, spec)
+
+    lines = [
+        f"session            {summary['source']}",
+        f"duration           {summary['duration_s']:.2f} s, {summary['ticks']} ticks ({summary['space']} space)",
+        f"overruns           {summary['overruns']} ticks > {OVERRUN_FACTOR:g} x {summary['nominal_period_ms']:g} ms "
+        f"(period p50 {f(summary['period_ms']['p50'], '.2f')} ms, p99 {f(summary['period_ms']['p99'], '.2f')} ms)",
+        f"link               fresh sample on {f(None if link['fresh_share'] is None else 100 * link['fresh_share'])} "
+        f"% of ticks; sample age p50 {f(age['p50'])} ms, p99 {f(age['p99'])} ms",
+        f"intake             accepted {link['accepted']}, rejected {link['rejected']}, gaps {link['gaps']}, "
+        f"reordered {link['reordered']}, duplicates {link['duplicates']}",
+        f"intervention       {100 * summary['intervention_share']:.1f} % of ticks ({summary['intervening_ticks']})",
+    ]
+    if summary.get("fallen") is not None:
+        lines.append(f"fallen             {'yes' if summary['fallen'] else 'no'}")
+    if "selection" in summary:
+        sel = summary["selection"]
+        lines.append(f"corrections kept   {sel['final']} of {sel['candidates']} by selection "
+                     f"(rule kept {sel['rule_kept']}, in band {sel['removed_in_band']}, "
+                     f"no return {sel['removed_no_return']}, fell {sel['removed_fell']}, "
+                     f"+{sel['manually_included']} included, -{sel['manually_excluded']} excluded)")
+    return "\n".join(lines)
+
+
+def phase_model(log_: WalkSessionLog, cycle: WalkCycle | None) -> tuple[np.ndarray, np.ndarray]:
+    """(mu (T,7), sigma (T,7)) per phase: the cycle's, or the daemon's logged model per phase."""
+    if cycle is not None:
+        return cycle.sensor_mean, cycle.sensor_std
+    if log_.model_mean is None or log_.model_std is None:
+        raise ValueError(f"{log_.source}: the log has no sensor model; pass a cycle")
+    t_len = int(log_.phase.max()) + 1 if len(log_) else 1
+    mu = np.full((t_len, log_.model_mean.shape[1]), np.nan)
+    sd = np.full_like(mu, np.nan)
+    for t in range(t_len):
+        rows = log_.phase == t
+        if rows.any():
+            with warnings.catch_warnings():
+                # Sensors without a logged band are all-NaN columns: "mean of empty slice" is expected.
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mu[t] = np.nanmean(log_.model_mean[rows], axis=0)
+                sd[t] = np.nanmean(log_.model_std[rows], axis=0)
+    return mu, sd
+
+
+def band_plot_data(log_: WalkSessionLog, cycle: WalkCycle | None = None,
+                   sensors: tuple[str, ...] = DEFAULT_SENSORS, *, k: float = BAND_K) -> dict[str, Any]:
+    """Fig. 4.3's inputs: per sensor the model over the phase and the session's readings."""
+    mu, sd = phase_model(log_, cycle)
+    t_len = mu.shape[0]
+    phase = np.mod(log_.phase, t_len)
+    panels = []
+    for name in sensors:
+        i = SENSOR_INDEX[name]
+        panels.append({"sensor": name, "phase_axis": np.arange(t_len), "mu": mu[:, i], "sigma": sd[:, i],
+                       "lower": mu[:, i] - k * sd[:, i], "upper": mu[:, i] + k * sd[:, i],
+                       "phase": phase, "reading": log_.sensors_smoothed[:, i]})
+    return {"k": k, "cycle_length": t_len, "panels": panels}
+
+
+def normal_fit_plot_data(log_: WalkSessionLog, mask: np.ndarray) -> dict[str, Any]:
+    """Fig. 4.14's inputs: per panel the selected points and the per-bin normal fit.
+
+    The fit is ``robot_side.walk.policies.fit_normal_fit`` on the selected ticks' V2 counts
+    and received corrections -- the same numbers ``mrmc fit --method nf`` would store.
+    """
+    from robot_side.walk.policies import fit_normal_fit
+
+    mask = np.asarray(mask, dtype=bool) & log_.has_correction
+    counts = log_.acc_counts()[mask].astype(float)
+    corrections = log_.received[mask]
+    fit = fit_normal_fit(counts, corrections, min_points=1) if mask.any() else None
+    panels = []
+    for sensor, channel in NORMAL_FIT_PANELS:
+        x = counts[:, _COUNT_COLUMN[sensor]]
+        y = corrections[:, channel]
+        if fit is not None:
+            populated = fit.counts[channel] > 0
+            bins = np.arange(fit.n_bins)[populated] + fit.bin_low
+            means, stds, n = fit.means[channel][populated], fit.stds[channel][populated], fit.counts[channel][populated]
+        else:
+            bins = np.zeros(0, dtype=np.int64)
+            means = stds = np.zeros(0)
+            n = np.zeros(0, dtype=np.int64)
+        panels.append({"sensor": sensor, "channel": log_.signal_names[channel], "channel_index": channel,
+                       "x_counts": x, "y": y, "bins": bins, "mean": means, "std": stds, "n": n})
+    return {"n_points": int(mask.sum()), "panels": panels}
+
+
+def intervention_runs(intervening: np.ndarray, *, merge_gap_ticks: int = 10) -> list[tuple[int, int]]:
+    """(start, end_exclusive) row ranges of intervening, runs closer than ``merge_gap_ticks`` merged."""
+    runs: list[tuple[int, int]] = []
+    on = np.flatnonzero(intervening)
+    if on.size == 0:
+        return runs
+    start = prev = int(on[0])
+    for i in on[1:]:
+        i = int(i)
+        if i - prev > merge_gap_ticks:
+            runs.append((start, prev + 1))
+            start = i
+        prev = i
+    runs.append((start, prev + 1))
+    return runs
+
+
+def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cycle: WalkCycle | None = None, *,
+                           max_windows: int = 4, pad_ticks: int = 50,
+                           sensors: tuple[str, ...] = DEFAULT_SENSORS) -> dict[str, Any]:
+    """Corrections and sensors around the longest few interventions (in time order)."""
+    runs = intervention_runs(log_.intervening)
+    longest = sorted(sorted(runs, key=lambda r: r[1] - r[0], reverse=True)[:max_windows])
+    try:
+        from tools.selection import sensor_model
+
+        mu, sd = sensor_model(log_, cycle)
+    except ValueError:
+        mu = sd = None
+    cols = [SENSOR_INDEX[s] for s in sensors]
+    windows = []
+    for a, b in longest:
+        lo, hi = max(0, a - pad_ticks), min(len(log_), b + pad_ticks)
+        sl = slice(lo, hi)
+        windows.append({
+            "run": (a, b), "rows": (lo, hi), "time_s": log_.time_s[sl], "received": log_.received[sl],
+            "applied": log_.applied[sl], "intervening": log_.intervening[sl],
+            "selected": selection.mask[sl] if selection is not None else np.zeros(hi - lo, dtype=bool),
+            "sensors": list(sensors), "smoothed": log_.sensors_smoothed[sl][:, cols],
+            "mu": None if mu is None else mu[sl][:, cols], "sigma": None if sd is None else sd[sl][:, cols],
+        })
+    return {"signal_names": log_.signal_names, "windows": windows, "n_interventions": len(runs)}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, never a window
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def render_bands(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
+    plt = _pyplot()
+    panels = data["panels"]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels)), sharex=True, squeeze=False)
+    for ax, p in zip(axes[:, 0], panels):
+        ax.fill_between(p["phase_axis"], p["lower"], p["upper"], color="tab:blue", alpha=0.2,
+                        label=f"mu +- {data['k']:g} sigma")
+        ax.plot(p["phase_axis"], p["mu"], color="tab:blue", lw=1.5, label="mu")
+        ax.scatter(p["phase"], p["reading"], s=3, color="tab:red", alpha=0.35, label="session (smoothed)")
+        ax.set_ylabel(p["sensor"])
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel(f"walk phase t (0..{data['cycle_length'] - 1})")
+    fig.suptitle(title or "sensor model over the walk cycle (cf. thesis fig. 4.3)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def render_normal_fits(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), squeeze=False)
+    for ax, p in zip(axes.ravel(), data["panels"]):
+        ax.scatter(p["x_counts"], p["y"], s=4, color="0.5", alpha=0.4, label="selected corrections")
+        if len(p["bins"]):
+            ax.errorbar(p["bins"], p["mean"], yerr=p["std"], fmt="o-", ms=2.5, lw=1, color="tab:blue",
+                        ecolor="tab:blue", elinewidth=0.6, capsize=1.5, label="per-bin mean +- sigma")
+        ax.set_xlabel(f"{p['sensor']} (V2 counts, -128..127)")
+        ax.set_ylabel(p["channel"])
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{p['sensor']} vs {p['channel']}", fontsize=9)
+    axes[0, 0].legend(loc="best", fontsize=7)
+    fig.suptitle(title or f"correction vs accelerometer, normal fit per bin ({data['n_points']} points; "
+                 "cf. thesis fig. 4.14)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def render_interventions(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
+    plt = _pyplot()
+    windows = data["windows"]
+    cols = max(1, len(windows))
+    fig, axes = plt.subplots(2, cols, figsize=(4.5 * cols, 6), squeeze=False, sharex="col")
+    if not windows:
+        for ax in axes.ravel():
+            ax.text(0.5, 0.5, "no interventions in this session", ha="center", va="center")
+            ax.set_axis_off()
+    for j, w in enumerate(windows):
+        top, bottom = axes[0, j], axes[1, j]
+        t = w["time_s"]
+        for c, name in enumerate(data["signal_names"]):
+            top.plot(t, w["received"][:, c], lw=1, label=f"{name} received")
+        top.plot(t, w["applied"][:, 0], "k:", lw=0.8, label="applied (ch 0)")
+        sel_t = t[w["selected"]]
+        if sel_t.size:
+            top.plot(sel_t, np.zeros_like(sel_t), "|", color="tab:green", ms=8, label="selected")
+        top.axvspan(t[w["run"][0] - w["rows"][0]], t[w["run"][1] - 1 - w["rows"][0]], color="orange", alpha=0.12)
+        top.set_title(f"t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
+        top.grid(alpha=0.3)
+        for c, name in enumerate(w["sensors"]):
+            if w["mu"] is not None and w["sigma"] is not None:
+                z = (w["smoothed"][:, c] - w["mu"][:, c]) / np.maximum(w["sigma"][:, c], 1e-9)
+                bottom.plot(t, z, lw=1, label=name)
+            else:
+                bottom.plot(t, w["smoothed"][:, c], lw=1, label=name)
+        bottom.axhline(BAND_K, color="r", lw=0.7, ls="--")
+        bottom.axhline(-BAND_K, color="r", lw=0.7, ls="--")
+        bottom.set_xlabel("time since session start (s)")
+        bottom.grid(alpha=0.3)
+    if windows:
+        axes[0, 0].set_ylabel("correction")
+        axes[1, 0].set_ylabel("(x - mu) / sigma")
+        axes[0, 0].legend(fontsize=6, loc="upper left")
+        axes[1, 0].legend(fontsize=6, loc="upper left")
+    fig.suptitle(title or f"corrections and sensors around interventions ({data['n_interventions']} in all)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+@dataclass(frozen=True)
+class Review:
+    """What ``review_session`` produced: the summary, the PNGs, and the plots' input arrays."""
+
+    summary: dict[str, Any]
+    plots: list[Path]
+    data: dict[str, Any] = field(default_factory=dict)
+    selection: Selection | None = None
+
+
+def review_log(log_: WalkSessionLog, out_dir: str | Path, *, cycle: WalkCycle | None = None,
+               k_sigma: float = 3.0, window_ticks: int = 25,
+               include: tuple[tuple[float, float], ...] = (), exclude: tuple[tuple[float, float], ...] = (),
+               nominal_period_ms: float | None = None, stem: str = "session") -> Review:
+    """Summarize a session and write its three PNGs into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        selection = select(log_, cycle, k_sigma=k_sigma, window_ticks=window_ticks, include=include, exclude=exclude)
+    except ValueError as exc:
+        log.warning("%s: no selection (%s)", log_.source, exc)
+        selection = None
+    # The pacer's own nominal period where it was logged; else the cycle's; else 50 Hz.
+    nominal = (nominal_period_ms or log_.nominal_period_ms
+               or (1e3 * cycle.period_s if cycle is not None else DEFAULT_NOMINAL_PERIOD_MS))
+    summary = summarize(log_, selection, nominal_period_ms=nominal)
+    data: dict[str, Any] = {}
+    plots: list[Path] = []
+    try:
+        data["bands"] = band_plot_data(log_, cycle)
+        plots.append(render_bands(data["bands"], out / f"{stem}_bands.png"))
+    except ValueError as exc:
+        log.warning("%s: no band plot (%s)", log_.source, exc)
+    mask = selection.mask if selection is not None else log_.intervening & log_.has_correction
+    data["normal_fits"] = normal_fit_plot_data(log_, mask)
+    plots.append(render_normal_fits(data["normal_fits"], out / f"{stem}_normal_fits.png"))
+    data["interventions"] = intervention_plot_data(log_, selection, cycle)
+    plots.append(render_interventions(data["interventions"], out / f"{stem}_interventions.png"))
+    return Review(summary, plots, data, selection)
+
+
+def review_session(path: str | Path, out_dir: str | Path | None = None, *, cycle: WalkCycle | None = None,
+                   **kwargs: Any) -> Review:
+    """Read a session .rrd and review it (plots into ``out_dir``, default ``<stem>_review`` beside it)."""
+    path = Path(path)
+    log_ = read_walk_log(path)
+    out = Path(out_dir) if out_dir is not None else path.with_name(f"{path.stem}_review")
+    return review_log(log_, out, cycle=cycle, stem=path.stem, **kwargs)
+
+
+def viewer_command(rrd_path: str | Path, blueprint_path: str | Path | None = None) -> list[str]:
+    """The command that opens the Rerun viewer on a recording (and a blueprint file, if any)."""
+    import sys
+
+    cmd = [sys.executable, "-m", "rerun", str(rrd_path)]
+    if blueprint_path is not None:
+        cmd.append(str(blueprint_path))
+    return cmd
+
+
+def write_blueprint(rrd_path: str | Path, out_path: str | Path) -> Path:
+    """The daemon's layout (``robot_side.blueprint``) as an .rbl for the recording's application id."""
+    from rerun.chunk import RrdReader
+
+    from robot_side.blueprint import default_blueprint
+
+    app_id = "mrmc"
+    try:
+        recordings = RrdReader(rrd_path).recordings()
+        if recordings:
+            app_id = recordings[0].application_id
+    except (RuntimeError, ValueError):
+        pass  # a damaged file: the daemon's default id
+    out = Path(out_path)
+    default_blueprint().save(app_id, str(out))
+    return out
+
+
+def open_viewer(rrd_path: str | Path, blueprint_dir: str | Path) -> list[str]:
+    """Start the viewer on the recording with the daemon's layout; returns the command it ran.
+
+    A damaged recording is first repaired into ``blueprint_dir`` (the viewer would stop at
+    the first damaged message) and the repaired copy is opened.
+    """
+    import subprocess
+
+    from tools.log_reader import read_chunks, repair_rrd
+
+    _, recovery = read_chunks(rrd_path, entities=set())
+    if recovery.damaged:
+        repaired = Path(blueprint_dir) / f"{Path(rrd_path).stem}.repaired.rrd"
+        repair_rrd(rrd_path, repaired)
+        log.warning("%s is damaged; the viewer opens the repaired copy %s", rrd_path, repaired)
+        rrd_path = repaired
+    rbl = write_blueprint(rrd_path, Path(blueprint_dir) / f"{Path(rrd_path).stem}.rbl")
+    cmd = viewer_command(rrd_path, rbl)
+    # Detached: the viewer outlives this command, like ``rerun FILE`` from a shell.
+    subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return cmd
