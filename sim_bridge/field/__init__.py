@@ -1,0 +1,34 @@
+"""The soccer-field world for the task domains (thesis appendix A, chapters 5-7).
+
+Modules: ``world`` (FieldWorld, its sonar perception, motion and ball),
+``skills`` (fig. 5.3 state machine), ``uncertainty_levels`` (7.3), ``config`` (TOML
+field setups), ``render`` (top-down PNG). The main names are re-exported lazily, so
+importing the package does not load PyBullet or matplotlib.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "FieldWorld": "sim_bridge.field.world",
+    "MotionResult": "sim_bridge.field.world",
+    "KickResult": "sim_bridge.field.world",
+    "BallHandlingFSM": "sim_bridge.field.skills",
+    "UncertaintyLevel": "sim_bridge.field.uncertainty_levels",
+    "UNCERTAINTY_LEVELS": "sim_bridge.field.uncertainty_levels",
+    "FieldConfig": "sim_bridge.field.config",
+    "load_field_config": "sim_bridge.field.config",
+    "render_field": "sim_bridge.field.render",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'sim_bridge.field' has no attribute {name!r}") from None
+    return getattr(importlib.import_module(module), name)
