@@ -30,6 +30,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
     ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
     ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
+    ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
 }
 
 

@@ -1,0 +1,10 @@
+"""MRM+C obstacle avoidance (thesis chapters 6 and 7): three resolutions (low, medium, high)
+with their destination algorithms (figs. 6.4-6.6), per-resolution correction databases, the
+elaboration database, the arbitrator (figs. 3.3, 3.4), trials and a scripted teacher.
+
+- :mod:`.resolutions`: f_state / f_action / destination, thresholds, similarities.
+- :mod:`.models`: LowModel, MediumModel, HighModel.
+- :mod:`.arbitrator`: MODES, ObstacleDatabases, ObstacleMRMC (decide / train_decision).
+- :mod:`.behaviour`: run_trial, TrialConfig, OBSTACLE_CONFIGS.
+- :mod:`.teacher`: ScriptedObstacleTeacher, FieldPlanner.
+"""

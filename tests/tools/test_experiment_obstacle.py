@@ -1,0 +1,31 @@
+"""``mrmc experiment obstacle`` at a tiny size: one JSON object with figure 7.4's and table 6.1's keys."""
+
+import json
+
+from tools.cli import main as cli_main
+
+MODES = {"low_m", "low_mc", "med_m", "med_mc", "high_m", "high_mc", "mrte", "mrmc"}
+
+
+def test_experiment_obstacle_json_shape(tmp_path, capsys):
+    rc = cli_main(["experiment", "obstacle", "--trials", "1", "--train-trials", "1", "--uncertainty", "none",
+                   "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    result = json.loads(out)  # exactly one JSON object on stdout
+    assert set(result["success"]) == MODES and set(result["actions"]) == MODES
+    assert all(0.0 <= v <= 1.0 for v in result["success"].values())
+    assert set(result["actions"]["mrmc"]) == {f"{lv}_{src}" for lv in ("low", "medium", "high")
+                                              for src in ("model", "correction")}
+    assert result["actions"]["low_m"]["medium_model"] == 0.0 and result["actions"]["high_m"]["low_model"] == 0.0
+    assert {"low", "medium", "high"} <= set(result["cost_us"]) and result["cost_us"]["low"] > 0
+    assert set(result["table_6_1"]) == {"low_m", "high_m", "mrmc"}
+    assert set(result["table_6_1"]["mrmc"]) == {"empty", "one_centre", "three_circle"}
+    assert result["settings"]["trials_per_mode"] == 4
+    assert (tmp_path / "results.json").exists()
+    assert (tmp_path / "figure_7_4.png").stat().st_size > 1000
+    assert (tmp_path / "databases" / "mrmc" / "elaborations.mrmcdemo").exists()
+
+
+def test_experiment_obstacle_rejects_a_bad_level(tmp_path):
+    assert cli_main(["experiment", "obstacle", "--uncertainty", "extreme", "--out", str(tmp_path)]) == 2

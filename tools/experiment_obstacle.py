@@ -1,0 +1,437 @@
+"""``mrmc experiment obstacle``: thesis table 6.1, figure 7.4 and table 7.1 on the simulated field.
+
+1. *Training* (fig. 3.3): the scripted teacher (privileged: true obstacles, a grid planner)
+   trains each M+C variant in its own databases: low, medium and high M+C (corrections at
+   that resolution only) and one multi-resolution session whose correction databases and
+   elaboration database serve MRM+C and whose elaboration database alone serves MRTE.
+   Training runs ``--train-trials`` trials per obstacle configuration (half fixed, half
+   distorted) at ``--train-uncertainty``.
+2. *Figure 7.4 / table 7.1* (thesis 7.3): the eight methods at each uncertainty level on the two
+   configurations of fig. 7.3, ``--trials`` fixed and ``--trials`` randomly distorted
+   (obstacles moved by up to 0.2 m) per configuration. Every method meets the same seeds
+   (paired trials), so differences are tested on paired outcomes.
+3. *Table 6.1*: low, high and MRM+C on the empty field, one obstacle, three obstacles at
+   ``--table61-uncertainty``.
+4. *Cost per decision* at each resolution: f_state + model + correction reuse (+ the
+   elaboration look-up where a finer level exists) over the finest states the MRM+C runs
+   met, median microseconds (wall clock of this machine, one process).
+
+With ``--json`` exactly one JSON object goes to stdout; progress, tables and logs to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+LEVELS_ALL = ("none", "low", "medium", "moderate", "heavy")
+TABLE_6_1_METHODS = ("low_m", "high_m", "mrmc")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trials", type=int, default=5,
+                        help="trials per configuration and obstacle kind (fixed / distorted); thesis: 5")
+    parser.add_argument("--uncertainty", default="all", help="an uncertainty level of thesis 7.3, or 'all'")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("experiment_obstacle_out"),
+                        help="folder for databases, results.json and plots")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--train-trials", type=int, default=6, help="training trials per configuration")
+    parser.add_argument("--train-uncertainty", default="low", help="uncertainty level during training")
+    parser.add_argument("--mistake-rate", type=float, default=0.05, help="scripted teacher's wrong-button rate")
+    parser.add_argument("--table61-uncertainty", default="low", help="uncertainty level for table 6.1")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+class Progress:
+    """``stage done/total [bar] ETA`` on stderr, rewritten in place."""
+
+    def __init__(self, total: int, stage: str, *, stream=None) -> None:
+        self.total, self.stage, self.done = max(1, int(total)), stage, 0
+        self.t0 = time.monotonic()
+        self.stream = stream or sys.stderr
+        self._last = 0.0
+        self._draw(force=True)
+
+    def _draw(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last < 0.2 and self.done < self.total:
+            return
+        self._last = now
+        elapsed = now - self.t0
+        eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
+        filled = int(24 * self.done / self.total)
+        eta_txt = "--" if math.isnan(eta) else f"{eta:4.0f}s"
+        self.stream.write(f"\r{self.stage:<12} {self.done:>5d}/{self.total:<5d} [{'#' * filled}{'.' * (24 - filled)}]"
+                          f" {elapsed:5.0f}s, ETA {eta_txt}")
+        if self.done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+    def step(self, n: int = 1) -> None:
+        self.done += n
+        self._draw(force=self.done >= self.total)
+
+
+def _trial_seed(*parts: int) -> int:
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
+
+
+def _setup(config: str, distorted: bool, seed: int):
+    """(obstacles, start pose) of one trial, drawn from its own seed."""
+    from robot_side.tasks.obstacle.behaviour import OBSTACLE_CONFIGS, start_pose
+    from sim_bridge.field.world import distort_obstacles
+
+    rng = np.random.default_rng(seed)
+    obstacles = OBSTACLE_CONFIGS[config]
+    if distorted and obstacles:
+        obstacles = distort_obstacles(obstacles, rng, max_shift_m=0.2)
+    return tuple(obstacles), start_pose(rng)
+
+
+def _run(controller, *, config: str, distorted: bool, seed: int, uncertainty: str, teacher=None,
+         session: str = ""):
+    from robot_side.tasks.obstacle.behaviour import run_trial
+    from sim_bridge.field.world import FieldWorld
+
+    obstacles, pose = _setup(config, distorted, seed)
+    with FieldWorld(seed=seed, uncertainty=uncertainty, obstacles=obstacles, robot_pose=pose) as world:
+        return run_trial(world, controller, teacher=teacher, session=session)
+
+
+def train(out: Path, *, configs: tuple[str, ...], trials_per_config: int, uncertainty: str, mistake_rate: float,
+          seed: int) -> dict[str, Any]:
+    """Fig. 3.3 sessions for low_mc, med_mc, high_mc and the shared MRTE/MRM+C databases."""
+    from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
+    from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
+
+    keys = ("low_mc", "med_mc", "high_mc", "mrmc")
+    summary: dict[str, Any] = {}
+    bar = Progress(len(keys) * len(configs) * trials_per_config, "training")
+    for k_i, key in enumerate(keys):
+        folder = out / "databases" / key
+        for f in folder.glob("*.mrmcdemo"):
+            f.unlink()  # a fresh session each run: the files are append-only
+        teacher = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=mistake_rate), seed=_trial_seed(seed, 77, k_i))
+        outcomes: Counter = Counter()
+        with ObstacleDatabases(folder) as dbs:
+            controller = ObstacleMRMC(key, dbs)
+            # First the teacher watches each configuration once per trial kind (no feedback).
+            teacher.watching_only = True
+            for c_i, cfg in enumerate(configs):
+                for i in range(min(2, trials_per_config)):
+                    _run(controller, config=cfg, distorted=bool(i % 2), seed=_trial_seed(seed, 2000 + c_i, i),
+                         uncertainty=uncertainty, teacher=teacher, session=f"watch-{key}-{cfg}-{i}")
+            teacher.watching_only = False
+            for c_i, cfg in enumerate(configs):
+                for i in range(trials_per_config):
+                    s = _trial_seed(seed, 1000 + c_i, i)
+                    r = _run(controller, config=cfg, distorted=bool(i % 2), seed=s, uncertainty=uncertainty,
+                             teacher=teacher, session=f"train-{key}-{cfg}-{i}")
+                    outcomes[r.outcome] += 1
+                    bar.step()
+            summary[key] = {"databases": dbs.counts(), "teacher": dict(teacher.interventions),
+                            "outcomes": dict(outcomes), "folder": str(folder)}
+    return summary
+
+
+def _paired_diff(a: list[bool], b: list[bool]) -> dict[str, float]:
+    """Mean paired difference a - b of success (same seeds) with a normal 95 % interval."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    n = len(d)
+    mean = float(d.mean()) if n else float("nan")
+    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
+    lo, hi = mean - 1.96 * se, mean + 1.96 * se
+    return {"diff": mean, "ci95": [lo, hi], "n": n, "significant": bool(n > 1 and (lo > 0 or hi < 0))}
+
+
+def _wilson(k: int, n: int) -> list[float]:
+    if n == 0:
+        return [float("nan"), float("nan")]
+    z, p = 1.96, k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [c - h, c + h]
+
+
+def decision_costs(out: Path, finest_states: list[np.ndarray], *, repeats: int = 3) -> dict[str, Any]:
+    """Median microseconds per decision at each resolution: model alone, and model + reuse."""
+    from robot_side.tasks.obstacle import resolutions as R
+    from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases
+    from robot_side.tasks.obstacle.models import model_for
+
+    clock = time.perf_counter_ns
+    result: dict[str, Any] = {}
+    with ObstacleDatabases(out / "databases" / "mrmc", readonly=True) as dbs:
+        for level in (R.LOW, R.MEDIUM, R.HIGH):
+            fs, model = R.f_state(level), model_for(level)
+            corr, elab = dbs.policies(level)
+            t_model, t_full = [], []
+            for _ in range(repeats):
+                for z in finest_states:
+                    t0 = clock()
+                    model.pi_model(fs(z))
+                    t1 = clock()
+                    s = fs(z)
+                    a = corr.correction(s) if corr is not None else None
+                    if a is None and elab is not None and level < R.HIGH:
+                        elab.correction(z)
+                    if a is None:
+                        model.pi_model(s)
+                    t2 = clock()
+                    t_model.append((t1 - t0) / 1e3)
+                    t_full.append((t2 - t1) / 1e3)
+            name = R.LEVEL_NAMES[level]
+            result[name] = float(np.median(t_full))
+            result[f"{name}_model_only"] = float(np.median(t_model))
+            result[f"{name}_db_size"] = 0 if corr is None else int(corr.states.shape[0])
+    return result
+
+
+def run_experiment(args: argparse.Namespace) -> dict[str, Any]:
+    from robot_side.tasks.obstacle.arbitrator import (
+        MODES,
+        TRAINED_BY,
+        ObstacleDatabases,
+        ObstacleMRMC,
+    )
+    from robot_side.tasks.obstacle.behaviour import (
+        ACTION_KINDS,
+        FIGURE_7_4_CONFIGS,
+        OBSTACLE_CONFIGS,
+        TABLE_6_1_CONFIGS,
+    )
+    from sim_bridge.field.uncertainty_levels import uncertainty_level
+
+    levels = LEVELS_ALL if args.uncertainty == "all" else (uncertainty_level(args.uncertainty).name,)
+    for name in (args.train_uncertainty, args.table61_uncertainty):
+        uncertainty_level(name)
+    if args.trials < 1 or args.train_trials < 0:
+        raise ValueError("--trials must be >= 1 and --train-trials >= 0")
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.monotonic()
+
+    train_configs = tuple(c for c in OBSTACLE_CONFIGS if c != "empty")
+    training = train(out, configs=train_configs, trials_per_config=args.train_trials,
+                     uncertainty=args.train_uncertainty, mistake_rate=args.mistake_rate, seed=args.seed)
+
+    dbs = {key: ObstacleDatabases(out / "databases" / key, readonly=True) for key in ("low_mc", "med_mc", "high_mc", "mrmc")}
+    try:
+        controllers = {m: ObstacleMRMC(m, None if TRAINED_BY[m] is None else dbs[TRAINED_BY[m]]) for m in MODES}
+        # -- figure 7.4 / table 7.1 ------------------------------------------------------------
+        jobs = [(lv, cfg, dist, i) for lv in levels for cfg in FIGURE_7_4_CONFIGS for dist in (False, True)
+                for i in range(args.trials)]
+        outcome: dict[str, list[bool]] = {m: [] for m in MODES}
+        by_level: dict[str, dict[str, list[bool]]] = {m: {lv: [] for lv in levels} for m in MODES}
+        actions: dict[str, Counter] = {m: Counter() for m in MODES}
+        failures: dict[str, Counter] = {m: Counter() for m in MODES}
+        times: dict[str, list[float]] = {m: [] for m in MODES}
+        decide_us: dict[str, list[float]] = {m: [] for m in MODES}
+        mrmc_states: list[np.ndarray] = []
+        bar = Progress(len(jobs) * len(MODES), "figure 7.4")
+        for lv, cfg, dist, i in jobs:
+            s = _trial_seed(args.seed, LEVELS_ALL.index(lv), FIGURE_7_4_CONFIGS.index(cfg), int(dist), i)
+            for m in MODES:
+                r = _run(controllers[m], config=cfg, distorted=dist, seed=s, uncertainty=lv)
+                outcome[m].append(r.success)
+                by_level[m][lv].append(r.success)
+                decide_us[m].extend(r.decide_us)
+                if r.success:
+                    actions[m].update(r.actions)
+                    times[m].append(r.time_s)
+                else:
+                    failures[m][r.outcome] += 1
+                if m == "mrmc" and len(mrmc_states) < 400:
+                    mrmc_states.extend(r.finest_states)
+                bar.step()
+        # -- table 6.1 ------------------------------------------------------------------------
+        t61_jobs = [(cfg, dist, i) for cfg in TABLE_6_1_CONFIGS for dist in (False, True) for i in range(args.trials)]
+        t61: dict[str, dict[str, dict[str, list]]] = {m: {c: {"ok": [], "time": []} for c in TABLE_6_1_CONFIGS}
+                                                      for m in TABLE_6_1_METHODS}
+        bar = Progress(len(t61_jobs) * len(TABLE_6_1_METHODS), "table 6.1")
+        for cfg, dist, i in t61_jobs:
+            s = _trial_seed(args.seed, 50, TABLE_6_1_CONFIGS.index(cfg), int(dist), i)
+            for m in TABLE_6_1_METHODS:
+                r = _run(controllers[m], config=cfg, distorted=dist, seed=s, uncertainty=args.table61_uncertainty)
+                t61[m][cfg]["ok"].append(r.success)
+                if r.success:
+                    t61[m][cfg]["time"].append(r.time_s)
+                bar.step()
+    finally:
+        for d in dbs.values():
+            d.close()
+
+    cost = decision_costs(out, mrmc_states[:400])
+    n_per_mode = len(jobs)
+    success = {m: float(np.mean(outcome[m])) for m in MODES}
+    n_success = {m: int(np.sum(outcome[m])) for m in MODES}
+    result: dict[str, Any] = {
+        "success": success,
+        "actions": {m: {k: (actions[m][k] / n_success[m] if n_success[m] else 0.0) for k in ACTION_KINDS}
+                    for m in MODES},
+        "cost_us": cost,
+        "success_by_level": {m: {lv: float(np.mean(by_level[m][lv])) for lv in levels} for m in MODES},
+        "success_ci95": {m: _wilson(n_success[m], n_per_mode) for m in MODES},
+        "failures": {m: dict(failures[m]) for m in MODES},
+        "time_s_successful": {m: (float(np.mean(times[m])) if times[m] else None) for m in MODES},
+        "decide_us_median": {m: (float(np.median(decide_us[m])) if decide_us[m] else None) for m in MODES},
+        "comparisons": {
+            "low_mc-low_m": _paired_diff(outcome["low_mc"], outcome["low_m"]),
+            "med_mc-med_m": _paired_diff(outcome["med_mc"], outcome["med_m"]),
+            "high_mc-high_m": _paired_diff(outcome["high_mc"], outcome["high_m"]),
+            "mrmc-mrte": _paired_diff(outcome["mrmc"], outcome["mrte"]),
+            "mrmc-high_mc": _paired_diff(outcome["mrmc"], outcome["high_mc"]),
+            "mrte-high_m": _paired_diff(outcome["mrte"], outcome["high_m"]),
+        },
+        "table_6_1": {m: {c: {"rate": float(np.mean(t61[m][c]["ok"])),
+                              "time_s": (float(np.mean(t61[m][c]["time"])) if t61[m][c]["time"] else None),
+                              "n": len(t61[m][c]["ok"])}
+                          for c in TABLE_6_1_CONFIGS} for m in TABLE_6_1_METHODS},
+        "training": training,
+        "settings": {"trials": args.trials, "trials_per_mode": n_per_mode, "uncertainty": list(levels),
+                     "configs": list(FIGURE_7_4_CONFIGS), "seed": args.seed, "train_trials": args.train_trials,
+                     "train_uncertainty": args.train_uncertainty, "mistake_rate": args.mistake_rate,
+                     "table61_uncertainty": args.table61_uncertainty},
+        "elapsed_s": time.monotonic() - t_start,
+    }
+    low_share = _low_share(result["actions"]["mrmc"])
+    result["mrmc_low_resolution_share"] = low_share
+    (out / "results.json").write_text(json.dumps(result, indent=1))
+    if not args.no_plots:
+        result["plots"] = plot(result, out)
+    return result
+
+
+def _low_share(acts: dict[str, float]) -> float | None:
+    total = sum(acts.values())
+    return None if total == 0 else (acts.get("low_model", 0.0) + acts.get("low_correction", 0.0)) / total
+
+
+def format_tables(result: dict[str, Any]) -> str:
+    from robot_side.tasks.obstacle.behaviour import ACTION_KINDS
+
+    lines = []
+    levels = result["settings"]["uncertainty"]
+    modes = list(result["success"])
+    lines.append(f"Figure 7.4: success rate (%), {result['settings']['trials_per_mode']} trials per method")
+    lines.append(f"{'method':<8}" + "".join(f"{lv:>10}" for lv in levels) + f"{'all':>8}   95% CI")
+    for m in modes:
+        ci = result["success_ci95"][m]
+        lines.append(f"{m:<8}" + "".join(f"{100 * result['success_by_level'][m][lv]:>10.0f}" for lv in levels)
+                     + f"{100 * result['success'][m]:>8.1f}   [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]")
+    lines.append("")
+    lines.append("Table 7.1: average number of actions in the successful runs")
+    lines.append(f"{'action':<18}" + "".join(f"{m:>8}" for m in modes))
+    for k in ACTION_KINDS:
+        lines.append(f"{k:<18}" + "".join(f"{result['actions'][m][k]:>8.2f}" for m in modes))
+    lines.append("")
+    lines.append("Paired differences of success (same seeds), 95% CI:")
+    for name, c in result["comparisons"].items():
+        lines.append(f"  {name:<16} {100 * c['diff']:+6.1f} points  [{100 * c['ci95'][0]:+.1f}, {100 * c['ci95'][1]:+.1f}]"
+                     f"  {'real' if c['significant'] else 'NOT significant'}")
+    share = result.get("mrmc_low_resolution_share")
+    if share is not None:
+        lines.append(f"MRM+C: {100 * share:.0f}% of executed actions at low resolution")
+    lines.append("")
+    cost = result["cost_us"]
+    lines.append("Cost per decision (median us): " + ", ".join(
+        f"{lv} {cost[lv]:.1f} (model only {cost[lv + '_model_only']:.1f}, {cost[lv + '_db_size']} corrections)"
+        for lv in ("low", "medium", "high")))
+    lines.append("")
+    lines.append(f"Table 6.1 (uncertainty {result['settings']['table61_uncertainty']}): rate (%) / time (s)")
+    t61 = result["table_6_1"]
+    cfgs = list(next(iter(t61.values())))
+    lines.append(f"{'method':<8}" + "".join(f"{c:>22}" for c in cfgs))
+    for m, row in t61.items():
+        cells = []
+        for c in cfgs:
+            t = row[c]["time_s"]
+            cells.append(f"{100 * row[c]['rate']:>12.0f} / {('N/A' if t is None else f'{t:.0f}'):>6}")
+        lines.append(f"{m:<8}" + "".join(f"{x:>22}" for x in cells))
+    lines.append("")
+    lines.append("Training databases: " + "; ".join(f"{k}: {v['databases']}" for k, v in result["training"].items()))
+    return "\n".join(lines)
+
+
+def plot(result: dict[str, Any], out: Path) -> list[str]:
+    """figure_7_4.png (success vs uncertainty per method, and overall) and figure_7_5.png (actions)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from robot_side.tasks.obstacle.behaviour import ACTION_KINDS
+
+    modes = list(result["success"])
+    levels = result["settings"]["uncertainty"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 4.5), gridspec_kw={"width_ratios": [3, 2]})
+    width = 0.8 / len(modes)
+    x = np.arange(len(levels))
+    for j, m in enumerate(modes):
+        ax1.bar(x + (j - len(modes) / 2 + 0.5) * width, [100 * result["success_by_level"][m][lv] for lv in levels],
+                width, label=m)
+    ax1.set_xticks(x, levels)
+    ax1.set_xlabel("uncertainty level")
+    ax1.set_ylabel("success rate (%)")
+    ax1.set_ylim(0, 105)
+    ax1.legend(ncol=4, fontsize=8)
+    ax1.set_title("Figure 7.4: success per uncertainty level")
+    groups = [("Low", "low_m", "low_mc"), ("Medium", "med_m", "med_mc"), ("High", "high_m", "high_mc"),
+              ("Multi", "mrte", "mrmc")]
+    gx = np.arange(len(groups))
+    for k, (label, color) in enumerate((("model only / MRTE", "tab:blue"), ("M+C / MRM+C", "tab:red"))):
+        vals = [100 * result["success"][g[1 + k]] for g in groups]
+        errs = np.array([[100 * (result["success"][g[1 + k]] - result["success_ci95"][g[1 + k]][0]),
+                          100 * (result["success_ci95"][g[1 + k]][1] - result["success"][g[1 + k]])] for g in groups]).T
+        ax2.bar(gx + (k - 0.5) * 0.38, vals, 0.38, yerr=errs, capsize=3, label=label, color=color)
+    ax2.set_xticks(gx, [g[0] for g in groups])
+    ax2.set_ylim(0, 105)
+    ax2.set_ylabel("success rate (%), all levels")
+    ax2.legend(fontsize=8)
+    ax2.set_title("overall (95% CI)")
+    fig.tight_layout()
+    p1 = out / "figure_7_4.png"
+    fig.savefig(p1, dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    bottom = np.zeros(len(modes))
+    for k in ACTION_KINDS:
+        vals = np.array([result["actions"][m][k] for m in modes])
+        ax.bar(modes, vals, bottom=bottom, label=k)
+        bottom += vals
+    ax.set_ylabel("actions per successful run")
+    ax.set_title("Table 7.1 / figure 7.5: executed actions by resolution and source")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    p2 = out / "figure_7_5.png"
+    fig.savefig(p2, dpi=110)
+    plt.close(fig)
+    return [str(p1), str(p2)]
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        result = run_experiment(args)
+    except ValueError as exc:
+        log.error("%s", exc)
+        return 2
+    tables = format_tables(result) + "\n"
+    if args.json:
+        sys.stderr.write(tables)
+        sys.stdout.write(json.dumps(result) + "\n")
+    else:
+        sys.stdout.write(tables)
+    return 0
