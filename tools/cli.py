@@ -17,6 +17,7 @@ import sys
 COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("demo",): ("tools.demo", "the main job: simulated Nao, daemon, scripted teacher over Zenoh"),
     ("teleop",): ("teleop.cli", "stream a teacher's corrections from a device over Zenoh"),
+    ("console",): ("teleop.console.cli", "the teacher console for the task domains (thesis fig. 6.7)"),
     ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
     ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
     ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
@@ -30,6 +31,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
     ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
     ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
+    ("experiment", "dribble"): ("tools.experiment_dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
 }
 

@@ -1,0 +1,209 @@
+"""A scripted dribbling teacher that plays the human of thesis 5.6.1 with privileged knowledge.
+
+It sees the field's ground truth (:class:`~robot_side.tasks.field_types.FieldTruth`: the
+true obstacles, ball and robot pose), which the robot never does, and judges each decision:
+
+- Shoot is right when the straight line from the ball to the goal centre passes every true
+  obstacle with ``shot_clearance_m`` to spare and the goal is within ``shot_range_m``.
+- Otherwise the teacher wants a Dribble and rates each of the 15 dribble directions by where
+  a ``dribble_m`` kick would leave the ball: on the field, clear of obstacles, and best where a
+  direct shot is open from there, then nearer the goal. Of equally good directions it prefers
+  the left one (the thesis's teacher advised "dribble left" in its symmetric Case 3).
+
+A wrong first-level action is corrected (a Dribble correction leaves the direction to the
+model when the model's direction is acceptable, else names the best one); a wrong direction
+of a right Dribble is corrected at the second level.
+
+The teacher is fallible: of the decisions it should correct, a fraction ``mistake_rate``
+goes wrong (half of them it misses, half it corrects to a random wrong action or
+direction); of the decisions it should leave alone, a fraction ``spurious_rate`` (default
+``mistake_rate / 5``: a watching human rarely presses a button for a decision that looks
+right) gets a spurious random correction. Every wrong correction is stored like a right one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
+from robot_side.tasks.dribble.reuse import DribbleDecision
+from robot_side.tasks.field_types import (
+    FIELD_LENGTH_M,
+    FIELD_WIDTH_M,
+    N_SLOTS,
+    OPPONENT_GOAL_X_M,
+    SLOT_CENTRES_RAD,
+    FieldTruth,
+    Obstacle,
+)
+
+ACTION_LEVEL = "action"
+DIRECTION_LEVEL = "direction"
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    """How the scripted teacher judges.
+
+    Attributes:
+        mistake_rate: of the decisions that need a correction, the fraction the teacher
+            gets wrong (missed or wrongly corrected, half each), 0..1.
+        spurious_rate: of the decisions that need none, the fraction it corrects anyway
+            (random); None: ``mistake_rate / 5``.
+        shot_clearance_m: free margin the ball's straight path to the goal needs around
+            every obstacle (ball radius plus the shot's spread near the obstacles).
+        shot_range_m: the farthest goal distance the teacher still shoots from (the field's
+            strong shoot rolls 4.0 m +- 15 % +- the motion noise, so 3.5 m reaches the goal nearly always).
+        dribble_m: the dribble kick's nominal distance (the thesis's fixed 100 cm).
+        dribble_clearance_m: free margin a dribble's path needs around obstacles.
+        field_margin_m: how far inside the field lines a dribble must end.
+        accept_m: a direction whose rating is within this of the best one is acceptable.
+        tie_m: directions rated within this of the best are "equally good"; of those the
+            teacher names the leftmost (a consistent bias, so its corrections agree).
+    """
+
+    mistake_rate: float = 0.0
+    spurious_rate: float | None = None
+    shot_clearance_m: float = 0.15
+    shot_range_m: float = 3.5
+    dribble_m: float = 1.0
+    dribble_clearance_m: float = 0.2
+    field_margin_m: float = 0.3
+    accept_m: float = 0.4
+    tie_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.mistake_rate <= 1.0:
+            raise ValueError(f"mistake_rate must be in [0, 1], got {self.mistake_rate}")
+        if self.spurious_rate is not None and not 0.0 <= self.spurious_rate <= 1.0:
+            raise ValueError(f"spurious_rate must be in [0, 1], got {self.spurious_rate}")
+
+    @property
+    def effective_spurious_rate(self) -> float:
+        return self.mistake_rate / 5 if self.spurious_rate is None else self.spurious_rate
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """One teacher correction.
+
+    Attributes:
+        level: ``"action"`` (first level) or ``"direction"`` (second level).
+        action: SHOOT or DRIBBLE (the action the robot must execute).
+        direction: the dribble direction slot; None with a Dribble at the action level means
+            "left to the model's direction selection".
+        mistake: the teacher erred on purpose (for statistics only; the robot cannot know).
+    """
+
+    level: str
+    action: int
+    direction: int | None = None
+    mistake: bool = False
+
+
+def _segment_rect_distance(p0: np.ndarray, p1: np.ndarray, ob: Obstacle) -> float:
+    """Shortest distance from segment p0-p1 to the obstacle's axis-aligned footprint."""
+    hx, hy = ob.size_x_m / 2, ob.size_y_m / 2
+    c = np.array([ob.x_m, ob.y_m])
+    # Sample the segment densely: exact enough at centimetre scale and simple to trust.
+    n = max(2, int(np.linalg.norm(p1 - p0) / 0.02) + 1)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    pts = p0 + t * (p1 - p0) - c
+    dx = np.maximum(np.abs(pts[:, 0]) - hx, 0.0)
+    dy = np.maximum(np.abs(pts[:, 1]) - hy, 0.0)
+    return float(np.min(np.hypot(dx, dy)))
+
+
+class ScriptedDribbleTeacher:
+    """The teacher: ``review(truth, decision)`` -> a :class:`Feedback` or None (no correction)."""
+
+    def __init__(self, config: TeacherConfig | None = None, *, seed: int = 0) -> None:
+        self.config = config or TeacherConfig()
+        self.rng = np.random.default_rng(seed)
+        self.goal = np.array([OPPONENT_GOAL_X_M, 0.0])
+
+    # -- judgement on ground truth ------------------------------------------------------
+
+    def path_clear(self, p0: np.ndarray, p1: np.ndarray, obstacles: tuple[Obstacle, ...], clearance_m: float) -> bool:
+        return all(_segment_rect_distance(p0, p1, ob) >= clearance_m for ob in obstacles)
+
+    def shot_open(self, ball_xy: np.ndarray, obstacles: tuple[Obstacle, ...]) -> bool:
+        b = np.asarray(ball_xy, dtype=float)
+        if np.linalg.norm(self.goal - b) > self.config.shot_range_m:
+            return False
+        return self.path_clear(b, self.goal, obstacles, self.config.shot_clearance_m)
+
+    def direction_ratings(self, truth: FieldTruth) -> np.ndarray:
+        """(15,) rating per dribble direction, lower is better (inf: not allowed)."""
+        cfg = self.config
+        b = np.asarray(truth.ball_xy_m, dtype=float)
+        th = truth.robot_pose.theta_rad
+        out = np.full(N_SLOTS, np.inf)
+        half_l, half_w = FIELD_LENGTH_M / 2 - cfg.field_margin_m, FIELD_WIDTH_M / 2 - cfg.field_margin_m
+        for j in range(N_SLOTS):
+            a = th + SLOT_CENTRES_RAD[j]
+            land = b + cfg.dribble_m * np.array([math.cos(a), math.sin(a)])
+            if abs(land[0]) > half_l or abs(land[1]) > half_w:
+                continue
+            if not self.path_clear(b, land, truth.obstacles, cfg.dribble_clearance_m):
+                continue
+            to_goal = float(np.linalg.norm(self.goal - land))
+            # An open shot from the landing point beats any amount of progress without one.
+            out[j] = to_goal + (0.0 if self.shot_open(land, truth.obstacles) else 10.0)
+        return out
+
+    def best_direction(self, ratings: np.ndarray) -> int:
+        if not np.any(np.isfinite(ratings)):
+            return N_SLOTS // 2
+        best = float(np.min(ratings))
+        # Of (nearly) equally good directions the leftmost: the thesis teacher's "dribble left".
+        near = np.flatnonzero(ratings <= best + self.config.tie_m)
+        return int(near.max())
+
+    def wanted(self, truth: FieldTruth) -> tuple[int, np.ndarray]:
+        """(the action the teacher wants, the direction ratings)."""
+        b = np.asarray(truth.ball_xy_m, dtype=float)
+        ratings = self.direction_ratings(truth)
+        return (SHOOT if self.shot_open(b, truth.obstacles) else DRIBBLE), ratings
+
+    def acceptable(self, ratings: np.ndarray, direction: int) -> bool:
+        best = float(np.min(ratings))
+        return bool(np.isfinite(ratings[direction]) and ratings[direction] <= best + self.config.accept_m) \
+            or not np.isfinite(best)
+
+    # -- the correction -----------------------------------------------------------------
+
+    def review(self, truth: FieldTruth, decision: DribbleDecision) -> Feedback | None:
+        """The teacher's correction of ``decision`` (None: no correction)."""
+        wanted, ratings = self.wanted(truth)
+        right = self._right_feedback(wanted, ratings, decision)
+        if right is not None:
+            if self.config.mistake_rate > 0 and self.rng.random() < self.config.mistake_rate:
+                return None if self.rng.random() < 0.5 else self._random_feedback(decision)
+            return right
+        spurious = self.config.effective_spurious_rate
+        if spurious > 0 and self.rng.random() < spurious:
+            return self._random_feedback(decision)
+        return None
+
+    def _right_feedback(self, wanted: int, ratings: np.ndarray, d: DribbleDecision) -> Feedback | None:
+        if d.action != wanted:
+            if wanted == SHOOT:
+                return Feedback(ACTION_LEVEL, SHOOT)
+            if self.acceptable(ratings, d.model_direction):
+                return Feedback(ACTION_LEVEL, DRIBBLE, None)
+            return Feedback(ACTION_LEVEL, DRIBBLE, self.best_direction(ratings))
+        if d.action == DRIBBLE and d.direction is not None and not self.acceptable(ratings, d.direction):
+            return Feedback(DIRECTION_LEVEL, DRIBBLE, self.best_direction(ratings))
+        return None
+
+    def _random_feedback(self, d: DribbleDecision) -> Feedback:
+        if d.action == DRIBBLE and self.rng.random() < 0.5:
+            others = [j for j in range(N_SLOTS) if j != d.direction]
+            return Feedback(DIRECTION_LEVEL, DRIBBLE, int(self.rng.choice(others)), mistake=True)
+        if d.action == SHOOT:
+            return Feedback(ACTION_LEVEL, DRIBBLE, int(self.rng.integers(N_SLOTS)), mistake=True)
+        return Feedback(ACTION_LEVEL, SHOOT, mistake=True)
