@@ -263,13 +263,15 @@ class TaskRobotLink:
         session: an open Zenoh session (the caller owns it).
         keys: the key expressions.
         task: ``"obstacle"`` or ``"dribble"``.
-        databases: where commands are stored (see :func:`open_task_databases`).
+        databases: where commands are stored (see :func:`open_task_databases`), or None: the
+            link only checks commands (the caller's training stores them, e.g. fig. 3.3's
+            ``ObstacleMRMC.train_decision`` in ``robot_side.tasks.live``).
         session_id: the teaching session stamped on every record.
         recording: the task's state/action mapping (default: ``RECORDINGS[task]()``).
         speech: announce each new decision by speech when a speech engine is installed.
     """
 
-    def __init__(self, session: Any, keys: Keys, *, task: str, databases: TaskDatabases, session_id: str = "",
+    def __init__(self, session: Any, keys: Keys, *, task: str, databases: TaskDatabases | None, session_id: str = "",
                  recording: TaskRecording | None = None, speech: bool = False, queue_capacity: int = 64) -> None:
         import zenoh
 
@@ -277,7 +279,7 @@ class TaskRobotLink:
             raise ValueError(f"task {task!r}; allowed: {list(sc.TASKS)}")
         self.task = task
         self.recording = recording or RECORDINGS[task]()
-        if len(databases.corrections) != self.recording.n_resolutions:
+        if databases is not None and len(databases.corrections) != self.recording.n_resolutions:
             raise ValueError(f"{task}: {len(databases.corrections)} correction databases, "
                              f"expected {self.recording.n_resolutions}")
         self.databases = databases
@@ -339,13 +341,15 @@ class TaskRobotLink:
             return self._reject(cmd, "resolution", out)
         t_ns = time.monotonic_ns()
         if cmd.command == wire.TeacherCommandKind.ELABORATE:
-            if self.databases.elaborations is None or cmd.resolution + 1 >= self.recording.n_resolutions:
+            if ((self.databases is not None and self.databases.elaborations is None)
+                    or cmd.resolution + 1 >= self.recording.n_resolutions):
                 return self._reject(cmd, "no_finer", out)
             finest = self.recording.finest_state(d)
             # Fig. 3.3 line 9: the elaborate command with the state in the finest representation.
-            self.databases.elaborations.append(state=finest, action=None, resolution=cmd.resolution,
-                                               kind=ELABORATE, session=self.session_id, t_ns=t_ns,
-                                               tick=d.decision_seq)
+            if self.databases is not None:
+                self.databases.elaborations.append(state=finest, action=None, resolution=cmd.resolution,
+                                                   kind=ELABORATE, session=self.session_id, t_ns=t_ns,
+                                                   tick=d.decision_seq)
             out.append(ReceivedCommand(cmd, True, "", ELABORATE, finest, None))
         else:
             try:
@@ -355,12 +359,14 @@ class TaskRobotLink:
                 return self._reject(cmd, "action", out)
             state = self.recording.level_state(d, cmd.resolution)
             # Fig. 3.3 line 15: the substitute action with the state at its own resolution.
-            self.databases.corrections[cmd.resolution].append(
-                state=state, action=action, resolution=cmd.resolution, kind=CORRECT, session=self.session_id,
-                t_ns=t_ns, tick=d.decision_seq)
+            if self.databases is not None:
+                self.databases.corrections[cmd.resolution].append(
+                    state=state, action=action, resolution=cmd.resolution, kind=CORRECT, session=self.session_id,
+                    t_ns=t_ns, tick=d.decision_seq)
             out.append(ReceivedCommand(cmd, True, "", CORRECT, state, action))
         self.counters.commands_accepted += 1
-        log.info("teacher command stored: %s", sc.describe_command(cmd, self.task))
+        log.info("teacher command %s: %s", "stored" if self.databases is not None else "accepted",
+                 sc.describe_command(cmd, self.task))
 
     def poll(self) -> list[ReceivedCommand]:
         """Drain the commands that arrived, check, store; never blocks."""
