@@ -38,6 +38,7 @@ from robot_side.pacing import RatePacer
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.smoothing import RunningMean
 from robot_side.transport import Keys, make_config
+from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle, default_cycle_path, load_cycle
 from robot_side.walk.playback import OpenLoopPlayback
 
@@ -225,6 +226,7 @@ class RobotDaemon:
         self.session: Any = None
         self.logger: TickLogger | None = None
         self._state_pub: Any = None
+        self._truth_pub: Any = None
         self._entered: list[Any] = []
         self._stepped = False
         self._previous_command: np.ndarray | None = None
@@ -265,6 +267,10 @@ class RobotDaemon:
             self.endpoint = ep.__enter__()
             self._entered.append(lambda: ep.__exit__(None, None, None))
             self._stepped = isinstance(self.endpoint, SteppedEndpoint)
+            if isinstance(self.endpoint, GroundTruthSource):
+                # What a person chasing the robot sees, for scripted teachers in other processes.
+                self._truth_pub = self.session.declare_publisher(truth_key(self.keys.state))
+                self._entered.append(self._truth_pub.undeclare)
             if abs(float(self.endpoint.period_s) - self.period_s) > 1e-6:
                 log.warning("endpoint expects %.3f s per tick, the loop runs at %.3f s",
                             self.endpoint.period_s, self.period_s)
@@ -360,6 +366,9 @@ class RobotDaemon:
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
         self._publish_state(k, phase, smoothed, applied_signals, reading.intervening, fallen)
+        if self._truth_pub is not None:
+            # Ground truth goes to teachers only; nothing on the robot side reads it back.
+            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
         if not fallen:

@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the exit counters as one JSON object on stdout")
 
 
-def _device_options(args: argparse.Namespace) -> dict:
+def _device_options(args: argparse.Namespace, *, keys: Keys, connect: list[str]) -> dict:
     if args.device == "scripted":
         from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 
@@ -75,6 +75,13 @@ def _device_options(args: argparse.Namespace) -> dict:
 
             cfg = replace(cfg, cutoff_hz=args.cutoff_hz)
         return {"config": cfg}
+    if args.device == "walk_teacher":
+        from teleop.teachers.walk_teacher import WalkTeacherConfig
+
+        # It watches the robot's ground truth where the correction stream goes.
+        space = "task" if (args.profile or "").endswith("task") else "joint"
+        return {"config": WalkTeacherConfig(space=space), "keys": keys, "connect": connect,
+                "listen": args.listen or ()}
     return {}
 
 
@@ -103,7 +110,7 @@ def main(args: argparse.Namespace) -> int:
     names = SIGNAL_NAMES[profile.space]
     full_scale = tuple(s.clamp for s in profile.signals)
     try:
-        device = create_device(args.device, **_device_options(args))
+        device = create_device(args.device, **_device_options(args, keys=keys, connect=connect))
         view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale)
         with stop_on_signals("teleop", stop):
             stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,

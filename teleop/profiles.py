@@ -46,13 +46,14 @@ from teleop.conditioning import (
 PROFILE_DIR = Path(__file__).resolve().parent / "profiles"
 SPACES = {"joint": CorrectionSpace.JOINT, "task": CorrectionSpace.TASK}
 # Devices a profile may be written for (teleop.devices.DEVICES plus "any").
-PROFILE_DEVICES = ("gamepad", "wiimote", "keyboard", "scripted", "any")
+PROFILE_DEVICES = ("gamepad", "wiimote", "keyboard", "scripted", "walk_teacher", "any")
 # Profile per device when --profile is not given.
 DEFAULT_PROFILES = {
     "gamepad": "gamepad_joint",
     "wiimote": "wiimote_nunchuk_joint",
     "keyboard": "keyboard_joint",
     "scripted": "scripted_joint",
+    "walk_teacher": "walk_teacher_joint",
 }
 
 _TOP_KEYS = ("name", "description", "device", "space", "deadman", "signals")

@@ -24,6 +24,7 @@ DEVICES: dict[str, str] = {
     "wiimote": "teleop.devices.orientation.orientation:OrientationDevice",
     "keyboard": "teleop.devices.keyboard.keyboard:Keyboard",
     "scripted": "teleop.devices.scripted.scripted:ScriptedTeacher",
+    "walk_teacher": "teleop.devices.scripted.walk_teacher_device:WalkTeacherDevice",
 }
 
 # Shipped fakes, registered the same way so the conformance test runs over them too.
