@@ -4,8 +4,12 @@
    trains each M+C variant in its own databases: low, medium and high M+C (corrections at
    that resolution only) and one multi-resolution session whose correction databases and
    elaboration database serve MRM+C and whose elaboration database alone serves MRTE.
-   Training runs ``--train-trials`` trials per obstacle configuration (half fixed, half
-   distorted) at ``--train-uncertainty``.
+   Training runs ``--train-trials`` trials per configuration of fig. 7.3 (half fixed, half
+   distorted; ``--train-all-configs`` adds table 6.1's obstacle cases), the configurations
+   taking turns, after a watching-only pass over each configuration at each uncertainty
+   level; ``--train-uncertainty all`` (default) cycles the trials through the five levels.
+   The training session (teacher seed, trials) comes from ``--seed``: the paired intervals
+   below measure evaluation noise for that one session, not the spread between sessions.
 2. *Figure 7.4 / table 7.1* (thesis 7.3): the eight methods at each uncertainty level on the two
    configurations of fig. 7.3, ``--trials`` fixed and ``--trials`` randomly distorted
    (obstacles moved by up to 0.2 m) per configuration. Every method meets the same seeds
@@ -47,8 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("experiment_obstacle_out"),
                         help="folder for databases, results.json and plots")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--train-trials", type=int, default=6, help="training trials per configuration")
-    parser.add_argument("--train-uncertainty", default="low", help="uncertainty level during training")
+    parser.add_argument("--train-trials", type=int, default=30, help="training trials per configuration")
+    parser.add_argument("--train-all-configs", action="store_true",
+                        help="train also on table 6.1's one-obstacle and three-obstacle cases")
+    parser.add_argument("--train-uncertainty", default="all",
+                        help="uncertainty level during training, or 'all' (trials cycle through the five)")
     parser.add_argument("--mistake-rate", type=float, default=0.05, help="scripted teacher's wrong-button rate")
     parser.add_argument("--table61-uncertainty", default="low", help="uncertainty level for table 6.1")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -110,6 +117,12 @@ def _run(controller, *, config: str, distorted: bool, seed: int, uncertainty: st
         return run_trial(world, controller, teacher=teacher, session=session)
 
 
+def _training_level(uncertainty: str, i: int) -> str:
+    """The uncertainty level of training trial ``i``: ``"all"`` cycles through the five levels
+    (so the databases meet the states that each level's noise produces), else the level."""
+    return LEVELS_ALL[i % len(LEVELS_ALL)] if uncertainty == "all" else uncertainty
+
+
 def train(out: Path, *, configs: tuple[str, ...], trials_per_config: int, uncertainty: str, mistake_rate: float,
           seed: int) -> dict[str, Any]:
     """Fig. 3.3 sessions for low_mc, med_mc, high_mc and the shared MRTE/MRM+C databases."""
@@ -127,18 +140,21 @@ def train(out: Path, *, configs: tuple[str, ...], trials_per_config: int, uncert
         outcomes: Counter = Counter()
         with ObstacleDatabases(folder) as dbs:
             controller = ObstacleMRMC(key, dbs)
-            # First the teacher watches each configuration once per trial kind (no feedback).
+            # First the teacher watches each configuration at each uncertainty level (no feedback).
             teacher.watching_only = True
             for c_i, cfg in enumerate(configs):
-                for i in range(min(2, trials_per_config)):
+                for i in range(min(len(LEVELS_ALL), trials_per_config)):
                     _run(controller, config=cfg, distorted=bool(i % 2), seed=_trial_seed(seed, 2000 + c_i, i),
-                         uncertainty=uncertainty, teacher=teacher, session=f"watch-{key}-{cfg}-{i}")
+                         uncertainty=_training_level(uncertainty, i), teacher=teacher,
+                         session=f"watch-{key}-{cfg}-{i}")
             teacher.watching_only = False
-            for c_i, cfg in enumerate(configs):
-                for i in range(trials_per_config):
+            # Configurations take turns (a session meets them all, not one after another).
+            for i in range(trials_per_config):
+                for c_i, cfg in enumerate(configs):
                     s = _trial_seed(seed, 1000 + c_i, i)
-                    r = _run(controller, config=cfg, distorted=bool(i % 2), seed=s, uncertainty=uncertainty,
-                             teacher=teacher, session=f"train-{key}-{cfg}-{i}")
+                    r = _run(controller, config=cfg, distorted=bool(i % 2), seed=s,
+                             uncertainty=_training_level(uncertainty, i), teacher=teacher,
+                             session=f"train-{key}-{cfg}-{i}")
                     outcomes[r.outcome] += 1
                     bar.step()
             summary[key] = {"databases": dbs.counts(), "teacher": dict(teacher.interventions),
@@ -209,21 +225,25 @@ def run_experiment(args: argparse.Namespace) -> dict[str, Any]:
     from robot_side.tasks.obstacle.behaviour import (
         ACTION_KINDS,
         FIGURE_7_4_CONFIGS,
-        OBSTACLE_CONFIGS,
         TABLE_6_1_CONFIGS,
     )
     from sim_bridge.field.uncertainty_levels import uncertainty_level
 
     levels = LEVELS_ALL if args.uncertainty == "all" else (uncertainty_level(args.uncertainty).name,)
-    for name in (args.train_uncertainty, args.table61_uncertainty):
-        uncertainty_level(name)
+    if args.train_uncertainty != "all":
+        uncertainty_level(args.train_uncertainty)
+    uncertainty_level(args.table61_uncertainty)
     if args.trials < 1 or args.train_trials < 0:
         raise ValueError("--trials must be >= 1 and --train-trials >= 0")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
 
-    train_configs = tuple(c for c in OBSTACLE_CONFIGS if c != "empty")
+    # Thesis 7.3 trains the system for the task it is then evaluated on: training meets the
+    # two configurations of fig. 7.3 (fixed and distorted), so that the databases cover the
+    # states met in evaluation; --train-all-configs adds table 6.1's obstacle cases.
+    train_configs = FIGURE_7_4_CONFIGS + (
+        tuple(c for c in TABLE_6_1_CONFIGS if c != "empty") if args.train_all_configs else ())
     training = train(out, configs=train_configs, trials_per_config=args.train_trials,
                      uncertainty=args.train_uncertainty, mistake_rate=args.mistake_rate, seed=args.seed)
 
@@ -302,7 +322,7 @@ def run_experiment(args: argparse.Namespace) -> dict[str, Any]:
         "training": training,
         "settings": {"trials": args.trials, "trials_per_mode": n_per_mode, "uncertainty": list(levels),
                      "configs": list(FIGURE_7_4_CONFIGS), "seed": args.seed, "train_trials": args.train_trials,
-                     "train_uncertainty": args.train_uncertainty, "mistake_rate": args.mistake_rate,
+                     "train_uncertainty": args.train_uncertainty, "train_configs": list(train_configs), "mistake_rate": args.mistake_rate,
                      "table61_uncertainty": args.table61_uncertainty},
         "elapsed_s": time.monotonic() - t_start,
     }

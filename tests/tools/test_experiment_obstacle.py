@@ -29,3 +29,10 @@ def test_experiment_obstacle_json_shape(tmp_path, capsys):
 
 def test_experiment_obstacle_rejects_a_bad_level(tmp_path):
     assert cli_main(["experiment", "obstacle", "--uncertainty", "extreme", "--out", str(tmp_path)]) == 2
+
+
+def test_training_cycles_through_the_uncertainty_levels_with_all():
+    from tools.experiment_obstacle import LEVELS_ALL, _training_level
+
+    assert [_training_level("all", i) for i in range(6)] == list(LEVELS_ALL) + [LEVELS_ALL[0]]
+    assert {_training_level("medium", i) for i in range(6)} == {"medium"}

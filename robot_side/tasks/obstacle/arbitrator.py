@@ -23,6 +23,8 @@ in MRM+C) but never reuses a correction: every action comes from a level's model
 Databases: one correction database per resolution (states at that resolution) and one
 elaboration database (states in the finest representation, ``resolution`` = the level the
 elaborate command was given at), each a :class:`~robot_side.mc.DemonstrationDatabase` file.
+Reuse at low and medium is substitution above the level's threshold (fig. 3.4); at high the
+substituted destination is clipped to the current free space (:class:`FreeSpaceReuse`).
 """
 
 from __future__ import annotations
@@ -115,12 +117,32 @@ class ObstacleDatabases:
                 states=corr.states, actions=corr.actions, state_names=R.level_state_names(level),
                 action_names=R.ACTION_NAMES[level], threshold=R.CORRECTION_THRESHOLDS[level],
                 similarity=R.SIMILARITY_NAMES[level])
+            if c is not None and level == R.HIGH:
+                c = FreeSpaceReuse(c)
             e = None if len(elab) == 0 else MostSimilarState(
                 states=elab.states, actions=np.zeros((len(elab), 1)), state_names=R.FINEST_STATE_NAMES,
                 action_names=("elaborate",), threshold=R.ELABORATION_THRESHOLD,
                 similarity=R.ELABORATION_SIMILARITY)
             self._policies[level] = (c, e)
         return self._policies[level]
+
+
+class FreeSpaceReuse:
+    """The high resolution's correction reuse: the most similar correction above the
+    threshold (fig. 3.4 lines 5-14), its destination clipped to the free space the robot
+    sees now (:func:`resolutions.clip_to_free_space`); no reuse when nothing is left."""
+
+    def __init__(self, inner: MostSimilarState) -> None:
+        self.inner = inner
+        self.states = inner.states
+        self.last_similarity: float | None = None
+
+    def correction(self, state: np.ndarray) -> np.ndarray | None:
+        action = self.inner.correction(state)
+        self.last_similarity = getattr(self.inner, "last_similarity", None)
+        if action is None:
+            return None
+        return R.clip_to_free_space(state, action)
 
 
 @dataclass(frozen=True)
@@ -136,8 +158,11 @@ class Teacher(Protocol):
     """Whoever watches training: the scripted teacher, or the console's human."""
 
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-               finest_action: np.ndarray, *, can_elaborate: bool) -> Feedback | None:
-        """None to let the action stand, else a correct or elaborate :class:`Feedback`."""
+               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> Feedback | None:
+        """None to let the action stand, else a correct or elaborate :class:`Feedback`.
+        ``reused``: the action is a reused correction, not the model's (at execution a
+        correction at this level is found before any elaboration, fig. 3.4, so only a new
+        correction replaces it)."""
         ...
 
 
@@ -199,7 +224,7 @@ class ObstacleMRMC:
             if action is None:
                 action = self.models[level].pi_model(state)
             fb = teacher.review(level, state, action, self.f_actions[level](action),
-                                can_elaborate=finer and uses_elab)
+                                can_elaborate=finer and uses_elab, reused=source == "correction")
             if fb is not None and fb.kind == ELABORATE and finer:
                 self.databases.record_elaborate(level, finest, session=session, t_ns=t_ns, tick=tick)
                 k += 1
@@ -221,6 +246,6 @@ class ReplayTeacher:
         self.shown: list[tuple[int, np.ndarray]] = []
 
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-               finest_action: np.ndarray, *, can_elaborate: bool) -> Feedback | None:
+               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> Feedback | None:
         self.shown.append((level, np.asarray(level_action, dtype=float).copy()))
         return self.feedback.pop(0) if self.feedback else None

@@ -29,7 +29,9 @@ destination. The thesis stores the high-resolution teacher's action as the click
 point; we store it relative to the robot (converted at record time), so a reused high
 correction means "go there from here" instead of a fixed field point (why: a similar state
 elsewhere on the field would otherwise send the robot to a point that has nothing to do with
-where it stands).
+where it stands). Reusing it, the high resolution clips the distance to the free space the
+robot sees now (:func:`clip_to_free_space`, the reuse "combining the demonstration with the
+current state" of thesis 3.5.4), so a reused destination never lies beyond a seen obstacle.
 
 Similarities (fig. 3.4's getSimilarity, one per state representation, after thesis fig. 5.6):
 ``high_similarity`` aligns the distance vectors on their goal slots and averages the absolute
@@ -72,7 +74,7 @@ SIMILARITY_K = 5.0
 CORRECTION_THRESHOLD = 0.9
 # Fig. 3.4's getCorrectionThreshold(resolution): tau at the boolean levels; lower at high,
 # whose distance states differ a lot between two scans of the same place under noise.
-CORRECTION_THRESHOLDS: tuple[float, float, float] = (CORRECTION_THRESHOLD, CORRECTION_THRESHOLD, 0.8)
+CORRECTION_THRESHOLDS: tuple[float, float, float] = (CORRECTION_THRESHOLD, CORRECTION_THRESHOLD, 0.85)
 # The elaboration threshold (fig. 3.4's getElaborationThreshold) is lower than tau: an
 # elaborate command is a weaker commitment than a substitute action (the finer level still
 # decides), and finest states of the same situation differ a lot under free-space noise.
@@ -221,6 +223,36 @@ def relative_action(pose: Pose2D, x_m: float, y_m: float) -> np.ndarray:
     dx, dy = x_m - pose.x_m, y_m - pose.y_m
     a = math.atan2(dy, dx) - pose.theta_rad
     return np.array([math.atan2(math.sin(a), math.cos(a)), 100.0 * math.hypot(dx, dy)])
+
+
+# High-resolution correction reuse (f_reuse, thesis 3.5.4: the reuse may combine the
+# demonstration with the current state): a reused destination is cut short where the
+# current free space ends, keeping the robot's radius plus a margin from what it sees.
+REUSE_MARGIN_CM = 40.0
+# A reused high correction that leaves less than this to walk is not reused (the model acts).
+REUSE_MIN_DISTANCE_CM = 30.0
+
+
+def free_distance_cm(high_level_state: np.ndarray, angle_rad: float) -> float:
+    """Free distance (cm) along a relative bearing: the least of the finest slot holding it
+    and its two neighbours (a walk there sweeps the robot's width through them); a bearing
+    outside the front 180 degrees is unseen, 0."""
+    if abs(angle_rad) > math.pi / 2 + 1e-9:
+        return 0.0
+    i = min(max(math.floor((angle_rad + math.pi / 2) / SLOT_WIDTH_RAD), 0), N_SLOTS - 1)
+    d = np.asarray(high_level_state, dtype=float)[:N_SLOTS]
+    return float(d[max(0, i - 1):i + 2].min())
+
+
+def clip_to_free_space(high_level_state: np.ndarray, action: np.ndarray) -> np.ndarray | None:
+    """f_reuse at high: the stored (angle_rad, distance_cm) with the distance clipped to the
+    current free space minus REUSE_MARGIN_CM; None when that leaves too little to walk."""
+    angle, dist = float(action[0]), float(action[1])
+    room = free_distance_cm(high_level_state, angle) - REUSE_MARGIN_CM
+    dist = min(dist, room)
+    if dist < REUSE_MIN_DISTANCE_CM:
+        return None
+    return np.array([angle, dist])
 
 
 def slot_action(level: int, angle_rad: float) -> int:

@@ -3,24 +3,34 @@
 It has privileged knowledge (what the thesis's modified console shows the teacher: the true
 obstacle positions and the robot's true pose) and a path planner on the field: a grid
 Dijkstra from the goal area gives the true cost-to-go (path length around the obstacles,
-inflated by the robot's radius plus a safety margin). For the robot's proposed destination
-it predicts where the robot will really end (the belief-planned displacement applied to the
-true pose) and judges:
+inflated by the robot's radius plus a safety margin). It simulates an action on the truth:
+where the robot will really end (the belief-planned displacement applied to the true pose),
+whether the straight walk there is clear, and the drop in cost-to-go it makes (a walk that
+touches an obstacle is worth ``-collision_cost_m``).
 
-- *good*: the straight walk there is clear (also from starts ``robust_m`` to either side) and
-  its progress (the drop in cost-to-go) is at least ``accept_fraction`` of the best progress
-  a walk of the same length could make. Good actions stand (no feedback).
-- At low and medium, when the reason an action is bad is invisible at this resolution
-  (nothing shows occupied, or the walk is unsafe although its slot and both neighbours show
-  free) the teacher *elaborates* where a finer resolution is allowed; otherwise it
-  *corrects* with the slot that is good here and good in the largest share of the earlier
-  situations (up to ``memory``; a first watching-only pass fills them) in which the robot's
-  state at this resolution looked the same -- if that share is at least half and beats the
-  model action's share by ``min_gain``, since the correction will be reused in all of them;
-  failing that it elaborates, or, without a finer resolution, says nothing.
-- At high it clicks the point with the most progress per second among those that are good
-  here and in the remembered high-resolution situations similar enough for the correction
-  to be reused there (same share test), else says nothing.
+- An action *stands* (no feedback) when its walk is clear, makes at least
+  ``accept_fraction`` of the best progress a walk of its length could make, and does not end
+  within ``waypoint_clearance_m`` of an obstacle (the next decision starts there).
+- Otherwise the teacher weighs a correction as it will be *reused*: in every situation
+  similar enough for fig. 3.4 to substitute it (at low the same boolean state, at medium
+  also states one slot apart, which the 0.9 threshold admits; at high states above the high
+  threshold). It remembers every decision point at every resolution (a first watching-only
+  pass starts that memory) and corrects with the action -- clear and making progress here --
+  whose mean value over those situations (up to ``memory``, spread over all of them) and the
+  current one is best, if it beats the model's action there by ``min_gain_m``; an end point
+  near an obstacle counts ``waypoint_cost_m`` less. At low that is the best of the five
+  36-degree slot directions, at medium of the nine; at high a point the robot can see is
+  free (inside the perceived free space minus the reuse margin), valued as the high
+  resolution's reuse executes it (clipped to each situation's free space).
+- Where it may elaborate instead (MRM+C), a coarse correction must moreover be clear in all
+  those situations, rest on at least ``min_situations`` of them, and do about as well there
+  as the high-resolution algorithm (within ``min_gain_m``); else the reason is one this
+  resolution cannot tell apart and the teacher elaborates. Without a finer resolution it
+  then says nothing.
+- A reused correction that is not good here (a wrong button earlier, or one that does not
+  suit every situation it is reused in) is weighed again on all of them and replaced by a
+  better correction or by the model's own action (at execution a correction is found before
+  any elaboration, fig. 3.4, so only a correction can replace it).
 
 With probability ``mistake_rate`` per correction it presses a wrong (random) button of the
 current resolution instead, as a human teacher sometimes does.
@@ -56,14 +66,22 @@ class TeacherConfig:
         robot_radius_m: the robot's footprint radius (FieldWorld's collision disc).
         cell_m: planner grid cell.
         mistake_rate: probability that an intervention presses a random button instead.
-        memory: how many earlier situations with the same coarse state a correction must
-            also suit.
-        min_gain: a coarse correction must be good in this much larger a share of those
-            situations than the model's action.
-        high_memory: how many earlier high-resolution situations are remembered.
-        high_candidates: how many of the best high-resolution points are tried on them.
-        robust_m: an action is judged from the true start and from starts this far to
-            either side (what similar-looking states will meet when it is reused).
+        collision_cost_m: what a walk that touches an obstacle is worth (negative progress).
+        memory: how many earlier situations similar enough for the correction to be reused
+            in (the same boolean state, or one slot apart at medium) it is weighed on,
+            evenly spread over all remembered.
+        min_gain_m: a correction's mean value over those situations must beat the model
+            action's by this much (m of cost-to-go).
+        high_memory: the same at high (states above the high correction threshold).
+        high_candidates: how many of the best high-resolution points here are weighed on them.
+        waypoint_clearance_m: an end point nearer an obstacle than this (from the robot's
+            centre) is a poor waypoint when a correction is weighed...
+        waypoint_cost_m: ...and costs this much progress.
+        replace_gain_m: a reused correction is replaced only by an action that beats it by
+            this much over its situations (a teacher does not flip a stored correction back
+            and forth between two about equally good actions).
+        min_situations: where it could elaborate instead, the teacher corrects a coarse
+            state only after seeing the robot look like this at least this often.
     """
 
     accept_fraction: float = 0.6
@@ -71,11 +89,15 @@ class TeacherConfig:
     robot_radius_m: float = 0.15
     cell_m: float = 0.05
     mistake_rate: float = 0.05
-    robust_m: float = 0.15
-    memory: int = 12
-    min_gain: float = 0.2
+    collision_cost_m: float = 3.0
+    memory: int = 150
+    min_gain_m: float = 0.1
     high_memory: int = 60
-    high_candidates: int = 25
+    high_candidates: int = 30
+    min_situations: int = 3
+    replace_gain_m: float = 0.25
+    waypoint_clearance_m: float = 0.4
+    waypoint_cost_m: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.accept_fraction <= 1.0:
@@ -155,6 +177,15 @@ def goal_reached(pose: Pose2D) -> bool:
     return math.hypot(pose.x_m - GOAL_CENTRE_XY_M[0], pose.y_m - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M
 
 
+def _spread(items: list, n: int) -> list:
+    """At most ``n`` of ``items``, evenly spread over all of them (not only the latest: the
+    teacher weighs a correction on every kind of situation it has seen, whichever field
+    configuration it saw last)."""
+    if len(items) <= n:
+        return items
+    return [items[i] for i in np.linspace(0, len(items) - 1, n).round().astype(int)]
+
+
 class ScriptedObstacleTeacher:
     """The scripted teacher (module docstring); ``observe`` before each decision's ``review``."""
 
@@ -174,6 +205,7 @@ class ScriptedObstacleTeacher:
         self._best_cache: dict[tuple, float] = {}
         # High-resolution situations met: (high state, truth, perception).
         self._seen_high: list[tuple[np.ndarray, FieldTruth, Perception]] = []
+        self._remembered: Perception | None = None
 
     def planner(self, obstacles: Sequence[Obstacle]) -> FieldPlanner:
         key = tuple(obstacles)
@@ -193,32 +225,32 @@ class ScriptedObstacleTeacher:
         dx, dy = R.destination(believed, finest_action)
         return true.x_m + dx - believed.x_m, true.y_m + dy - believed.y_m
 
-    def progress(self, finest_action: np.ndarray) -> float:
-        """Drop in true cost-to-go of the walk, the worst over small shifts of the start
-        (``robust_m``): a correction is reused in every state that looks the same, so the
-        teacher only calls an action good if it also works from a little to either side.
-        -inf when any of those walks is not clear."""
+    def progress(self, finest_action: np.ndarray, *, waypoint: bool = False) -> float:
+        """What the walk is worth, simulated on the truth with the planner: the drop in true
+        cost-to-go (m) when the straight walk to where the robot will really end is clear,
+        ``-collision_cost_m`` when it touches an obstacle (the trial would end there).
+        ``waypoint``: an end point closer than ``waypoint_clearance_m`` to an obstacle costs
+        ``waypoint_cost_m`` more (the next decision starts there: a destination the teacher
+        gives should be a safe waypoint, not one from which the next step bumps)."""
         pl = self.planner(self._truth.obstacles)
         true = self._truth.robot_pose
         x1, y1 = self._end_point(finest_action)
         radius = self.config.robot_radius_m + self.config.clearance_m
-        r = self.config.robust_m
-        worst = math.inf
-        for ox, oy in ((0.0, 0.0), (r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)):
-            x0, y0, xe, ye = true.x_m + ox, true.y_m + oy, x1 + ox, y1 + oy
-            if not pl.segment_clear(x0, y0, xe, ye, radius_m=radius):
-                return -math.inf
-            end = 0.0 if goal_reached(Pose2D(xe, ye, 0.0)) else pl.cost_at(xe, ye)
-            start = pl.cost_at(x0, y0)
-            if not math.isfinite(end):
-                return -math.inf
-            if not math.isfinite(start):
-                start = end + math.hypot(xe - x0, ye - y0)
-            worst = min(worst, start - end)
-        return worst
+        if not pl.segment_clear(true.x_m, true.y_m, x1, y1, radius_m=radius):
+            return -self.config.collision_cost_m
+        start = pl.cost_at(true.x_m, true.y_m)
+        end = 0.0 if goal_reached(Pose2D(x1, y1, 0.0)) else pl.cost_at(x1, y1)
+        if not math.isfinite(end):
+            return -self.config.collision_cost_m
+        if not math.isfinite(start):
+            start = end + math.hypot(x1 - true.x_m, y1 - true.y_m)
+        value = start - end
+        if waypoint and end > 0.0 and pl.clearance(np.array([x1]), np.array([y1]))[0] < self.config.waypoint_clearance_m:
+            value -= self.config.waypoint_cost_m
+        return value
 
     def best_progress(self, length_cm: float) -> float:
-        """The best progress any clear walk of this length could make (36 bearings)."""
+        """The best progress any walk of this length could make (36 bearings)."""
         key = (id(self._truth), id(self._perception), round(float(length_cm), 1))
         if key not in self._best_cache:
             angles = np.linspace(-math.pi, math.pi, 36, endpoint=False)
@@ -227,138 +259,201 @@ class ScriptedObstacleTeacher:
             self._best_cache[key] = max(self.progress(np.array([a, length_cm])) for a in angles)
         return self._best_cache[key]
 
+    def is_good(self, finest_action: np.ndarray) -> bool:
+        """The action stands: its walk is clear and makes at least ``accept_fraction`` of the
+        best progress a walk of its length could make (or ends in the target area)."""
+        pr = self.progress(finest_action)
+        if pr <= -self.config.collision_cost_m:
+            return False
+        x1, y1 = self._end_point(finest_action)
+        if goal_reached(Pose2D(x1, y1, 0.0)):
+            return True
+        if self.planner(self._truth.obstacles).clearance(np.array([x1]), np.array([y1]))[0] \
+                < self.config.waypoint_clearance_m:
+            return False  # the next decision would start next to an obstacle
+        length = max(float(finest_action[1]), 30.0)
+        return pr >= self.config.accept_fraction * self.best_progress(length)
+
     def candidates(self, level: int) -> list[np.ndarray]:
-        """The level's expressible actions (level actions)."""
+        """The level's expressible actions (level actions). At high: points the console can
+        be clicked on, as bearings relative to the believed heading, kept inside the free
+        space the robot sees (a corrected destination is a waypoint it can see is safe, so
+        that the stored action is reused unchanged where the free space looks the same)."""
         if level == R.HIGH:
-            # Bearings relative to the robot's believed heading, as the console shows them.
-            return [np.array([a, d]) for a in np.linspace(-math.pi, math.pi, 48, endpoint=False)
-                    for d in (40.0, 70.0, 100.0, 130.0, 160.0, 200.0, 250.0)]
+            z = R.high_state(R.finest_state(self._perception))
+            out = []
+            for a in np.linspace(-math.pi / 2, math.pi / 2, 31):
+                room = R.free_distance_cm(z, a) - R.REUSE_MARGIN_CM
+                for d in (40.0, 70.0, 100.0, 130.0, 160.0, 200.0, 250.0):
+                    if d <= room:
+                        out.append(np.array([a, d]))
+            return out
         return [np.array([float(s)]) for s in range(R.LEVEL_SLOTS[level])]
 
-    def best_at(self, level: int) -> tuple[np.ndarray, float]:
-        f_act = R.f_action(level)
-        best, best_p = None, -math.inf
-        for a in self.candidates(level):
-            pr = self.progress(f_act(a))
-            if level == R.HIGH and math.isfinite(pr):
-                # At high the teacher clicks the point that makes the most progress per second.
-                pr_rank = pr / (f_act(a)[1] / 100.0 + 0.5)
-            else:
-                pr_rank = pr
-            if best is None or pr_rank > best_p:
-                best, best_p = a, pr_rank
-        return best, self.progress(f_act(best))
-
     def _situations(self, level: int, level_state: np.ndarray) -> list[tuple[FieldTruth, Perception]]:
-        key = (level, tuple(np.round(np.asarray(level_state), 3)))
-        return self._seen.get(key, [])[-self.config.memory:]
-
-    def good_fraction(self, level: int, level_action: np.ndarray,
-                      situations: list[tuple[FieldTruth, Perception]]) -> float:
-        """Fraction of ``situations`` in which the level action would be good."""
-        if not situations:
-            return 0.0
-        here = (self._truth, self._perception)
-        good = 0
-        for truth, perception in situations:
-            self._truth, self._perception = truth, perception
-            good += self.is_good(R.f_action(level)(level_action))
-        self._truth, self._perception = here
-        return good / len(situations)
+        """The remembered situations in which a correction given now would be reused: those
+        whose state at ``level`` is similar above the level's correction threshold (at medium
+        that includes states one slot apart), up to ``memory`` per state."""
+        keys = [k for k in self._seen if k[0] == level]
+        if not keys:
+            return []
+        states = np.array([k[1] for k in keys], dtype=float)
+        sim = R.boolean_similarity(np.asarray(level_state, dtype=float), states)
+        out: list[tuple[FieldTruth, Perception]] = []
+        for k, s in zip(keys, sim):
+            if s > R.CORRECTION_THRESHOLDS[level]:
+                out.extend(self._seen[k])
+        return _spread(out, self.config.memory)
 
     def _remember(self, level: int, level_state: np.ndarray) -> None:
         key = (level, tuple(np.round(np.asarray(level_state), 3)))
         self._seen.setdefault(key, []).append((self._truth, self._perception))
 
-    def best_robust_at(self, level: int, level_state: np.ndarray, model_action: np.ndarray) -> np.ndarray | None:
-        """The level action, good here, that is good in the largest share of the remembered
-        situations that looked the same at ``level`` (the current one included), if that share
-        beats the model action's by ``min_gain``: the correction will replace the model in all
-        of them, so it must help more often than it hurts. None if there is no such action."""
-        situations = self._situations(level, level_state) + [(self._truth, self._perception)]
-        base = self.good_fraction(level, model_action, situations)
-        best, best_share = None, -1.0
+    def mean_value(self, level: int, level_action: np.ndarray | None,
+                   situations: list[tuple[FieldTruth, Perception]], *, reuse=None, worst: bool = False) -> float:
+        """Mean :meth:`progress` of a level action over ``situations`` (the correction will be
+        reused in each of them). ``reuse(perception, action)`` gives the action as reuse would
+        execute it there (None: the model acts there instead, valued as such). ``worst``: any
+        collision among them makes the mean ``-collision_cost_m``."""
+        here = (self._truth, self._perception)
+        total = 0.0
+        collided = False
+        from robot_side.tasks.obstacle.models import model_for
+        try:
+            for truth, perception in situations:
+                self._truth, self._perception = truth, perception
+                a = level_action if reuse is None else reuse(perception, level_action)
+                if a is None:
+                    z = R.f_state(level)(R.finest_state(perception))
+                    a = model_for(level).pi_model(z)
+                v = self.progress(R.f_action(level)(a), waypoint=True)
+                collided |= v <= -self.config.collision_cost_m
+                total += v
+        finally:
+            self._truth, self._perception = here
+        if worst and collided:
+            return -self.config.collision_cost_m
+        return total / len(situations)
+
+    def best_correction(self, level: int, level_state: np.ndarray, model_action: np.ndarray,
+                        situations: list[tuple[FieldTruth, Perception]], *, reuse=None,
+                        safe_in_all: bool = False, here_only: bool = True,
+                        min_gain_m: float | None = None) -> np.ndarray | None:
+        """The level action, clear and making progress here, with the best mean value over
+        ``situations`` (the current one last), if that beats the model action's mean value
+        there by ``min_gain_m``: the correction will replace the model in all of them, so it
+        must help more than it hurts. ``safe_in_all``: only actions whose walk is clear in
+        every one of the situations (where the teacher could elaborate instead, a coarse
+        correction must be a safe waypoint wherever it will be reused). None if there is no
+        such action. ``here_only=False``: any action, clear here or not (weighing a reused
+        correction again, the teacher goes by all the situations, not the latest one)."""
+        model_v = self.mean_value(level, model_action, situations)
+        f_act = R.f_action(level)
+        here = []
         for a in self.candidates(level):
-            if not self.is_good(R.f_action(level)(a)):
-                continue
-            share = self.good_fraction(level, a, situations)
-            if share > best_share:
-                best, best_share = a, share
-        if best is None or best_share < base + self.config.min_gain or best_share < 0.5:
+            v = self.progress(f_act(a))
+            if v > 0.0 or not here_only:
+                here.append((v, a))
+        # At high, only the most promising points here are tried on the other situations.
+        here.sort(key=lambda t: -t[0])
+        if level == R.HIGH:
+            here = here[:self.config.high_candidates]
+        best, best_v = None, -math.inf
+        for _, a in here:
+            v = self.mean_value(level, a, situations, reuse=reuse, worst=safe_in_all)
+            if v > best_v:
+                best, best_v = a, v
+        gain = self.config.min_gain_m if min_gain_m is None else min_gain_m
+        if best is None or best_v < model_v + gain:
             return None
         return best
 
-    def is_good(self, finest_action: np.ndarray) -> bool:
-        pr = self.progress(finest_action)
-        if not math.isfinite(pr):
-            return False
-        x1, y1 = self._end_point(finest_action)
-        if goal_reached(Pose2D(x1, y1, 0.0)):
-            return True
-        length = max(float(finest_action[1]), 30.0)
-        return pr >= self.config.accept_fraction * self.best_progress(length)
-
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray, finest_action: np.ndarray, *,
-               can_elaborate: bool) -> Feedback | None:
+               can_elaborate: bool, reused: bool = False) -> Feedback | None:
         if self._truth is None or self._perception is None:
             raise RuntimeError("observe() the decision point before review()")
         if self.watching_only:
-            if level < R.HIGH:
-                self._remember(level, level_state)
+            self._remember_decision()
             return None
         if level < R.HIGH:
+            # A reused correction is weighed again on all the situations it is reused in (the
+            # teacher sees which correction the robot reuses); a model action on this one.
             fb = None if self.is_good(finest_action) else self._review_coarse(
-                level, level_state, level_action, finest_action, can_elaborate=can_elaborate)
-            self._remember(level, level_state)
-            return fb
-        fb = None if self.is_good(finest_action) else self._review_high(level_state, finest_action)
-        self._seen_high.append((np.asarray(level_state, dtype=float).copy(), self._truth, self._perception))
+                level, level_state, level_action, can_elaborate=can_elaborate, reused=reused)
+        else:
+            fb = None if self.is_good(finest_action) else self._review_high(level_state, level_action)
+        self._remember_decision()
         return fb
 
-    def _review_high(self, level_state: np.ndarray, finest_action: np.ndarray) -> Feedback | None:
-        """At high the teacher clicks the point that makes the most progress per second among
-        those that also work in most remembered situations similar enough for the correction
-        to be reused there (and clearly more often than the model's own actions there)."""
-        from robot_side.tasks.obstacle.models import HighModel
+    def _remember_decision(self) -> None:
+        """Remember this decision point at every resolution (the teacher sees the robot's
+        whole state, so it knows how it looks at each level, whichever one acts): a later
+        correction at any level is weighed on every situation it could be reused in."""
+        if self._remembered is self._perception:
+            return
+        self._remembered = self._perception
+        finest = R.finest_state(self._perception)
+        for level in (R.LOW, R.MEDIUM):
+            self._remember(level, R.f_state(level)(finest))
+        self._seen_high.append((R.high_state(finest), self._truth, self._perception))
 
-        similar = [(t, p) for z, t, p in self._seen_high[-self.config.high_memory:]
-                   if R.high_similarity(level_state, z[None, :])[0] > R.CORRECTION_THRESHOLDS[R.HIGH]]
+    def _review_high(self, level_state: np.ndarray, level_action: np.ndarray) -> Feedback | None:
+        """At high the teacher clicks the point that does best, as reuse would execute it
+        (clipped to each situation's free space), over the remembered situations similar
+        enough for the correction to be reused there and the current one."""
+        similar = []
+        if self._seen_high:
+            sim = R.high_similarity(level_state, np.array([z for z, _, _ in self._seen_high]))
+            similar = [(t, p) for (_, t, p), v in zip(self._seen_high, sim) if v > R.CORRECTION_THRESHOLDS[R.HIGH]]
+        similar = _spread(similar, self.config.high_memory)
         situations = similar + [(self._truth, self._perception)]
-        here = (self._truth, self._perception)
-        model, base_good = HighModel(), 0
-        for t, p in situations:
-            self._truth, self._perception = t, p
-            base_good += self.is_good(model.pi_model(R.f_state(R.HIGH)(R.finest_state(p))))
-        self._truth, self._perception = here
-        base = base_good / len(situations)
-        ranked = []
-        for i, a in enumerate(self.candidates(R.HIGH)):
-            pr = self.progress(a)
-            if math.isfinite(pr) and self.is_good(a):
-                ranked.append((-pr / (a[1] / 100.0 + 0.5), i, a))
-        ranked.sort(key=lambda t: (t[0], t[1]))
-        for _, _, a in ranked[:self.config.high_candidates]:
-            share = self.good_fraction(R.HIGH, a, situations)
-            if share >= max(0.5, base + self.config.min_gain) or len(situations) == 1:
-                return self._correct(R.HIGH, a)
-        self.interventions["withheld"] += 1
-        return None
 
-    def _review_coarse(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-                       finest_action: np.ndarray, *, can_elaborate: bool) -> Feedback | None:
-        unsafe = not math.isfinite(self.progress(finest_action))
-        occupied = np.asarray(level_state)[:R.LEVEL_SLOTS[level]] > 0.5
-        slot = int(round(float(np.asarray(level_action).reshape(-1)[0])))
-        near = occupied[max(0, slot - 1):slot + 2].any()
-        # The reason is invisible at this resolution when nothing shows occupied, or the walk
-        # is unsafe although its slot and both neighbours show free: a correction would teach
-        # the level something it cannot see, in every state that looks the same.
-        # With a finer resolution at hand the teacher elaborates then; without one it still
-        # corrects a walk into an unseen obstacle when some slot shows occupied (the
-        # majority test of best_robust_at keeps such a correction from doing more harm than
-        # good), but never in a state that shows nothing at all.
-        invisible = (not occupied.any()) or (unsafe and not near and can_elaborate)
-        best = None if invisible else self.best_robust_at(level, level_state, level_action)
+        def reuse(perception: Perception, action: np.ndarray) -> np.ndarray | None:
+            return R.clip_to_free_space(R.high_state(R.finest_state(perception)), action)
+
+        best = self.best_correction(R.HIGH, level_state, level_action, situations, reuse=reuse)
+        if best is None:
+            self.interventions["withheld"] += 1
+            return None
+        return self._correct(R.HIGH, best)
+
+    def _review_coarse(self, level: int, level_state: np.ndarray, level_action: np.ndarray, *,
+                       can_elaborate: bool, reused: bool = False) -> Feedback | None:
+        """The model's slot is bad here. The teacher corrects with the slot that does best over
+        the situations that looked the same at this resolution (remembered and current) if it
+        beats the model there; otherwise the reason is one this resolution cannot tell apart
+        and the teacher elaborates, or, without a finer resolution, says nothing.
+
+        A reused correction (``reused``) is weighed on those situations again: replaced by a
+        better correction, or by the model's own slot, whichever does better where it is
+        reused (a mistake, or one that does not suit them all; the latest demonstration wins
+        an exact tie). At execution a correction is found before any elaboration (fig. 3.4),
+        so only a correction can replace it."""
+        situations = self._situations(level, level_state) + [(self._truth, self._perception)]
+        if reused:
+            from robot_side.tasks.obstacle.models import model_for
+            old_v = self.mean_value(level, level_action, situations)
+            best = self.best_correction(level, level_state, level_action, situations, here_only=False,
+                                        min_gain_m=self.config.replace_gain_m)
+            model_action = model_for(level).pi_model(level_state)
+            model_v = self.mean_value(level, model_action, situations)
+            if model_v > old_v + self.config.replace_gain_m and (
+                    best is None or model_v >= self.mean_value(level, best, situations)):
+                best = model_action
+            if best is None or np.array_equal(best, level_action):
+                return None  # the reused correction stands
+            return self._correct(level, best)
+        best = self.best_correction(level, level_state, level_action, situations, safe_in_all=can_elaborate)
+        if best is not None and can_elaborate and len(situations) < self.config.min_situations:
+            # Too little seen of this coarse state to trust a correction in all of them.
+            best = None
+        if best is not None and can_elaborate:
+            # With a finer resolution at hand the alternative to correcting is elaborating:
+            # a coarse correction is worth giving only if, reused in those situations, it
+            # does about as well as the finest resolution's algorithm would there.
+            finer_v = self.mean_value(R.HIGH, None, situations, reuse=lambda p, a: None)
+            if self.mean_value(level, best, situations) < finer_v - self.config.min_gain_m:
+                best = None
         if best is None:
             if can_elaborate:
                 self.interventions["elaborate"] += 1

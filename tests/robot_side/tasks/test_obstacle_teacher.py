@@ -1,0 +1,102 @@
+"""The scripted obstacle teacher's judgement (simulated on the truth) and the high-resolution
+correction reuse clipped to the free space (thesis 3.5.4 f_reuse), on the real FieldWorld."""
+
+import math
+
+import numpy as np
+
+from robot_side.tasks.field_types import N_SLOTS, Obstacle, Pose2D
+from robot_side.tasks.obstacle import resolutions as R
+from robot_side.tasks.obstacle.arbitrator import (
+    FreeSpaceReuse,
+    ObstacleDatabases,
+    ObstacleMRMC,
+)
+from robot_side.tasks.obstacle.models import LowModel
+from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
+from sim_bridge.field.world import FieldWorld
+
+# A robot 1.05 m ahead, a little left: the average of the middle low slot stays above 120 cm,
+# so the low state shows nothing, and the low model's 120 cm forward walk touches it.
+_HIDDEN = (Obstacle(-1.3, 0.2, 0.3, 0.3, "robot"),)
+
+
+def _teacher_at(world):
+    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0), seed=0)
+    perception = world.perceive()
+    t.observe(world.truth(), perception)
+    return t, R.finest_state(perception)
+
+
+def test_teacher_corrects_a_low_model_action_that_would_collide():
+    with FieldWorld(seed=1, uncertainty="none", obstacles=_HIDDEN, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+        t, finest = _teacher_at(w)
+        state = R.f_state(R.LOW)(finest)
+        action = LowModel().pi_model(state)
+        assert int(action[0]) == 2 and not state[:5].any()
+        assert t.progress(R.f_action(R.LOW)(action)) == -t.config.collision_cost_m  # forward collides
+        fb = t.review(R.LOW, state, action, R.f_action(R.LOW)(action), can_elaborate=False)
+        assert fb is not None and fb.kind == "correct"
+        slot = int(fb.action[0])
+        assert slot != 2
+        # The corrected 36-degree slot direction is clear here and makes progress.
+        assert t.progress(R.f_action(R.LOW)(fb.action)) > 0.0
+        assert t.interventions["correct"] == 1
+
+
+def test_teacher_elaborates_instead_where_it_has_seen_too_little_to_correct_a_coarse_state():
+    with FieldWorld(seed=1, uncertainty="none", obstacles=_HIDDEN, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+        t, finest = _teacher_at(w)
+        state = R.f_state(R.LOW)(finest)
+        action = LowModel().pi_model(state)
+        fb = t.review(R.LOW, state, action, R.f_action(R.LOW)(action), can_elaborate=True)
+        assert fb is not None and fb.kind == "elaborate"
+
+
+def test_teacher_lets_a_good_model_action_stand_and_replaces_a_bad_reused_correction():
+    with FieldWorld(seed=1, uncertainty="none", obstacles=(), robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+        t, finest = _teacher_at(w)
+        state = R.f_state(R.LOW)(finest)
+        forward = LowModel().pi_model(state)
+        assert t.review(R.LOW, state, forward, R.f_action(R.LOW)(forward), can_elaborate=False) is None
+        # A reused correction (say a wrong button earlier) sends the robot far to the right
+        # on an open field: the teacher replaces it, with the model's own forward slot.
+        wrong = np.array([0.0])
+        fb = t.review(R.LOW, state, wrong, R.f_action(R.LOW)(wrong), can_elaborate=True, reused=True)
+        assert fb is not None and fb.kind == "correct" and int(fb.action[0]) == 2
+
+
+def test_high_corrections_the_teacher_clicks_lie_in_the_seen_free_space():
+    box = (Obstacle(-1.6, 0.0, 0.4, 0.8, "box"),)
+    with FieldWorld(seed=1, uncertainty="none", obstacles=box, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+        t, finest = _teacher_at(w)
+        z = R.high_state(finest)
+        cands = t.candidates(R.HIGH)
+        assert cands
+        for a in cands:
+            assert a[1] <= R.free_distance_cm(z, a[0]) - R.REUSE_MARGIN_CM + 1e-9
+        # Straight ahead the box is ~0.7 m away: no candidate walks that way beyond it.
+        ahead = [a for a in cands if abs(a[0]) < 0.05]
+        assert all(a[1] < 70.0 for a in ahead)
+
+
+def test_reused_high_correction_is_clipped_to_the_current_free_space(tmp_path):
+    def state(ahead_cm):
+        d = np.full(N_SLOTS, 300.0)
+        d[6:9] = ahead_cm
+        return R.make_finest_state(d, goal_angle_rad=0.0, goal_distance_cm=450.0, goal_flags=np.zeros(N_SLOTS))
+
+    with ObstacleDatabases(tmp_path) as dbs:
+        dbs.record_correct(R.HIGH, R.f_state(R.HIGH)(state(300.0)), np.array([0.0, 250.0]), session="s")
+        corr, _ = dbs.policies(R.HIGH)
+        assert isinstance(corr, FreeSpaceReuse)
+        c = ObstacleMRMC("high_mc", dbs)
+        d = c.decide(state(300.0))
+        assert d.source == "correction" and np.allclose(d.action, [0.0, 250.0])
+        # The same state except that the middle now ends at 250 cm (similar above the
+        # threshold): the reused destination stops short of it by the margin.
+        d = c.decide(state(250.0))
+        assert d.source == "correction"
+        assert math.isclose(d.action[1], 250.0 - R.REUSE_MARGIN_CM)
+    assert R.clip_to_free_space(R.f_state(R.HIGH)(state(60.0)), np.array([0.0, 250.0])) is None
+    assert R.free_distance_cm(R.f_state(R.HIGH)(state(60.0)), math.pi) == 0.0
