@@ -10,7 +10,7 @@ Two layers so both callers share one implementation:
 
 - :class:`CorrectionApplier`: policy + gate + mapping on (model action, smoothed sensors,
   phase, tick). The daemon owns its playback and smoothing and calls this per tick
-  (see ``/work/notes/core-daemon-hook.md``).
+  (``mrmc robot --policy``).
 - :class:`MCWalkController`: playback + smoothing + applier, ``command(frame, tick) -> (26,)``
   as ``sim_bridge.episodes.WalkController`` wants, for fast in-process episodes.
 """

@@ -23,7 +23,7 @@ It is deliberately not a perfect controller, because a person is not:
   been back inside the release band for ``min_intervention_s``.
 
 The correction SIGNS were found by experiment on the simulated Nao (see
-``/work/notes/learn-b-signs.md`` and :data:`SIGN_NOTES`): with eqs. 4.1/4.2 a positive
+:data:`SIGN_NOTES`): with eqs. 4.1/4.2 a positive
 ``C_pitch`` (hip pitch +C, ankle pitch -C) pitches the walking torso *forward* (a constant
 +0.05 rad moved the median torso pitch from -0.02 to +0.01..+0.03 rad), so a backward lean
 (pitch < 0, the way the open-loop cycle falls) is answered with C_pitch > 0 (negative pitch
