@@ -209,7 +209,22 @@ class ConsoleTeacher:
         return fb
 
 
-class PublishingController:
+class _Publishing:
+    """What both publishing wrappers share: the link, the world, decision and episode counts."""
+
+    def __init__(self, inner: Any, link: TaskRobotLink, world: Any, *, episode: int = 1) -> None:
+        self.inner = inner
+        self.link = link
+        self.world = world
+        self.episode = int(episode)
+        self.decision_seq = 0
+        self.counters = LiveCounters()
+
+    def new_episode(self) -> None:
+        self.episode += 1
+
+
+class PublishingController(_Publishing):
     """An execution-mode controller (fig. 3.4) whose every decision is broadcast; no waiting.
 
     Args:
@@ -219,16 +234,9 @@ class PublishingController:
             (``behaviour.run_trial`` perceives once per decision).
     """
 
-    def __init__(self, controller: Any, link: TaskRobotLink, world: Any, *, episode: int = 1) -> None:
-        self.controller = controller
-        self.link = link
-        self.world = world
-        self.episode = int(episode)
-        self.decision_seq = 0
-        self.counters = LiveCounters()
-
-    def new_episode(self) -> None:
-        self.episode += 1
+    @property
+    def controller(self) -> Any:
+        return self.inner
 
     def decide(self, finest: np.ndarray) -> Any:
         decision = self.controller.decide(finest)
@@ -324,19 +332,12 @@ class ConsoleDribbleTeacher:
         return fb
 
 
-class PublishingDecider:
+class PublishingDecider(_Publishing):
     """A dribbling decider (``DribbleMC``) whose every decision is broadcast; no waiting."""
 
-    def __init__(self, decider: Any, link: TaskRobotLink, world: Any, *, episode: int = 1) -> None:
-        self.decider = decider
-        self.link = link
-        self.world = world
-        self.episode = int(episode)
-        self.decision_seq = 0
-        self.counters = LiveCounters()
-
-    def new_episode(self) -> None:
-        self.episode += 1
+    @property
+    def decider(self) -> Any:
+        return self.inner
 
     def decide(self, state: Any, *, tick: int = 0) -> Any:
         decision = self.decider.decide(state, tick=tick)

@@ -67,6 +67,10 @@ from robot_side.tasks.field_types import (
     Perception,
     Pose2D,
 )
+# The resolutions and their slot counts are the obstacle domain's (thesis 6.1.1-6.1.3).
+from robot_side.tasks.obstacle.resolutions import HIGH, LOW, MEDIUM
+from robot_side.tasks.obstacle.resolutions import LEVEL_NAMES as RESOLUTION_NAMES
+from robot_side.tasks.obstacle.resolutions import LEVEL_SLOTS as RESOLUTION_SLOTS
 
 LAYOUT_VERSION = 1
 
@@ -75,10 +79,6 @@ TASK_DRIBBLE = "dribble"
 TASK_CODES: dict[str, int] = {TASK_OBSTACLE: 1, TASK_DRIBBLE: 2}
 TASKS = tuple(TASK_CODES)
 
-LOW, MEDIUM, HIGH = 0, 1, 2
-RESOLUTION_NAMES: tuple[str, ...] = ("low", "medium", "high")
-# Slots per resolution (thesis 6.1.1-6.1.3): 36, 20 and 12 degree slots over the front 180.
-RESOLUTION_SLOTS: tuple[int, ...] = (5, 9, N_SLOTS)
 
 # The dribble codes are robot_side.tasks.dribble.model's SHOOT / DRIBBLE.
 ACTION_SHOOT = 0
