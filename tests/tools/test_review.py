@@ -1,18 +1,10 @@
 """tools.review / `mrmc review`: the summary and the plots' inputs from real .rrd files."""
 
-import dataclasses
 import json
-import threading
-import time
 
 import numpy as np
 import pytest
-import zenoh
 
-from robot_side import wire
-from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
-from robot_side.daemon import run_daemon
-from robot_side.transport import Keys, loopback_endpoint, make_config
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
 from tools import cli
 from tools.review import (
@@ -29,50 +21,16 @@ from tools.review import (
 from tools.selection import select
 from tools.walk_log import WalkSessionLog, read_walk_log, write_walk_rrd
 
+
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def _teach(port, stop):
-    with zenoh.open(make_config(listen=[loopback_endpoint(port)])) as session:
-        keys = Keys("mrmc", "testbot")
-        pub = session.declare_publisher(keys.correction)
-        states = []
-        sub = session.declare_subscriber(keys.state, lambda sample: states.append(1))
-        deadline = time.monotonic() + 10.0
-        while not states and time.monotonic() < deadline:  # the daemon is ticking
-            time.sleep(0.01)
-        sub.undeclare()
-        time.sleep(0.2)  # some ticks without a teacher first
-        for burst in range(2):  # two interventions with a pause
-            t_end = time.monotonic() + 0.35
-            seq = burst * 1000
-            while time.monotonic() < t_end and not stop.is_set():
-                v = (0.02 * np.sin(seq / 20.0), -0.01, 0.015, 0.005)
-                pub.put(wire.encode_correction(wire.CorrectionSample(seq, time.monotonic_ns(), 5, v, 0, True)))
-                seq += 1
-                time.sleep(0.004)
-            time.sleep(0.3)
-        stop.wait(3.0)
-
-
 @pytest.fixture(scope="module")
-def daemon_rrd(tmp_path_factory):
-    from tools.scripted_session import free_tcp_port
-
-    port = free_tcp_port()
-    base = load_config()
-    config = dataclasses.replace(
-        base, zenoh=ZenohConfig("mrmc", "testbot", (), (loopback_endpoint(port),)),
-        walk=WalkConfig(cycle="standing"), endpoint=EndpointConfig(url="standin"))
+def daemon_rrd(tmp_path_factory, taught_session):
     rrd = tmp_path_factory.mktemp("review") / "taught.rrd"
-    stop = threading.Event()
-    thread = threading.Thread(target=_teach, args=(port, stop))
-    thread.start()
-    try:
-        run_daemon(config, seconds=2.0, record_path=rrd)
-    finally:
-        stop.set()
-        thread.join()
+    # Two interventions with a pause.
+    taught_session(rrd, bursts_s=(0.35, 0.35), sender_id=5,
+                          values=lambda seq: (0.02 * np.sin(seq / 20.0), -0.01, 0.015, 0.005))
     return rrd
 
 

@@ -3,20 +3,12 @@
 import dataclasses
 import logging
 import struct
-import threading
-import time
 
 import numpy as np
 import pytest
-import zenoh
 
-from robot_side import wire
-from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
-from robot_side.daemon import run_daemon
-from robot_side.transport import Keys, loopback_endpoint, make_config
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
 from tools.log_reader import NotAnRrdError, RrdLog
-from tools.scripted_session import free_tcp_port
 from tools.walk_log import (
     WalkLogError,
     WalkSessionLog,
@@ -27,46 +19,15 @@ from tools.walk_log import (
     write_walk_rrd,
 )
 
+
 V = (0.03, -0.02, 0.01, 0.0)  # the last channel 0: zero is a value, not "no correction"
 
 
-def _teach(port, stop):
-    """Listen where the daemon connects; send V with the deadman held for 0.6 s, then go silent."""
-    with zenoh.open(make_config(listen=[loopback_endpoint(port)])) as session:
-        keys = Keys("mrmc", "testbot")
-        pub = session.declare_publisher(keys.correction)
-        states = []
-        sub = session.declare_subscriber(keys.state, lambda sample: states.append(1))
-        deadline = time.monotonic() + 10.0
-        while not states and time.monotonic() < deadline:  # the daemon is ticking
-            time.sleep(0.01)
-        sub.undeclare()
-        time.sleep(0.2)  # some ticks without a teacher first
-        t_end = time.monotonic() + 0.6
-        seq = 0
-        while time.monotonic() < t_end and not stop.is_set():
-            pub.put(wire.encode_correction(wire.CorrectionSample(seq, time.monotonic_ns(), 3, V, 0, True)))
-            seq += 1
-            time.sleep(0.004)
-        stop.wait(3.0)
-
-
 @pytest.fixture(scope="module")
-def session_rrd(tmp_path_factory):
-    port = free_tcp_port()
-    base = load_config()
-    config = dataclasses.replace(
-        base, zenoh=ZenohConfig("mrmc", "testbot", (), (loopback_endpoint(port),)),
-        walk=WalkConfig(cycle="standing"), endpoint=EndpointConfig(url="standin"))
+def session_rrd(tmp_path_factory, taught_session):
     rrd = tmp_path_factory.mktemp("walk_log") / "session.rrd"
-    stop = threading.Event()
-    thread = threading.Thread(target=_teach, args=(port, stop))
-    thread.start()
-    try:
-        summary = run_daemon(config, seconds=2.0, record_path=rrd)
-    finally:
-        stop.set()
-        thread.join()
+    # V with the deadman held for 0.6 s, then silence.
+    summary = taught_session(rrd, bursts_s=(0.6,), values=lambda seq: V)
     return rrd, summary
 
 

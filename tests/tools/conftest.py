@@ -1,0 +1,68 @@
+"""A real daemon session on the stand-in robot, taught over real Zenoh, recorded to an .rrd."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from robot_side import wire
+from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
+from robot_side.daemon import run_daemon
+from robot_side.transport import Keys, loopback_endpoint, make_config
+from tools.scripted_session import free_tcp_port
+
+
+def _teach(port: int, stop: threading.Event, bursts_s: Sequence[float],
+           values: Callable[[int], tuple[float, ...]], sender_id: int) -> None:
+    """Listen where the daemon connects; once it ticks, send ``values(seq)`` with the deadman
+    held for each burst, with 0.3 s pauses (and 0.2 s of no teacher first)."""
+    with zenoh.open(make_config(listen=[loopback_endpoint(port)])) as session:
+        keys = Keys("mrmc", "testbot")
+        pub = session.declare_publisher(keys.correction)
+        states = []
+        sub = session.declare_subscriber(keys.state, lambda sample: states.append(1))
+        deadline = time.monotonic() + 10.0
+        while not states and time.monotonic() < deadline:  # the daemon is ticking
+            time.sleep(0.01)
+        sub.undeclare()
+        time.sleep(0.2)
+        for burst, length_s in enumerate(bursts_s):
+            t_end = time.monotonic() + length_s
+            seq = burst * 1000
+            while time.monotonic() < t_end and not stop.is_set():
+                sample = wire.CorrectionSample(seq, time.monotonic_ns(), sender_id, values(seq), 0, True)
+                pub.put(wire.encode_correction(sample))
+                seq += 1
+                time.sleep(0.004)
+            time.sleep(0.3)
+        stop.wait(3.0)
+
+
+def record_taught_session(rrd: Path, *, bursts_s: Sequence[float],
+                          values: Callable[[int], tuple[float, ...]], sender_id: int = 3):
+    """Run the daemon 2 s on the stand-in with a teacher thread; return its summary."""
+    port = free_tcp_port()
+    base = load_config()
+    config = dataclasses.replace(
+        base, zenoh=ZenohConfig("mrmc", "testbot", (), (loopback_endpoint(port),)),
+        walk=WalkConfig(cycle="standing"), endpoint=EndpointConfig(url="standin"))
+    stop = threading.Event()
+    thread = threading.Thread(target=_teach, args=(port, stop, bursts_s, values, sender_id))
+    thread.start()
+    try:
+        return run_daemon(config, seconds=2.0, record_path=rrd)
+    finally:
+        stop.set()
+        thread.join()
+
+
+@pytest.fixture(scope="session")
+def taught_session():
+    """``record_taught_session`` for tests (conftest modules are not importable here)."""
+    return record_taught_session
