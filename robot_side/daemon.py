@@ -40,6 +40,7 @@ from robot_side.smoothing import RunningMean
 from robot_side.transport import Keys, make_config
 from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle, default_cycle_path, load_cycle
+from robot_side.walk.advice import operator_from_command
 from robot_side.walk.playback import OpenLoopPlayback
 
 log = logging.getLogger(__name__)
@@ -118,6 +119,8 @@ class DaemonSummary:
         rrd: the recording written, if any.
         endpoint: the endpoint URL.
         timings: per-tick timing record.
+        advice: advice operators taken from the teacher while walking (A-OPI), in order, and
+            how many advice commands were rejected; each new cycle is saved beside the .rrd.
     """
 
     ticks: int
@@ -140,6 +143,8 @@ class DaemonSummary:
     rrd: str | None
     endpoint: str
     timings: TickTimings = field(repr=False)
+    advice: tuple[dict[str, Any], ...] = ()
+    advice_rejected: int = 0
 
     def to_json(self) -> dict[str, Any]:
         def pct(a: np.ndarray) -> dict[str, float | None]:
@@ -157,6 +162,7 @@ class DaemonSummary:
             "endpoint_error": self.endpoint_error, "autonomous_ticks": self.autonomous_ticks,
             "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
             "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
+            "advice": list(self.advice), "advice_rejected": self.advice_rejected,
             "period_error_ms": pct(np.abs(self.timings.period_error_ms)),
             "tick_work_ms": pct(self.timings.tick_work_ms),
             "logging_ms": pct(self.timings.logging_ms),
@@ -236,6 +242,8 @@ class RobotDaemon:
         self.intervening_ticks = 0
         self.autonomous_ticks = 0
         self.endpoint_error: str | None = None
+        self.advice: list[dict[str, Any]] = []
+        self.advice_rejected = 0
         self._last_logging_ms = 0.0
         self._timing: list[tuple[float, float, float, float, float]] = []
         self.last_reading: IntakeReading | None = None
@@ -305,6 +313,9 @@ class RobotDaemon:
         reading = self.intake.poll()
         self.last_reading = reading
         self.teacher_commands.extend(reading.commands)
+        for command in reading.commands:
+            if command.command == wire.TeacherCommandKind.ADVICE:
+                self._take_advice(command)
         fallen = self.fall.update(frame.torso_angle_rad, k)
         phase = self.playback.phase
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
@@ -375,6 +386,26 @@ class RobotDaemon:
             self.playback.advance()
         self.tick_index += 1
 
+    def _take_advice(self, command: wire.TeacherCommand) -> None:
+        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4)."""
+        try:
+            op = operator_from_command(command.action_code, command.params)
+        except ValueError as exc:
+            self.advice_rejected += 1
+            log.warning("advice from sender %d rejected: %s", command.sender_id, exc)
+            return
+        self.cycle = op.apply(self.cycle)
+        # The walk goes on from the same phase of the revised cycle.
+        self.playback = OpenLoopPlayback(self.cycle, phase=self.playback.phase)
+        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args()}
+        if self.record_path is not None:
+            path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
+            self.cycle.save(path)
+            record["cycle"] = str(path)
+        self.advice.append(record)
+        log.info("advice at tick %d: %s(%s)%s", self.tick_index, op.name, op.args(),
+                 f", cycle saved to {record['cycle']}" if "cycle" in record else "")
+
     def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
                        intervening: bool, fallen: bool) -> None:
         if self._state_pub is None:
@@ -436,6 +467,7 @@ class RobotDaemon:
             rrd=str(self.record_path) if self.record_path is not None else None,
             endpoint=self.config.endpoint.url,
             timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
+            advice=tuple(self.advice), advice_rejected=self.advice_rejected,
         )
 
 

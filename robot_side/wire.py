@@ -7,7 +7,7 @@ counts, so a decoder checks the size exactly before reading a value:
 
     CORRECTION   (kind 1)  sender_id u32 | buttons u32 | deadman u8 | space u8 | n u8 | pad u8
                             | n x float32 channel values
-    COMMAND      (kind 2)  sender_id u32 | command u8 | resolution u8 | action_code u16
+    COMMAND      (kind 2)  sender_id u32 | command u8 (1 correct, 2 elaborate, 3 advice) | resolution u8 | action_code u16
                             | decision_seq u32 | n u8 | pad 3 | n x float32 parameters
     ROBOT_STATE  (kind 3)  tick u32 | walk_phase u16 | resolution u8 | flags u8 | action_code u16
                             | n_sensors u8 | n_action u8 | n_sensors x float32 | n_action x float32
@@ -61,10 +61,13 @@ class CorrectionSpace(enum.IntEnum):
 
 
 class TeacherCommandKind(enum.IntEnum):
-    """A discrete-task demonstration: substitute the action, or ask for a finer resolution."""
+    """A teacher's discrete command: substitute the action, ask for a finer resolution, or
+    advise the walk (an A-OPI advice operator: ``action_code`` names it, ``params[0]`` is its
+    argument; see ``robot_side.walk.advice.operator_from_command``)."""
 
     CORRECT = 1
     ELABORATE = 2
+    ADVICE = 3
 
 
 class WireError(ValueError):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from typing import Callable, TextIO
 
+from robot_side.walk.advice import ADVICE_KEYS, advice_for_key
 from teleop.conditioning import Conditioned
 from teleop.devices import pygame_host
 from teleop.devices.protocol import DeviceReading
@@ -84,6 +85,9 @@ class WindowView:
             self._surface = pg.display.set_mode(size)
         pg.display.set_caption("mrmc teleop")
         self._inbox = pygame_host.subscribe((pg.QUIT,))
+        # Advice operators by key while the robot walks (robot_side.walk.advice.ADVICE_KEYS).
+        self._keys = pygame_host.subscribe((pg.KEYDOWN,))
+        self._advice: list[object] = []
 
     def _bar(self, y: int, label: str, value: float, full: float, colour: tuple[int, int, int]) -> None:
         pg, s = self._pg, self._surface
@@ -105,6 +109,10 @@ class WindowView:
             self._inbox.clear()
             if self.on_quit is not None:
                 self.on_quit()
+        while self._keys:
+            op = advice_for_key(self._keys.popleft().unicode or "")
+            if op is not None:
+                self._advice.append(op)
         s = self._surface
         s.fill((20, 20, 28))
         dm_colour = (40, 180, 60) if conditioned.deadman else (170, 40, 40)
@@ -123,8 +131,14 @@ class WindowView:
         for name, v, full in zip(self.names, conditioned.values, self.full_scale):
             self._bar(y, name, v, full, (230, 170, 50))
             y += 22
+        keys = "  ".join(f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items())
+        s.blit(self._font.render(f"advice keys  {keys}", True, (160, 160, 170)), (8, self.size[1] - 20))
         pg.display.flip()
         self.frames += 1
+
+    def take_advice(self) -> list[object]:
+        taken, self._advice = self._advice, []
+        return taken
 
     def close(self) -> None:
         try:
@@ -132,6 +146,7 @@ class WindowView:
                 self._pg.image.save(self._surface, self.screenshot)
         finally:
             pygame_host.unsubscribe(self._inbox)
+            pygame_host.unsubscribe(self._keys)
             pygame_host.release()
 
 

@@ -17,13 +17,22 @@ import secrets
 import threading
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import zenoh
 
 from robot_side.pacing import RatePacer
 from robot_side.transport import Keys, declare_correction_publisher
-from robot_side.wire import CorrectionSample, WireError, decode_state, encode_correction
+from robot_side.walk.advice import advice_command_fields
+from robot_side.wire import (
+    CorrectionSample,
+    TeacherCommand,
+    TeacherCommandKind,
+    WireError,
+    decode_state,
+    encode_command,
+    encode_correction,
+)
 from teleop.conditioning import Conditioned
 from teleop.devices.protocol import DeviceReading, InputDevice, ReportsCounters, RobotStateObserver
 from teleop.profiles import Profile
@@ -55,6 +64,7 @@ class PublisherStats:
         sender_id: this stream's sender id.
         seconds: wall time of the run, session opening included.
         device_counters: the device's own counters, if it reports any.
+        advice_sent: advice operators the teacher gave from the view (A-OPI, sent as commands).
     """
 
     sent: int = 0
@@ -68,6 +78,7 @@ class PublisherStats:
     sender_id: int = 0
     seconds: float = 0.0
     device_counters: dict[str, int] = field(default_factory=dict)
+    advice_sent: int = 0
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -90,6 +101,15 @@ class LiveView(Protocol):
                stats: PublisherStats) -> None: ...
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class AdviceSource(Protocol):
+    """A view where the teacher can also give advice operators with keys (thesis 4.2.2)."""
+
+    def take_advice(self) -> list[object]:
+        """The advice operators given since the last call (robot_side.walk.advice)."""
+        ...
 
 
 def main(
@@ -125,6 +145,7 @@ def main(
                 pub = declare_correction_publisher(session, keys.correction)
                 # The newest robot state only, read without blocking (RingChannel(1) + try_recv).
                 state_sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
+                advice_pub = session.declare_publisher(keys.command) if isinstance(view, AdviceSource) else None
                 pacer = RatePacer(rate_hz, spin_s=spin_s)
                 seq = 0
                 last_state_ns: int | None = None
@@ -182,6 +203,14 @@ def main(
                             robot_fallen=bool(last_state and last_state.fallen),
                         )
                         view.update(reading, cond, link, stats)
+                        if advice_pub is not None:
+                            for op in view.take_advice():
+                                code, params = advice_command_fields(op)
+                                advice_pub.put(encode_command(TeacherCommand(
+                                    stats.advice_sent, time.monotonic_ns(), stats.sender_id,
+                                    TeacherCommandKind.ADVICE, 0, code, 0, params)))
+                                stats.advice_sent += 1
+                                log.info("advice sent: %s(%s)", op.name, op.args())
                     pacer.wait_next()
                     stats.late, stats.overruns = pacer.late, pacer.overruns
                 # Release: the robot stops applying now, not at its staleness timeout.

@@ -123,6 +123,28 @@ class ChangeArms:
 
 OPERATORS: dict[str, type] = {"ScaleSwing": ScaleSwing, "ChangeFeetDistance": ChangeFeetDistance,
                               "ChangeArms": ChangeArms}
+# On the wire (TeacherCommandKind.ADVICE): action_code is the index here, params[0] the argument.
+OPERATOR_CODES: tuple[type, ...] = (ScaleSwing, ChangeFeetDistance, ChangeArms)
+# Bounds on one live advice step: a stray or hostile command must not fold the walk.
+_ARGUMENT_LIMITS = {ScaleSwing: (0.5, 1.5), ChangeFeetDistance: (-20.0, 20.0), ChangeArms: (-0.3, 0.3)}
+
+
+def advice_command_fields(op: AdviceOperator) -> tuple[int, tuple[float, ...]]:
+    """(action_code, params) that carry ``op`` in a TeacherCommand of kind ADVICE."""
+    return OPERATOR_CODES.index(type(op)), (float(next(iter(op.args().values()))),)
+
+
+def operator_from_command(action_code: int, params: tuple[float, ...]) -> AdviceOperator:
+    """The advice operator a TeacherCommand of kind ADVICE carries; ValueError if malformed."""
+    if not 0 <= action_code < len(OPERATOR_CODES):
+        raise ValueError(f"advice code {action_code}: allowed 0..{len(OPERATOR_CODES) - 1}")
+    if len(params) != 1:
+        raise ValueError(f"advice needs exactly one argument, got {len(params)}")
+    cls = OPERATOR_CODES[action_code]
+    lo, hi = _ARGUMENT_LIMITS[cls]
+    if not lo <= params[0] <= hi:
+        raise ValueError(f"{cls.name} argument {params[0]}: allowed {lo} .. {hi} per live step")
+    return cls(float(params[0]))
 
 
 def apply_advice(cycle: WalkCycle, operators: list[AdviceOperator]) -> WalkCycle:
