@@ -26,6 +26,7 @@ import zenoh
 from robot_side import wire
 from robot_side.pacing import RatePacer
 from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
+from teleop.publisher import DEFAULT_SPIN_S
 
 log = logging.getLogger("mrmc.bench.transport")
 
@@ -41,7 +42,7 @@ def _free_port(kind: int) -> int:
 
 def _stream(send, rate_hz: float, count: int) -> int:
     """Send ``count`` paced samples through ``send(bytes)``; returns how many were late."""
-    pacer = RatePacer(rate_hz)
+    pacer = RatePacer(rate_hz, spin_s=DEFAULT_SPIN_S)  # paced as `mrmc teleop` paces
     pacer.wait_next()
     values = (0.01, -0.02, 0.03, -0.04)
     for seq in range(count):
