@@ -119,7 +119,10 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
            "--udp-port", str(udp_port), "--rate-hz", str(rate_hz), "--seconds", str(seconds), "--key", key]
     try:
         with zenoh.open(make_config(listen=[loopback_endpoint(zenoh_port)])) as session:
-            sub = session.declare_subscriber(key, on_sample)
+            # Stamp in Zenoh's own receive thread (indirect=False): the default indirect callback
+            # adds a hop to a Python thread that no part of the stack uses (the daemon's intake
+            # reads a RingChannel), and it is the latency of the transport that is measured here.
+            sub = session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False))
             log.info("sending %d samples at %.0f Hz over Zenoh, then over UDP", expected, rate_hz)
             child = subprocess.Popen(cmd, stderr=sys.stderr, stdout=subprocess.DEVNULL)
             total_s = 2 * seconds + _WARMUP_S + _DRAIN_S + 30
