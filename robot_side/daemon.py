@@ -30,17 +30,29 @@ import numpy as np
 
 from robot_side import wire
 from robot_side.config import ConfigError, DaemonConfig
-from robot_side.endpoint import EndpointError, GroundTruthSource, RobotEndpoint, SensorFrame, SteppedEndpoint
+from robot_side.endpoint import (
+    EndpointError,
+    GroundTruthSource,
+    RobotEndpoint,
+    SensorFrame,
+    SteppedEndpoint,
+)
 from robot_side.endpoints import create_endpoint, load_class
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
 from robot_side.pacing import RatePacer
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.smoothing import RunningMean
+from robot_side.stats import percentiles
 from robot_side.transport import Keys, make_config
 from robot_side.truth_wire import encode_truth, truth_key
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle, default_cycle_path, load_cycle
 from robot_side.walk.advice import operator_from_command
+from robot_side.walk.cycle import (
+    MODEL_SENSOR_NAMES,
+    WalkCycle,
+    default_cycle_path,
+    load_cycle,
+)
 from robot_side.walk.playback import OpenLoopPlayback
 
 log = logging.getLogger(__name__)
@@ -147,12 +159,6 @@ class DaemonSummary:
     advice_rejected: int = 0
 
     def to_json(self) -> dict[str, Any]:
-        def pct(a: np.ndarray) -> dict[str, float | None]:
-            a = a[np.isfinite(a)]
-            if a.size == 0:
-                return {"p50": None, "p99": None, "max": None}
-            return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-
         return {
             "ticks": self.ticks, "overruns": self.overruns, "late": self.late,
             "corrected_ticks": self.corrected_ticks, "nonzero_corrected_ticks": self.nonzero_corrected_ticks,
@@ -163,10 +169,10 @@ class DaemonSummary:
             "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
             "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
             "advice": list(self.advice), "advice_rejected": self.advice_rejected,
-            "period_error_ms": pct(np.abs(self.timings.period_error_ms)),
-            "tick_work_ms": pct(self.timings.tick_work_ms),
-            "logging_ms": pct(self.timings.logging_ms),
-            "sample_age_ms": pct(self.timings.sample_age_ms),
+            "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
+            "tick_work_ms": percentiles(self.timings.tick_work_ms),
+            "logging_ms": percentiles(self.timings.logging_ms),
+            "sample_age_ms": percentiles(self.timings.sample_age_ms),
         }
 
 

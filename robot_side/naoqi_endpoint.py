@@ -55,6 +55,7 @@ from robot_side.endpoint import (
     SensorFrame,
 )
 from robot_side.nao_body import BODY_JOINT_NAMES, HIP_YAW_PITCH_SLAVE, clamp_to_limits
+from robot_side.stats import percentiles
 
 log = logging.getLogger(__name__)
 
@@ -141,21 +142,14 @@ class IoStats:
         self.write_ms.append(ms)
         self.writes += 1
 
-    @staticmethod
-    def _pct(values: deque[float]) -> dict[str, float | None]:
-        if not values:
-            return {"p50": None, "p99": None, "max": None}
-        a = np.asarray(values, dtype=float)
-        return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-
     def report(self) -> dict[str, Any]:
         """JSON-able: last and percentiles of reads and writes, and the miss counters."""
         def last(v: float) -> float | None:
             return None if math.isnan(v) else v
 
         return {
-            "read_ms": {"last": last(self.last_read_ms), **self._pct(self.read_ms)},
-            "write_ms": {"last": last(self.last_write_ms), **self._pct(self.write_ms)},
+            "read_ms": {"last": last(self.last_read_ms), **percentiles(self.read_ms)},
+            "write_ms": {"last": last(self.last_write_ms), **percentiles(self.write_ms)},
             "reads": self.reads, "writes": self.writes, "commands_sent": self.commands_sent,
             "missed_reads": self.missed_reads,
             "late_writes": self.late_writes, "failed_writes": self.failed_writes,

@@ -16,17 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_side.stats import percentiles
 from tools.scripted_session import run_scripted_session
 
 log = logging.getLogger("mrmc.bench.loop")
-
-
-def _pct(a: np.ndarray, keys: tuple[str, ...]) -> dict[str, float | None]:
-    a = a[np.isfinite(a)]
-    if a.size == 0:
-        return {k: None for k in keys}
-    table = {"p50": np.percentile(a, 50), "p99": np.percentile(a, 99), "max": a.max()}
-    return {k: float(table[k]) for k in keys}
 
 
 def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
@@ -37,15 +30,16 @@ def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
     t = s.timings
     budget_ms = 1e3 / 50.0
     period_error = np.abs(t.period_error_ms)
+    logging_ms = percentiles(t.logging_ms)
     return {
         "ticks": s.ticks,
         "overruns": s.overruns,
         "late": s.late,
         "overruns_beyond_2_periods": int(np.sum(period_error[np.isfinite(period_error)] > 2 * budget_ms)),
-        "period_error_ms": _pct(period_error, ("p50", "p99", "max")),
-        "tick_work_ms": _pct(t.tick_work_ms, ("p50", "p99")),
-        "logging_ms": _pct(t.logging_ms, ("p50", "p99")),
-        "logging_share_of_budget_p99": (_pct(t.logging_ms, ("p99",))["p99"] or 0.0) / budget_ms,
+        "period_error_ms": percentiles(period_error),
+        "tick_work_ms": percentiles(t.tick_work_ms),
+        "logging_ms": logging_ms,
+        "logging_share_of_budget_p99": (logging_ms["p99"] or 0.0) / budget_ms,
         "teacher_sent": session.teacher.get("sent"),
         "samples_accepted": s.intake.get("accepted"),
         "endpoint": endpoint_url,

@@ -25,6 +25,8 @@ import time
 
 import numpy as np
 
+from robot_side.stats import percentiles
+
 log = logging.getLogger(__name__)
 
 
@@ -38,13 +40,6 @@ def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _pct(a: np.ndarray) -> dict[str, float | None]:
-    a = a[np.isfinite(a)]
-    if a.size == 0:
-        return {"p50": None, "p99": None, "max": None}
-    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
 def run_bench(*, seconds: float = 10.0, mode: str = "almotion") -> dict:
@@ -87,10 +82,10 @@ def run_bench(*, seconds: float = 10.0, mode: str = "almotion") -> dict:
     n = min(ticks, write_ms.size)
     tick_io = read_ms[:n] + write_ms[:n]
     return {
-        "tick_io_ms": _pct(tick_io),
+        "tick_io_ms": percentiles(tick_io),
         "ticks": ticks,
-        "read_ms": _pct(read_ms),
-        "write_ms": _pct(write_ms),
+        "read_ms": percentiles(read_ms),
+        "write_ms": percentiles(write_ms),
         "missed_reads": stats["missed_reads"],
         "late_writes": stats["late_writes"],
         "failed_writes": stats["failed_writes"],

@@ -20,12 +20,17 @@ import threading
 import time
 from dataclasses import dataclass
 
-import numpy as np
 import zenoh
 
 from robot_side import wire
 from robot_side.pacing import RatePacer
-from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
+from robot_side.stats import percentiles
+from robot_side.transport import (
+    Keys,
+    declare_correction_publisher,
+    loopback_endpoint,
+    make_config,
+)
 from teleop.publisher import DEFAULT_SPIN_S
 
 log = logging.getLogger("mrmc.bench.transport")
@@ -80,11 +85,7 @@ def _latency_stats(rx: _Received) -> tuple[dict[str, float], set[int]]:
         msg = wire.decode_correction(data)
         seqs.add(msg.sequence)
         lat_ms.append((t_ns - msg.t_send_mono_ns) / 1e6)
-    if not lat_ms:
-        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}, seqs
-    arr = np.asarray(lat_ms)
-    return {"p50": float(np.percentile(arr, 50)), "p99": float(np.percentile(arr, 99)),
-            "max": float(arr.max())}, seqs
+    return percentiles(lat_ms), seqs
 
 
 def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
@@ -151,7 +152,7 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
         "latency_ms": z_lat,
         "udp_received": len(u_seqs),
         "udp_latency_ms": u_lat,
-        "p99_ratio_vs_udp": z_lat["p99"] / u_lat["p99"] if u_lat["p99"] > 0 else None,
+        "p99_ratio_vs_udp": z_lat["p99"] / u_lat["p99"] if z_lat["p99"] and u_lat["p99"] else None,
     }
 
 
@@ -168,8 +169,9 @@ def main(args: argparse.Namespace) -> int:
     else:
         z, u = result["latency_ms"], result["udp_latency_ms"]
         print(f"sent {result['sent']}  received {result['received']}  loss {result['loss']:.4%}")
-        print(f"zenoh one-way ms  p50 {z['p50']:.3f}  p99 {z['p99']:.3f}  max {z['max']:.3f}")
-        print(f"udp   one-way ms  p50 {u['p50']:.3f}  p99 {u['p99']:.3f}  max {u['max']:.3f}")
+        for name, st in (("zenoh", z), ("udp  ", u)):
+            cells = "  ".join(f"{k} {'n/a' if st[k] is None else f'{st[k]:.3f}'}" for k in ("p50", "p99", "max"))
+            print(f"{name} one-way ms  {cells}")
     return 0
 
 
