@@ -131,12 +131,15 @@ class ZenohConfig:
         robot: the robot's name in key expressions.
         listen: endpoints the daemon listens on (teleop connects here).
         connect: endpoints the daemon connects to.
+        lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
+            every peer of the daemon must agree.
     """
 
     prefix: str = DEFAULT_PREFIX
     robot: str = DEFAULT_ROBOT
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
+    lowlatency: bool = True
 
 
 @dataclass(frozen=True)

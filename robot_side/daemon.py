@@ -263,7 +263,8 @@ class RobotDaemon:
                 import zenoh
 
                 self.session = zenoh.open(
-                    make_config(listen=list(self.config.zenoh.listen), connect=list(self.config.zenoh.connect))
+                    make_config(listen=list(self.config.zenoh.listen), connect=list(self.config.zenoh.connect),
+                                lowlatency=self.config.zenoh.lowlatency)
                 )
                 self._entered.append(self.session.close)
             else:

@@ -40,14 +40,27 @@ def loopback_endpoint(port: int = DEFAULT_PORT) -> str:
     return f"tcp/127.0.0.1:{port}"
 
 
-def make_config(*, listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
-    """A peer configuration that only uses the endpoints it is given."""
+def make_config(*, listen: list[str] | None = None, connect: list[str] | None = None,
+                lowlatency: bool = True) -> zenoh.Config:
+    """A peer configuration that only uses the endpoints it is given.
+
+    ``lowlatency`` selects Zenoh's low-latency unicast transport (QoS off, no transmission
+    queue: ``put`` writes to the link itself). ``mrmc bench transport`` measured it on this
+    2-core machine at one-way p99 0.25-0.31 ms against 0.30-0.43 ms for the default transport
+    (1 kHz, zero loss either way). Both ends of a link must agree on it: every mrmc process
+    uses this function, and a peer outside mrmc (a router, ``z_sub``) needs
+    ``transport/unicast/lowlatency: true`` and ``qos/enabled: false`` too, or the daemon's
+    ``[zenoh] lowlatency = false`` and ``mrmc teleop --no-lowlatency``.
+    """
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect or [])))
+    if lowlatency:
+        conf.insert_json5("transport/unicast/lowlatency", "true")
+        conf.insert_json5("transport/unicast/qos/enabled", "false")
     return conf
 
 

@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "where the robot daemon listens)")
     parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                         help="Zenoh endpoint to listen on (repeatable; default none)")
+    parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
+                        help="Zenoh's default transport instead of the low-latency one (must match the robot's "
+                             "[zenoh] lowlatency)")
     parser.add_argument("--sender-id", type=int, default=None, help="u32 sender id (default random per process)")
     parser.add_argument("--view", choices=VIEWS, default=None,
                         help="live view (default terminal when stderr is a terminal, else none)")
@@ -81,7 +84,7 @@ def _device_options(args: argparse.Namespace, *, keys: Keys, connect: list[str])
         # It watches the robot's ground truth where the correction stream goes.
         space = "task" if (args.profile or "").endswith("task") else "joint"
         return {"config": WalkTeacherConfig(space=space), "keys": keys, "connect": connect,
-                "listen": args.listen or ()}
+                "listen": args.listen or (), "lowlatency": args.lowlatency}
     return {}
 
 
@@ -100,7 +103,7 @@ def main(args: argparse.Namespace) -> int:
         log.error("--rate-hz must be > 0")
         return 2
     connect = args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
-    conf = make_config(listen=args.listen or [], connect=connect)
+    conf = make_config(listen=args.listen or [], connect=connect, lowlatency=args.lowlatency)
     # The teacher may start before the robot daemon: retry the connect often (zenoh's default
     # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
     conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")

@@ -32,11 +32,13 @@ class WalkTeacherDevice:
     name = "walk_teacher"
 
     def __init__(self, config: WalkTeacherConfig | None = None, *, keys: Keys | None = None,
-                 connect: Sequence[str] | None = None, listen: Sequence[str] = (), session=None) -> None:
+                 connect: Sequence[str] | None = None, listen: Sequence[str] = (), session=None,
+                 lowlatency: bool = True) -> None:
         self.config = config or WalkTeacherConfig()
         self.keys = keys or Keys()
         self._connect = list(connect) if connect is not None else ([] if listen else [loopback_endpoint(DEFAULT_PORT)])
         self._listen = list(listen)
+        self._lowlatency = lowlatency
         self._session_given = session
         self._session = None
         self._sub = None
@@ -54,7 +56,8 @@ class WalkTeacherDevice:
         if self._session_given is not None:
             self._session = self._session_given
         else:
-            self._session = zenoh.open(make_config(listen=self._listen, connect=self._connect))
+            self._session = zenoh.open(make_config(listen=self._listen, connect=self._connect,
+                                                   lowlatency=self._lowlatency))
         try:
             # Keep a few messages: polled at 1 kHz we normally take each 50 Hz message as it comes.
             self._sub = self._session.declare_subscriber(truth_key(self.keys.state), zenoh.handlers.RingChannel(16))
