@@ -1,8 +1,10 @@
 """``mrmc bench transport``: one-way latency and loss of the teacher stream, Zenoh vs raw UDP.
 
 Two processes on loopback: this one receives, a child process sends correction samples at
-``--rate-hz`` for ``--seconds``, first over Zenoh (the real key, the real wire encoding, the
-default QoS the publisher uses), then the same stream over a raw UDP socket as the baseline.
+``--rate-hz`` for ``--seconds`` over Zenoh (the real key, the real wire encoding, the QoS and
+transport the publisher uses) and the same stream over a raw UDP socket as the baseline,
+in alternating blocks of ``BLOCK_S`` (Zenoh first): on a shared machine whose load changes
+during the run, both streams see the same conditions, so their ratio means something.
 Both processes read the same system-wide monotonic clock, so receipt time minus the
 sample's ``t_send_mono_ns`` is the one-way latency. The receiver only stamps and stores in
 its callback/thread; decoding and statistics happen after the run.
@@ -37,6 +39,7 @@ log = logging.getLogger("mrmc.bench.transport")
 
 _WARMUP_S = 0.8
 _DRAIN_S = 0.5
+BLOCK_S = 0.5
 
 
 def _free_port(kind: int) -> int:
@@ -45,32 +48,42 @@ def _free_port(kind: int) -> int:
         return s.getsockname()[1]
 
 
-def _stream(send, rate_hz: float, count: int) -> int:
-    """Send ``count`` paced samples through ``send(bytes)``; returns how many were late."""
+def _blocks(count: int, block: int) -> list[tuple[int, int]]:
+    """``(first_sequence, n)`` blocks covering ``0 .. count-1``."""
+    block = max(1, int(block))
+    return [(first, min(block, count - first)) for first in range(0, count, block)]
+
+
+def _stream(sends, rate_hz: float, count: int, block: int) -> list[int]:
+    """Send ``count`` paced samples per transport, alternating blocks of ``block`` between
+    the ``send(bytes)`` callables; returns how many were late per transport."""
     pacer = RatePacer(rate_hz, spin_s=DEFAULT_SPIN_S)  # paced as `mrmc teleop` paces
     pacer.wait_next()
     values = (0.01, -0.02, 0.03, -0.04)
-    for seq in range(count):
-        msg = wire.CorrectionSample(seq, time.monotonic_ns(), 1, values, 0, True)
-        send(wire.encode_correction(msg))
-        pacer.wait_next()
-    return pacer.late
+    late = [0] * len(sends)
+    for first, n in _blocks(count, block):
+        for i, send in enumerate(sends):
+            before = pacer.late
+            for seq in range(first, first + n):
+                msg = wire.CorrectionSample(seq, time.monotonic_ns(), 1, values, 0, True)
+                send(wire.encode_correction(msg))
+                pacer.wait_next()
+            late[i] += pacer.late - before
+    return late
 
 
 def run_sender(*, zenoh_port: int, udp_port: int, rate_hz: float, seconds: float, key: str) -> None:
-    """The child process: the Zenoh stream, a pause, then the UDP stream."""
+    """The child process: both streams, interleaved in blocks, then a drain."""
     count = int(rate_hz * seconds)
-    with zenoh.open(make_config(connect=[loopback_endpoint(zenoh_port)])) as session:
+    target = ("127.0.0.1", udp_port)
+    with zenoh.open(make_config(connect=[loopback_endpoint(zenoh_port)])) as session, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         pub = declare_correction_publisher(session, key)
         time.sleep(_WARMUP_S)
-        late = _stream(pub.put, rate_hz, count)
+        late = _stream([pub.put, lambda b: sock.sendto(b, target)], rate_hz, count, int(rate_hz * BLOCK_S))
         time.sleep(_DRAIN_S)
         pub.undeclare()
-    print(f"zenoh sender done, {late} late", file=sys.stderr)
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        target = ("127.0.0.1", udp_port)
-        late = _stream(lambda b: sock.sendto(b, target), rate_hz, count)
-    print(f"udp sender done, {late} late", file=sys.stderr)
+    print(f"sender done, late: zenoh {late[0]}, udp {late[1]}", file=sys.stderr)
 
 
 @dataclass
@@ -124,7 +137,8 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
             # adds a hop to a Python thread that no part of the stack uses (the daemon's intake
             # reads a RingChannel), and it is the latency of the transport that is measured here.
             sub = session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False))
-            log.info("sending %d samples at %.0f Hz over Zenoh, then over UDP", expected, rate_hz)
+            log.info("sending %d samples at %.0f Hz over Zenoh and over UDP, in alternating %.1f s blocks",
+                     expected, rate_hz, BLOCK_S)
             child = subprocess.Popen(cmd, stderr=sys.stderr, stdout=subprocess.DEVNULL)
             total_s = 2 * seconds + _WARMUP_S + _DRAIN_S + 30
             deadline = time.monotonic() + total_s
@@ -152,6 +166,7 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
         "latency_ms": z_lat,
         "udp_received": len(u_seqs),
         "udp_latency_ms": u_lat,
+        "interleave_block_s": BLOCK_S,
         "p99_ratio_vs_udp": z_lat["p99"] / u_lat["p99"] if z_lat["p99"] and u_lat["p99"] else None,
     }
 
