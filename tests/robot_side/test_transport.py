@@ -7,7 +7,12 @@ import zenoh
 
 from robot_side import wire
 from robot_side.config import load_config
-from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
+from robot_side.transport import (
+    Keys,
+    declare_correction_publisher,
+    loopback_endpoint,
+    make_config,
+)
 
 
 def _config_value(conf: zenoh.Config, key: str) -> str:
