@@ -4,7 +4,7 @@ It has privileged knowledge (what the thesis's modified console shows the teache
 obstacle positions and the robot's true pose) and a path planner on the field: a grid
 Dijkstra from the goal area gives the true cost-to-go (path length around the obstacles,
 inflated by the robot's radius plus a safety margin). It simulates an action on the truth:
-where the robot will really end (the belief-planned displacement applied to the true pose),
+where the robot will really end (the relative action executed from the true pose),
 whether the straight walk there is clear, and the drop in cost-to-go it makes (a walk that
 touches an obstacle is worth ``-collision_cost_m``).
 
@@ -23,8 +23,11 @@ touches an obstacle is worth ``-collision_cost_m``).
   free (inside the perceived free space minus the reuse margin), valued as the high
   resolution's reuse executes it (clipped to each situation's free space).
 - Where it may elaborate instead (MRM+C), a coarse correction must moreover be clear in all
-  those situations, rest on at least ``min_situations`` of them, and do about as well there
-  as the high-resolution algorithm (within ``min_gain_m``); else the reason is one this
+  those situations, rest on at least ``min_situations`` of them, do about as well there as
+  the high-resolution algorithm (within ``coarse_slack_m``) and, optionally, patch an error
+  of the model that is *systematic* at this resolution (no worse than the model's action in
+  at least ``coarse_agreement`` of them; off by default) -- see
+  :meth:`ScriptedObstacleTeacher._coarse_fix`; else the reason is one this
   resolution cannot tell apart and the teacher elaborates. Without a finer resolution it
   then says nothing.
 - A reused correction that is not good here (a wrong button earlier, or one that does not
@@ -49,6 +52,7 @@ from robot_side.mc.demonstrations import CORRECT, ELABORATE
 from robot_side.tasks.field_types import FieldTruth, Obstacle, Perception, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
+from robot_side.tasks.obstacle.models import model_for
 
 GOAL_CENTRE_XY_M = (3.0, 0.0)
 # Thesis 6.1: the task is done within 1 m of the opponent goal.
@@ -82,6 +86,15 @@ class TeacherConfig:
             and forth between two about equally good actions).
         min_situations: where it could elaborate instead, the teacher corrects a coarse
             state only after seeing the robot look like this at least this often.
+        coarse_agreement: where it could elaborate instead, a coarse correction must be no
+            worse than the model's action (within ``min_gain_m``) in at least this share
+            of the situations it will be reused in (the model's error is systematic there).
+            Off (0) by default: 0.9 with ``coarse_slack_m = 0`` made MRM+C beat MRTE in
+            every training session (seeds 0-2) but left only 41-48 % of its actions at low
+            resolution, where the default keeps 51-66 % (``mrmc experiment obstacle
+            --trials 40 --seed S``).
+        coarse_slack_m: ...and its mean value there may fall short of the high-resolution
+            algorithm's by at most this much (0: elaborating would do no better).
     """
 
     accept_fraction: float = 0.6
@@ -98,12 +111,16 @@ class TeacherConfig:
     replace_gain_m: float = 0.25
     waypoint_clearance_m: float = 0.4
     waypoint_cost_m: float = 1.0
+    coarse_agreement: float = 0.0
+    coarse_slack_m: float = 0.1
 
     def __post_init__(self) -> None:
         if not 0.0 < self.accept_fraction <= 1.0:
             raise ValueError(f"accept_fraction = {self.accept_fraction}: must be in (0, 1]")
         if not 0.0 <= self.mistake_rate <= 1.0:
             raise ValueError(f"mistake_rate = {self.mistake_rate}: must be in [0, 1]")
+        if not 0.0 <= self.coarse_agreement <= 1.0:
+            raise ValueError(f"coarse_agreement = {self.coarse_agreement}: must be in [0, 1]")
 
 
 # Where the teacher lets the robot go: inside the carpet with room to spare, short of the
@@ -219,11 +236,14 @@ class ScriptedObstacleTeacher:
 
     # -- judgement -------------------------------------------------------------------------
     def _end_point(self, finest_action: np.ndarray) -> tuple[float, float]:
-        """Where the robot really ends: the displacement it plans from its belief, from the truth."""
-        believed = self._perception.believed_pose
-        true = self._truth.robot_pose
-        dx, dy = R.destination(believed, finest_action)
-        return true.x_m + dx - believed.x_m, true.y_m + dy - believed.y_m
+        """Where the robot really ends (without motion noise): the destination is planned
+        from the belief, but the walk to it is commanded in the robot's own frame
+        (``walk_to``), so the relative action (bearing, distance) is executed from the *true*
+        pose and heading. (Applying the believed field displacement to the true position
+        instead would turn every walk by the heading error, up to 14 degrees at heavy
+        uncertainty: the teacher would accept and give actions for a walk the robot does
+        not make.)"""
+        return R.destination(self._truth.robot_pose, finest_action)
 
     def progress(self, finest_action: np.ndarray, *, waypoint: bool = False) -> float:
         """What the walk is worth, simulated on the truth with the planner: the drop in true
@@ -309,31 +329,34 @@ class ScriptedObstacleTeacher:
         key = (level, tuple(np.round(np.asarray(level_state), 3)))
         self._seen.setdefault(key, []).append((self._truth, self._perception))
 
-    def mean_value(self, level: int, level_action: np.ndarray | None,
-                   situations: list[tuple[FieldTruth, Perception]], *, reuse=None, worst: bool = False) -> float:
-        """Mean :meth:`progress` of a level action over ``situations`` (the correction will be
-        reused in each of them). ``reuse(perception, action)`` gives the action as reuse would
-        execute it there (None: the model acts there instead, valued as such). ``worst``: any
-        collision among them makes the mean ``-collision_cost_m``."""
+    def values(self, level: int, level_action: np.ndarray | None,
+               situations: list[tuple[FieldTruth, Perception]], *, reuse=None) -> np.ndarray:
+        """:meth:`progress` (as a waypoint) of a level action in each of ``situations`` (the
+        correction will be reused in each of them). ``reuse(perception, action)`` gives the
+        action as reuse would execute it there (None: the model acts there instead, valued
+        as such)."""
         here = (self._truth, self._perception)
-        total = 0.0
-        collided = False
-        from robot_side.tasks.obstacle.models import model_for
+        out = np.empty(len(situations))
         try:
-            for truth, perception in situations:
+            for k, (truth, perception) in enumerate(situations):
                 self._truth, self._perception = truth, perception
                 a = level_action if reuse is None else reuse(perception, level_action)
                 if a is None:
                     z = R.f_state(level)(R.finest_state(perception))
                     a = model_for(level).pi_model(z)
-                v = self.progress(R.f_action(level)(a), waypoint=True)
-                collided |= v <= -self.config.collision_cost_m
-                total += v
+                out[k] = self.progress(R.f_action(level)(a), waypoint=True)
         finally:
             self._truth, self._perception = here
-        if worst and collided:
+        return out
+
+    def mean_value(self, level: int, level_action: np.ndarray | None,
+                   situations: list[tuple[FieldTruth, Perception]], *, reuse=None, worst: bool = False) -> float:
+        """Mean of :meth:`values` over ``situations``. ``worst``: any collision among them
+        makes the mean ``-collision_cost_m``."""
+        v = self.values(level, level_action, situations, reuse=reuse)
+        if worst and bool((v <= -self.config.collision_cost_m).any()):
             return -self.config.collision_cost_m
-        return total / len(situations)
+        return float(v.mean())
 
     def best_correction(self, level: int, level_state: np.ndarray, model_action: np.ndarray,
                         situations: list[tuple[FieldTruth, Perception]], *, reuse=None,
@@ -431,7 +454,6 @@ class ScriptedObstacleTeacher:
         so only a correction can replace it."""
         situations = self._situations(level, level_state) + [(self._truth, self._perception)]
         if reused:
-            from robot_side.tasks.obstacle.models import model_for
             old_v = self.mean_value(level, level_action, situations)
             best = self.best_correction(level, level_state, level_action, situations, here_only=False,
                                         min_gain_m=self.config.replace_gain_m)
@@ -447,13 +469,8 @@ class ScriptedObstacleTeacher:
         if best is not None and can_elaborate and len(situations) < self.config.min_situations:
             # Too little seen of this coarse state to trust a correction in all of them.
             best = None
-        if best is not None and can_elaborate:
-            # With a finer resolution at hand the alternative to correcting is elaborating:
-            # a coarse correction is worth giving only if, reused in those situations, it
-            # does about as well as the finest resolution's algorithm would there.
-            finer_v = self.mean_value(R.HIGH, None, situations, reuse=lambda p, a: None)
-            if self.mean_value(level, best, situations) < finer_v - self.config.min_gain_m:
-                best = None
+        if best is not None and can_elaborate and not self._coarse_fix(level, level_state, best, situations):
+            best = None
         if best is None:
             if can_elaborate:
                 self.interventions["elaborate"] += 1
@@ -461,6 +478,36 @@ class ScriptedObstacleTeacher:
             self.interventions["withheld"] += 1
             return None
         return self._correct(level, best)
+
+    def _coarse_fix(self, level: int, level_state: np.ndarray, correction: np.ndarray,
+                    situations: list[tuple[FieldTruth, Perception]]) -> bool:
+        """Where it could elaborate instead, is ``correction`` a patch this resolution can
+        carry (thesis 3.5: a coarse resolution covers the part of the state space where its
+        state tells enough; elsewhere the arbitrator elaborates)? Two tests over the
+        situations that look like this at this level (the first is off with the default
+        ``coarse_agreement = 0``):
+
+        - the model's error is *systematic* at this resolution: the correction does at least
+          as well as the model's action (within ``min_gain_m``) in at least
+          ``coarse_agreement`` of them. Otherwise the model is right in many of them and
+          wrong in some, a difference this state cannot tell. A mean over the situations
+          does not see that: in the all-free low state with the goal ahead, "forward" is
+          worth -3 m where a box is hidden just beyond the 120 cm threshold (a trial start
+          in config_a) and "36 degrees left" wins the mean, yet reused in every all-free
+          state (the commonest one in evaluation) it sent the robot into walls and
+          obstacles it never met in training. Elaborating keeps the model's forward where
+          it is right and lets the finer resolution see the box;
+        - reused there, it does at least as well on average as the finest resolution's
+          algorithm would (minus ``coarse_slack_m``): elaborating would cost nothing in
+          success, and a coarse correction doing worse than it gives away what MRM+C
+          gains over MRTE (at execution it is found before any elaboration, fig. 3.4)."""
+        model_action = model_for(level).pi_model(level_state)
+        v_fix = self.values(level, correction, situations)
+        v_model = self.values(level, model_action, situations)
+        if float(np.mean(v_fix >= v_model - self.config.min_gain_m)) < self.config.coarse_agreement:
+            return False
+        finer_v = self.mean_value(R.HIGH, None, situations, reuse=lambda p, a: None)
+        return float(v_fix.mean()) >= finer_v - self.config.coarse_slack_m
 
     def _correct(self, level: int, best: np.ndarray) -> Feedback:
         self.interventions["correct"] += 1

@@ -100,3 +100,65 @@ def test_reused_high_correction_is_clipped_to_the_current_free_space(tmp_path):
         assert math.isclose(d.action[1], 250.0 - R.REUSE_MARGIN_CM)
     assert R.clip_to_free_space(R.f_state(R.HIGH)(state(60.0)), np.array([0.0, 250.0])) is None
     assert R.free_distance_cm(R.f_state(R.HIGH)(state(60.0)), math.pi) == 0.0
+
+
+def test_teacher_simulates_the_walk_from_the_true_heading_not_the_believed_one():
+    # Self-position noise only: the believed heading is off, the walk itself is exact. The
+    # robot plans the destination from its belief but walks it in its own frame, so it ends
+    # where the relative action points from its *true* pose; the teacher must see that.
+    from sim_bridge.field.uncertainty_levels import UncertaintyLevel
+
+    pose_noise = UncertaintyLevel("pose_only", 0.0, 0.08, 0.0)
+    with FieldWorld(seed=3, uncertainty=pose_noise, obstacles=(), robot_pose=Pose2D(-2.0, 0.0, 0.0)) as w:
+        t, _ = _teacher_at(w)
+        believed, true = w.last_perception.believed_pose, w.truth().robot_pose
+        assert abs(believed.theta_rad - true.theta_rad) > 0.05  # a heading error worth testing
+        action = np.array([0.4, 150.0])
+        expected = t._end_point(action)
+        w.walk_to(*R.destination(believed, action))
+        after = w.truth().robot_pose
+        assert math.hypot(after.x_m - expected[0], after.y_m - expected[1]) < 0.01
+        # The believed field displacement applied to the true position would be off by
+        # the heading error times the 1.5 m walk.
+        bx, by = R.destination(believed, action)
+        wrong = (true.x_m + bx - believed.x_m, true.y_m + by - believed.y_m)
+        assert math.hypot(after.x_m - wrong[0], after.y_m - wrong[1]) > 0.05
+
+
+def _stub_values(teacher, table):
+    """Replace the teacher's simulated values: ``table[key]`` per situation, key the level
+    action's first element (None: the high-resolution algorithm)."""
+
+    def values(level, action, situations, *, reuse=None):
+        key = None if level == R.HIGH and action is None else float(np.asarray(action).reshape(-1)[0])
+        return np.asarray(table[key], dtype=float)
+
+    teacher.values = values
+
+
+def test_coarse_correction_by_default_must_do_about_as_well_as_elaborating():
+    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0), seed=0)
+    state = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
+    situations = [None] * 10
+    # No agreement test by default: slot 3's mean 0.9 is within coarse_slack_m (0.1) of the
+    # high-resolution algorithm's 0.95, though forward is better in 8 of the 10 situations.
+    _stub_values(t, {2.0: [1.2] * 8 + [-3.0] * 2, 3.0: [0.9] * 10, None: [0.95] * 10})
+    assert t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
+    _stub_values(t, {2.0: [1.2] * 8 + [-3.0] * 2, 3.0: [0.9] * 10, None: [1.05] * 10})
+    assert not t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
+
+
+def test_a_coarse_correction_where_it_could_elaborate_must_patch_a_systematic_error():
+    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0, coarse_agreement=0.9, coarse_slack_m=0.0), seed=0)
+    state = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])  # all free, goal ahead: the model goes forward (slot 2)
+    situations = [None] * 10
+    # Forward is right in 8 of the 10 situations and collides in 2; slot 3 is clear in all
+    # and wins the mean (0.9 > 0.36), but is worse than forward wherever forward is right.
+    _stub_values(t, {2.0: [1.2] * 8 + [-3.0] * 2, 3.0: [0.9] * 10, None: [0.8] * 10})
+    assert not t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
+    # Forward collides in 9 of 10: the error is systematic, slot 3 patches it...
+    _stub_values(t, {2.0: [-3.0] * 9 + [1.2], 3.0: [0.9] * 10, None: [0.8] * 10})
+    assert t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
+    # ...unless elaborating (the high-resolution algorithm there) would do better.
+    _stub_values(t, {2.0: [-3.0] * 9 + [1.2], 3.0: [0.9] * 10, None: [1.0] * 10})
+    assert not t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
