@@ -69,7 +69,8 @@ def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publ
     """The teacher stream's publisher QoS, in one place for teleop and the benchmark.
 
     Express (no batching) with congestion control BLOCK: batching adds latency at 1 kHz,
-    and DROP was measured to lose up to 0.5 % of the stream under CPU load here.
+    and DROP was measured to lose up to 0.5 % of the stream under CPU load here. The
+    REAL_TIME priority only counts on a session with QoS on (``make_config(lowlatency=False)``).
     """
     return session.declare_publisher(
         key,
