@@ -18,3 +18,27 @@ def free_tcp_port() -> int:
 @pytest.fixture
 def tcp_port() -> int:
     return free_tcp_port()
+
+
+@pytest.fixture
+def wait_for_robot_states():
+    """``wait(proc, endpoint, n, timeout_s=20) -> int``: connect to a daemon subprocess's Zenoh
+    endpoint as teleop does and count its state broadcasts until ``n`` arrived, the process
+    exited or the timeout passed; returns the count (the daemon is ticking when it is >= n)."""
+    import time
+
+    import zenoh
+
+    from robot_side.transport import Keys, make_config
+
+    def wait(proc, endpoint: str, n: int, timeout_s: float = 20.0) -> int:
+        states = []
+        with zenoh.open(make_config(connect=[endpoint])) as session:
+            sub = session.declare_subscriber(Keys().state, lambda s: states.append(s))
+            deadline = time.monotonic() + timeout_s
+            while len(states) < n and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.02)
+            sub.undeclare()
+        return len(states)
+
+    return wait

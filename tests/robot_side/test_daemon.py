@@ -158,7 +158,7 @@ def test_fall_stops_walking_and_holds_the_crouch(tmp_path, daemon_config):
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_mrmc_robot_exits_on_signal_and_leaves_a_readable_rrd(tmp_path, tcp_port, signum):
+def test_mrmc_robot_exits_on_signal_and_leaves_a_readable_rrd(tmp_path, tcp_port, signum, wait_for_robot_states):
     rrd = tmp_path / "cli.rrd"
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen(
@@ -168,14 +168,8 @@ def test_mrmc_robot_exits_on_signal_and_leaves_a_readable_rrd(tmp_path, tcp_port
     )
     try:
         # Connect as teleop does and wait for the daemon's state broadcast: it is ticking.
-        states = []
-        with zenoh.open(make_config(connect=[loopback_endpoint(tcp_port)])) as session:
-            sub = session.declare_subscriber(Keys().state, lambda s: states.append(s))
-            deadline = time.monotonic() + 20
-            while len(states) < 25 and time.monotonic() < deadline and proc.poll() is None:
-                time.sleep(0.02)
-            sub.undeclare()
-        assert len(states) >= 25, proc.stderr.read() if proc.poll() is not None else "no states"
+        ticking = wait_for_robot_states(proc, loopback_endpoint(tcp_port), 25)
+        assert ticking >= 25, proc.stderr.read() if proc.poll() is not None else "no states"
         t_sig = time.monotonic()
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=5)

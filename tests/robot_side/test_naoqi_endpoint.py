@@ -152,7 +152,11 @@ def test_missed_reads_then_lost_when_the_robot_stops_answering():
 @requires_qi
 def test_reconnects_to_a_restarted_robot_and_resumes_gently():
     from robot_side.nao_body import JOINT_INDEX
-    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
+    from sim_bridge.naoqi_server import (
+        connect_session,
+        start_server_process,
+        stop_server_process,
+    )
 
     port = _free_port()
     first = start_server_process(port)
@@ -229,7 +233,11 @@ def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> tuple[str, str]:
 
 @requires_qi
 def test_daemon_walks_the_simulated_nao_over_naoqi_with_corrections(tmp_path):
-    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
+    from sim_bridge.naoqi_server import (
+        connect_session,
+        start_server_process,
+        stop_server_process,
+    )
     from tools.log_reader import RrdLog
 
     port, zport = _free_port(), _free_port()
@@ -271,12 +279,10 @@ def test_daemon_walks_the_simulated_nao_over_naoqi_with_corrections(tmp_path):
 
 
 @requires_qi
-def test_daemon_survives_the_robot_dying_mid_run(tmp_path):
-    from robot_side.transport import Keys, make_config
+def test_daemon_survives_the_robot_dying_mid_run(tmp_path, wait_for_robot_states):
     from sim_bridge.naoqi_server import start_server_process
     from tools.log_reader import RrdLog
 
-    zenoh = pytest.importorskip("zenoh")
     port, zport = _free_port(), _free_port()
     server = start_server_process(port)
     daemon = None
@@ -284,14 +290,7 @@ def test_daemon_survives_the_robot_dying_mid_run(tmp_path):
         rrd = tmp_path / "killed.rrd"
         daemon = _start(["robot", "--endpoint", f"naoqi://127.0.0.1:{port}", "--listen", f"tcp/127.0.0.1:{zport}",
                          "--seconds", "30", "--record", str(rrd), "--json"])
-        states = []
-        with zenoh.open(make_config(connect=[f"tcp/127.0.0.1:{zport}"])) as session:
-            sub = session.declare_subscriber(Keys().state, lambda s: states.append(s))
-            deadline = time.monotonic() + 20
-            while len(states) < 50 and time.monotonic() < deadline and daemon.poll() is None:
-                time.sleep(0.02)
-            sub.undeclare()
-        assert len(states) >= 50, "the daemon never ticked"
+        assert wait_for_robot_states(daemon, f"tcp/127.0.0.1:{zport}", 50) >= 50, "the daemon never ticked"
         killed_at = datetime.now()
         t_kill = time.monotonic()
         server.kill()  # SIGKILL: no goodbye on the socket
@@ -320,12 +319,14 @@ def test_daemon_survives_the_robot_dying_mid_run(tmp_path):
 
 
 @requires_qi
-def test_daemon_reconnects_when_configured(tmp_path):
+def test_daemon_reconnects_when_configured(tmp_path, wait_for_robot_states):
     """[endpoint.options] on_disconnect = "reconnect": the same daemon rides out a robot restart."""
-    from robot_side.transport import Keys, make_config
-    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
+    from sim_bridge.naoqi_server import (
+        connect_session,
+        start_server_process,
+        stop_server_process,
+    )
 
-    zenoh = pytest.importorskip("zenoh")
     port, zport = _free_port(), _free_port()
     config = tmp_path / "nao.toml"
     config.write_text(
@@ -335,14 +336,7 @@ def test_daemon_reconnects_when_configured(tmp_path):
     second = daemon = None
     try:
         daemon = _start(["robot", "--config", str(config), "--seconds", "5", "--json"])
-        states = []
-        with zenoh.open(make_config(connect=[f"tcp/127.0.0.1:{zport}"])) as session:
-            sub = session.declare_subscriber(Keys().state, lambda s: states.append(s))
-            deadline = time.monotonic() + 20
-            while len(states) < 50 and time.monotonic() < deadline and daemon.poll() is None:
-                time.sleep(0.02)
-            sub.undeclare()
-        assert len(states) >= 50, "the daemon never ticked"
+        assert wait_for_robot_states(daemon, f"tcp/127.0.0.1:{zport}", 50) >= 50, "the daemon never ticked"
         first.kill()
         first.wait()
         second = start_server_process(port)
