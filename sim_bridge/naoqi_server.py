@@ -275,24 +275,15 @@ class SimNaoqiState:
 
 def _snapshot(frame: Any, state: SimNaoqiState, truth: Any, now_ms: int) -> dict[str, Any]:
     mem: dict[str, Any] = {}
-    for key, v in zip(ACCELEROMETER_KEYS, frame.accelerometer_mps2):
-        mem[key] = float(v)
-    for key, v in zip(GYROSCOPE_KEYS, frame.gyroscope_radps):
-        mem[key] = float(v)
-    for key, v in zip(TORSO_ANGLE_KEYS, frame.torso_angle_rad):
-        mem[key] = float(v)
-    mem[ANGLE_Z_KEY] = float(truth.base_rpy_rad[2])
-    for key, v in zip(JOINT_POSITION_KEYS, frame.joint_positions_rad):
-        mem[key] = float(v)
-    for key, v in zip(POSITION_ACTUATOR_KEYS, state.actuator_rad):
-        mem[key] = float(v)
-    for key, v in zip(HARDNESS_ACTUATOR_KEYS, state.stiffness):
-        mem[key] = float(v)
     fsr = np.asarray(frame.fsr_kg, dtype=float)
-    for key, v in zip(FSR_KEYS, fsr):
-        mem[key] = float(v)
-    for key, part in zip(TOTAL_WEIGHT_KEYS, (fsr[:4], fsr[4:])):
-        mem[key] = float(part.sum())
+    for keys, values in (
+        (ACCELEROMETER_KEYS, frame.accelerometer_mps2), (GYROSCOPE_KEYS, frame.gyroscope_radps),
+        (TORSO_ANGLE_KEYS, frame.torso_angle_rad), (JOINT_POSITION_KEYS, frame.joint_positions_rad),
+        (POSITION_ACTUATOR_KEYS, state.actuator_rad), (HARDNESS_ACTUATOR_KEYS, state.stiffness),
+        (FSR_KEYS, fsr), (TOTAL_WEIGHT_KEYS, (fsr[:4].sum(), fsr[4:].sum())),
+    ):
+        mem.update(zip(keys, map(float, values)))
+    mem[ANGLE_Z_KEY] = float(truth.base_rpy_rad[2])
     mem[DCM_TIME_KEY] = now_ms
     return mem
 

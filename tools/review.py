@@ -228,6 +228,13 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def render_bands(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
     plt = _pyplot()
     panels = data["panels"]
@@ -242,10 +249,7 @@ def render_bands(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
     axes[0, 0].legend(loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel(f"walk phase t (0..{data['cycle_length'] - 1})")
     fig.suptitle(title or "sensor model over the walk cycle (cf. thesis fig. 4.3)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def render_normal_fits(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
@@ -263,10 +267,7 @@ def render_normal_fits(data: dict[str, Any], path: Path, *, title: str = "") -> 
     axes[0, 0].legend(loc="best", fontsize=7)
     fig.suptitle(title or f"correction vs accelerometer, normal fit per bin ({data['n_points']} points; "
                  "cf. thesis fig. 4.14)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def render_interventions(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
@@ -307,10 +308,7 @@ def render_interventions(data: dict[str, Any], path: Path, *, title: str = "") -
         axes[1, 0].legend(fontsize=6, loc="upper left")
     fig.suptitle(title or f"corrections and sensors around interventions ({data['n_interventions']} in all)",
                  fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 @dataclass(frozen=True)
