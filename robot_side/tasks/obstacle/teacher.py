@@ -501,11 +501,11 @@ class ScriptedObstacleTeacher:
           algorithm would (minus ``coarse_slack_m``): elaborating would cost nothing in
           success, and a coarse correction doing worse than it gives away what MRM+C
           gains over MRTE (at execution it is found before any elaboration, fig. 3.4)."""
-        model_action = model_for(level).pi_model(level_state)
         v_fix = self.values(level, correction, situations)
-        v_model = self.values(level, model_action, situations)
-        if float(np.mean(v_fix >= v_model - self.config.min_gain_m)) < self.config.coarse_agreement:
-            return False
+        if self.config.coarse_agreement > 0.0:
+            v_model = self.values(level, model_for(level).pi_model(level_state), situations)
+            if float(np.mean(v_fix >= v_model - self.config.min_gain_m)) < self.config.coarse_agreement:
+                return False
         finer_v = self.mean_value(R.HIGH, None, situations, reuse=lambda p, a: None)
         return float(v_fix.mean()) >= finer_v - self.config.coarse_slack_m
 
