@@ -114,7 +114,23 @@ def _run(controller, *, config: str, distorted: bool, seed: int, uncertainty: st
 
     obstacles, pose = _setup(config, distorted, seed)
     with FieldWorld(seed=seed, uncertainty=uncertainty, obstacles=obstacles, robot_pose=pose) as world:
+        if teacher is not None and hasattr(teacher, "field_view"):
+            teacher.field_view = field_view(world)
         return run_trial(world, controller, teacher=teacher, session=session)
+
+
+def field_view(world):
+    """What the robot would perceive standing at a pose on ``world``'s field, without noise:
+    the scripted teacher's knowledge of the field (its look-alike situations). It reads the
+    world's noiseless sonar from that pose and draws nothing from the world's random streams,
+    so the trial itself is unchanged."""
+    from robot_side.tasks.field_types import FreeSpace, Perception
+    from sim_bridge.field.world import goal_distance_m, goal_flags
+
+    def view(pose):
+        fs = FreeSpace(distances_m=world.sonar(pose), goal_flags=goal_flags(pose), goal_distance_m=goal_distance_m(pose))
+        return Perception(free_space=fs, believed_pose=pose, ball_relative=None)
+    return view
 
 
 def _training_level(uncertainty: str, i: int) -> str:

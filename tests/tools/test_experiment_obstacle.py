@@ -36,3 +36,22 @@ def test_training_cycles_through_the_uncertainty_levels_with_all():
 
     assert [_training_level("all", i) for i in range(6)] == list(LEVELS_ALL) + [LEVELS_ALL[0]]
     assert {_training_level("medium", i) for i in range(6)} == {"medium"}
+
+
+def test_the_teachers_field_view_is_the_noiseless_perception_from_a_pose():
+    import numpy as np
+
+    from robot_side.tasks.field_types import Obstacle, Pose2D
+    from sim_bridge.field.world import FieldWorld
+    from tools.experiment_obstacle import field_view
+
+    pose = Pose2D(-1.0, 0.4, 0.3)
+    with FieldWorld(seed=2, uncertainty="none", obstacles=(Obstacle(0.0, 0.0),), robot_pose=pose) as w:
+        seen = w.perceive().free_space
+        view = field_view(w)(pose)
+        assert np.allclose(view.free_space.distances_m, seen.distances_m)
+        assert np.array_equal(view.free_space.goal_flags, seen.goal_flags)
+        assert view.believed_pose == pose
+        # Looking from elsewhere moves nothing in the world.
+        field_view(w)(Pose2D(1.0, -1.0, 0.0))
+        assert w.truth().robot_pose == pose

@@ -27,9 +27,13 @@ touches an obstacle is worth ``-collision_cost_m``).
   the high-resolution algorithm (within ``coarse_slack_m``) and, optionally, patch an error
   of the model that is *systematic* at this resolution (no worse than the model's action in
   at least ``coarse_agreement`` of them; off by default) -- see
-  :meth:`ScriptedObstacleTeacher._coarse_fix`; else the reason is one this
-  resolution cannot tell apart and the teacher elaborates. Without a finer resolution it
-  then says nothing.
+  :meth:`ScriptedObstacleTeacher._coarse_fix`. It must also suit the situations on the
+  *field* that look the same at this resolution, not only the remembered ones: the teacher
+  knows the field (``field_view``, what the robot would see from any pose), finds the
+  look-alike poses on a grid and values the correction there
+  (:meth:`ScriptedObstacleTeacher.fits_lookalikes`). Else the reason is one this resolution
+  cannot tell apart and the teacher elaborates. Without a finer resolution it then says
+  nothing (single-resolution sessions never run the look-alike test).
 - A reused correction that is not good here (a wrong button earlier, or one that does not
   suit every situation it is reused in) is weighed again on all of them and replaced by a
   better correction or by the model's own action (at execution a correction is found before
@@ -43,8 +47,8 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,6 +99,11 @@ class TeacherConfig:
             --trials 40 --seed S``).
         coarse_slack_m: ...and its mean value there may fall short of the high-resolution
             algorithm's by at most this much (0: elaborating would do no better).
+        lookalike_step_m: grid spacing of the field poses on which, where it could
+            elaborate instead, the teacher looks for situations that look like the current
+            one at the coarse resolution (``fits_lookalikes``; needs a ``field_view``).
+        lookalike_collision_slack: on those look-alikes a coarse correction may collide at
+            most this much more often than the high-resolution algorithm (one in 20).
     """
 
     accept_fraction: float = 0.6
@@ -113,6 +122,8 @@ class TeacherConfig:
     waypoint_cost_m: float = 1.0
     coarse_agreement: float = 0.0
     coarse_slack_m: float = 0.1
+    lookalike_step_m: float = 0.2
+    lookalike_collision_slack: float = 0.05
 
     def __post_init__(self) -> None:
         if not 0.0 < self.accept_fraction <= 1.0:
@@ -121,6 +132,8 @@ class TeacherConfig:
             raise ValueError(f"mistake_rate = {self.mistake_rate}: must be in [0, 1]")
         if not 0.0 <= self.coarse_agreement <= 1.0:
             raise ValueError(f"coarse_agreement = {self.coarse_agreement}: must be in [0, 1]")
+        if not self.lookalike_step_m > 0.0:
+            raise ValueError(f"lookalike_step_m = {self.lookalike_step_m}: must be > 0")
 
 
 # Where the teacher lets the robot go: inside the carpet with room to spare, short of the
@@ -129,6 +142,14 @@ _X_RANGE_M = (-3.4, 2.9)
 _Y_RANGE_M = (-2.4, 2.4)
 # Goal posts of the opponent goal as obstacles (0.1 m squares at the post positions).
 _POSTS = (Obstacle(3.0, 0.75, 0.1, 0.1, "goal_post"), Obstacle(3.0, -0.75, 0.1, 0.1, "goal_post"))
+# Where a decision point can be: from the own goal area to the target area, inside the side
+# lines (the field is 6 x 4 m). The teacher looks for look-alike situations on a grid here.
+_LOOKALIKE_X_M = (-2.6, 2.6)
+_LOOKALIKE_Y_M = (-1.8, 1.8)
+
+# What the robot would perceive standing at a pose on the current field, without noise (the
+# scripted teacher's knowledge of the field; the experiment gives it the world's sonar).
+FieldView = Callable[[Pose2D], Perception]
 
 
 class FieldPlanner:
@@ -194,6 +215,23 @@ def goal_reached(pose: Pose2D) -> bool:
     return math.hypot(pose.x_m - GOAL_CENTRE_XY_M[0], pose.y_m - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M
 
 
+def _into_target_area(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
+    """(x1, y1), or the first point of the straight walk (x0, y0) -> (x1, y1) within
+    ``GOAL_REACHED_M`` of the goal centre if it gets there (and does not start there)."""
+    gx, gy = GOAL_CENTRE_XY_M
+    dx, dy, fx, fy = x1 - x0, y1 - y0, x0 - gx, y0 - gy
+    a, b, c = dx * dx + dy * dy, 2.0 * (fx * dx + fy * dy), fx * fx + fy * fy - GOAL_REACHED_M ** 2
+    disc = b * b - 4.0 * a * c
+    if a == 0.0 or c <= 0.0 or disc < 0.0:
+        return x1, y1
+    t = (-b - math.sqrt(disc)) / (2.0 * a)
+    if not 0.0 <= t <= 1.0:
+        return x1, y1
+    # Just inside, so that goal_reached holds at the end point.
+    t = min(1.0, t + 1e-6 / math.sqrt(a))
+    return x0 + t * dx, y0 + t * dy
+
+
 def _spread(items: list, n: int) -> list:
     """At most ``n`` of ``items``, evenly spread over all of them (not only the latest: the
     teacher weighs a correction on every kind of situation it has seen, whichever field
@@ -223,6 +261,11 @@ class ScriptedObstacleTeacher:
         # High-resolution situations met: (high state, truth, perception).
         self._seen_high: list[tuple[np.ndarray, FieldTruth, Perception]] = []
         self._remembered: Perception | None = None
+        # The current field as the robot would see it from anywhere (set per trial by whoever
+        # runs training; None: the teacher knows only the situations it remembers).
+        self.field_view: FieldView | None = None
+        self._field_cache: dict[tuple[Obstacle, ...], tuple[list, dict[int, np.ndarray]]] = {}
+        self._lookalike_cache: dict[tuple, dict] = {}
 
     def planner(self, obstacles: Sequence[Obstacle]) -> FieldPlanner:
         key = tuple(obstacles)
@@ -245,16 +288,23 @@ class ScriptedObstacleTeacher:
         not make.)"""
         return R.destination(self._truth.robot_pose, finest_action)
 
-    def progress(self, finest_action: np.ndarray, *, waypoint: bool = False) -> float:
+    def progress(self, finest_action: np.ndarray, *, waypoint: bool = False, ends_in_target: bool = False) -> float:
         """What the walk is worth, simulated on the truth with the planner: the drop in true
         cost-to-go (m) when the straight walk to where the robot will really end is clear,
         ``-collision_cost_m`` when it touches an obstacle (the trial would end there).
         ``waypoint``: an end point closer than ``waypoint_clearance_m`` to an obstacle costs
         ``waypoint_cost_m`` more (the next decision starts there: a destination the teacher
-        gives should be a safe waypoint, not one from which the next step bumps)."""
+        gives should be a safe waypoint, not one from which the next step bumps).
+        ``ends_in_target``: the walk ends where it enters the target area (the trial is done
+        there). Off for the teacher's judgement of the remembered situations, which was
+        measured without it (turned on there it changes the single-resolution sessions:
+        low M+C 89.6 -> 73.9 %, seed 0); on for the look-alikes, a third of which lie within
+        a long walk of the goal."""
         pl = self.planner(self._truth.obstacles)
         true = self._truth.robot_pose
         x1, y1 = self._end_point(finest_action)
+        if ends_in_target:
+            x1, y1 = _into_target_area(true.x_m, true.y_m, x1, y1)
         radius = self.config.robot_radius_m + self.config.clearance_m
         if not pl.segment_clear(true.x_m, true.y_m, x1, y1, radius_m=radius):
             return -self.config.collision_cost_m
@@ -325,16 +375,107 @@ class ScriptedObstacleTeacher:
                 out.extend(self._seen[k])
         return _spread(out, self.config.memory)
 
+    def _field_situations(self) -> tuple[list[tuple[FieldTruth, Perception]], dict[int, np.ndarray]]:
+        """The situations the robot can meet on the current field, known from the field
+        itself rather than from memory: a robot at every ``lookalike_step_m`` of a grid over
+        the part of the field a decision point can be at (not inside an obstacle's inflated
+        footprint, not already in the target area), facing the goal as every walk ends and
+        every trial starts, perceiving without noise. With their states at low and medium.
+        Cached per obstacle set."""
+        key = self._truth.obstacles
+        if key not in self._field_cache:
+            pl = self.planner(key)
+            step = self.config.lookalike_step_m
+            out = []
+            for x in np.arange(_LOOKALIKE_X_M[0], _LOOKALIKE_X_M[1] + 1e-9, step):
+                for y in np.arange(_LOOKALIKE_Y_M[0], _LOOKALIKE_Y_M[1] + 1e-9, step):
+                    x, y = float(x), float(y)
+                    pose = Pose2D(x, y, math.atan2(GOAL_CENTRE_XY_M[1] - y, GOAL_CENTRE_XY_M[0] - x))
+                    if goal_reached(pose) or not math.isfinite(pl.cost_at(x, y)):
+                        continue
+                    out.append((replace(self._truth, robot_pose=pose, collided=False), self.field_view(pose)))
+            states = {lvl: np.array([R.f_state(lvl)(R.finest_state(p)) for _, p in out]).reshape(len(out), -1)
+                      for lvl in (R.LOW, R.MEDIUM)}
+            if len(self._field_cache) > 64:
+                self._field_cache.clear()
+                self._lookalike_cache.clear()
+            self._field_cache[key] = (out, states)
+        return self._field_cache[key]
+
+    def lookalikes(self, level: int, level_state: np.ndarray) -> list[tuple[FieldTruth, Perception]]:
+        """The field situations (:meth:`_field_situations`) whose state at ``level`` is similar
+        enough to ``level_state`` for a correction given now to be reused there: the same
+        test as fig. 3.4's reuse (above the level's correction threshold). Empty without a
+        ``field_view``."""
+        if self.field_view is None:
+            return []
+        situations, states = self._field_situations()
+        if not situations:
+            return []
+        sim = R.boolean_similarity(np.asarray(level_state, dtype=float), states[level])
+        return [s for s, v in zip(situations, sim) if v > R.CORRECTION_THRESHOLDS[level]]
+
+    def _lookalike_record(self, level: int, level_state: np.ndarray) -> dict:
+        key = (self._truth.obstacles, level, tuple(np.round(np.asarray(level_state, dtype=float), 3)))
+        if key not in self._lookalike_cache:
+            self._lookalike_cache[key] = {"situations": self.lookalikes(level, level_state), "values": {}}
+        return self._lookalike_cache[key]
+
+    def lookalike_values(self, level: int, level_state: np.ndarray, level_action: np.ndarray | None) -> np.ndarray:
+        """:meth:`values` of a level action (None: the high-resolution algorithm, what
+        elaborating leads to) on the look-alikes of ``level_state``, cached per (field, level,
+        state, action). A walk there that enters the target area ends there (the look-alikes
+        include the last metres before the goal, where a long walk would otherwise count as
+        leaving the teacher's region)."""
+        rec = self._lookalike_record(level, level_state)
+        akey = None if level_action is None else tuple(np.asarray(level_action, dtype=float).ravel())
+        if akey not in rec["values"]:
+            if level_action is None:
+                rec["values"][akey] = self.values(R.HIGH, None, rec["situations"], reuse=lambda p, a: None,
+                                                  ends_in_target=True)
+            else:
+                rec["values"][akey] = self.values(level, level_action, rec["situations"], ends_in_target=True)
+        return rec["values"][akey]
+
+    def fits_lookalikes(self, level: int, level_state: np.ndarray, level_action: np.ndarray) -> bool:
+        """Can this coarse correction carry every situation on the field that looks the same at
+        this level (thesis 3.5: a coarse resolution covers only the part of the state space
+        where its state tells enough; elsewhere the arbitrator elaborates, fig. 3.3)? On the
+        look-alikes (:meth:`lookalikes`) it must
+
+        - walk into an obstacle no more often than the high-resolution algorithm, what
+          elaborating leads to, plus ``lookalike_collision_slack``; and
+        - beat the model's action for this state by ``min_gain_m`` on average there (it
+          replaces the model in all of them, so it must help more than it hurts).
+
+        The situations the teacher remembers cannot show this: early in a session they all
+        come from the start area, where the robot fails first. In the all-free low state with
+        the goal ahead, "36 degrees left" is right at the start of config_a (a box hides just
+        beyond the 120 cm threshold) and wrong in the open field, where that state is the
+        commonest one. No look-alikes (a state not seen noise-free on this field): True, the
+        other tests decide."""
+        rec = self._lookalike_record(level, level_state)
+        if not rec["situations"]:
+            return True
+        cost = self.config.collision_cost_m
+        v = self.lookalike_values(level, level_state, level_action)
+        v_finer = self.lookalike_values(level, level_state, None)
+        v_model = self.lookalike_values(level, level_state, model_for(level).pi_model(level_state))
+        hit, hit_finer = float(np.mean(v <= -cost)), float(np.mean(v_finer <= -cost))
+        return (hit <= hit_finer + self.config.lookalike_collision_slack
+                and float(v.mean()) >= float(v_model.mean()) + self.config.min_gain_m)
+
     def _remember(self, level: int, level_state: np.ndarray) -> None:
         key = (level, tuple(np.round(np.asarray(level_state), 3)))
         self._seen.setdefault(key, []).append((self._truth, self._perception))
 
     def values(self, level: int, level_action: np.ndarray | None,
-               situations: list[tuple[FieldTruth, Perception]], *, reuse=None) -> np.ndarray:
+               situations: list[tuple[FieldTruth, Perception]], *, reuse=None,
+               ends_in_target: bool = False) -> np.ndarray:
         """:meth:`progress` (as a waypoint) of a level action in each of ``situations`` (the
         correction will be reused in each of them). ``reuse(perception, action)`` gives the
         action as reuse would execute it there (None: the model acts there instead, valued
-        as such)."""
+        as such). ``ends_in_target``: see :meth:`progress`."""
         here = (self._truth, self._perception)
         out = np.empty(len(situations))
         try:
@@ -344,7 +485,7 @@ class ScriptedObstacleTeacher:
                 if a is None:
                     z = R.f_state(level)(R.finest_state(perception))
                     a = model_for(level).pi_model(z)
-                out[k] = self.progress(R.f_action(level)(a), waypoint=True)
+                out[k] = self.progress(R.f_action(level)(a), waypoint=True, ends_in_target=ends_in_target)
         finally:
             self._truth, self._perception = here
         return out
@@ -361,7 +502,8 @@ class ScriptedObstacleTeacher:
     def best_correction(self, level: int, level_state: np.ndarray, model_action: np.ndarray,
                         situations: list[tuple[FieldTruth, Perception]], *, reuse=None,
                         safe_in_all: bool = False, here_only: bool = True,
-                        min_gain_m: float | None = None) -> np.ndarray | None:
+                        min_gain_m: float | None = None,
+                        admissible: Callable[[np.ndarray], bool] | None = None) -> np.ndarray | None:
         """The level action, clear and making progress here, with the best mean value over
         ``situations`` (the current one last), if that beats the model action's mean value
         there by ``min_gain_m``: the correction will replace the model in all of them, so it
@@ -369,7 +511,8 @@ class ScriptedObstacleTeacher:
         every one of the situations (where the teacher could elaborate instead, a coarse
         correction must be a safe waypoint wherever it will be reused). None if there is no
         such action. ``here_only=False``: any action, clear here or not (weighing a reused
-        correction again, the teacher goes by all the situations, not the latest one)."""
+        correction again, the teacher goes by all the situations, not the latest one).
+        ``admissible``: only level actions it accepts are tried."""
         model_v = self.mean_value(level, model_action, situations)
         f_act = R.f_action(level)
         here = []
@@ -383,6 +526,8 @@ class ScriptedObstacleTeacher:
             here = here[:self.config.high_candidates]
         best, best_v = None, -math.inf
         for _, a in here:
+            if admissible is not None and not admissible(a):
+                continue
             v = self.mean_value(level, a, situations, reuse=reuse, worst=safe_in_all)
             if v > best_v:
                 best, best_v = a, v
@@ -444,8 +589,10 @@ class ScriptedObstacleTeacher:
                        can_elaborate: bool, reused: bool = False) -> Feedback | None:
         """The model's slot is bad here. The teacher corrects with the slot that does best over
         the situations that looked the same at this resolution (remembered and current) if it
-        beats the model there; otherwise the reason is one this resolution cannot tell apart
-        and the teacher elaborates, or, without a finer resolution, says nothing.
+        beats the model there -- where it could elaborate, among the slots that also suit the
+        look-alike situations on the field (:meth:`fits_lookalikes`); otherwise the reason is
+        one this resolution cannot tell apart and the teacher elaborates, or, without a finer
+        resolution, says nothing.
 
         A reused correction (``reused``) is weighed on those situations again: replaced by a
         better correction, or by the model's own slot, whichever does better where it is
@@ -465,7 +612,12 @@ class ScriptedObstacleTeacher:
             if best is None or np.array_equal(best, level_action):
                 return None  # the reused correction stands
             return self._correct(level, best)
-        best = self.best_correction(level, level_state, level_action, situations, safe_in_all=can_elaborate)
+        admissible = None
+        if can_elaborate and self.field_view is not None:
+            def admissible(a: np.ndarray) -> bool:
+                return self.fits_lookalikes(level, level_state, a)
+        best = self.best_correction(level, level_state, level_action, situations, safe_in_all=can_elaborate,
+                                    admissible=admissible)
         if best is not None and can_elaborate and len(situations) < self.config.min_situations:
             # Too little seen of this coarse state to trust a correction in all of them.
             best = None

@@ -12,17 +12,18 @@ from robot_side.tasks.obstacle.arbitrator import (
     ObstacleDatabases,
     ObstacleMRMC,
 )
-from robot_side.tasks.obstacle.models import LowModel
+from robot_side.tasks.obstacle.models import LowModel, model_for
 from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
 from sim_bridge.field.world import FieldWorld
+from tools.experiment_obstacle import field_view
 
 # A robot 1.05 m ahead, a little left: the average of the middle low slot stays above 120 cm,
 # so the low state shows nothing, and the low model's 120 cm forward walk touches it.
 _HIDDEN = (Obstacle(-1.3, 0.2, 0.3, 0.3, "robot"),)
 
 
-def _teacher_at(world):
-    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0), seed=0)
+def _teacher_at(world, config=None):
+    t = ScriptedObstacleTeacher(config or TeacherConfig(mistake_rate=0.0), seed=0)
     perception = world.perceive()
     t.observe(world.truth(), perception)
     return t, R.finest_state(perception)
@@ -162,3 +163,60 @@ def test_a_coarse_correction_where_it_could_elaborate_must_patch_a_systematic_er
     # ...unless elaborating (the high-resolution algorithm there) would do better.
     _stub_values(t, {2.0: [-3.0] * 9 + [1.2], 3.0: [0.9] * 10, None: [1.0] * 10})
     assert not t._coarse_fix(R.LOW, state, np.array([3.0]), situations)
+
+
+# The look-alike test alone: one remembered situation is enough, and the comparison with the
+# high-resolution algorithm on the remembered situations never rejects.
+_LOOKALIKES_ONLY = TeacherConfig(mistake_rate=0.0, min_situations=1, coarse_slack_m=10.0)
+
+
+def _coarse_feedback(world, level, *, knows_field, can_elaborate=True):
+    t, finest = _teacher_at(world, _LOOKALIKES_ONLY)
+    if knows_field:
+        t.field_view = field_view(world)
+    state = R.f_state(level)(finest)
+    action = model_for(level).pi_model(state)
+    assert not t.is_good(R.f_action(level)(action))
+    return t, state, t.review(level, state, action, R.f_action(level)(action), can_elaborate=can_elaborate)
+
+
+def test_teacher_elaborates_where_the_coarse_state_also_means_open_field_elsewhere():
+    # At the start the hidden robot makes forward collide, and a low correction would fix
+    # it here. But "all free, goal ahead" is what the robot sees almost everywhere on this
+    # field, up to the goal: there forward is right and the correction is not.
+    for level in (R.LOW, R.MEDIUM):
+        with FieldWorld(seed=1, uncertainty="none", obstacles=_HIDDEN, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+            _, state, fb = _coarse_feedback(w, level, knows_field=False)
+            assert fb is not None and fb.kind == "correct"
+        with FieldWorld(seed=1, uncertainty="none", obstacles=_HIDDEN, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+            t, state, fb = _coarse_feedback(w, level, knows_field=True)
+            assert not state[:-1].any()
+            looks = t.lookalikes(level, state)
+            assert len(looks) > 100 and max(tr.robot_pose.x_m for tr, _ in looks) > 2.0
+            assert fb is not None and fb.kind == "elaborate"
+        # Without a finer resolution (single-resolution M+C) the teacher corrects as before.
+        with FieldWorld(seed=1, uncertainty="none", obstacles=_HIDDEN, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+            _, _, fb = _coarse_feedback(w, level, knows_field=True, can_elaborate=False)
+            assert fb is not None and fb.kind == "correct"
+
+
+def test_teacher_still_corrects_a_coarse_state_that_only_occurs_here():
+    # A wide box straight ahead: at medium five middle slots are occupied, a state seen only
+    # just in front of the box, where the correction (far right, around it) suits them all.
+    wall = (Obstacle(-1.9, 0.0, 0.3, 1.2, "box"),)
+    with FieldWorld(seed=1, uncertainty="none", obstacles=wall, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
+        t, state, fb = _coarse_feedback(w, R.MEDIUM, knows_field=True)
+        looks = t.lookalikes(R.MEDIUM, state)
+        assert 0 < len(looks) < 20 and all(tr.robot_pose.x_m < -2.0 for tr, _ in looks)
+        assert fb is not None and fb.kind == "correct"
+        assert t.fits_lookalikes(R.MEDIUM, state, fb.action)
+
+
+def test_a_walk_into_the_target_area_ends_there_for_the_lookalikes():
+    # 3 m straight at the goal from 1.5 m out would leave the teacher's region behind the
+    # goal line; the trial ends when the walk enters the target area.
+    with FieldWorld(seed=1, uncertainty="none", obstacles=(), robot_pose=Pose2D(1.5, 0.0, 0.0)) as w:
+        t, _ = _teacher_at(w)
+        walk = np.array([0.0, 300.0])
+        assert t.progress(walk) == -t.config.collision_cost_m
+        assert math.isclose(t.progress(walk, ends_in_target=True), t.planner(()).cost_at(1.5, 0.0), abs_tol=1e-6)
