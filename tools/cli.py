@@ -35,6 +35,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("experiment", "dribble"): ("tools.experiment_dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
     ("experiment", "walk"): ("tools.experiment_walk", "reproduce thesis figure 4.17 in simulation"),
+    ("experiment", "teacher"): ("tools.experiment_teacher", "what the scripted walk teacher adds over its cycle alone"),
 }
 
 
