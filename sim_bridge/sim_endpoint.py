@@ -231,6 +231,7 @@ class SimNaoEndpoint:
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
+            slope_rp_rad=self.episode.floor_slope_rp_rad,
         )
         self.robot_id = p.loadURDF(
             str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
@@ -325,7 +326,13 @@ class SimNaoEndpoint:
         # (the carpet is flat around the spawn point, so both feet land flat).
         drop = -min(s[4][2] for s in soles)
         ground = max(self.floor.height_at(s[4][0], s[4][1]) for s in soles)
-        self._set_torso_pose((0.0, 0.0, drop + ground + 1e-4), torso_quat)
+        if self.floor.slope_rp_rad == (0.0, 0.0):
+            self._set_torso_pose((0.0, 0.0, drop + ground + 1e-4), torso_quat)
+        else:
+            # On an inclined floor: the level stance, rotated with the floor about the origin.
+            position, torso_quat = p.multiplyTransforms((0.0, 0.0, 0.0), self.floor.orientation,
+                                                        (0.0, 0.0, drop + 1e-4), torso_quat)
+            self._set_torso_pose(position, torso_quat)
         self._command = np.array(q_body, dtype=float)
         self._gear = np.array(q_body, dtype=float)
         self._sag = np.zeros(len(self._pb_joints))
@@ -402,7 +409,10 @@ class SimNaoEndpoint:
         self._require()
         pos, quat = self.torso_pose()
         rpy = np.array(p.getEulerFromQuaternion(quat))
-        fallen = bool(pos[2] < FALLEN_TORSO_HEIGHT_M or abs(rpy[0]) > FALLEN_TILT_RAD or abs(rpy[1]) > FALLEN_TILT_RAD)
+        # Height above the floor plane under the torso (on an inclined floor the world z drifts;
+        # the carpet's millimetres do not matter for a fall).
+        height = pos[2] - self.floor.plane_height_at(pos[0], pos[1])
+        fallen = bool(height < FALLEN_TORSO_HEIGHT_M or abs(rpy[0]) > FALLEN_TILT_RAD or abs(rpy[1]) > FALLEN_TILT_RAD)
         return GroundTruth(
             base_position_m=np.array(pos),
             base_rpy_rad=rpy,

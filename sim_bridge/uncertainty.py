@@ -33,6 +33,12 @@ class UncertaintyConfig:
         floor_friction_std: per-episode spread of that coefficient (clipped to >= 0.3).
         carpet_amplitude_m: peak height of the mildly uneven carpet (0: a flat plane).
         carpet_wavelength_m: spatial scale of the carpet's bumps.
+        floor_slope_max_rad: per-episode inclination of the whole floor: a gentle slope of
+            uniform size in [0, max] that falls away in a uniformly random direction (a hall
+            floor is never quite level; the cycle was not tuned for this one's slope). Off in
+            the default level: on the shipped cycle slopes of 3-5 degrees fall at once and
+            gentler ones never do (session notes), so it is a robustness test, not the
+            calibrated world.
         push_mean_interval_s: mean time between random pushes on the torso (0: no pushes);
             intervals are exponential.
         push_impulse_ns: size of one push, N*s, horizontal, random direction.
@@ -49,6 +55,7 @@ class UncertaintyConfig:
     floor_friction_std: float = 0.0
     carpet_amplitude_m: float = 0.0
     carpet_wavelength_m: float = 0.3
+    floor_slope_max_rad: float = 0.0
     push_mean_interval_s: float = 0.0
     push_impulse_ns: float = 0.0
 
@@ -126,6 +133,7 @@ class EpisodeDraw:
     motor_strength: np.ndarray
     floor_friction: float
     carpet_seed: int
+    floor_slope_rp_rad: tuple[float, float] = (0.0, 0.0)
 
 
 def draw_episode(config: UncertaintyConfig, rng: np.random.Generator, n_joints: int) -> EpisodeDraw:
@@ -136,4 +144,9 @@ def draw_episode(config: UncertaintyConfig, rng: np.random.Generator, n_joints: 
     friction = (max(0.3, float(rng.normal(config.floor_friction_mean, config.floor_friction_std)))
                 if config.floor_friction_std else config.floor_friction_mean)
     carpet_seed = int(rng.integers(0, 2**31 - 1))
-    return EpisodeDraw(offset, strength, friction, carpet_seed)
+    # Drawn last, so that turning the slope on leaves every other per-episode draw as it was.
+    slope = (0.0, 0.0)
+    if config.floor_slope_max_rad:
+        size, towards = rng.uniform(0.0, config.floor_slope_max_rad), rng.uniform(0.0, 2.0 * np.pi)
+        slope = (float(size * np.sin(towards)), float(size * np.cos(towards)))
+    return EpisodeDraw(offset, strength, friction, carpet_seed, slope)

@@ -1,5 +1,8 @@
 """The simulated Nao's world: a floor that is either a flat plane or a mildly uneven carpet.
 
+The floor may be inclined as a whole (a roll and a pitch about the spawn point); the carpet's
+bumps then follow the inclined plane.
+
 The carpet is a PyBullet heightfield of smooth bumps (a few millimetres, wavelength about a
 foot length), flattened around the spawn point so the robot starts on level ground. The
 floor's friction is set per episode. Visual-only stripes every metre along x make the
@@ -33,16 +36,39 @@ class Floor:
     body_id: int
     friction: float
     heights_m: np.ndarray | None  # (rows along x, cols along y) or None for a flat plane
+    slope_rp_rad: tuple[float, float] = (0.0, 0.0)  # the floor's roll and pitch about the origin
+
+    @property
+    def orientation(self) -> tuple[float, float, float, float]:
+        """The floor's rotation (quaternion x, y, z, w) about the spawn point."""
+        return floor_orientation(self.slope_rp_rad)
+
+    def plane_height_at(self, x_m: float, y_m: float) -> float:
+        """Height of the (inclined) floor plane under (x, y), without the carpet's bumps."""
+        if self.slope_rp_rad == (0.0, 0.0):
+            return 0.0
+        normal = _rotation(self.orientation)[:, 2]
+        return float(-(normal[0] * x_m + normal[1] * y_m) / normal[2])
 
     def height_at(self, x_m: float, y_m: float) -> float:
-        """Floor height under (x, y), nearest cell; 0 on a flat plane or off the carpet."""
+        """Floor height under (x, y): the inclined plane plus the carpet's bump (nearest cell)."""
+        plane = self.plane_height_at(x_m, y_m)
         if self.heights_m is None:
-            return 0.0
+            return plane
         i = int(round((x_m - FIELD_X_M[0]) / CARPET_CELL_M))
         j = int(round((y_m - FIELD_Y_M[0]) / CARPET_CELL_M))
         if 0 <= i < self.heights_m.shape[0] and 0 <= j < self.heights_m.shape[1]:
-            return float(self.heights_m[i, j])
-        return 0.0
+            return plane + float(self.heights_m[i, j])
+        return plane
+
+
+def floor_orientation(slope_rp_rad: tuple[float, float]) -> tuple[float, float, float, float]:
+    """The quaternion of a floor inclined by (roll, pitch) rad."""
+    return tuple(p.getQuaternionFromEuler((float(slope_rp_rad[0]), float(slope_rp_rad[1]), 0.0)))
+
+
+def _rotation(quat) -> np.ndarray:
+    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
 
 
 def carpet_heights(amplitude_m: float, wavelength_m: float, seed: int) -> np.ndarray:
@@ -65,9 +91,12 @@ def carpet_heights(amplitude_m: float, wavelength_m: float, seed: int) -> np.nda
 
 
 def build_floor(client_id: int, *, friction: float, carpet_amplitude_m: float = 0.0,
-                carpet_wavelength_m: float = 0.3, carpet_seed: int = 0, stripes: bool = True) -> Floor:
-    """Create the floor in ``client_id``: a plane, or a heightfield carpet if amplitude > 0."""
+                carpet_wavelength_m: float = 0.3, carpet_seed: int = 0, stripes: bool = True,
+                slope_rp_rad: tuple[float, float] = (0.0, 0.0)) -> Floor:
+    """Create the floor in ``client_id``: a plane, or a heightfield carpet if amplitude > 0,
+    inclined by ``slope_rp_rad`` (roll, pitch) about the origin."""
     heights = None
+    tilt = floor_orientation(slope_rp_rad)
     if carpet_amplitude_m > 0.0:
         heights = carpet_heights(carpet_amplitude_m, carpet_wavelength_m, carpet_seed)
         rows, cols = heights.shape
@@ -86,15 +115,18 @@ def build_floor(client_id: int, *, friction: float, carpet_amplitude_m: float = 
             0.5 * (FIELD_Y_M[0] + FIELD_Y_M[1]),
             0.5 * (float(heights.min()) + float(heights.max())),
         )
-        body = p.createMultiBody(0, shape, -1, center, physicsClientId=client_id)
+        # Rotated with the floor about the origin (the spawn point stays at height 0).
+        position = (_rotation(tilt) @ np.array(center)).tolist()
+        body = p.createMultiBody(0, shape, -1, position, tilt, physicsClientId=client_id)
     else:
         shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client_id)
-        body = p.createMultiBody(0, shape, -1, (0.0, 0.0, 0.0), physicsClientId=client_id)
+        body = p.createMultiBody(0, shape, -1, (0.0, 0.0, 0.0), tilt, physicsClientId=client_id)
     p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client_id)
     p.changeVisualShape(body, -1, rgbaColor=FLOOR_RGBA, physicsClientId=client_id)
     if stripes:
         _add_stripes(client_id)
-    return Floor(body_id=body, friction=friction, heights_m=heights)
+    return Floor(body_id=body, friction=friction, heights_m=heights,
+                 slope_rp_rad=(float(slope_rp_rad[0]), float(slope_rp_rad[1])))
 
 
 def _add_stripes(client_id: int) -> None:
