@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.tasks.field_types import Obstacle, Pose2D
+from tools.progress import Progress
 
 log = logging.getLogger(__name__)
 
@@ -76,32 +77,6 @@ CASES: dict[str, DribbleCase] = {
                          "shot blocked; symmetric: teacher biases to left, then shoot"),
 }
 CONDITIONS = ("m", "mc")
-
-
-class Progress:
-    """``stage done/total [bar] elapsed`` on stderr, rewritten in place."""
-
-    def __init__(self, total: int, stage: str, *, stream: Any = None) -> None:
-        self.total, self.stage, self.done = max(1, int(total)), stage, 0
-        self.t0 = time.monotonic()
-        self.stream = stream or sys.stderr
-        self._draw()
-
-    def _draw(self) -> None:
-        width = 24
-        filled = int(width * self.done / self.total)
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        line = (f"{self.stage:<22} {self.done:>4d}/{self.total:<4d} [{'#' * filled}{'.' * (width - filled)}]"
-                f" {time.monotonic() - self.t0:6.1f}s")
-        # Redrawn in place on a terminal; elsewhere (logs, pipes) one line per tenth.
-        self.stream.write(("\r" + line + ("\n" if self.done >= self.total else "")) if tty else line + "\n")
-        self.stream.flush()
-
-    def step(self) -> None:
-        self.done += 1
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        if tty or self.done % max(1, self.total // 10) == 0 or self.done >= self.total:
-            self._draw()
 
 
 def _seed(base: int, case_index: int, trial: int, *, training: bool) -> int:

@@ -37,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from tools.progress import Progress
+
 log = logging.getLogger(__name__)
 
 LEVELS_ALL = ("none", "low", "medium", "moderate", "heavy")
@@ -59,36 +61,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mistake-rate", type=float, default=0.05, help="scripted teacher's wrong-button rate")
     parser.add_argument("--table61-uncertainty", default="low", help="uncertainty level for table 6.1")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-
-
-class Progress:
-    """``stage done/total [bar] ETA`` on stderr, rewritten in place."""
-
-    def __init__(self, total: int, stage: str, *, stream=None) -> None:
-        self.total, self.stage, self.done = max(1, int(total)), stage, 0
-        self.t0 = time.monotonic()
-        self.stream = stream or sys.stderr
-        self._last = 0.0
-        self._draw(force=True)
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last < 0.2 and self.done < self.total:
-            return
-        self._last = now
-        elapsed = now - self.t0
-        eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
-        filled = int(24 * self.done / self.total)
-        eta_txt = "--" if math.isnan(eta) else f"{eta:4.0f}s"
-        self.stream.write(f"\r{self.stage:<12} {self.done:>5d}/{self.total:<5d} [{'#' * filled}{'.' * (24 - filled)}]"
-                          f" {elapsed:5.0f}s, ETA {eta_txt}")
-        if self.done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-    def step(self, n: int = 1) -> None:
-        self.done += n
-        self._draw(force=self.done >= self.total)
 
 
 def _trial_seed(*parts: int) -> int:

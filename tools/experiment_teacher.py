@@ -76,7 +76,7 @@ def paired_difference(teacher_m: np.ndarray, open_m: np.ndarray) -> dict[str, An
 
 def run_probe(*, cycle: str, variants: dict[str, dict[str, Any]], seeds: list[int], max_seconds: float,
               uncertainty: Any, workers: int = 1, out: Path | None = None) -> dict[str, Any]:
-    from tools.experiment_walk import Progress
+    from tools.progress import Progress
 
     names: list[str | None] = [None, *variants]
     jobs = [{"key": f"{name}:{s}", "variant": name, "overrides": variants.get(name, {}) if name else {},

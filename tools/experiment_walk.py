@@ -47,6 +47,8 @@ from typing import Any
 
 import numpy as np
 
+from tools.progress import Progress
+
 log = logging.getLogger("experiment.walk")
 
 CASES: tuple[str, ...] = ("a", "b", "c", "d", "e")
@@ -206,34 +208,6 @@ def teach_job(job: dict[str, Any]) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------------------
 # Driver side.
-
-
-class Progress:
-    """``stage: done/total [bar] ETA`` on stderr, rewritten in place."""
-
-    def __init__(self, total: int, stage: str, *, stream=None) -> None:
-        self.total = max(1, int(total))
-        self.stage = stage
-        self.done = 0
-        self.t0 = time.monotonic()
-        self.stream = stream or sys.stderr
-        self._draw()
-
-    def _draw(self) -> None:
-        elapsed = time.monotonic() - self.t0
-        eta = (elapsed / self.done * (self.total - self.done)) if self.done else float("nan")
-        width = 24
-        filled = int(width * self.done / self.total)
-        eta_txt = "--" if math.isnan(eta) else f"{eta:5.0f}s"
-        self.stream.write(f"\r{self.stage:<14} {self.done:>4d}/{self.total:<4d} [{'#' * filled}{'.' * (width - filled)}]"
-                          f" {elapsed:6.0f}s elapsed, ETA {eta_txt}")
-        if self.done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-    def step(self, n: int = 1) -> None:
-        self.done += n
-        self._draw()
 
 
 def _map(pool: Any, fn: Any, jobs: list[dict[str, Any]], stage: str) -> list[dict[str, Any]]:

@@ -12,11 +12,11 @@ import pytest
 from tools.cli import main as mrmc
 from tools.experiment_walk import (
     CASES,
-    Progress,
     case_stats,
     mann_whitney_tests,
     table_text,
 )
+from tools.progress import Progress
 
 
 def _fake(distances, fell=True):
