@@ -143,6 +143,25 @@ def test_scripted_balance_reacts_to_robot_state_after_its_delay():
     assert t2.states_seen == 2
 
 
+def test_scripted_balance_schedule_starts_at_the_first_robot_state():
+    # The teacher process may be up long before the robot's first tick (a slow daemon start):
+    # its start delay still lets the robot walk for start_delay_s before the first window.
+    t = ScriptedTeacher(ScriptedConfig(start_delay_s=1.0, window_on_s=2.0, window_off_s=1.0,
+                                       reaction_delay_s=0.0))
+    ms = 1_000_000
+    assert t.in_window(4.6)  # by the teacher's own clock this is inside a window
+    held = {}
+    for k in range(250):  # the robot's states every 20 ms from teacher time 4.5 s, a small sway
+        now = (4500 + 20 * k) * ms
+        t.observe_state(state(0.05, 0.0), now)
+        held[k * 20] = t.command(now * 1e-9, now)
+    assert held[100] == ((0.0,) * 4, False)  # 0.1 s after the robot appeared
+    axes, dm = held[1100]  # 1.1 s after: the first window
+    assert dm and axes[0] == pytest.approx(-0.1)
+    assert held[3100][1] is False  # 3.1 s after: between windows
+    assert held[4100][1] is True  # 4.1 s after: the second window
+
+
 def test_scripted_config_validation():
     with pytest.raises(ValueError, match="allowed"):
         ScriptedConfig(script="dance")

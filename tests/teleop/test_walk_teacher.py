@@ -187,6 +187,39 @@ def test_live_device_reacts_to_ground_truth_over_zenoh(tcp_port):
         robot.close()
 
 
+def test_live_device_start_delay_runs_from_its_first_sight_of_the_robot(tcp_port):
+    # The teacher process is up 1.5 s before the robot's first ground truth (a slow daemon
+    # start); with start_delay_s = 1 it still lets the robot walk 1 s before correcting.
+    keys = Keys(prefix="lbtest", robot="late")
+    cfg = replace(CLEAN, start_delay_s=1.0, reaction_delay_s=0.0)
+    robot = zenoh.open(make_config(listen=[loopback_endpoint(tcp_port)]))
+    try:
+        pub = robot.declare_publisher(truth_key(keys.state))
+        device = create_device("walk_teacher", config=cfg, keys=keys, connect=[loopback_endpoint(tcp_port)])
+        with device:
+            t_open = time.monotonic()
+            while time.monotonic() < t_open + 1.5:
+                assert not device.poll().buttons[0]
+                time.sleep(0.002)
+            first_held = t_first = None
+            t_end = time.monotonic() + 4.0
+            k = 0
+            while time.monotonic() < t_end and first_held is None:
+                pub.put(encode_truth(k, time.monotonic_ns(), _truth(0.1, cfg.normal_pitch_rad)))
+                k += 1
+                for _ in range(20):
+                    if device.poll().buttons[0] and first_held is None:
+                        first_held = time.monotonic()
+                    time.sleep(0.001)
+                if t_first is None and device.truth_received >= 1:
+                    t_first = time.monotonic()
+        assert first_held is not None and t_first is not None, device.counters()
+        # Not before 1 s after the first ground truth arrived (a little slack for the loop).
+        assert first_held - t_first >= 0.9, first_held - t_first
+    finally:
+        robot.close()
+
+
 def test_device_without_ground_truth_never_intervenes(tcp_port):
     device = create_device("walk_teacher", connect=[loopback_endpoint(tcp_port)])
     readings = check_device(device, polls=30)

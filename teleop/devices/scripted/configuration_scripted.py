@@ -20,7 +20,9 @@ class ScriptedConfig:
     Attributes:
         script: "balance" (react to the robot's torso angles, falling back to "sine" while no
             robot state arrives), "sine", "step", or "idle" (never intervenes).
-        start_delay_s: no intervention before this time (lets the robot start walking).
+        start_delay_s: no intervention before this time (lets the robot start walking). The
+            balance script counts it from the first robot state it receives, the others (and
+            balance's fallback while no state arrives) from the teacher's own start.
         window_on_s: length of each intervention window (deadman held).
         window_off_s: pause between windows (deadman released).
         amplitude: peak tilt of the sine/step scripts, in [-1, 1].

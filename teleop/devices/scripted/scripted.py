@@ -39,6 +39,8 @@ class ScriptedTeacher:
         self._t0_ns = 0
         # (t_recv_ns, AngleX, AngleY, fallen), newest last; long enough for the reaction delay.
         self._states: deque[tuple[int, float, float, bool]] = deque(maxlen=512)
+        # When the first robot state arrived: the balance script's schedule starts there.
+        self._first_state_ns: int | None = None
         self.states_seen = 0
         self.used_state_ticks = 0
         self.fallback_ticks = 0
@@ -46,6 +48,7 @@ class ScriptedTeacher:
     def __enter__(self) -> "ScriptedTeacher":
         self._t0_ns = time.monotonic_ns()
         self._states.clear()
+        self._first_state_ns = None
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -55,6 +58,8 @@ class ScriptedTeacher:
         if len(state.sensors) <= _ANGLE_Y:
             return  # a state without the torso angles cannot be reacted to
         self.states_seen += 1
+        if self._first_state_ns is None:
+            self._first_state_ns = int(t_recv_mono_ns)
         self._states.append(
             (t_recv_mono_ns, state.sensors[_ANGLE_X], state.sensors[_ANGLE_Y], state.fallen))
 
@@ -105,6 +110,9 @@ class ScriptedTeacher:
         if state is None:
             self.fallback_ticks += 1
             return (self._sine(t_s) if window else (0.0,) * N_AXES), window
+        # A person watching the robot waits start_delay_s after it appears, however long
+        # they held the controller before: the schedule runs from the first robot state.
+        window = self.in_window(max(0.0, (now_ns - self._first_state_ns) * 1e-9))
         angle_x, angle_y, fallen = state
         self.used_state_ticks += 1
         if fallen:

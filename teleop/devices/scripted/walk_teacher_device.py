@@ -43,7 +43,9 @@ class WalkTeacherDevice:
         self._session = None
         self._sub = None
         self._teacher = WalkTeacher(self.config)
-        self._t0_ns = 0
+        # The teacher's clock starts at its first sight of the robot (the first ground truth):
+        # its start delay lets the walk begin however long before the robot this process was up.
+        self._t0_ns: int | None = None
         self.truth_received = 0
         self.truth_rejected = 0
         self.deadman_polls = 0
@@ -52,7 +54,7 @@ class WalkTeacherDevice:
         import zenoh
 
         self._teacher = WalkTeacher(self.config)
-        self._t0_ns = time.monotonic_ns()
+        self._t0_ns = None
         if self._session_given is not None:
             self._session = self._session_given
         else:
@@ -79,12 +81,8 @@ class WalkTeacherDevice:
             self._sub = None
             self._close_session()
 
-    def _t_s(self, now_ns: int) -> float:
-        return (now_ns - self._t0_ns) * 1e-9
-
     def poll(self) -> DeviceReading:
         now = time.monotonic_ns()
-        t_s = self._t_s(now)
         seen = None
         if self._sub is not None:
             while True:
@@ -97,12 +95,17 @@ class WalkTeacherDevice:
                     self.truth_rejected += 1
                     continue
                 self.truth_received += 1
+                if self._t0_ns is None:
+                    self._t0_ns = now
+                t_s = (now - self._t0_ns) * 1e-9
                 # Stamped on arrival: the person sees it now; the reaction delay starts here.
                 obs = observation_from_truth(t_s, msg)
                 if seen is not None:
                     self._teacher.step(t_s, seen)
                 seen = obs
-        out = self._teacher.step(t_s, seen)
+        if self._t0_ns is None:  # not seen the robot yet: hands off
+            return DeviceReading(now, True, (0.0,) * 4, (False,))
+        out = self._teacher.step((now - self._t0_ns) * 1e-9, seen)
         self.deadman_polls += int(out.deadman)
         sat = self.config.saturation_tilt_rad
         axes = tuple(float(v) / sat for v in out.tilt_rad)
