@@ -18,8 +18,8 @@ import sys
 
 from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
-from robot_side.stop_signals import stop_on_signals
 from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.stop_signals import stop_on_signals
 
 log = logging.getLogger(__name__)
 

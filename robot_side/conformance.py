@@ -10,7 +10,13 @@ import time
 
 import numpy as np
 
-from robot_side.endpoint import GroundTruth, GroundTruthSource, RobotEndpoint, SensorFrame, SteppedEndpoint
+from robot_side.endpoint import (
+    GroundTruth,
+    GroundTruthSource,
+    RobotEndpoint,
+    SensorFrame,
+    SteppedEndpoint,
+)
 from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX, LOWER_RAD, UPPER_RAD
 
 

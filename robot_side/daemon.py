@@ -257,7 +257,7 @@ class RobotDaemon:
         self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
 
     # -- lifetime -----------------------------------------------------------------------
-    def __enter__(self) -> "RobotDaemon":
+    def __enter__(self) -> RobotDaemon:
         try:
             if self._session_given is None:
                 import zenoh

@@ -209,7 +209,7 @@ class CorrectionIntake:
         self._zeros = np.zeros(self.channels)
 
     # -- wiring -------------------------------------------------------------------------
-    def subscribe(self, session: Any, keys: Keys) -> "CorrectionIntake":
+    def subscribe(self, session: Any, keys: Keys) -> CorrectionIntake:
         """Subscribe to the correction and command keys on ``session``."""
         import zenoh
 
@@ -229,7 +229,7 @@ class CorrectionIntake:
                 log.debug("undeclaring an intake subscriber: %s", exc)
         self._correction_sub = self._command_sub = None
 
-    def __enter__(self) -> "CorrectionIntake":
+    def __enter__(self) -> CorrectionIntake:
         return self
 
     def __exit__(self, *exc: object) -> None:

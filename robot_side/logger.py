@@ -102,7 +102,7 @@ class TickFrame:
 class _Column:
     """One entity's rows waiting to be sent as a column chunk."""
 
-    __slots__ = ("path", "turn", "ticks", "t_ns", "rows")
+    __slots__ = ("path", "rows", "t_ns", "ticks", "turn")
 
     def __init__(self, path: str, *, turn: int) -> None:
         self.path = path
@@ -196,13 +196,13 @@ class TickLogger:
         for path, names in named.items():
             rec.log(path, rr.SeriesLines(names=list(names)), static=True)
 
-    def __enter__(self) -> "TickLogger":
+    def __enter__(self) -> TickLogger:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _column(self, path: str) -> "_Column":
+    def _column(self, path: str) -> _Column:
         col = self._columns.get(path)
         if col is None:
             # Turn 0 is the teacher stream's; the entities take the next turns in order.
@@ -257,7 +257,7 @@ class TickLogger:
         if self._teacher and turn == self._teacher_turn:
             self._send_teacher()
 
-    def _send(self, col: "_Column") -> None:
+    def _send(self, col: _Column) -> None:
         rr = self._rr
         assert self._rec is not None
         self._rec.send_columns(

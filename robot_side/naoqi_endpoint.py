@@ -255,7 +255,7 @@ class NaoqiEndpoint:
         return self._connected and not self._disconnected.is_set()
 
     # -- lifetime -----------------------------------------------------------------------
-    def __enter__(self) -> "NaoqiEndpoint":
+    def __enter__(self) -> NaoqiEndpoint:
         if self._entered:
             raise EndpointError("NaoqiEndpoint is already entered")
         self._qi = import_qi()

@@ -16,7 +16,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robot_side.endpoint import STANDARD_GRAVITY_MPS2, EndpointError, GroundTruth, SensorFrame
+from robot_side.endpoint import (
+    STANDARD_GRAVITY_MPS2,
+    EndpointError,
+    GroundTruth,
+    SensorFrame,
+)
 from robot_side.nao_body import (
     BODY_JOINT_NAMES,
     JOINT_INDEX,
@@ -94,7 +99,7 @@ class StandInEndpoint:
         self._last_stride = self._stride_angle()
         self._ticks = 0
 
-    def __enter__(self) -> "StandInEndpoint":
+    def __enter__(self) -> StandInEndpoint:
         # Entering stiffens the joints: the stand-in starts (again) from its standing posture.
         self._reset_state()
         self._entered = True
@@ -190,7 +195,7 @@ class StandInEndpoint:
         )
 
 
-def standing_cycle(*, length: int = 52, sway_rad: float = 0.04, period_s: float = 0.02) -> "WalkCycle":
+def standing_cycle(*, length: int = 52, sway_rad: float = 0.04, period_s: float = 0.02) -> WalkCycle:
     """A synthetic stand-in "walk": the standing crouch with a small hip-roll sway (ankles compensate).
 
     Used when no captured cycle exists yet (``[walk] cycle = "standing"``) and by tests. Its

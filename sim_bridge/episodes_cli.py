@@ -7,7 +7,12 @@ import json
 import sys
 
 from robot_side.walk.cycle import default_cycle_path, load_cycle
-from sim_bridge.episodes import UNCERTAINTY_LEVELS, make_controller, run_episodes, summarize
+from sim_bridge.episodes import (
+    UNCERTAINTY_LEVELS,
+    make_controller,
+    run_episodes,
+    summarize,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(f"{'seed':>6} {'distance_m':>11} {'fell':>5} {'time_s':>7}")
     for r in results:
-        print(f"{r.seed:>6} {r.distance_m:>11.3f} {str(r.fell):>5} {r.time_s:>7.2f}")
+        print(f"{r.seed:>6} {r.distance_m:>11.3f} {r.fell!s:>5} {r.time_s:>7.2f}")
     print(f"mean {summary['mean_distance_m']:.3f} m, max {summary['max_distance_m']:.3f} m, "
           f"fell {summary['fall_fraction'] * 100:.0f}% of {len(results)} runs")
     return 0

@@ -304,19 +304,19 @@ class ALMemoryService:
     def __init__(self, state: SimNaoqiState) -> None:
         self.__state = state
 
-    def getData(self, key):  # noqa: N802 - NAOqi's method names
+    def getData(self, key):
         return _memory_value(self.__state, str(key))
 
-    def getListData(self, keys):  # noqa: N802
+    def getListData(self, keys):
         self.__state.count("ALMemory.getListData")
         state = self.__state
         return [_memory_value(state, str(k)) for k in keys]
 
-    def insertData(self, key, value):  # noqa: N802
+    def insertData(self, key, value):
         with self.__state.lock:
             self.__state.extra_memory[str(key)] = value
 
-    def getDataListName(self):  # noqa: N802
+    def getDataListName(self):
         return sorted(set(self.__state.memory) | set(self.__state.extra_memory))
 
 
@@ -326,38 +326,38 @@ class ALMotionService:
     def __init__(self, state: SimNaoqiState) -> None:
         self.__state = state
 
-    def setAngles(self, names, angles, fractionMaxSpeed):  # noqa: N802
+    def setAngles(self, names, angles, fractionMaxSpeed):
         self.__state.count("ALMotion.setAngles")
         joints = resolve_names(names)
         self.__state.set_goals(joints, _per_name(angles, len(joints), "angles"), float(fractionMaxSpeed), relative=False)
 
-    def changeAngles(self, names, changes, fractionMaxSpeed):  # noqa: N802
+    def changeAngles(self, names, changes, fractionMaxSpeed):
         joints = resolve_names(names)
         self.__state.set_goals(joints, _per_name(changes, len(joints), "changes"), float(fractionMaxSpeed), relative=True)
 
-    def getAngles(self, names, useSensors):  # noqa: N802
+    def getAngles(self, names, useSensors):
         joints = resolve_names(names)
         mem = self.__state.memory
         kind = "Sensor" if useSensors else "Actuator"
         return [float(mem[f"Device/SubDeviceList/{n}/Position/{kind}/Value"]) for n in joints]
 
-    def setStiffnesses(self, names, stiffnesses):  # noqa: N802
+    def setStiffnesses(self, names, stiffnesses):
         self.__state.count("ALMotion.setStiffnesses")
         joints = resolve_names(names)
         self.__state.set_stiffness(joints, _per_name(stiffnesses, len(joints), "stiffnesses"))
 
-    def getStiffnesses(self, names):  # noqa: N802
+    def getStiffnesses(self, names):
         joints = resolve_names(names)
         with self.__state.lock:
             return [float(self.__state.stiffness[JOINT_INDEX[n]]) for n in joints]
 
-    def getBodyNames(self, name):  # noqa: N802
+    def getBodyNames(self, name):
         return list(resolve_names(str(name)))
 
-    def getJointNames(self, name):  # noqa: N802
+    def getJointNames(self, name):
         return list(resolve_names(str(name)))
 
-    def wakeUp(self):  # noqa: N802
+    def wakeUp(self):
         self.__state.set_stiffness(BODY_JOINT_NAMES, np.ones(len(BODY_JOINT_NAMES)))
 
     def rest(self):
@@ -378,15 +378,15 @@ class ALMotionService:
         time.sleep(0.2)
         state.set_stiffness(BODY_JOINT_NAMES, np.zeros(len(BODY_JOINT_NAMES)))
 
-    def robotIsWakeUp(self):  # noqa: N802
+    def robotIsWakeUp(self):
         with self.__state.lock:
             return bool(np.all(self.__state.stiffness > LIMP_STIFFNESS))
 
-    def setFallManagerEnabled(self, enable):  # noqa: N802
+    def setFallManagerEnabled(self, enable):
         with self.__state.lock:
             self.__state.fall_manager_enabled = bool(enable)
 
-    def getFallManagerEnabled(self):  # noqa: N802
+    def getFallManagerEnabled(self):
         return bool(self.__state.fall_manager_enabled)
 
 
@@ -396,10 +396,10 @@ class DCMService:
     def __init__(self, state: SimNaoqiState) -> None:
         self.__state = state
 
-    def getTime(self, offset):  # noqa: N802
+    def getTime(self, offset):
         return dcm_time_ms() + int(offset)
 
-    def createAlias(self, params):  # noqa: N802
+    def createAlias(self, params):
         name, keys = str(params[0]), tuple(str(k) for k in params[1])
         with self.__state.lock:
             self.__state.aliases[name] = keys
@@ -410,7 +410,7 @@ class DCMService:
         commands = [(float(c[1]), float(c[0])) for c in params[2]]
         self.__state.dcm_command(key, kind, commands, float(dcm_time_ms()))
 
-    def setAlias(self, params):  # noqa: N802
+    def setAlias(self, params):
         self.__state.count("DCM.setAlias")
         name, kind, layout = str(params[0]), str(params[1]), str(params[2])
         keys = self.__state.aliases.get(name)
@@ -442,10 +442,10 @@ class SimTruthService:
     def __init__(self, state: SimNaoqiState) -> None:
         self.__state = state
 
-    def groundTruth(self):  # noqa: N802
+    def groundTruth(self):
         return dict(self.__state.truth)
 
-    def callCounts(self):  # noqa: N802
+    def callCounts(self):
         with self.__state.lock:
             return dict(self.__state.calls)
 
@@ -482,7 +482,7 @@ class NaoqiSimServer:
     def naoqi_url(self) -> str:
         return f"naoqi://{self.host}:{self.port}"
 
-    def __enter__(self) -> "NaoqiSimServer":
+    def __enter__(self) -> NaoqiSimServer:
         qi = _require_qi()
         from robot_side.pacing import RatePacer
         from sim_bridge.sim_endpoint import SimNaoEndpoint
@@ -569,7 +569,7 @@ class NaoqiSimServer:
                 state.memory = _snapshot(frame, state, truth, dcm_time_ms())
                 self.ticks += 1
                 pacer.wait_next()
-        except BaseException as exc:  # noqa: BLE001 - reported by wait() / summary, once
+        except BaseException as exc:
             self._error = exc
             log.exception("the simulation thread stopped")
 

@@ -41,8 +41,8 @@ def main(args: argparse.Namespace) -> int:
         print("mrmc sim naoqi: libqi's Python bindings are missing: install mrmc[naoqi] (pip install qi)",
               file=sys.stderr)
         return 2
-    from sim_bridge.naoqi_server import NaoqiSimServer
     from robot_side.stop_signals import stop_on_signals
+    from sim_bridge.naoqi_server import NaoqiSimServer
 
     try:
         server = NaoqiSimServer(port=args.port, host=args.host,

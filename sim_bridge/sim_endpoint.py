@@ -64,7 +64,12 @@ from robot_side.endpoint import (
     SensorFrame,
     v2_accelerometer_counts,
 )
-from robot_side.nao_body import BODY_JOINT_NAMES, BODY_JOINTS, JOINT_INDEX, clamp_to_limits
+from robot_side.nao_body import (
+    BODY_JOINT_NAMES,
+    BODY_JOINTS,
+    JOINT_INDEX,
+    clamp_to_limits,
+)
 from sim_bridge.nao_model import params
 from sim_bridge.nao_model.urdf import write_urdf
 from sim_bridge.uncertainty import UncertaintyConfig, draw_episode, resolve_uncertainty
@@ -171,7 +176,7 @@ class SimNaoEndpoint:
         self._urdf_dir: Path | None = None
 
     # ----------------------------------------------------------------- session
-    def __enter__(self) -> "SimNaoEndpoint":
+    def __enter__(self) -> SimNaoEndpoint:
         if self.client_id >= 0:
             raise EndpointError("SimNaoEndpoint is already entered")
         self.client_id = p.connect(p.GUI if self.gui else p.DIRECT)

@@ -16,12 +16,24 @@ import sys
 import threading
 
 from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import DEFAULT_PORT, DEFAULT_PREFIX, DEFAULT_ROBOT, Keys, loopback_endpoint, make_config
+from robot_side.transport import (
+    DEFAULT_PORT,
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    Keys,
+    loopback_endpoint,
+    make_config,
+)
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
 from teleop.devices.scripted.configuration_scripted import SCRIPTS
 from teleop.live_view import VIEWS, make_view
-from teleop.profiles import DEFAULT_PROFILES, ProfileError, available_profiles, load_profile
+from teleop.profiles import (
+    DEFAULT_PROFILES,
+    ProfileError,
+    available_profiles,
+    load_profile,
+)
 from teleop.publisher import main as publish
 
 log = logging.getLogger("teleop")
@@ -70,7 +82,10 @@ def _device_options(args: argparse.Namespace, *, keys: Keys, connect: list[str])
 
         return {"config": GamepadConfig(index=args.gamepad_index)}
     if args.device == "wiimote":
-        from teleop.devices.orientation.configuration_orientation import CONTROLLER_PRESETS, OrientationConfig
+        from teleop.devices.orientation.configuration_orientation import (
+            CONTROLLER_PRESETS,
+            OrientationConfig,
+        )
 
         cfg = OrientationConfig(controllers=CONTROLLER_PRESETS[args.motion_sensors])
         if args.cutoff_hz is not None:

@@ -64,7 +64,7 @@ class SignalSource:
     component: str = ""
 
     @staticmethod
-    def parse(text: str) -> "SignalSource":
+    def parse(text: str) -> SignalSource:
         """Parse e.g. "axis:0", "orientation:wiimote.roll", "buttons:4,5", "hat:0.x", "zero"."""
         text = text.strip()
         if text == "zero":

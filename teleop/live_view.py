@@ -8,7 +8,8 @@ under SDL's dummy driver, and can save a screenshot when it closes.
 from __future__ import annotations
 
 import sys
-from typing import Callable, TextIO
+from collections.abc import Callable
+from typing import TextIO
 
 from robot_side.walk.advice import ADVICE_KEYS, advice_for_key
 from teleop.conditioning import Conditioned

@@ -34,7 +34,12 @@ from robot_side.wire import (
     encode_correction,
 )
 from teleop.conditioning import Conditioned
-from teleop.devices.protocol import DeviceReading, InputDevice, ReportsCounters, RobotStateObserver
+from teleop.devices.protocol import (
+    DeviceReading,
+    InputDevice,
+    ReportsCounters,
+    RobotStateObserver,
+)
 from teleop.profiles import Profile
 
 log = logging.getLogger(__name__)

@@ -343,7 +343,7 @@ def teaching(pool: Any, cycle_path: Path, space: str, first_seed: int, cfg: Expe
         "ticks": int(sum(r["total"] for r in reports)),
         "intervening_ticks": int(sum(r.get("intervening", 0) for r in reports)),
         "candidates": int(sum(r.get("candidates", 0) for r in reports)),
-        "selected": 0 if demo is None else int(len(demo)),
+        "selected": 0 if demo is None else len(demo),
         "first_seed": first_seed,
     }
     info.update({k: int(sum(r.get(k, 0) for r in reports)) for k in reports[0] if k not in keys

@@ -35,7 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES, CycleFileError, WalkCycle, load_cycle
+from robot_side.walk.cycle import (
+    MODEL_SENSOR_NAMES,
+    CycleFileError,
+    WalkCycle,
+    load_cycle,
+)
 from tools.log_reader import NotAnRrdError
 from tools.selection import (
     DEFAULT_K_SIGMA,
@@ -152,7 +157,13 @@ def fit_policy(logs: Sequence[WalkSessionLog], method: str, *, cycle: WalkCycle 
     ``lwr_bandwidth`` is the LWR kernel's bandwidth (Mahalanobis units); ``nf_min_points`` the
     normal fit's fewest corrections for a populated bin.
     """
-    from robot_side.walk.policies import NF_STATE, fit_lwr, fit_normal_fit, hand_tuned_linear, walk_state_matrix
+    from robot_side.walk.policies import (
+        NF_STATE,
+        fit_lwr,
+        fit_normal_fit,
+        hand_tuned_linear,
+        walk_state_matrix,
+    )
 
     if method not in METHODS:
         raise FitError(f"method {method!r} is not one of {METHODS}")

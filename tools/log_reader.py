@@ -321,7 +321,7 @@ class RrdLog:
         self.recovery = recovery or Recovery(path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "RrdLog":
+    def load(cls, path: str | Path) -> RrdLog:
         tables = read_scalar_tables(path)
         if tables.recovery.damaged:
             log.warning("%s: damaged .rrd, read what is intact: %s", tables.path, "; ".join(tables.recovery.problems))

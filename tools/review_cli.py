@@ -11,7 +11,12 @@ from pathlib import Path
 from robot_side.walk.cycle import CycleFileError, load_cycle
 from tools.log_reader import NotAnRrdError
 from tools.review import format_summary, open_viewer, review_session
-from tools.selection import DEFAULT_K_SIGMA, DEFAULT_WINDOW_TICKS, SelectionError, parse_range
+from tools.selection import (
+    DEFAULT_K_SIGMA,
+    DEFAULT_WINDOW_TICKS,
+    SelectionError,
+    parse_range,
+)
 from tools.walk_log import WalkLogError
 
 log = logging.getLogger("mrmc.review")

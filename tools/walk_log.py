@@ -29,8 +29,20 @@ from tools.log_reader import NotAnRrdError, Series, read_scalar_tables
 
 log = logging.getLogger(__name__)
 
-__all__ = ["WalkSessionLog", "WalkLogError", "NotAnRrdError", "read_walk_log", "concat", "save_npz",
-           "load_npz", "SENSOR_INDEX", "FLAG_NAMES", "COUNTER_NAMES", "JOINT_SIGNALS", "TASK_SIGNALS"]
+__all__ = [
+    "COUNTER_NAMES",
+    "FLAG_NAMES",
+    "JOINT_SIGNALS",
+    "SENSOR_INDEX",
+    "TASK_SIGNALS",
+    "NotAnRrdError",
+    "WalkLogError",
+    "WalkSessionLog",
+    "concat",
+    "load_npz",
+    "read_walk_log",
+    "save_npz",
+]
 
 SENSOR_INDEX = {name: i for i, name in enumerate(MODEL_SENSOR_NAMES)}
 FLAG_NAMES = ("received", "fresh", "deadman", "intervening", "applied", "fallen", "policy")
@@ -168,7 +180,7 @@ class WalkSessionLog:
         acc = s[:, [SENSOR_INDEX["AccelerometerX"], SENSOR_INDEX["AccelerometerY"]]]
         return v2_accelerometer_counts(acc)
 
-    def slice(self, mask_or_slice: np.ndarray | slice) -> "WalkSessionLog":
+    def slice(self, mask_or_slice: np.ndarray | slice) -> WalkSessionLog:
         """The rows selected by a boolean mask, index array or slice."""
         changes = {}
         for f in dataclasses.fields(self):

@@ -81,7 +81,7 @@ class CorrectionPolicy(Protocol):
     def from_params(
         cls, params: dict[str, Any], arrays: dict[str, np.ndarray], *,
         state_names: tuple[str, ...], action_names: tuple[str, ...],
-    ) -> "CorrectionPolicy":
+    ) -> CorrectionPolicy:
         """Rebuild a policy saved by ``to_params``; raise ValueError naming what is wrong."""
         ...
 
@@ -111,7 +111,7 @@ def save_policy(policy: CorrectionPolicy, path: str | Path, provenance: Mapping[
         "action_names": list(policy.action_names),
         "params": params,
         "provenance": dict(provenance),
-        "saved_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
+        "saved_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
     }
     try:
         meta_bytes = json.dumps(meta).encode()

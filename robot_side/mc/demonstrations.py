@@ -188,7 +188,7 @@ class DemonstrationDatabase:
                 raise DemonstrationFileError(f"{self.path}: no such demonstration database")
             self.header = {
                 "format": DEMO_FORMAT, "version": DEMO_VERSION,
-                "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+                "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
                 "meta": dict(meta or {}),
             }
             head = json.dumps(self.header).encode()
@@ -199,11 +199,11 @@ class DemonstrationDatabase:
             self._fh = self.path.open("ab")
 
     @classmethod
-    def load(cls, path: str | Path) -> "DemonstrationDatabase":
+    def load(cls, path: str | Path) -> DemonstrationDatabase:
         """Open read-only (intact records; a damaged tail is reported in ``warning``)."""
         return cls(path, readonly=True)
 
-    def __enter__(self) -> "DemonstrationDatabase":
+    def __enter__(self) -> DemonstrationDatabase:
         return self
 
     def __exit__(self, *exc: object) -> None:

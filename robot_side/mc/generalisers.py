@@ -101,7 +101,7 @@ class NormalFitPerBin:
     def fit(cls, states: np.ndarray, corrections: np.ndarray, *, state_names: Sequence[str],
             action_names: Sequence[str], input_for_output: Sequence[int] | None = None,
             bin_low: int = -128, bin_high: int = 127, min_points: int = 3,
-            empty: str = "nearest") -> "NormalFitPerBin":
+            empty: str = "nearest") -> NormalFitPerBin:
         """Fit from ``states`` (N, D) sensor readings on the integer scale and ``corrections`` (N, A)."""
         s = _as_2d(states, "states")
         c = _as_2d(corrections, "corrections")
@@ -141,7 +141,7 @@ class NormalFitPerBin:
         for row, col in zip(self._rows, self._cols):
             # round half up, as bin_of; inlined because this runs every tick.
             b = math.floor(float(state[col]) + 0.5) - self.bin_low
-            v = row[0 if b < 0 else (last if b > last else b)]
+            v = row[0 if b < 0 else (min(b, last))]
             if v != v:  # NaN: unpopulated (empty="none") or an output never demonstrated
                 return None
             out.append(v)
@@ -164,7 +164,7 @@ class NormalFitPerBin:
 
     @classmethod
     def from_params(cls, params: dict[str, Any], arrays: dict[str, np.ndarray], *,
-                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> "NormalFitPerBin":
+                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> NormalFitPerBin:
         return cls(state_names=state_names, action_names=action_names,
                    input_for_output=params["input_for_output"], bin_low=params["bin_low"],
                    means=arrays["means"], stds=arrays["stds"], counts=arrays["counts"],
@@ -268,7 +268,7 @@ class LocallyWeightedRegression:
     def fit(cls, states: np.ndarray, corrections: np.ndarray, *, state_names: Sequence[str],
             action_names: Sequence[str], key_column: int | None = None, n_keys: int | None = None,
             bandwidth: float = 1.0, max_distance: float = math.inf,
-            min_points: int = 1) -> "LocallyWeightedRegression":
+            min_points: int = 1) -> LocallyWeightedRegression:
         """Build from demonstrations; Sigma is their covariance (:meth:`covariance_of`)."""
         return cls(states=states, corrections=corrections, state_names=state_names, action_names=action_names,
                    covariance=cls.covariance_of(states, key_column), key_column=key_column, n_keys=n_keys,
@@ -315,7 +315,7 @@ class LocallyWeightedRegression:
 
     @classmethod
     def from_params(cls, params: dict[str, Any], arrays: dict[str, np.ndarray], *,
-                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> "LocallyWeightedRegression":
+                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> LocallyWeightedRegression:
         md = params.get("max_distance")
         return cls(states=arrays["states"], corrections=arrays["corrections"], covariance=arrays["covariance"],
                    state_names=state_names, action_names=action_names, key_column=params.get("key_column"),
@@ -394,7 +394,7 @@ class MostSimilarState:
 
     @classmethod
     def from_params(cls, params: dict[str, Any], arrays: dict[str, np.ndarray], *,
-                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> "MostSimilarState":
+                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> MostSimilarState:
         return cls(states=arrays["states"], actions=arrays["actions"], state_names=state_names,
                    action_names=action_names, threshold=params["threshold"],
                    similarity=params.get("similarity", "exp_euclidean"),
@@ -441,6 +441,6 @@ class LinearCoupling:
 
     @classmethod
     def from_params(cls, params: dict[str, Any], arrays: dict[str, np.ndarray], *,
-                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> "LinearCoupling":
+                    state_names: tuple[str, ...], action_names: tuple[str, ...]) -> LinearCoupling:
         return cls(state_names=state_names, action_names=action_names, gain=arrays["gain"],
                    offset=arrays.get("offset"), limit_abs=params.get("limit_abs"))

@@ -25,7 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.transport import DEFAULT_PORT, DEFAULT_PREFIX, DEFAULT_ROBOT, Keys, loopback_endpoint, make_config
+from robot_side.transport import (
+    DEFAULT_PORT,
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    Keys,
+    loopback_endpoint,
+    make_config,
+)
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +102,11 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
     """Obstacle-avoidance trials with every decision on the console; returns the summary."""
     from robot_side.tasks.live import ConsoleTeacher, PublishingController
     from robot_side.tasks.obstacle.arbitrator import MODES as METHODS
-    from robot_side.tasks.obstacle.arbitrator import TRAINED_BY, ObstacleDatabases, ObstacleMRMC
+    from robot_side.tasks.obstacle.arbitrator import (
+        TRAINED_BY,
+        ObstacleDatabases,
+        ObstacleMRMC,
+    )
     from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial, start_pose
     from sim_bridge.field.world import FieldWorld
     from teleop.console.robot_link import TaskRobotLink

@@ -34,7 +34,7 @@ from robot_side.walk.task_space import feet_positions, with_feet_positions
 
 
 def _now_utc() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 class AdviceOperator(Protocol):

@@ -25,7 +25,13 @@ import numpy as np
 
 from robot_side.endpoint import SensorFrame
 from robot_side.mc.correction import CorrectionPolicy, load_policy
-from robot_side.mc.reuse import AdditiveReuse, AnomalyGate, EveryNthTick, Reuse, ReuseContext
+from robot_side.mc.reuse import (
+    AdditiveReuse,
+    AnomalyGate,
+    EveryNthTick,
+    Reuse,
+    ReuseContext,
+)
 from robot_side.smoothing import RunningMean
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle, load_cycle
 from robot_side.walk.joint_space import SIGNAL_NAMES, joint_space_deltas

@@ -87,7 +87,7 @@ class WalkCycle:
             )
         return path
 
-    def with_commands(self, commands_rad: np.ndarray, advice: dict[str, Any]) -> "WalkCycle":
+    def with_commands(self, commands_rad: np.ndarray, advice: dict[str, Any]) -> WalkCycle:
         """A new cycle with changed commands and one more entry in the advice history."""
         prov = dict(self.provenance)
         prov["advice"] = [*prov.get("advice", []), advice]

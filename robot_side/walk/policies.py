@@ -31,7 +31,11 @@ import numpy as np
 
 from robot_side.endpoint import v2_accelerometer_counts
 from robot_side.mc.correction import CorrectionPolicy
-from robot_side.mc.generalisers import LinearCoupling, LocallyWeightedRegression, NormalFitPerBin
+from robot_side.mc.generalisers import (
+    LinearCoupling,
+    LocallyWeightedRegression,
+    NormalFitPerBin,
+)
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
 from robot_side.walk.joint_space import SIGNAL_NAMES
 from robot_side.walk.task_space import TASK_SIGNAL_NAMES

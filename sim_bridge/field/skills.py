@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from robot_side.tasks.field_types import N_SLOTS, Perception
+from sim_bridge.field.uncertainty_levels import wrap_angle
 from sim_bridge.field.world import (
     SCAN_TIME_S,
     FieldWorld,
@@ -23,7 +24,6 @@ from sim_bridge.field.world import (
     MotionResult,
     goal_bearing_rad,
 )
-from sim_bridge.field.uncertainty_levels import wrap_angle
 
 # Where the robot stands for a kick: this far behind the ball's centre.
 STAND_OFF_M = 0.20

@@ -25,7 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.tasks.field_types import FIELD_LENGTH_M, FIELD_WIDTH_M, MAX_FREE_DISTANCE_M, Pose2D
+from robot_side.tasks.field_types import (
+    FIELD_LENGTH_M,
+    FIELD_WIDTH_M,
+    MAX_FREE_DISTANCE_M,
+    Pose2D,
+)
 
 
 @dataclass(frozen=True)

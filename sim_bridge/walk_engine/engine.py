@@ -95,7 +95,7 @@ class EngineParams:
     def as_dict(self) -> dict:
         return asdict(self)
 
-    def with_feedback(self, on: bool) -> "EngineParams":
+    def with_feedback(self, on: bool) -> EngineParams:
         """These parameters with the default sensor feedback gains, or with none."""
         if not on:
             return replace(self, **{k: 0.0 for k in FEEDBACK_GAINS})

@@ -24,7 +24,13 @@ from typing import Any
 from robot_side import wire
 from robot_side.transport import Keys
 from teleop.console import state_codec as sc
-from teleop.console.view import ConsoleLayout, ViewModel, draw_console, make_fonts, trail_point
+from teleop.console.view import (
+    ConsoleLayout,
+    ViewModel,
+    draw_console,
+    make_fonts,
+    trail_point,
+)
 from teleop.console.widgets import Button, ClickTracker
 from teleop.devices import pygame_host
 
@@ -105,7 +111,7 @@ class ConsoleApp:
         self._update_widgets()
 
     # -- lifecycle ----------------------------------------------------------------------
-    def __enter__(self) -> "ConsoleApp":
+    def __enter__(self) -> ConsoleApp:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -19,7 +19,14 @@ import sys
 import tempfile
 from contextlib import ExitStack
 
-from robot_side.transport import DEFAULT_PORT, DEFAULT_PREFIX, DEFAULT_ROBOT, Keys, loopback_endpoint, make_config
+from robot_side.transport import (
+    DEFAULT_PORT,
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    Keys,
+    loopback_endpoint,
+    make_config,
+)
 from teleop.console import state_codec as sc
 
 log = logging.getLogger("teleop.console")
@@ -61,7 +68,11 @@ def main(args: argparse.Namespace) -> int:
         stack.callback(session.close)
         link = None
         if args.demo:
-            from teleop.console.robot_link import TaskRobotLink, open_task_databases, sample_decision
+            from teleop.console.robot_link import (
+                TaskRobotLink,
+                open_task_databases,
+                sample_decision,
+            )
 
             folder = args.db_dir or stack.enter_context(tempfile.TemporaryDirectory(prefix="mrmc-console-"))
             dbs = stack.enter_context(open_task_databases(folder, args.task))

@@ -146,7 +146,7 @@ class TaskDatabases:
             if db is not None:
                 db.close()
 
-    def __enter__(self) -> "TaskDatabases":
+    def __enter__(self) -> TaskDatabases:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -293,7 +293,7 @@ class TaskRobotLink:
         self._pub = session.declare_publisher(keys.state)
         self._sub = session.declare_subscriber(keys.command, zenoh.handlers.RingChannel(queue_capacity))
 
-    def __enter__(self) -> "TaskRobotLink":
+    def __enter__(self) -> TaskRobotLink:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -67,6 +67,7 @@ from robot_side.tasks.field_types import (
     Perception,
     Pose2D,
 )
+
 # The resolutions and their slot counts are the obstacle domain's (thesis 6.1.1-6.1.3).
 from robot_side.tasks.obstacle.resolutions import HIGH, LOW, MEDIUM
 from robot_side.tasks.obstacle.resolutions import LEVEL_NAMES as RESOLUTION_NAMES

@@ -11,8 +11,9 @@ Optional abilities are separate protocols (:class:`RobotStateObserver`), never n
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 from robot_side.wire import RobotState
 
@@ -60,7 +61,7 @@ class InputDevice(Protocol):
 
     name: str
 
-    def __enter__(self) -> "InputDevice": ...
+    def __enter__(self) -> InputDevice: ...
 
     def __exit__(self, *exc: object) -> None: ...
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import os
 from collections import deque
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 _inboxes: list[tuple[frozenset[int], deque]] = []
 _users = 0

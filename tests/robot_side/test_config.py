@@ -4,7 +4,12 @@ import dataclasses
 
 import pytest
 
-from robot_side.config import ConfigError, DaemonConfig, default_config_path, load_config
+from robot_side.config import (
+    ConfigError,
+    DaemonConfig,
+    default_config_path,
+    load_config,
+)
 from robot_side.daemon import RobotDaemon
 
 

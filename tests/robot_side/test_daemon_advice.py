@@ -8,7 +8,11 @@ import numpy as np
 from robot_side import wire
 from robot_side.daemon import RobotDaemon
 from robot_side.transport import Keys
-from robot_side.walk.advice import ScaleSwing, advice_command_fields, hip_roll_amplitude_rad
+from robot_side.walk.advice import (
+    ScaleSwing,
+    advice_command_fields,
+    hip_roll_amplitude_rad,
+)
 from robot_side.walk.cycle import load_cycle
 
 

@@ -4,10 +4,19 @@ import numpy as np
 import pytest
 
 from robot_side.conformance import check_endpoint
-from robot_side.endpoint import EndpointError, GroundTruthSource, RobotEndpoint, SteppedEndpoint
+from robot_side.endpoint import (
+    EndpointError,
+    GroundTruthSource,
+    RobotEndpoint,
+    SteppedEndpoint,
+)
 from robot_side.endpoints import create_endpoint
 from robot_side.nao_body import JOINT_INDEX
-from robot_side.standin_endpoint import StandInEndpoint, standing_cycle, standing_posture
+from robot_side.standin_endpoint import (
+    StandInEndpoint,
+    standing_cycle,
+    standing_posture,
+)
 
 
 def test_passes_conformance_via_the_endpoint_table():

@@ -7,7 +7,12 @@ import pytest
 
 from robot_side import wire
 from robot_side.wire import (
-    CorrectionSample, CorrectionSpace, RobotState, TeacherCommand, TeacherCommandKind, WireError,
+    CorrectionSample,
+    CorrectionSpace,
+    RobotState,
+    TeacherCommand,
+    TeacherCommandKind,
+    WireError,
 )
 
 

@@ -3,7 +3,13 @@ import json
 import numpy as np
 
 from robot_side.endpoint import SensorFrame
-from sim_bridge.episodes import PlaybackController, WalkController, engine_stand_pose_rad, run_episode, summarize
+from sim_bridge.episodes import (
+    PlaybackController,
+    WalkController,
+    engine_stand_pose_rad,
+    run_episode,
+    summarize,
+)
 from sim_bridge.walk_engine.engine import EngineParams, ZmpWalkEngine
 from tools.cli import main as mrmc
 

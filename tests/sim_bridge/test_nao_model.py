@@ -7,7 +7,12 @@ import pybullet as p
 import pytest
 
 from robot_side.endpoints import create_endpoint
-from robot_side.nao_body import BODY_JOINT_NAMES, BODY_JOINTS, JOINT_INDEX, TOTAL_MASS_KG
+from robot_side.nao_body import (
+    BODY_JOINT_NAMES,
+    BODY_JOINTS,
+    JOINT_INDEX,
+    TOTAL_MASS_KG,
+)
 from sim_bridge.nao_model import params
 from sim_bridge.nao_model.urdf import nao_urdf, write_urdf
 from sim_bridge.sim_endpoint import SimNaoEndpoint

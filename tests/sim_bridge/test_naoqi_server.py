@@ -8,15 +8,20 @@ import pytest
 
 qi = pytest.importorskip("qi")
 
-from robot_side.endpoint import (  # noqa: E402
+from robot_side.endpoint import (
     ACCELEROMETER_KEYS,
     FSR_KEYS,
     GYROSCOPE_KEYS,
     JOINT_POSITION_KEYS,
     TORSO_ANGLE_KEYS,
 )
-from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX, MAX_VELOCITY_RADPS, TOTAL_MASS_KG  # noqa: E402
-from sim_bridge.naoqi_server import NaoqiSimServer, connect_session  # noqa: E402
+from robot_side.nao_body import (
+    BODY_JOINT_NAMES,
+    JOINT_INDEX,
+    MAX_VELOCITY_RADPS,
+    TOTAL_MASS_KG,
+)
+from sim_bridge.naoqi_server import NaoqiSimServer, connect_session
 
 
 def _free_port() -> int:

@@ -10,7 +10,12 @@ import pytest
 
 from robot_side.endpoint import STANDARD_GRAVITY_MPS2 as G
 from sim_bridge.sim_endpoint import SimNaoEndpoint
-from sim_bridge.uncertainty import DEFAULT_UNCERTAINTY, NO_UNCERTAINTY, UncertaintyConfig, resolve_uncertainty
+from sim_bridge.uncertainty import (
+    DEFAULT_UNCERTAINTY,
+    NO_UNCERTAINTY,
+    UncertaintyConfig,
+    resolve_uncertainty,
+)
 from tools.bench_sim import stepping_motion
 
 FRAME_FIELDS = ("accelerometer_mps2", "gyroscope_radps", "torso_angle_rad", "joint_positions_rad", "fsr_kg")

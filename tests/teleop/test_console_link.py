@@ -16,7 +16,12 @@ from robot_side.tasks.obstacle import resolutions as res
 from robot_side.transport import Keys, loopback_endpoint, make_config
 from teleop.console import state_codec as sc
 from teleop.console.app import ConsoleApp
-from teleop.console.robot_link import TaskRobotLink, database_paths, open_task_databases, sample_decision
+from teleop.console.robot_link import (
+    TaskRobotLink,
+    database_paths,
+    open_task_databases,
+    sample_decision,
+)
 
 _robots = itertools.count()
 

@@ -1,7 +1,14 @@
 import pytest
 
 from robot_side.wire import RobotState
-from teleop.devices import DEVICES, FAKE_DEVICES, DeviceError, check_device, create_device, device_class
+from teleop.devices import (
+    DEVICES,
+    FAKE_DEVICES,
+    DeviceError,
+    check_device,
+    create_device,
+    device_class,
+)
 from teleop.devices.gamepad.gamepad import Gamepad
 from teleop.devices.gamepad.virtual import VirtualGamepad
 from teleop.devices.keyboard.keyboard import Keyboard

@@ -6,7 +6,11 @@ import pytest
 from evdev import AbsInfo, ecodes
 
 from teleop.devices import DeviceError, create_device
-from teleop.devices.orientation.configuration_orientation import NUNCHUK, WIIMOTE, OrientationConfig
+from teleop.devices.orientation.configuration_orientation import (
+    NUNCHUK,
+    WIIMOTE,
+    OrientationConfig,
+)
 from teleop.devices.orientation.evdev_source import (
     EV_ABS,
     EV_KEY,
@@ -16,9 +20,15 @@ from teleop.devices.orientation.evdev_source import (
     find_device,
     normalized_axis,
 )
-from teleop.devices.orientation.gravity import accel_from_roll_pitch, roll_pitch_from_accel
+from teleop.devices.orientation.gravity import (
+    accel_from_roll_pitch,
+    roll_pitch_from_accel,
+)
 from teleop.devices.orientation.orientation import OrientationDevice
-from teleop.devices.orientation.synthetic import SyntheticAccelerometer, SyntheticOrientationDevice
+from teleop.devices.orientation.synthetic import (
+    SyntheticAccelerometer,
+    SyntheticOrientationDevice,
+)
 
 
 @pytest.mark.parametrize(

@@ -4,7 +4,12 @@ import pytest
 
 from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.conditioning import SIGNAL_NAMES
-from teleop.profiles import DEFAULT_PROFILES, ProfileError, available_profiles, load_profile
+from teleop.profiles import (
+    DEFAULT_PROFILES,
+    ProfileError,
+    available_profiles,
+    load_profile,
+)
 
 SHIPPED = ("wiimote_nunchuk_joint", "gamepad_joint", "gamepad_task", "keyboard_joint", "scripted_joint")
 

@@ -11,7 +11,6 @@ import zenoh
 
 from robot_side.endpoint import GroundTruth
 from robot_side.transport import Keys, loopback_endpoint, make_config
-from teleop.devices import check_device, create_device
 from robot_side.truth_wire import (
     SIZE,
     TruthWireError,
@@ -19,6 +18,7 @@ from robot_side.truth_wire import (
     encode_truth,
     truth_key,
 )
+from teleop.devices import check_device, create_device
 from teleop.teachers.walk_teacher import (
     TiltObservation,
     WalkTeacher,

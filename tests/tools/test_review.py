@@ -21,7 +21,6 @@ from tools.review import (
 from tools.selection import select
 from tools.walk_log import WalkSessionLog, read_walk_log, write_walk_rrd
 
-
 PNG = b"\x89PNG\r\n\x1a\n"
 
 

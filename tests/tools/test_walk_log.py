@@ -19,7 +19,6 @@ from tools.walk_log import (
     write_walk_rrd,
 )
 
-
 V = (0.03, -0.02, 0.01, 0.0)  # the last channel 0: zero is a value, not "no correction"
 
 

@@ -27,7 +27,7 @@ class Gamepad:
         self._instance_id: int | None = None
         self.plug_events = 0  # added + removed events seen for our joystick
 
-    def __enter__(self) -> "Gamepad":
+    def __enter__(self) -> Gamepad:
         self._pygame = pygame_host.acquire()
         pg = self._pygame
         self._inbox = pygame_host.subscribe((pg.JOYDEVICEADDED, pg.JOYDEVICEREMOVED))

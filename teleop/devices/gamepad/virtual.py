@@ -65,7 +65,7 @@ class VirtualGamepad:
         self._device_index: int | None = None
         self._handle: int | None = None
 
-    def __enter__(self) -> "VirtualGamepad":
+    def __enter__(self) -> VirtualGamepad:
         pygame_host.acquire()
         self._sdl = _load_sdl()
         self.plug()

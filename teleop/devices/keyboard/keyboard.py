@@ -27,7 +27,7 @@ class Keyboard:
         self._axis_keys: list[tuple[int, int]] = []
         self._button_keys: list[int] = []
 
-    def __enter__(self) -> "Keyboard":
+    def __enter__(self) -> Keyboard:
         pg = pygame_host.acquire()
         self._pygame = pg
         try:

@@ -12,8 +12,9 @@ import errno
 import fnmatch
 import logging
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from teleop.devices.orientation.configuration_orientation import ControllerSpec
 from teleop.devices.protocol import DeviceError

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from typing import Protocol, Sequence
+from collections.abc import Sequence
+from typing import Protocol
 
 from teleop.devices.orientation.configuration_orientation import OrientationConfig
 from teleop.devices.orientation.evdev_source import ControllerSample, EvdevController
@@ -46,7 +47,7 @@ class OrientationDevice:
         self._n_stick = [len(c.stick_codes) for c in self.config.controllers]
         self._opened: list[MotionSource] = []
 
-    def __enter__(self) -> "OrientationDevice":
+    def __enter__(self) -> OrientationDevice:
         try:
             for s in self._sources:
                 s.open()  # raises DeviceError naming what was looked for

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import random
-from typing import Callable
+from collections.abc import Callable
 
 from teleop.devices.orientation.configuration_orientation import OrientationConfig
 from teleop.devices.orientation.evdev_source import ControllerSample

@@ -45,7 +45,7 @@ class ScriptedTeacher:
         self.used_state_ticks = 0
         self.fallback_ticks = 0
 
-    def __enter__(self) -> "ScriptedTeacher":
+    def __enter__(self) -> ScriptedTeacher:
         self._t0_ns = time.monotonic_ns()
         self._states.clear()
         self._first_state_ns = None

@@ -17,8 +17,8 @@ import time
 from collections.abc import Sequence
 
 from robot_side.transport import DEFAULT_PORT, Keys, loopback_endpoint, make_config
-from teleop.devices.protocol import DeviceReading
 from robot_side.truth_wire import TruthWireError, decode_truth, truth_key
+from teleop.devices.protocol import DeviceReading
 from teleop.teachers.walk_teacher import (
     WalkTeacher,
     WalkTeacherConfig,

@@ -5,7 +5,12 @@ import logging
 import numpy as np
 import pytest
 
-from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase, DemonstrationFileError
+from robot_side.mc import (
+    CORRECT,
+    ELABORATE,
+    DemonstrationDatabase,
+    DemonstrationFileError,
+)
 
 
 def _fill(db, n=10, session="s1"):

@@ -5,13 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.mc import LinearCoupling, LocallyWeightedRegression, MostSimilarState, NormalFitPerBin
+from robot_side.mc import (
+    LinearCoupling,
+    LocallyWeightedRegression,
+    MostSimilarState,
+    NormalFitPerBin,
+)
 
 
 def test_normal_fit_bin_means_and_stds():
     rng = np.random.default_rng(0)
     x = rng.integers(-20, 21, 20_000).astype(float)
-    truth = lambda v: 0.01 * v + 0.002 * v**2  # noqa: E731 - non-linear like fig. 4.14
+    truth = lambda v: 0.01 * v + 0.002 * v**2
     y = np.column_stack([truth(x) + rng.normal(0, 0.05, x.size), -truth(x) + rng.normal(0, 0.02, x.size)])
     nf = NormalFitPerBin.fit(x, y, state_names=["x"], action_names=["a", "b"], input_for_output=(0, 0))
     assert nf.n_bins == 256 and nf.means.shape == (2, 256)
@@ -46,7 +51,7 @@ def test_lwr_recovers_a_smooth_function_per_partition():
     n = 6000
     key = rng.integers(0, 4, n)
     s = rng.normal(0, 1, (n, 2)) * [3.0, 0.5]
-    f = lambda k, a, b: np.sin(a / 3.0) + 2.0 * b + 0.5 * k  # noqa: E731
+    f = lambda k, a, b: np.sin(a / 3.0) + 2.0 * b + 0.5 * k
     c = (f(key, s[:, 0], s[:, 1]) + rng.normal(0, 0.05, n))[:, None]
     lwr = LocallyWeightedRegression.fit(np.column_stack([key, s]), c, state_names=["k", "a", "b"],
                                         action_names=["c"], key_column=0, n_keys=5, bandwidth=0.1)

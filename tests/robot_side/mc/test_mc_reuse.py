@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from robot_side.mc import AdditiveReuse, AnomalyGate, EveryNthTick, ReuseContext, SubstitutionReuse
+from robot_side.mc import (
+    AdditiveReuse,
+    AnomalyGate,
+    EveryNthTick,
+    ReuseContext,
+    SubstitutionReuse,
+)
 
 
 def test_additive_adds_and_no_opinion_keeps_the_model():

@@ -19,7 +19,11 @@ from robot_side import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.live_cli import run_dribble, run_obstacle
 from robot_side.tasks.obstacle import resolutions as R
-from robot_side.tasks.obstacle.arbitrator import DB_FILES, ELABORATION_FILE, ObstacleDatabases
+from robot_side.tasks.obstacle.arbitrator import (
+    DB_FILES,
+    ELABORATION_FILE,
+    ObstacleDatabases,
+)
 from robot_side.transport import Keys, loopback_endpoint, make_config
 from teleop.console import state_codec as sc
 from teleop.console.app import ConsoleApp

@@ -7,9 +7,19 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from robot_side.tasks.field_types import MAX_SPEED_MPS, SLOT_CENTRES_RAD, Obstacle, Pose2D
+from robot_side.tasks.field_types import (
+    MAX_SPEED_MPS,
+    SLOT_CENTRES_RAD,
+    Obstacle,
+    Pose2D,
+)
 from sim_bridge.field.render import render_field
-from sim_bridge.field.skills import SEARCH, SELECT_ACTION, BallHandlingFSM, shoot_bearing_rad
+from sim_bridge.field.skills import (
+    SEARCH,
+    SELECT_ACTION,
+    BallHandlingFSM,
+    shoot_bearing_rad,
+)
 from sim_bridge.field.world import FieldWorld
 
 
