@@ -327,17 +327,15 @@ class SimNaoEndpoint:
         self._set_torso_pose((0.0, 0.0, 0.0), torso_quat)
         soles = [p.getLinkState(rid, self.link_index[s], computeForwardKinematics=1, physicsClientId=cid)
                  for s in params.SOLE_LINKS]
-        # Torso height above the lower sole, on the highest floor point under either foot
-        # (the carpet is flat around the spawn point, so both feet land flat).
+        # Torso height above the lower sole, on the highest carpet point under either foot
+        # (the carpet is flat around the spawn point, so both feet land flat); that level
+        # stance is then rotated with the floor about the origin (identity on a level floor).
         drop = -min(s[4][2] for s in soles)
-        ground = max(self.floor.height_at(s[4][0], s[4][1]) for s in soles)
-        if self.floor.slope_rp_rad == (0.0, 0.0):
-            self._set_torso_pose((0.0, 0.0, drop + ground + 1e-4), torso_quat)
-        else:
-            # On an inclined floor: the level stance, rotated with the floor about the origin.
-            position, torso_quat = p.multiplyTransforms((0.0, 0.0, 0.0), self.floor.orientation,
-                                                        (0.0, 0.0, drop + 1e-4), torso_quat)
-            self._set_torso_pose(position, torso_quat)
+        bump = max(self.floor.height_at(s[4][0], s[4][1]) - self.floor.plane_height_at(s[4][0], s[4][1])
+                   for s in soles)
+        position, torso_quat = p.multiplyTransforms((0.0, 0.0, 0.0), self.floor.orientation,
+                                                    (0.0, 0.0, drop + bump + 1e-4), torso_quat)
+        self._set_torso_pose(position, torso_quat)
         self._command = np.array(q_body, dtype=float)
         self._gear = np.array(q_body, dtype=float)
         self._sag = np.zeros(len(self._pb_joints))

@@ -51,6 +51,7 @@ import numpy as np
 
 from robot_side.tasks.field_types import Obstacle, Pose2D
 from tools.progress import Progress
+from tools.report import print_report
 
 log = logging.getLogger(__name__)
 
@@ -372,10 +373,5 @@ def main(args: argparse.Namespace) -> int:
     if args.out is not None:
         obj["plots"] = write_plots(obj, episodes, args.out)
         (args.out / "dribble_results.json").write_text(json.dumps(obj, indent=1))
-    text = table_text(obj)
-    if args.json:
-        print(text, file=sys.stderr)
-        print(json.dumps(obj))
-    else:
-        print(text)
+    print_report(table_text(obj), obj, as_json=args.json)
     return 0

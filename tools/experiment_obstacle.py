@@ -29,7 +29,6 @@ import argparse
 import json
 import logging
 import math
-import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -38,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from tools.progress import Progress
+from tools.report import print_report
 
 log = logging.getLogger(__name__)
 
@@ -436,10 +436,5 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         log.error("%s", exc)
         return 2
-    tables = format_tables(result) + "\n"
-    if args.json:
-        sys.stderr.write(tables)
-        sys.stdout.write(json.dumps(result) + "\n")
-    else:
-        sys.stdout.write(tables)
+    print_report(format_tables(result), result, as_json=args.json)
     return 0

@@ -22,12 +22,13 @@ import json
 import logging
 import math
 import multiprocessing as mp
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tools.report import print_report
 
 log = logging.getLogger("experiment.teacher")
 
@@ -227,12 +228,7 @@ def main(args: argparse.Namespace) -> int:
     result = run_probe(cycle=cycle, variants=variants, seeds=list(range(args.seed, args.seed + args.runs)),
                        max_seconds=args.max_seconds, uncertainty=uncertainty, workers=args.workers,
                        out=None if args.out is None else Path(args.out))
-    text = table_text(result)
-    if args.json:
-        print(text, file=sys.stderr)
-        print(json.dumps(result))
-    else:
-        print(text)
-        if "plot" in result:
-            print(f"plot: {result['plot']}")
+    print_report(table_text(result), result, as_json=args.json)
+    if not args.json and "plot" in result:
+        print(f"plot: {result['plot']}")
     return 0

@@ -39,7 +39,6 @@ import json
 import logging
 import math
 import multiprocessing as mp
-import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -48,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from tools.progress import Progress
+from tools.report import print_report
 
 log = logging.getLogger("experiment.walk")
 
@@ -606,11 +606,8 @@ def main(args: argparse.Namespace) -> int:
                            advice_seconds=args.advice_seconds, hold=not args.no_hold,
                            lwr_bandwidth=args.lwr_bandwidth)
     result = run_experiment(cfg)
-    text = table_text(result["cases"], result["tests"], result.get("tests_paired"))
-    if args.json:
-        print(text, file=sys.stderr)
-        print(json.dumps(result))
-    else:
-        print(text)
+    print_report(table_text(result["cases"], result["tests"], result.get("tests_paired")), result,
+                 as_json=args.json)
+    if not args.json:
         print(f"plot: {result['plot']}")
     return 0

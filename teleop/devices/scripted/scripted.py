@@ -98,21 +98,19 @@ class ScriptedTeacher:
     def command(self, t_s: float, now_ns: int) -> tuple[tuple[float, ...], bool]:
         """The (axes, deadman) the teacher gives at ``t_s`` since start."""
         c = self.config
-        window = self.in_window(t_s)
         if c.script == "idle":
             return (0.0,) * N_AXES, False
-        if c.script == "sine":
-            return (self._sine(t_s) if window else (0.0,) * N_AXES), window
+        state = self._delayed_state(now_ns) if c.script == "balance" else None
+        # With the robot in sight, the balance script's schedule runs from the first robot
+        # state: a person waits start_delay_s after the robot appears, however long they held
+        # the controller before. Otherwise it runs from the teacher's own start.
+        window = self.in_window(t_s if state is None else max(0.0, (now_ns - self._first_state_ns) * 1e-9))
         if c.script == "step":
             return (self._step(t_s) if window else (0.0,) * N_AXES), window
-        # balance
-        state = self._delayed_state(now_ns)
-        if state is None:
-            self.fallback_ticks += 1
+        if state is None:  # sine, or balance's fallback while no robot state arrives
+            if c.script == "balance":
+                self.fallback_ticks += 1
             return (self._sine(t_s) if window else (0.0,) * N_AXES), window
-        # A person watching the robot waits start_delay_s after it appears, however long
-        # they held the controller before: the schedule runs from the first robot state.
-        window = self.in_window(max(0.0, (now_ns - self._first_state_ns) * 1e-9))
         angle_x, angle_y, fallen = state
         self.used_state_ticks += 1
         if fallen:

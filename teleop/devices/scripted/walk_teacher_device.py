@@ -83,29 +83,29 @@ class WalkTeacherDevice:
 
     def poll(self) -> DeviceReading:
         now = time.monotonic_ns()
-        seen = None
+        arrived = []
         if self._sub is not None:
             while True:
                 sample = self._sub.try_recv()
                 if sample is None:
                     break
                 try:
-                    msg = decode_truth(sample.payload.to_bytes())
+                    arrived.append(decode_truth(sample.payload.to_bytes()))
                 except TruthWireError:
                     self.truth_rejected += 1
-                    continue
-                self.truth_received += 1
-                if self._t0_ns is None:
-                    self._t0_ns = now
-                t_s = (now - self._t0_ns) * 1e-9
-                # Stamped on arrival: the person sees it now; the reaction delay starts here.
-                obs = observation_from_truth(t_s, msg)
-                if seen is not None:
-                    self._teacher.step(t_s, seen)
-                seen = obs
-        if self._t0_ns is None:  # not seen the robot yet: hands off
-            return DeviceReading(now, True, (0.0,) * 4, (False,))
-        out = self._teacher.step((now - self._t0_ns) * 1e-9, seen)
+        self.truth_received += len(arrived)
+        if self._t0_ns is None:
+            if not arrived:  # not seen the robot yet: hands off
+                return DeviceReading(now, True, (0.0,) * 4, (False,))
+            self._t0_ns = now
+        t_s = (now - self._t0_ns) * 1e-9
+        # Stamped on arrival: the person sees them now; the reaction delay starts here.
+        seen = None
+        for msg in arrived:
+            if seen is not None:
+                self._teacher.step(t_s, seen)
+            seen = observation_from_truth(t_s, msg)
+        out = self._teacher.step(t_s, seen)
         self.deadman_polls += int(out.deadman)
         sat = self.config.saturation_tilt_rad
         axes = tuple(float(v) / sat for v in out.tilt_rad)
