@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_side.endpoint import v2_accelerometer_counts
+from robot_side.npz_record import NpzRecordError, read_npz_record
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
 from tools.log_reader import NotAnRrdError, Series, read_scalar_tables
 
@@ -222,11 +223,9 @@ def save_npz(log_: WalkSessionLog, path: str | Path) -> Path:
 def load_npz(path: str | Path) -> WalkSessionLog:
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            arrays = {k: np.array(data[k]) for k in data.files if k != "meta"}
-    except (OSError, KeyError, ValueError) as exc:
-        raise WalkLogError(f"{path}: not a walk session log ({exc})") from exc
+        meta, arrays = read_npz_record(path)
+    except NpzRecordError as exc:
+        raise WalkLogError(f"{path}: not a walk session log: {exc}") from exc
     if meta.get("format") != NPZ_FORMAT or meta.get("version") != NPZ_VERSION:
         raise WalkLogError(f"{path}: format {meta.get('format')!r} v{meta.get('version')} is not "
                            f"{NPZ_FORMAT!r} v{NPZ_VERSION}")

@@ -34,6 +34,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from robot_side.npz_record import NpzRecordError, read_npz_record
+
 POLICY_FORMAT = "mrmc.correction_policy"
 POLICY_VERSION = 1
 
@@ -133,20 +135,13 @@ def read_policy_meta(path: str | Path) -> dict[str, Any]:
 
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if "meta" not in data.files:
-                raise PolicyFileError(f"{path}: not a policy file (no 'meta' record)")
-            meta = json.loads(bytes(data["meta"]).decode())
-            arrays = {k[len(_ARRAY_PREFIX):]: np.array(data[k]) for k in data.files if k.startswith(_ARRAY_PREFIX)}
-    except PolicyFileError:
-        raise
-    except FileNotFoundError as exc:
-        raise PolicyFileError(f"{path}: no such policy file") from exc
-    except (OSError, ValueError, EOFError, UnicodeDecodeError) as exc:
-        raise PolicyFileError(f"{path}: not a policy file ({type(exc).__name__}: {exc})") from exc
-    if not isinstance(meta, dict) or meta.get("format") != POLICY_FORMAT:
-        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-        raise PolicyFileError(f"{path}: format {got!r} is not {POLICY_FORMAT!r}")
+        meta, stored = read_npz_record(path)
+    except NpzRecordError as exc:
+        raise PolicyFileError(f"{path}: not a policy file: {exc}") from exc
+    arrays = {k[len(_ARRAY_PREFIX):]: v for k, v in stored.items() if k.startswith(_ARRAY_PREFIX)}
+    if meta.get("format") != POLICY_FORMAT:
+        raise PolicyFileError(f"{path}: not a policy file: its format is {meta.get('format')!r}, "
+                              f"not {POLICY_FORMAT!r}")
     if meta.get("version") != POLICY_VERSION:
         raise PolicyFileError(
             f"{path}: version {meta.get('version')!r} is not {POLICY_VERSION} (this mrmc reads only {POLICY_VERSION})"

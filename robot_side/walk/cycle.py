@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.nao_body import BODY_JOINT_NAMES
+from robot_side.npz_record import NpzRecordError, read_npz_record
 
 CYCLE_FORMAT = "mrmc.walk_cycle"
 CYCLE_VERSION = 1
@@ -96,12 +97,12 @@ class WalkCycle:
 
 def load_cycle(path: str | Path) -> WalkCycle:
     path = Path(path)
+    names = ("commands_rad", "sensor_mean", "sensor_std")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            arrays = {k: np.array(data[k]) for k in ("commands_rad", "sensor_mean", "sensor_std")}
-    except (OSError, KeyError, ValueError) as exc:
-        raise CycleFileError(f"{path}: not a walk cycle file ({exc})") from exc
+        meta, stored = read_npz_record(path, required=names)
+    except NpzRecordError as exc:
+        raise CycleFileError(f"{path}: not a walk cycle file: {exc}") from exc
+    arrays = {k: stored[k] for k in names}
     if meta.get("format") != CYCLE_FORMAT:
         raise CycleFileError(f"{path}: format {meta.get('format')!r} is not {CYCLE_FORMAT!r}")
     if meta.get("version") != CYCLE_VERSION:
