@@ -16,22 +16,23 @@ import json
 import logging
 import sys
 
-from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
+from robot_side.config import ConfigError, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
-from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.endpoints import url_forms
 from robot_side.stop_signals import stop_on_signals
+from robot_side.transport import zenoh_endpoint_argument
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({', '.join(ENDPOINTS)})")
+    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({url_forms()})")
     parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
     parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
     parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
     parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
-    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
     parser.add_argument("--policy", metavar="POLICY.npz",
                         help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
@@ -42,15 +43,7 @@ def main(args: argparse.Namespace) -> int:
     from robot_side.daemon import RobotDaemon
 
     try:
-        config = load_config(args.config)
-        if args.endpoint:
-            endpoint = dataclasses.replace(config.endpoint, url=args.endpoint)
-            # Options in the config belong to the configured endpoint class; a different one starts clean.
-            if scheme_of(endpoint.url) != scheme_of(config.endpoint.url):
-                endpoint = EndpointConfig(url=args.endpoint)
-            if scheme_of(endpoint.url) not in ENDPOINTS:
-                raise ConfigError(f"--endpoint {args.endpoint!r}: allowed values are {', '.join(ENDPOINTS)}")
-            config = dataclasses.replace(config, endpoint=endpoint)
+        config = load_config(args.config, endpoint_url=args.endpoint or None)
         if args.listen:
             config = dataclasses.replace(
                 config, zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, tuple(args.listen), config.zenoh.connect)
@@ -80,6 +73,11 @@ def main(args: argparse.Namespace) -> int:
         "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
         f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
     )
+    if daemon.autonomous is not None:
+        # "corrected ticks" counts the teacher's; say what the policy did, or a policy run reads as idle.
+        log.info("policy %s (%s): autonomous ticks %d of %d (the policy changed the command)",
+                 args.policy, daemon.autonomous.policy.kind, summary.autonomous_ticks, summary.ticks)
+        result["policy"] = str(args.policy)
     if args.json:
         print(json.dumps(result))
     # 3: the robot went away (the summary says why); scripts can tell it from a full run.

@@ -16,8 +16,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from robot_side.endpoints import ENDPOINTS, scheme_of
-from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT
+from robot_side.endpoints import ENDPOINTS, create_endpoint, endpoint_options, scheme_of, url_forms
+from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT, check_zenoh_endpoint
 
 
 class ConfigError(ValueError):
@@ -227,7 +227,8 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
     if choices is not None:
         probe = scheme_of(value) if f.name == "url" else value
         if probe not in choices:
-            raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(choices)}")
+            allowed = url_forms() if f.name == "url" else ", ".join(choices)
+            raise ConfigError(f"{where} = {value!r}: allowed values are {allowed}")
     return value
 
 
@@ -260,7 +261,44 @@ def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig
     return result
 
 
+def check_endpoint(endpoint: EndpointConfig, *, url_where: str, options_where: str) -> None:
+    """The URL and options checked against the endpoint class's own parameters and checks.
+
+    The class is imported (lazily, from ``robot_side.endpoints.ENDPOINTS``) and built, not
+    entered: its constructor validates its arguments and opens nothing, so a typo such as
+    ``stifness`` or ``mode = "dcmm"`` is a config error here rather than a traceback later.
+    """
+    scheme = scheme_of(endpoint.url)
+    if scheme not in ENDPOINTS:
+        raise ConfigError(f"{url_where} = {endpoint.url!r}: allowed values are {url_forms()}")
+    if not endpoint.options and "://" not in endpoint.url:
+        return  # nothing the class could refuse; do not import it (the sim imports PyBullet)
+    allowed = endpoint_options(scheme)
+    unknown = sorted(set(endpoint.options) - set(allowed))
+    if unknown:
+        elsewhere = [other for other in ENDPOINTS if other != scheme and unknown[0] in endpoint_options(other)]
+        hint = f" ({unknown[0]!r} is an option of {' and '.join(elsewhere)})" if elsewhere else ""
+        raise ConfigError(f"{options_where} unknown key {unknown[0]!r} for endpoint {scheme!r}{hint}; "
+                          f"allowed keys: {', '.join(allowed)}")
+    try:
+        create_endpoint(endpoint.url)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{url_where}: {exc}") from None
+    try:
+        create_endpoint(endpoint.url, dict(endpoint.options))
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{options_where} {exc}") from None
+
+
 def _check_cross(config: DaemonConfig) -> None:
+    check_endpoint(config.endpoint, url_where=f"{config.source}: [endpoint] url",
+                   options_where=f"{config.source}: [endpoint.options]")
+    for key in ("listen", "connect"):
+        for value in getattr(config.zenoh, key):
+            try:
+                check_zenoh_endpoint(value)
+            except ValueError as exc:
+                raise ConfigError(f"{config.source}: [zenoh] {key}: {exc}") from None
     period_ms = 1000.0 / config.loop.rate_hz
     if config.intake.staleness_timeout_ms < period_ms:
         raise ConfigError(
@@ -279,14 +317,29 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
 
 
-def load_config(path: str | Path | None = None) -> DaemonConfig:
-    """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file."""
+def load_config(path: str | Path | None = None, *, endpoint_url: str | None = None) -> DaemonConfig:
+    """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file.
+
+    ``endpoint_url`` (``mrmc robot --endpoint``) replaces ``[endpoint] url`` before the endpoint
+    is checked. Options the file gives together with a url of another scheme belong to that
+    endpoint and are dropped; options given without a url are checked against ``endpoint_url``'s.
+    """
     default_path = default_config_path()
     config = config_from_dict(_read_toml(default_path), source=str(default_path))
+    data: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        data = _read_toml(path)
+    if endpoint_url is not None:
+        check_endpoint(EndpointConfig(url=endpoint_url), url_where="--endpoint", options_where="--endpoint")
+        table = data.get("endpoint")
+        table = dict(table) if isinstance(table, dict) else {}
+        if "url" in table and scheme_of(str(table["url"])) != scheme_of(endpoint_url):
+            table.pop("options", None)
+        data = {**data, "endpoint": {**table, "url": endpoint_url}}
     if path is None:
-        return config
-    path = Path(path)
-    config = config_from_dict(_read_toml(path), source=str(path), base=config)
+        return config_from_dict(data, source="--endpoint", base=config) if data else config
+    config = config_from_dict(data, source=str(path), base=config)
     cycle = config.walk.cycle
     if cycle not in ("default", "standing") and not Path(cycle).is_absolute():
         config = dataclasses.replace(config, walk=WalkConfig(cycle=str((path.parent / cycle).resolve())))

@@ -6,6 +6,7 @@ Nothing registers itself by being imported; adding an endpoint is adding a row h
 from __future__ import annotations
 
 import importlib
+import inspect
 from typing import Any
 
 from robot_side.endpoint import RobotEndpoint
@@ -19,6 +20,19 @@ ENDPOINTS: dict[str, str] = {
 }
 
 
+# scheme -> the URL forms it accepts, for error messages and help.
+URL_FORMS: dict[str, str] = {
+    "standin": "standin",
+    "sim": "sim",
+    "naoqi": "naoqi://HOST[:PORT]",
+}
+
+
+def url_forms() -> str:
+    """The accepted ``--endpoint`` forms, e.g. ``standin, sim, naoqi://HOST[:PORT]``."""
+    return ", ".join(URL_FORMS.get(scheme, scheme) for scheme in ENDPOINTS)
+
+
 def load_class(spec: str) -> type:
     module_name, _, attr = spec.partition(":")
     return getattr(importlib.import_module(module_name), attr)
@@ -26,6 +40,12 @@ def load_class(spec: str) -> type:
 
 def scheme_of(url: str) -> str:
     return url.split("://", 1)[0] if "://" in url else url
+
+
+def endpoint_options(scheme: str) -> tuple[str, ...]:
+    """The keyword arguments the endpoint class of ``scheme`` takes: the keys ``[endpoint.options]`` may set."""
+    parameters = inspect.signature(load_class(ENDPOINTS[scheme]).__init__).parameters.values()
+    return tuple(p.name for p in parameters if p.kind is inspect.Parameter.KEYWORD_ONLY and p.name != "url")
 
 
 def create_endpoint(url: str, options: dict[str, Any] | None = None) -> RobotEndpoint:

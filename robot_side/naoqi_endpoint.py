@@ -82,12 +82,16 @@ def parse_naoqi_url(url: str) -> tuple[str, int]:
     if url == "naoqi":
         return "127.0.0.1", DEFAULT_PORT
     parts = urlsplit(url)
-    if parts.scheme != "naoqi" or not parts.hostname:
+    if parts.scheme != "naoqi" or not parts.hostname or parts.path not in ("", "/"):
         raise ValueError(f"url {url!r}: expected naoqi://HOST[:PORT]")
     try:
-        port = parts.port or DEFAULT_PORT
-    except ValueError as exc:
-        raise ValueError(f"url {url!r}: the port must be in 1..65535") from exc
+        port = parts.port
+    except ValueError:
+        port = 0
+    if port is None:
+        return parts.hostname, DEFAULT_PORT
+    if not 1 <= port <= 65535:
+        raise ValueError(f"url {url!r}: the port must be a number in 1..65535 (naoqi://HOST[:PORT])")
     return parts.hostname, port
 
 

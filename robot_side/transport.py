@@ -6,6 +6,7 @@ gossip off, so nothing listens on every interface and nothing scouts the LAN.
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import dataclass
 
@@ -78,3 +79,43 @@ def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publ
         congestion_control=zenoh.CongestionControl.BLOCK,
         priority=zenoh.Priority.REAL_TIME,
     )
+
+
+# Protocols whose address is HOST:PORT, and others whose address is a path or a device.
+_HOST_PORT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+_OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+ENDPOINT_FORM = "PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"
+
+
+def check_zenoh_endpoint(text: str) -> str:
+    """``text`` when it is a Zenoh endpoint (``tcp/127.0.0.1:7447``); else ValueError with the form.
+
+    Zenoh's own parser accepts ``tcp/127.0.0.1`` (no port) and ``foo/bar`` and fails only
+    when the session opens, with a Rust source path; this says what is wrong before anything starts.
+    """
+    address_part = text.split("?", 1)[0].split("#", 1)[0]
+    protocol, slash, address = address_part.partition("/")
+    if not slash:
+        hint = f" (did you mean tcp/{text}?)" if ":" in text else ""
+        raise ValueError(f"{text!r} is not a Zenoh endpoint: expected {ENDPOINT_FORM}{hint}")
+    if protocol in _OTHER_PROTOCOLS:
+        if not address:
+            raise ValueError(f"{text!r}: {protocol} needs an address after '{protocol}/'")
+        return text
+    if protocol not in _HOST_PORT_PROTOCOLS:
+        raise ValueError(f"{text!r}: unknown Zenoh protocol {protocol!r}; expected {ENDPOINT_FORM} "
+                         f"(protocols: {', '.join(_HOST_PORT_PROTOCOLS + _OTHER_PROTOCOLS)})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not host or host == "[]":
+        raise ValueError(f"{text!r} has no {'port' if address and not colon else 'host'}: expected {ENDPOINT_FORM}")
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"{text!r}: port {port!r} is not a number in 0..65535; expected {ENDPOINT_FORM}")
+    return text
+
+
+def zenoh_endpoint_argument(text: str) -> str:
+    """argparse ``type=`` for ``--connect`` / ``--listen``: a bad endpoint is a usage error (rc 2)."""
+    try:
+        return check_zenoh_endpoint(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

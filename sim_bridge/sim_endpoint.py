@@ -160,7 +160,7 @@ class SimNaoEndpoint:
         self.initial_joint_positions_rad = clamp_to_limits(initial)
         self.gui = bool(gui)
         if url is not None and not str(url).startswith("sim"):
-            raise ValueError(f"url {url!r} is not a sim:// URL")
+            raise ValueError(f"url {url!r} is not a sim URL")
         # Set on __enter__:
         self.client_id: int = -1
         self.robot_id: int = -1

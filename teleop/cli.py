@@ -23,6 +23,7 @@ from robot_side.transport import (
     Keys,
     loopback_endpoint,
     make_config,
+    zenoh_endpoint_argument,
 )
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
@@ -51,10 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until Ctrl-C)")
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
                              "where the robot daemon listens)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on (repeatable; default none)")
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
                         help="Zenoh's default transport instead of the low-latency one (must match the robot's "

@@ -126,6 +126,38 @@ def collect_demonstrations(logs: Sequence[WalkSessionLog], *, cycle: WalkCycle |
     return demos, selections
 
 
+def nothing_to_fit(logs: Sequence[WalkSessionLog], selections: Sequence[Any], *, use_selection: bool,
+                   excluded: bool) -> str:
+    """Why no demonstration is left, and only the options that could change that.
+
+    A session without a single correction cannot be helped by selection options; a policy
+    fitted from nothing is refused whatever the method (even the hand-tuned linear coupling,
+    whose file would otherwise claim sessions that taught it nothing).
+    """
+    where = f"the session {logs[0].source}" if len(logs) == 1 else f"the {len(logs)} sessions"
+    total = {key: sum(int(sel.report[key]) for sel in selections)
+             for key in ("intervening", "candidates", "removed_in_band", "removed_no_return", "removed_fell",
+                         "manually_excluded")}
+    if total["candidates"] == 0:
+        return (f"0 corrections in {where} ({total['intervening']} ticks with the teacher intervening, none with a "
+                f"non-zero correction): nothing to fit a policy from; record a session in which the teacher corrects")
+    hints = []
+    if use_selection and total["removed_in_band"] + total["removed_no_return"] + total["removed_fell"]:
+        hints.append("--no-select (keep every correction)")
+        if total["removed_no_return"]:
+            hints.append("a larger --window-ticks")
+        if total["removed_in_band"]:
+            hints.append("a smaller --k-sigma")
+        hints.append("--include T0:T1 for the ranges you trust")
+    if excluded and total["manually_excluded"]:
+        hints.append("fewer --exclude ranges")
+    removed = (f"the rule removed {total['removed_in_band']} in the sensor band, {total['removed_no_return']} "
+               f"not back in the band within the window, {total['removed_fell']} before a fall"
+               if use_selection else "no rule")
+    return (f"no demonstrations left: {total['candidates']} corrections in {where}; {removed}; "
+            f"--exclude removed {total['manually_excluded']}" + (f" (try {', '.join(hints)})" if hints else ""))
+
+
 def cycle_length_of(logs: Sequence[WalkSessionLog], cycle: WalkCycle | None) -> int:
     """T: the cycle's; else one more than the largest phase, if some session's phase wrapped
     around (then it ran whole cycles); else the shipped default cycle's length (the daemon's
@@ -176,9 +208,8 @@ def fit_policy(logs: Sequence[WalkSessionLog], method: str, *, cycle: WalkCycle 
                        f"{', '.join(f'{lg.source}: {lg.space}' for lg in logs)}")
     demos, selections = collect_demonstrations(logs, cycle=cycle, use_selection=use_selection, k_sigma=k_sigma,
                                                window_ticks=window_ticks, include=include, exclude=exclude)
-    if wanted is not None and len(demos) == 0:
-        raise FitError(f"no demonstrations left after selection in {len(logs)} session(s) "
-                       f"(try --no-select, a larger --window-ticks or --include ranges)")
+    if len(demos) == 0:
+        raise FitError(nothing_to_fit(logs, selections, use_selection=use_selection, excluded=bool(exclude)))
     t_len = cycle_length_of(logs, cycle)
     t0 = time.perf_counter()
     # As robot_side.walk.policies.fit_walk_policy, with the methods' parameters passed through.

@@ -32,6 +32,7 @@ from robot_side.transport import (
     Keys,
     loopback_endpoint,
     make_config,
+    zenoh_endpoint_argument,
 )
 
 log = logging.getLogger(__name__)
@@ -69,9 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout-s", type=float, default=None,
                         help="dribble: simulated seconds per episode (default 300)")
     net = parser.add_mutually_exclusive_group()
-    net.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+    net.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                      help=f"Zenoh endpoint to listen on (repeatable; default {loopback_endpoint(DEFAULT_PORT)})")
-    net.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+    net.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                      help="Zenoh endpoint to connect to instead (repeatable)")
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the keys (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")

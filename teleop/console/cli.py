@@ -26,6 +26,7 @@ from robot_side.transport import (
     Keys,
     loopback_endpoint,
     make_config,
+    zenoh_endpoint_argument,
 )
 from teleop.console import state_codec as sc
 
@@ -35,10 +36,10 @@ log = logging.getLogger("teleop.console")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "The teacher console: see the robot's decision, send correct/elaborate commands."
     parser.add_argument("--task", choices=sc.TASKS, default=sc.TASK_OBSTACLE, help="task domain (default obstacle)")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}; "
                              "none with --demo)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on (repeatable; default none)")
     parser.add_argument("--robot", default=DEFAULT_ROBOT,
                         help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")

@@ -94,8 +94,17 @@ def test_lwr_needs_task_space_and_linear_needs_no_data(joint_rrd, tmp_path, caps
     assert result["n_demonstrations"] == 2 * result["sessions"][0]["final"]
     assert cli.main(["fit", str(joint_rrd), "--method", "linear", "-o", str(tmp_path / "lin.npz")]) == 0
     assert load_policy(tmp_path / "lin.npz").kind == "linear_coupling"
-    with pytest.raises(FitError, match="no demonstrations left"):
-        fit_policy([dataclasses.replace(_session(), intervening=np.zeros(800, dtype=bool))], "nf")
+
+
+def test_nothing_to_fit_is_refused_with_the_reason_and_only_helpful_options():
+    untaught = dataclasses.replace(_session(), received=np.full((800, 4), np.nan), intervening=np.zeros(800, dtype=bool))
+    for method in ("nf", "linear"):  # linear too: a policy "from" a session that taught nothing is refused
+        with pytest.raises(FitError, match="0 corrections in the session s") as info:
+            fit_policy([untaught], method)
+        assert "--no-select" not in str(info.value) and "--window-ticks" not in str(info.value)
+    with pytest.raises(FitError, match="no demonstrations left: .* corrections in the session s") as info:
+        fit_policy([_session()], "nf", use_selection=False, exclude=[(None, (0.0, 1000.0))])
+    assert "fewer --exclude ranges" in str(info.value) and "--no-select" not in str(info.value)
 
 
 def test_database_appends_each_session_once(joint_rrd, tmp_path, capsys):
