@@ -16,6 +16,8 @@ import json
 import logging
 import sys
 
+import zenoh
+
 from robot_side.config import ConfigError, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import url_forms
@@ -39,6 +41,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
 
 
+def zenoh_open_error(exc: Exception, listen: tuple[str, ...]) -> str:
+    """zenoh's error on opening the session, in one line without its Rust source paths."""
+    detail = str(exc).split(" at /", 1)[0].strip()
+    if "Address already in use" in detail:
+        return (f"cannot listen on {', '.join(listen)}: the address is already in use (is another mrmc robot "
+                f"running? choose another with --listen tcp/127.0.0.1:PORT)")
+    return f"cannot open the Zenoh session ({detail})"
+
+
 def main(args: argparse.Namespace) -> int:
     from robot_side.daemon import RobotDaemon
 
@@ -59,13 +70,17 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         with stop_on_signals("robot daemon") as stop:
-            log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
             with daemon:
+                # Only once the session is open: a port already taken is reported instead, in one line.
+                log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
                 summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 3
+    except zenoh.ZError as exc:
+        print(f"mrmc robot: {zenoh_open_error(exc, config.zenoh.listen)}", file=sys.stderr)
+        return 2
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",

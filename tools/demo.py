@@ -11,9 +11,11 @@ import argparse
 import json
 import logging
 import sys
+import threading
 import time
 from pathlib import Path
 
+from robot_side.stop_signals import stop_on_signals
 from tools.scripted_session import run_scripted_session
 
 log = logging.getLogger("mrmc.demo")
@@ -21,12 +23,13 @@ log = logging.getLogger("mrmc.demo")
 _JSON_KEYS = ("rrd", "ticks", "overruns", "corrected_ticks", "distance_m")
 
 
-def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim") -> dict:
-    """Run the demo and return its summary (the ``--json`` keys plus details)."""
+def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
+             stop_event: threading.Event | None = None) -> dict:
+    """Run the demo (until ``seconds`` or ``stop_event``) and return its summary (the ``--json`` keys plus details)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rrd = out_dir / "demo.rrd"
     log.info("running the daemon on %s for %.1f s, recording %s", endpoint_url, seconds, rrd)
-    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd)
+    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd, stop_event=stop_event)
     summary = session.summary
     s = summary.to_json()
     return {
@@ -58,11 +61,16 @@ def main(args: argparse.Namespace) -> int:
         print("mrmc demo: --seconds must be > 0", file=sys.stderr)
         return 2
     t0 = time.monotonic()
-    result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint)
+    # Ctrl-C ends the session after the current tick; the summary of what ran is still printed.
+    with stop_on_signals("mrmc demo") as stop:
+        result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint, stop_event=stop)
+    result["interrupted"] = stop.is_set()
+    # 130 (128 + SIGINT), as a shell reports an interrupted command; the summary is printed either way.
+    rc = 130 if stop.is_set() else 0
     if args.json:
         details = {k: v for k, v in result.items() if k not in _JSON_KEYS}
         print(json.dumps({k: result[k] for k in _JSON_KEYS} | {"details": details}))
-        return 0
+        return rc
     lat = result["link_latency_ms"]
     lat_text = (f"p50 {lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms (sample age at the tick)"
                 if isinstance(lat, dict) and lat.get("p50") is not None else "n/a")
@@ -74,4 +82,6 @@ def main(args: argparse.Namespace) -> int:
     print(f"distance walked  {'n/a' if dist is None else f'{dist:.2f} m'}{'  (fell)' if result['fallen'] else ''}")
     print(f"recording        {result['rrd']}")
     print(f"open it with     rerun {result['rrd']}")
-    return 0
+    if stop.is_set():
+        print(f"interrupted      by Ctrl-C, {time.monotonic() - t0:.1f} s into a {args.seconds:g} s session")
+    return rc

@@ -15,6 +15,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -64,9 +65,9 @@ def _stop_process(proc: subprocess.Popen, name: str) -> int:
 
 def run_scripted_session(
     *, seconds: float, endpoint_url: str = "sim", record_path: Path | None = None,
-    rate_hz: float = 1000.0, script: str | None = None,
+    rate_hz: float = 1000.0, script: str | None = None, stop_event: threading.Event | None = None,
 ) -> ScriptedSession:
-    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it."""
+    """Run the daemon for ``seconds`` (or until ``stop_event``) while ``mrmc teleop --device scripted`` streams to it."""
     from robot_side.daemon import run_daemon
 
     port = free_tcp_port()
@@ -82,7 +83,7 @@ def run_scripted_session(
         log.info("starting the scripted teacher: %s", " ".join(cmd[2:]))
         teacher = subprocess.Popen(cmd, stdout=out, stderr=sys.stderr, env=dict(os.environ))
         try:
-            summary = run_daemon(config, seconds=seconds, record_path=record_path)
+            summary = run_daemon(config, seconds=seconds, record_path=record_path, stop_event=stop_event)
         finally:
             rc = _stop_process(teacher, "mrmc teleop")
         out.seek(0)
