@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from robot_side.walk.cycle import default_cycle_path, load_cycle
+from robot_side.walk.cycle import cycle_path_argument, default_cycle_path, load_cycle
 from sim_bridge.episodes import (
     UNCERTAINTY_LEVELS,
     make_controller,
@@ -18,10 +18,12 @@ from sim_bridge.episodes import (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", choices=("engine", "openloop"), required=True,
                         help="engine: the black-box ZMP walk; openloop: playback of a walk cycle")
-    parser.add_argument("--cycle", default=None, help="walk cycle file for openloop (default: the shipped one)")
-    parser.add_argument("--uncertainty", choices=UNCERTAINTY_LEVELS, default="default")
-    parser.add_argument("--runs", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0, help="run i uses seed + i")
+    parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
+                        help="walk cycle file for openloop (default: the shipped one)")
+    parser.add_argument("--uncertainty", choices=UNCERTAINTY_LEVELS, default="default",
+                        help="uncertainty level of the simulated world (default default)")
+    parser.add_argument("--runs", type=int, default=10, help="episodes to run (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="run i uses seed + i (default 0)")
     parser.add_argument("--max-seconds", type=float, default=60.0, help="time cap of each run (simulated)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 

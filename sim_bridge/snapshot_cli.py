@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from robot_side.walk.cycle import cycle_path_argument
+
 log = logging.getLogger(__name__)
 
 CONTROLLERS = ("stand", "openloop")
@@ -22,15 +24,18 @@ CONTROLLERS = ("stand", "openloop")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("out", type=Path, help="PNG file to write")
-    parser.add_argument("--controller", choices=CONTROLLERS, default="stand")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="stand",
+                        help="stand: hold the initial posture; openloop: play the walk cycle (default stand)")
     parser.add_argument("--at-seconds", type=float, default=0.0, help="simulated time before the picture")
-    parser.add_argument("--cycle", type=Path, default=None, help="walk cycle file (openloop; default: shipped)")
-    parser.add_argument("--uncertainty", choices=("none", "default"), default="none")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--width", type=int, default=800)
-    parser.add_argument("--height", type=int, default=600)
+    parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
+                        help="walk cycle file (openloop; default: the shipped one)")
+    parser.add_argument("--uncertainty", choices=("none", "default"), default="none",
+                        help="uncertainty level of the simulated world (default none)")
+    parser.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    parser.add_argument("--width", type=int, default=800, help="image width, pixels (default 800)")
+    parser.add_argument("--height", type=int, default=600, help="image height, pixels (default 600)")
     parser.add_argument("--yaw-deg", type=float, default=50.0, help="camera yaw around the robot")
-    parser.add_argument("--distance-m", type=float, default=1.1)
+    parser.add_argument("--distance-m", type=float, default=1.1, help="camera distance from the torso, m (default 1.1)")
 
 
 def render(endpoint, *, width: int = 800, height: int = 600, yaw_deg: float = 50.0,

@@ -47,8 +47,8 @@ def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=30.0)
-    parser.add_argument("--endpoint", default="sim")
+    parser.add_argument("--seconds", type=float, default=30.0, help="length of the measured session (default 30)")
+    parser.add_argument("--endpoint", default="sim", help="robot endpoint URL (default sim: the PyBullet Nao)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 

@@ -27,10 +27,13 @@ log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds to run")
-    parser.add_argument("--uncertainty", choices=("none", "default"), default="default")
-    parser.add_argument("--physics-hz", type=int, default=None)
-    parser.add_argument("--solver-iterations", type=int, default=None)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--uncertainty", choices=("none", "default"), default="default",
+                        help="uncertainty level of the simulated world (default default)")
+    parser.add_argument("--physics-hz", type=int, default=None,
+                        help="physics substep rate, a multiple of 50 (default: the endpoint's)")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="PyBullet solver iterations per substep (default: the endpoint's)")
+    parser.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 

@@ -172,8 +172,8 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--rate-hz", type=float, default=1000.0)
-    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--rate-hz", type=float, default=1000.0, help="samples per second on each stream (default 1000)")
+    parser.add_argument("--seconds", type=float, default=10.0, help="length of the measurement (default 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 

@@ -48,12 +48,12 @@ def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, object | No
     chosen = None
     for path, (module_name, help_text) in COMMANDS.items():
         if len(path) == 1:
-            sub = top.add_parser(path[0], help=help_text)
+            sub = top.add_parser(path[0], help=help_text, description=help_text)
         else:
             if path[0] not in groups:
                 group = top.add_parser(path[0], help=f"{path[0]} commands")
                 groups[path[0]] = group.add_subparsers(dest=f"{path[0]}_command", metavar="SUBCOMMAND")
-            sub = groups[path[0]].add_parser(path[1], help=help_text)
+            sub = groups[path[0]].add_parser(path[1], help=help_text, description=help_text)
         # Import only the module the command line names.
         if tuple(words[: len(path)]) == path:
             module = importlib.import_module(module_name)

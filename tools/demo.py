@@ -49,7 +49,7 @@ def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.description = __doc__.splitlines()[0]
+    parser.description = "The main job on the embedded default, headless: the simulated Nao, the daemon and a scripted teacher over Zenoh."
     parser.add_argument("--seconds", type=float, default=20.0, help="session length (default 20)")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
     parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim: the PyBullet Nao)")

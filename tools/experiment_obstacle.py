@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=5,
                         help="trials per configuration and obstacle kind (fixed / distorted); thesis: 5")
     parser.add_argument("--uncertainty", default="all", help="an uncertainty level of thesis 7.3, or 'all'")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     parser.add_argument("--out", type=Path, default=Path("experiment_obstacle_out"),
                         help="folder for databases, results.json and plots")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")

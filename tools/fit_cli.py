@@ -39,6 +39,7 @@ from robot_side.walk.cycle import (
     MODEL_SENSOR_NAMES,
     CycleFileError,
     WalkCycle,
+    cycle_path_argument,
     load_cycle,
 )
 from tools.log_reader import NotAnRrdError
@@ -277,7 +278,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="linear: hand-tuned C = A X + B; nf: normal fit per accelerometer bin (joint "
                              "space); lwr: locally weighted regression per phase (task space)")
     parser.add_argument("-o", "--output", required=True, type=Path, help="the policy file to write (.npz)")
-    parser.add_argument("--cycle", type=Path, default=None,
+    parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
                         help="walk cycle .npz: its sensor model for selection and its length T "
                              "(default: the model the daemon logged, T from the logged phases)")
     parser.add_argument("--include", action="append", default=[], metavar="[I@]T0:T1",

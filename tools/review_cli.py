@@ -8,7 +8,7 @@ import logging
 import sys
 from pathlib import Path
 
-from robot_side.walk.cycle import CycleFileError, load_cycle
+from robot_side.walk.cycle import CycleFileError, cycle_path_argument, load_cycle
 from tools.log_reader import NotAnRrdError
 from tools.review import format_summary, open_viewer, review_session
 from tools.selection import (
@@ -25,7 +25,7 @@ log = logging.getLogger("mrmc.review")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("session", type=Path, help="the session .rrd (from mrmc robot --record / mrmc demo)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the PNGs (default: <session>_review)")
-    parser.add_argument("--cycle", type=Path, default=None,
+    parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
                         help="walk cycle .npz whose sensor model to use (default: the model the daemon logged)")
     parser.add_argument("--k-sigma", type=float, default=DEFAULT_K_SIGMA, help="selection band K (mu +- K sigma)")
     parser.add_argument("--window-ticks", type=int, default=DEFAULT_WINDOW_TICKS,

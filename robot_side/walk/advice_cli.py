@@ -20,13 +20,14 @@ from robot_side.walk.advice import (
     feet_distance_m,
     hip_roll_amplitude_rad,
 )
-from robot_side.walk.cycle import CycleFileError, default_cycle_path, load_cycle
+from robot_side.walk.cycle import CycleFileError, cycle_path_argument, default_cycle_path, load_cycle
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cycle", type=Path, default=None, help="input walk cycle .npz (default: the shipped cycle)")
+    parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
+                        help="input walk cycle .npz (default: the shipped cycle, also named 'default')")
     parser.add_argument("--scale-swing", type=float, default=None, metavar="K",
                         help="ScaleSwing(K): scale the hip roll swing by K (thesis: [0, 1]; up to 2 accepted)")
     parser.add_argument("--change-feet-distance", type=float, default=None, metavar="D_MM",

@@ -120,3 +120,21 @@ def load_cycle(path: str | Path) -> WalkCycle:
 def default_cycle_path() -> Path:
     """The cycle shipped with the package (made by ``mrmc walk capture`` from its seed)."""
     return Path(__file__).with_name("default_cycle.npz")
+
+
+# The folder that holds the robot_side package: paths such as robot_side/walk/default_cycle.npz
+# (as the README writes them) resolve against it when they do not exist from the current folder.
+_PACKAGE_PARENT = Path(__file__).resolve().parents[2]
+
+
+def cycle_path_argument(text: str) -> Path:
+    """A ``--cycle`` value: ``default`` (the shipped cycle), a path, or a package-relative path.
+
+    ``robot_side/walk/default_cycle.npz`` then works from any folder, not only the repository root.
+    """
+    if text == "default":
+        return default_cycle_path()
+    path = Path(text)
+    if not path.exists() and not path.is_absolute() and (_PACKAGE_PARENT / path).exists():
+        return _PACKAGE_PARENT / path
+    return path

@@ -1,6 +1,8 @@
 """The `mrmc` front door: every subcommand in the table imports and answers --help."""
 
+import argparse
 import importlib
+import re
 
 import pytest
 
@@ -23,3 +25,26 @@ def test_every_command_answers_help(path, capsys):
 
 def test_no_command_prints_usage_and_exits_2(capsys):
     assert cli.main([]) == 2
+
+
+_RST = re.compile(r"``|:(class|func|mod|meth|data|attr|ref):`")
+
+
+def _command_parser(path: tuple[str, ...]) -> argparse.ArgumentParser:
+    parser, _ = cli._build_parser(list(path))
+    for word in path:
+        subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parser = subparsers.choices[word]
+    return parser
+
+
+@pytest.mark.parametrize("path", sorted(cli.COMMANDS), ids=lambda p: " ".join(p))
+def test_every_option_has_help_and_no_text_has_rst_markup(path):
+    parser = _command_parser(path)
+    assert parser.description and not _RST.search(parser.description), parser.description
+    for action in parser._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        name = "/".join(action.option_strings) or action.dest
+        assert action.help and action.help != argparse.SUPPRESS, f"mrmc {' '.join(path)} {name} has no help text"
+        assert not _RST.search(action.help), f"mrmc {' '.join(path)} {name}: RST markup in {action.help!r}"
