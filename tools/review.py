@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.walk.cycle import WalkCycle
+from robot_side.walk.cycle import MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS, WalkCycle
 from tools.selection import DEFAULT_SENSORS, Selection, select
 from tools.walk_log import COUNTER_NAMES, SENSOR_INDEX, WalkSessionLog, read_walk_log
 
@@ -40,6 +40,12 @@ NORMAL_FIT_PANELS: tuple[tuple[str, int], ...] = (
     ("AccelerometerX", 0), ("AccelerometerX", 2), ("AccelerometerY", 1), ("AccelerometerY", 3))
 _COUNT_COLUMN = {"AccelerometerX": 0, "AccelerometerY": 1}
 BAND_K = 3.0
+SENSOR_UNIT = dict(zip(MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS))
+# The unit of a correction value in each correction space (joint: hip angles; task: foot offsets).
+CORRECTION_UNIT = {"joint": "rad", "task": "m"}
+# Interventions figure: the longest stretch one panel shows, and panels per page.
+INTERVENTION_WINDOW_TICKS = 250
+INTERVENTIONS_PER_PAGE = 6
 
 
 def _pct(values: np.ndarray, q: float) -> float | None:
@@ -172,7 +178,7 @@ def normal_fit_plot_data(log_: WalkSessionLog, mask: np.ndarray) -> dict[str, An
             n = np.zeros(0, dtype=np.int64)
         panels.append({"sensor": sensor, "channel": log_.signal_names[channel], "channel_index": channel,
                        "x_counts": x, "y": y, "bins": bins, "mean": means, "std": stds, "n": n})
-    return {"n_points": int(mask.sum()), "panels": panels}
+    return {"n_points": int(mask.sum()), "unit": CORRECTION_UNIT.get(log_.space, ""), "panels": panels}
 
 
 def intervention_runs(intervening: np.ndarray, *, merge_gap_ticks: int = 10) -> list[tuple[int, int]]:
@@ -193,11 +199,16 @@ def intervention_runs(intervening: np.ndarray, *, merge_gap_ticks: int = 10) -> 
 
 
 def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cycle: WalkCycle | None = None, *,
-                           max_windows: int = 4, pad_ticks: int = 50,
+                           max_windows: int | None = None, pad_ticks: int = 50,
+                           window_ticks: int = INTERVENTION_WINDOW_TICKS,
                            sensors: tuple[str, ...] = DEFAULT_SENSORS) -> dict[str, Any]:
-    """Corrections and sensors around the longest few interventions (in time order)."""
+    """Corrections and sensors around every intervention, in time order.
+
+    An intervention longer than ``window_ticks`` is drawn in consecutive windows of at most
+    that many ticks (each with ``pad_ticks`` of context before and after), so a 25 s
+    intervention stays readable; ``max_windows`` keeps only the first few windows (None: all).
+    """
     runs = intervention_runs(log_.intervening)
-    longest = sorted(sorted(runs, key=lambda r: r[1] - r[0], reverse=True)[:max_windows])
     try:
         from tools.selection import sensor_model
 
@@ -206,17 +217,30 @@ def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cy
         mu = sd = None
     cols = [SENSOR_INDEX[s] for s in sensors]
     windows = []
-    for a, b in longest:
-        lo, hi = max(0, a - pad_ticks), min(len(log_), b + pad_ticks)
-        sl = slice(lo, hi)
-        windows.append({
-            "run": (a, b), "rows": (lo, hi), "time_s": log_.time_s[sl], "received": log_.received[sl],
-            "applied": log_.applied[sl], "intervening": log_.intervening[sl],
-            "selected": selection.mask[sl] if selection is not None else np.zeros(hi - lo, dtype=bool),
-            "sensors": list(sensors), "smoothed": log_.sensors_smoothed[sl][:, cols],
-            "mu": None if mu is None else mu[sl][:, cols], "sigma": None if sd is None else sd[sl][:, cols],
-        })
-    return {"signal_names": log_.signal_names, "windows": windows, "n_interventions": len(runs)}
+    for number, (a, b) in enumerate(runs, start=1):
+        parts = max(1, -(-(b - a) // window_ticks))
+        for part in range(parts):
+            pa, pb = a + part * window_ticks, min(b, a + (part + 1) * window_ticks)
+            lo, hi = max(0, pa - pad_ticks), min(len(log_), pb + pad_ticks)
+            sl = slice(lo, hi)
+            windows.append({
+                "intervention": number, "part": (part + 1, parts), "run": (pa, pb), "rows": (lo, hi),
+                "time_s": log_.time_s[sl], "received": log_.received[sl],
+                "applied": log_.applied[sl], "intervening": log_.intervening[sl],
+                "selected": selection.mask[sl] if selection is not None else np.zeros(hi - lo, dtype=bool),
+                "sensors": list(sensors), "smoothed": log_.sensors_smoothed[sl][:, cols],
+                "mu": None if mu is None else mu[sl][:, cols], "sigma": None if sd is None else sd[sl][:, cols],
+            })
+    if max_windows is not None:
+        windows = windows[:max_windows]
+    return {"signal_names": log_.signal_names, "unit": CORRECTION_UNIT.get(log_.space, ""),
+            "windows": windows, "n_interventions": len(runs), "window_ticks": window_ticks,
+            "period_s": _median_period_s(log_)}
+
+
+def _median_period_s(log_: WalkSessionLog) -> float:
+    finite = log_.period_ms[np.isfinite(log_.period_ms)]
+    return float(np.median(finite)) / 1e3 if finite.size else DEFAULT_NOMINAL_PERIOD_MS / 1e3
 
 
 def _pyplot():
@@ -244,10 +268,10 @@ def render_bands(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
                         label=f"mu +- {data['k']:g} sigma")
         ax.plot(p["phase_axis"], p["mu"], color="tab:blue", lw=1.5, label="mu")
         ax.scatter(p["phase"], p["reading"], s=3, color="tab:red", alpha=0.35, label="session (smoothed)")
-        ax.set_ylabel(p["sensor"])
+        ax.set_ylabel(f"{p['sensor']} ({SENSOR_UNIT[p['sensor']]})")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7)
-    axes[-1, 0].set_xlabel(f"walk phase t (0..{data['cycle_length'] - 1})")
+    axes[-1, 0].set_xlabel(f"walk phase t (control ticks into the cycle, 0..{data['cycle_length'] - 1})")
     fig.suptitle(title or "sensor model over the walk cycle (cf. thesis fig. 4.3)", fontsize=10)
     return _save(plt, fig, path)
 
@@ -258,10 +282,11 @@ def render_normal_fits(data: dict[str, Any], path: Path, *, title: str = "") -> 
     for ax, p in zip(axes.ravel(), data["panels"]):
         ax.scatter(p["x_counts"], p["y"], s=4, color="0.5", alpha=0.4, label="selected corrections")
         if len(p["bins"]):
-            ax.errorbar(p["bins"], p["mean"], yerr=p["std"], fmt="o-", ms=2.5, lw=1, color="tab:blue",
-                        ecolor="tab:blue", elinewidth=0.6, capsize=1.5, label="per-bin mean +- sigma")
-        ax.set_xlabel(f"{p['sensor']} (V2 counts, -128..127)")
-        ax.set_ylabel(p["channel"])
+            # One bin is one count wide and stands alone: points with error bars, no line between bins.
+            ax.errorbar(p["bins"], p["mean"], yerr=p["std"], fmt="o", ms=3.5, color="tab:blue",
+                        ecolor="tab:blue", elinewidth=1.0, capsize=2.5, label="per-bin mean +- sigma")
+        ax.set_xlabel(f"{p['sensor']} (V2 counts, 1 count = 0.153 m/s^2)")
+        ax.set_ylabel(f"{p['channel']} ({data.get('unit') or 'as received'})")
         ax.grid(alpha=0.3)
         ax.set_title(f"{p['sensor']} vs {p['channel']}", fontsize=9)
     axes[0, 0].legend(loc="best", fontsize=7)
@@ -270,45 +295,88 @@ def render_normal_fits(data: dict[str, Any], path: Path, *, title: str = "") -> 
     return _save(plt, fig, path)
 
 
-def render_interventions(data: dict[str, Any], path: Path, *, title: str = "") -> Path:
-    plt = _pyplot()
+def intervention_pages(data: dict[str, Any], *, per_page: int = INTERVENTIONS_PER_PAGE) -> list[list[dict[str, Any]]]:
+    """The windows of :func:`intervention_plot_data` in pages of at most ``per_page`` (one empty page if none)."""
     windows = data["windows"]
-    cols = max(1, len(windows))
-    fig, axes = plt.subplots(2, cols, figsize=(4.5 * cols, 6), squeeze=False, sharex="col")
-    if not windows:
-        for ax in axes.ravel():
-            ax.text(0.5, 0.5, "no interventions in this session", ha="center", va="center")
-            ax.set_axis_off()
-    for j, w in enumerate(windows):
-        top, bottom = axes[0, j], axes[1, j]
+    return [windows[i:i + per_page] for i in range(0, len(windows), per_page)] or [[]]
+
+
+def intervention_caption(data: dict[str, Any], page: list[dict[str, Any]], page_number: int, pages: int) -> str:
+    """What a page draws, in words: which interventions, of how many, and how long ones are split."""
+    n = data["n_interventions"]
+    if not page:
+        return "corrections and sensors around interventions: none in this session"
+    first, last = page[0]["intervention"], page[-1]["intervention"]
+    which = f"intervention {first}" if first == last else f"interventions {first}-{last}"
+    shown = sum(1 for w in data["windows"] if w["part"][0] == 1)
+    every = "every one" if shown == n else f"the first {shown}"
+    window_s = data["window_ticks"] * data["period_s"]
+    return (f"{which} of {n} ({every}; page {page_number} of {pages}); one longer than {window_s:.0f} s is "
+            f"split into consecutive windows (part k/m); shaded: the teacher intervening\n"
+            f"top: correction received per channel ({data['unit'] or 'as received'}), applied (dotted, "
+            f"channel 0), selected ticks (green); bottom: sensor deviation from the model in sigma, "
+            f"dashed +-{BAND_K:g}")
+
+
+def render_interventions(data: dict[str, Any], path: Path, *, title: str = "",
+                         per_page: int = INTERVENTIONS_PER_PAGE) -> list[Path]:
+    """One PNG per page of at most ``per_page`` windows: ``path``, then ``<stem>_p2.png``, ..."""
+    plt = _pyplot()
+    pages = intervention_pages(data, per_page=per_page)
+    written = []
+    for number, page in enumerate(pages, start=1):
+        page_path = path if number == 1 else path.with_name(f"{path.stem}_p{number}{path.suffix}")
+        written.append(_render_intervention_page(plt, data, page, page_path,
+                                                 title or intervention_caption(data, page, number, len(pages))))
+    return written
+
+
+def _render_intervention_page(plt, data: dict[str, Any], page: list[dict[str, Any]], path: Path, title: str) -> Path:
+    cols = min(3, max(1, len(page)))
+    rows = max(1, -(-len(page) // cols))
+    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows + 0.6), layout="constrained")
+    cells = fig.subfigures(rows, cols, squeeze=False, wspace=0.02, hspace=0.04)
+    unit = data["unit"] or "as received"
+    if not page:
+        ax = cells[0, 0].subplots()
+        ax.text(0.5, 0.5, "no interventions in this session", ha="center", va="center")
+        ax.set_axis_off()
+    for k, w in enumerate(page):
+        top, bottom = cells.ravel()[k].subplots(2, 1, sharex=True)
         t = w["time_s"]
-        for c, name in enumerate(data["signal_names"]):
-            top.plot(t, w["received"][:, c], lw=1, label=f"{name} received")
+        for ch, name in enumerate(data["signal_names"]):
+            top.plot(t, w["received"][:, ch], lw=1, label=name)
         top.plot(t, w["applied"][:, 0], "k:", lw=0.8, label="applied (ch 0)")
         sel_t = t[w["selected"]]
         if sel_t.size:
-            top.plot(sel_t, np.zeros_like(sel_t), "|", color="tab:green", ms=8, label="selected")
-        top.axvspan(t[w["run"][0] - w["rows"][0]], t[w["run"][1] - 1 - w["rows"][0]], color="orange", alpha=0.12)
-        top.set_title(f"t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
-        top.grid(alpha=0.3)
-        for c, name in enumerate(w["sensors"]):
+            top.plot(sel_t, np.zeros_like(sel_t), "|", color="tab:green", ms=6, label="selected")
+        for ax in (top, bottom):
+            ax.axvspan(t[w["run"][0] - w["rows"][0]], t[w["run"][1] - 1 - w["rows"][0]], color="orange", alpha=0.12)
+            ax.grid(alpha=0.3)
+        part, parts = w["part"]
+        top.set_title(f"intervention {w['intervention']}" + (f", part {part}/{parts}" if parts > 1 else "")
+                      + f": t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
+        top.set_ylabel(f"correction ({unit})")
+        for ch, name in enumerate(w["sensors"]):
             if w["mu"] is not None and w["sigma"] is not None:
-                z = (w["smoothed"][:, c] - w["mu"][:, c]) / np.maximum(w["sigma"][:, c], 1e-9)
+                z = (w["smoothed"][:, ch] - w["mu"][:, ch]) / np.maximum(w["sigma"][:, ch], 1e-9)
                 bottom.plot(t, z, lw=1, label=name)
             else:
-                bottom.plot(t, w["smoothed"][:, c], lw=1, label=name)
-        bottom.axhline(BAND_K, color="r", lw=0.7, ls="--")
-        bottom.axhline(-BAND_K, color="r", lw=0.7, ls="--")
+                bottom.plot(t, w["smoothed"][:, ch], lw=1, label=f"{name} ({SENSOR_UNIT[name]})")
+        if w["mu"] is not None:
+            bottom.axhline(BAND_K, color="r", lw=0.7, ls="--")
+            bottom.axhline(-BAND_K, color="r", lw=0.7, ls="--")
+            bottom.set_ylabel("(x - mu) / sigma")
+        else:
+            bottom.set_ylabel("smoothed sensor (units in legend)")
         bottom.set_xlabel("time since session start (s)")
-        bottom.grid(alpha=0.3)
-    if windows:
-        axes[0, 0].set_ylabel("correction")
-        axes[1, 0].set_ylabel("(x - mu) / sigma")
-        axes[0, 0].legend(fontsize=6, loc="upper left")
-        axes[1, 0].legend(fontsize=6, loc="upper left")
-    fig.suptitle(title or f"corrections and sensors around interventions ({data['n_interventions']} in all)",
-                 fontsize=10)
-    return _save(plt, fig, path)
+        if k == 0:
+            top.legend(fontsize=6, loc="upper left")
+            bottom.legend(fontsize=6, loc="upper left")
+    fig.suptitle(title, fontsize=9)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
 
 
 @dataclass(frozen=True)
@@ -348,7 +416,7 @@ def review_log(log_: WalkSessionLog, out_dir: str | Path, *, cycle: WalkCycle | 
     data["normal_fits"] = normal_fit_plot_data(log_, mask)
     plots.append(render_normal_fits(data["normal_fits"], out / f"{stem}_normal_fits.png"))
     data["interventions"] = intervention_plot_data(log_, selection, cycle)
-    plots.append(render_interventions(data["interventions"], out / f"{stem}_interventions.png"))
+    plots.extend(render_interventions(data["interventions"], out / f"{stem}_interventions.png"))
     return Review(summary, plots, data, selection)
 
 

@@ -30,6 +30,8 @@ MODEL_SENSOR_NAMES: tuple[str, ...] = (
     "AngleX",
     "AngleY",
 )
+# Their units, in the same order (for plots and tables; SensorFrame's fields carry them in their names).
+MODEL_SENSOR_UNITS: tuple[str, ...] = ("m/s^2", "m/s^2", "m/s^2", "rad/s", "rad/s", "rad", "rad")
 
 
 class CycleFileError(ValueError):

@@ -9,6 +9,8 @@ from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
 from tools import cli
 from tools.review import (
     band_plot_data,
+    intervention_caption,
+    intervention_pages,
     intervention_plot_data,
     intervention_runs,
     normal_fit_plot_data,
@@ -155,3 +157,27 @@ def test_viewer_command_and_layout_file(tmp_path):
     assert rbl.exists() and rbl.read_bytes()[:4] == b"RRF2"
     cmd = viewer_command(rrd, rbl)
     assert cmd[1:3] == ["-m", "rerun"] and cmd[3:] == [str(rrd), str(rbl)]
+
+
+def test_every_intervention_is_drawn_long_ones_in_windows_and_the_caption_says_so(tmp_path):
+    lg = _synthetic(n=3000)
+    lg.intervening[:] = False
+    runs = [(50, 80), (200, 230), (400, 1650), (1800, 1840), (2000, 2030), (2200, 2230), (2400, 2430), (2600, 2630)]
+    for a, b in runs:
+        lg.intervening[a:b] = True
+    data = intervention_plot_data(lg, select(lg), window_ticks=250)
+    assert data["n_interventions"] == len(runs)
+    assert sorted({w["intervention"] for w in data["windows"]}) == list(range(1, len(runs) + 1))
+    long_parts = [w for w in data["windows"] if w["intervention"] == 3]
+    assert [w["part"] for w in long_parts] == [(k, 5) for k in range(1, 6)]  # 1250 ticks in windows of 250
+    assert [w["run"] for w in long_parts] == [(400 + 250 * k, 650 + 250 * k) for k in range(5)]
+    covered = np.zeros(len(lg), dtype=bool)
+    for w in data["windows"]:
+        covered[w["run"][0]:w["run"][1]] = True
+    assert np.array_equal(covered, lg.intervening)  # nothing the teacher did is left out
+    pages = intervention_pages(data, per_page=6)
+    assert [len(p) for p in pages] == [6, 6]
+    assert intervention_caption(data, pages[0], 1, 2).startswith("interventions 1-3 of 8 (every one; page 1 of 2)")
+    assert "longer than 5 s is split" in intervention_caption(data, pages[1], 2, 2)
+    review = review_log(lg, tmp_path, stem="many")
+    assert [p.name for p in review.plots][2:] == ["many_interventions.png", "many_interventions_p2.png"]
