@@ -26,6 +26,7 @@ from robot_side.transport import Keys, declare_correction_publisher
 from robot_side.walk.advice import advice_command_fields
 from robot_side.wire import (
     CorrectionSample,
+    RobotState,
     TeacherCommand,
     TeacherCommandKind,
     WireError,
@@ -97,6 +98,8 @@ class LinkState:
     last_state_age_s: float | None
     robot_intervening: bool
     robot_fallen: bool
+    # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
+    state: RobotState | None = None
 
 
 class LiveView(Protocol):
@@ -206,6 +209,7 @@ def main(
                             last_state_age_s=age,
                             robot_intervening=bool(last_state and last_state.intervening),
                             robot_fallen=bool(last_state and last_state.fallen),
+                            state=last_state,
                         )
                         view.update(reading, cond, link, stats)
                         if advice_pub is not None:

@@ -327,8 +327,9 @@ def write_plots(obj: dict[str, Any], episodes: dict[str, dict[str, list[Any]]], 
             ax.set_xlim(-hl - 0.2, hl + 0.5)
             ax.set_ylim(-hw - 0.2, hw + 0.2)
             ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_yticks([])
+            ax.set_xlabel("x along the field (m)", fontsize=7)
+            ax.set_ylabel("y (m)", fontsize=7)
+            ax.tick_params(labelsize=7)
             ax.set_title(f"{n.replace('case', 'Case ')}: {'Model+Correction' if cond == 'mc' else 'Model'}"
                          " (dashed dribble, solid shoot)", fontsize=8)
     path = out_dir / "dribble_paths.png"

@@ -405,6 +405,7 @@ def plot(result: dict[str, Any], out: Path) -> list[str]:
                           100 * (result["success_ci95"][g[1 + k]][1] - result["success"][g[1 + k]])] for g in groups]).T
         ax2.bar(gx + (k - 0.5) * 0.38, vals, 0.38, yerr=errs, capsize=3, label=label, color=color)
     ax2.set_xticks(gx, [g[0] for g in groups])
+    ax2.set_xlabel("resolution (Multi: MRTE vs MRM+C)")
     ax2.set_ylim(0, 105)
     ax2.set_ylabel("success rate (%), all levels")
     ax2.legend(fontsize=8)
@@ -420,6 +421,7 @@ def plot(result: dict[str, Any], out: Path) -> list[str]:
         vals = np.array([result["actions"][m][k] for m in modes])
         ax.bar(modes, vals, bottom=bottom, label=k)
         bottom += vals
+    ax.set_xlabel("method")
     ax.set_ylabel("actions per successful run")
     ax.set_title("Table 7.1 / figure 7.5: executed actions by resolution and source")
     ax.legend(fontsize=8)

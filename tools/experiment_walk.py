@@ -469,6 +469,11 @@ def table_text(cases: dict[str, dict[str, Any]], tests: dict[str, Any],
     return "\n".join(lines)
 
 
+def box_plot_rows(cases: dict[str, dict[str, Any]]) -> list[str]:
+    """The cases fig. 4.17's box plot draws, bottom to top: only those that ran ((a) on top, as in the thesis)."""
+    return [c for c in reversed(CASES) if cases[c].get("ran", True)]
+
+
 def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Path:
     """Horizontal boxes per case, like fig. 4.17: mean line, whiskers to min and max, IQR boxes."""
     import matplotlib
@@ -476,9 +481,9 @@ def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    order = list(reversed(CASES))  # (a) on top, as in the thesis
+    order = box_plot_rows(cases)
     data = [np.asarray(cases[c]["distances_m"], dtype=float) * 100.0 for c in order]
-    fig, ax = plt.subplots(figsize=(10, 4.6))
+    fig, ax = plt.subplots(figsize=(10, 1.6 + 0.6 * len(order)))
     ax.boxplot(data, orientation="horizontal", whis=(0, 100), showmeans=True, meanline=True,
                medianprops={"linestyle": ":", "color": "grey"},
                meanprops={"linestyle": "-", "color": "black", "linewidth": 2})

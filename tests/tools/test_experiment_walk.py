@@ -12,6 +12,8 @@ import pytest
 from tools.cli import main as mrmc
 from tools.experiment_walk import (
     CASES,
+    box_plot,
+    box_plot_rows,
     case_stats,
     mann_whitney_tests,
     table_text,
@@ -77,3 +79,10 @@ def test_tiny_experiment_prints_the_json_shape_and_writes_the_plot(tmp_path):
     # Disjoint seeds: evaluation vs teaching vs advice search.
     assert not set(result["evaluation_seeds"]) & set(result["advice"]["training_seeds"])
     assert result["training"]["joint"]["first_seed"] not in result["evaluation_seeds"]
+
+
+def test_the_box_plot_draws_only_the_cases_that_ran(tmp_path):
+    cases = {c: {**case_stats(_fake([1.0, 2.0])), "ran": c in "ab"} for c in CASES}
+    assert box_plot_rows(cases) == ["b", "a"]
+    png = box_plot(cases, tmp_path / "ab.png", title="a and b")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
