@@ -237,7 +237,7 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
         _text(s, font, f"Decision #{d.decision_seq}   episode {d.episode}", (x, 132))
         _text(s, small, f"believed pose ({pose.x_m:+.2f}, {pose.y_m:+.2f}) m, "
                         f"{math.degrees(pose.theta_rad):+.0f} deg", (x, 156))
-        _text(s, font, f"Action: {_action_text(d)}", (x, 178))
+        _text(s, font, f"Action: {action_text(d, radio)}", (x, 178))
         src = d.source + ("" if d.similarity is None else f" (similarity {d.similarity:.2f})")
         _text(s, small, f"source: {src}" + (f"   skill: {sc.SKILLS[d.skill]}" if vm.task == sc.TASK_DRIBBLE
                                             and 0 <= d.skill < len(sc.SKILLS) else ""), (x, 202))
@@ -252,15 +252,11 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
     label = "Dribble direction" if vm.task == sc.TASK_DRIBBLE else "Direction"
     _text(s, font, label, (radio.centre[0] - 60, radio.centre[1] - radio.arc_radius - 46))
     pg.draw.circle(s, ROBOT, radio.centre, 9)
-    chosen = None
-    if d is not None and d.task == sc.TASK_OBSTACLE and d.action_code != sc.ACTION_POINT:
-        chosen = sc.slot_to_radio(d.resolution, d.action_code) if d.action_code < sc.RESOLUTION_SLOTS[d.resolution] \
-            else None
-    if vm.task == sc.TASK_DRIBBLE:
-        chosen = vm.selected_radio
-        if chosen is None and d is not None and d.direction_rad is not None:
-            gaps = [abs(b - d.direction_rad) for b in radio.bearings_rad]
-            chosen = gaps.index(min(gaps))
+    chosen = robot_direction(d, radio)
+    picked = vm.selected_radio if vm.task == sc.TASK_DRIBBLE else None
+    if picked is not None and picked != chosen:
+        _text(s, small, f"your pick: direction {picked + 1} (ringed)", (radio.centre[0] - 60,
+                                                                    radio.centre[1] - radio.arc_radius - 26), ACCENT)
     for b in radio.buttons:
         on = b.index in radio.enabled
         pg.draw.line(s, (70, 70, 78), radio.centre, b.centre, 1)
@@ -268,6 +264,8 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
         pg.draw.circle(s, TEXT if on else (80, 80, 86), b.centre, b.radius, 2)
         if chosen == b.index:
             pg.draw.circle(s, ACCENT, b.centre, b.radius - 5)
+        if picked == b.index:
+            pg.draw.circle(s, ACCENT, b.centre, b.radius + 3, 2)
         img = small.render(str(b.index + 1), True, TEXT if on else (80, 80, 86))
         dx = b.centre[0] - radio.centre[0]
         dy = b.centre[1] - radio.centre[1]
@@ -276,16 +274,36 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
                      b.centre[1] + int(dy / n * 22) - img.get_height() // 2))
 
 
-def _action_text(d: sc.DecisionState) -> str:
+def robot_direction(d: sc.DecisionState | None, radio: RadioArc) -> int | None:
+    """The radio button (0-based) of the robot's chosen direction: the one the arc highlights
+    and the action text names, so the two always agree (None: no direction to show)."""
+    if d is None:
+        return None
+    if d.task == sc.TASK_OBSTACLE:
+        if d.action_code == sc.ACTION_POINT or d.action_code >= sc.RESOLUTION_SLOTS[d.resolution]:
+            return None
+        return sc.slot_to_radio(d.resolution, d.action_code)
+    if d.action_code == sc.ACTION_DRIBBLE and d.direction_rad is not None:
+        gaps = [abs(b - d.direction_rad) for b in radio.bearings_rad]
+        return gaps.index(min(gaps))
+    return None
+
+
+def action_text(d: sc.DecisionState, radio: RadioArc) -> str:
+    """The robot's action in words, naming the direction button the arc highlights (1-based, as drawn)."""
+    direction = robot_direction(d, radio)
+    named = "" if direction is None else f"direction {direction + 1}"
     if d.task == sc.TASK_DRIBBLE:
         kick = {sc.ACTION_SHOOT: "shoot", sc.ACTION_DRIBBLE: "dribble"}.get(d.action_code, "none yet")
         if d.action_code == sc.ACTION_DRIBBLE and d.direction_rad is not None:
-            kick += f" towards {math.degrees(d.direction_rad):+.0f} deg"
+            kick += f", {named} ({math.degrees(d.direction_rad):+.0f} deg)"
         return kick
     if d.action_code == sc.ACTION_POINT:
         dest = d.destination_xy_m
         return "go to a point" if dest is None else f"go to ({dest[0]:+.2f}, {dest[1]:+.2f})"
-    return f"slot {d.action_code}" + ("" if d.direction_rad is None else f" ({math.degrees(d.direction_rad):+.0f} deg)")
+    if direction is None:
+        return f"slot {d.action_code}"
+    return named + ("" if d.direction_rad is None else f" ({math.degrees(d.direction_rad):+.0f} deg)")
 
 
 def draw_console(pg: Any, surface: Any, layout: ConsoleLayout, vm: ViewModel, fonts: dict[str, Any],

@@ -78,3 +78,23 @@ def test_announcer_is_silent_without_a_speech_engine():
     assert not Announcer(program="no-such-speech-engine-here").say("hello")
     text = describe_decision(sample_decision("obstacle", resolution=sc.LOW))
     assert text.startswith("low.") and "free slots 0 1" in text
+
+
+def test_the_action_text_names_the_direction_the_arc_highlights():
+    import dataclasses
+    import re
+
+    from teleop.console.view import action_text, robot_direction
+
+    layout = ConsoleLayout()
+    for task, resolutions in (("obstacle", (sc.LOW, sc.MEDIUM)), ("dribble", (sc.LOW,))):
+        radio = layout.make_radio_arc(task)
+        for resolution in resolutions:
+            base = sample_decision(task, resolution=resolution)
+            slots = range(sc.RESOLUTION_SLOTS[resolution]) if task == "obstacle" else [sc.ACTION_DRIBBLE]
+            for slot in slots:
+                d = dataclasses.replace(base, action_code=slot)
+                highlighted = robot_direction(d, radio)
+                assert highlighted is not None
+                named = re.search(r"direction (\d+)", action_text(d, radio))
+                assert named and int(named.group(1)) == highlighted + 1, (task, resolution, slot)
