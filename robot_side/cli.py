@@ -5,7 +5,9 @@
 
 SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
 recording are released before it exits. With ``--json`` the session summary is the one
-JSON object on stdout.
+JSON object on stdout. Exit codes (``robot_side.failure``): 0 a full run, 2 bad config,
+3 robot lost, 4 sensor fault, 5 error in a tick, 6 overruns in a row, 7 loop stalled past
+the guard's timeout; every failure ends in the safe posture before release.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import sys
 from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.failure import EXIT_CODES
 from robot_side.stop_signals import stop_on_signals
 
 log = logging.getLogger(__name__)
@@ -72,7 +75,7 @@ def main(args: argparse.Namespace) -> int:
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
-        return 3
+        return EXIT_CODES["endpoint_lost"]
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",
@@ -80,7 +83,10 @@ def main(args: argparse.Namespace) -> int:
         "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
         f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
     )
+    if summary.failure is not None:
+        log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,
+                  summary.failure.detail, summary.exit_code)
     if args.json:
         print(json.dumps(result))
-    # 3: the robot went away (the summary says why); scripts can tell it from a full run.
-    return 3 if summary.endpoint_error else 0
+    # Scripts tell a full run from each kind of failure (the summary says which and why).
+    return summary.exit_code

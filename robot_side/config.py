@@ -35,10 +35,13 @@ class LoopConfig:
     Attributes:
         rate_hz: control rate; the Nao's sensors and actuators update at 50 Hz.
         spin_s: how long before each deadline the pacer stops sleeping and spins.
+        timing_window_ticks: per-tick timings kept for the summary's percentiles (a ring: the
+            newest this many ticks; 30000 is 10 min at 50 Hz).
     """
 
     rate_hz: float = field(default=50.0, metadata=_rng(1.0, 1000.0, "control rate, Hz"))
     spin_s: float = field(default=0.0005, metadata=_rng(0.0, 0.01, "busy-spin before each deadline, s"))
+    timing_window_ticks: int = field(default=30000, metadata=_rng(10, 10_000_000, "ticks"))
 
 
 @dataclass(frozen=True)
@@ -60,16 +63,28 @@ class IntakeConfig:
     """The correction intake.
 
     Attributes:
-        staleness_timeout_ms: past this age (robot's monotonic clock, at receipt) the
-            correction is zero and the teacher is not intervening.
+        staleness_timeout_ms: the promise, end to end: the robot's applied correction (and its
+            state broadcast) is zero within this time of the teacher's last sample. A sample
+            older than this on arrival (its age from the sender's clock) is rejected as
+            ``late``; one is used only while its age plus two control periods (until the next
+            tick reads, and that tick's work) is within it.
         require_deadman: a correction counts only while the teacher holds the deadman.
         queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
             the oldest are dropped beyond it, and the drop shows up as sequence gaps.
+        max_drain_per_tick: messages decoded per tick at most (the newest); the rest are
+            dropped unread and counted (``overflow``), so a flood cannot stretch a tick.
+        max_senders: senders whose sequence and clock the intake tracks; the one heard from
+            least recently is forgotten beyond it (counted, ``senders_evicted``).
+        clock_resync_ms: a sender all of whose samples arrive late for this long has had its
+            clock reset (or its link a lasting delay step): its clock offset is estimated anew.
     """
 
     staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
     require_deadman: bool = True
     queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
+    max_drain_per_tick: int = field(default=256, metadata=_rng(1, 100000, "messages"))
+    max_senders: int = field(default=16, metadata=_rng(1, 4096, "senders"))
+    clock_resync_ms: float = field(default=1000.0, metadata=_rng(10.0, 600000.0, "ms"))
 
 
 @dataclass(frozen=True)
@@ -101,12 +116,19 @@ class SafetyConfig:
         max_joint_speed_radps: cap on any joint's commanded speed (each joint's own
             maximum from the joint table caps it further).
         fall_angle_rad: torso roll or pitch beyond this counts toward a fall.
-        fall_debounce_ticks: ticks in a row beyond the angle before the fall is declared.
+        fall_debounce_ticks: ticks in a row beyond the angle (or with an unknown tilt)
+            before the fall is declared.
+        max_sensor_faults_in_row: faulty sensor frames in a row (non-finite or missing
+            values) that end the run in the safe posture (exit code 4).
+        max_overruns_in_row: ticks in a row more than a whole period late that end the run
+            in the safe posture (exit code 6).
     """
 
     max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
     fall_angle_rad: float = field(default=0.7, metadata=_rng(0.05, 1.57, "rad"))
     fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
+    max_sensor_faults_in_row: int = field(default=5, metadata=_rng(1, 1000, "frames"))
+    max_overruns_in_row: int = field(default=5, metadata=_rng(1, 1000, "ticks"))
 
 
 @dataclass(frozen=True)
@@ -143,6 +165,21 @@ class ZenohConfig:
 
 
 @dataclass(frozen=True)
+class GuardConfig:
+    """The guard beside the daemon (``mrmc guard``, ``robot_side.guard``).
+
+    Attributes:
+        enabled: ``mrmc robot`` starts a guard process for NAOqi endpoints (others ignore it).
+        heartbeat_timeout_ms: the daemon's state broadcast missing this long puts the robot
+            to rest (the endpoint's ``on_exit``: rest or stiffness off); the daemon itself
+            ends (exit code 7) if its loop ever stood still this long while a guard ran.
+    """
+
+    enabled: bool = True
+    heartbeat_timeout_ms: float = field(default=200.0, metadata=_rng(40.0, 10000.0, "ms"))
+
+
+@dataclass(frozen=True)
 class LogConfig:
     """Rerun logging.
 
@@ -157,6 +194,12 @@ class LogConfig:
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
             costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
             one is sent per tick). A live viewer sees data this many periods late.
+        file_flush_s: the .rrd file is flushed to the OS (``RecordingStream.flush``) at least
+            this often, so a killed daemon's file holds everything logged up to about
+            ``batch_ticks`` periods + ``flush_tick_s`` + this before the kill.
+        min_free_disk_mb: below this much free space on the recording's disk the recording
+            stops cleanly (the robot loop goes on); checked at start and every few seconds.
+        warn_free_disk_mb: below this a warning is logged (once).
     """
 
     application_id: str = "mrmc"
@@ -165,6 +208,9 @@ class LogConfig:
     write_footer: bool = True
     teacher_samples: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
+    file_flush_s: float = field(default=0.25, metadata=_rng(0.01, 60.0, "s"))
+    min_free_disk_mb: float = field(default=100.0, metadata=_rng(0.0, 1e7, "MB"))
+    warn_free_disk_mb: float = field(default=1000.0, metadata=_rng(0.0, 1e7, "MB"))
 
 
 @dataclass(frozen=True)
@@ -179,13 +225,14 @@ class DaemonConfig:
     walk: WalkConfig = WalkConfig()
     zenoh: ZenohConfig = ZenohConfig()
     log: LogConfig = LogConfig()
+    guard: GuardConfig = GuardConfig()
     source: str = "<defaults>"
 
 
 _SECTION_TYPES: dict[str, type] = {
     "loop": LoopConfig, "endpoint": EndpointConfig, "intake": IntakeConfig,
     "correction": CorrectionConfig, "safety": SafetyConfig, "walk": WalkConfig,
-    "zenoh": ZenohConfig, "log": LogConfig,
+    "zenoh": ZenohConfig, "log": LogConfig, "guard": GuardConfig,
 }
 
 
@@ -262,10 +309,19 @@ def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig
 
 def _check_cross(config: DaemonConfig) -> None:
     period_ms = 1000.0 / config.loop.rate_hz
-    if config.intake.staleness_timeout_ms < period_ms:
+    if config.intake.staleness_timeout_ms <= 3 * period_ms:
+        # Two periods are the tick quantisation of the promise (see IntakeConfig); a third leaves
+        # a sample at least one period to be used in.
         raise ConfigError(
             f"{config.source}: [intake] staleness_timeout_ms = {config.intake.staleness_timeout_ms}: "
-            f"must be at least one control period ({period_ms:.1f} ms at [loop] rate_hz = {config.loop.rate_hz})"
+            f"must be more than three control periods ({3 * period_ms:.1f} ms at [loop] rate_hz = "
+            f"{config.loop.rate_hz})"
+        )
+    if config.guard.heartbeat_timeout_ms <= 2 * period_ms:
+        raise ConfigError(
+            f"{config.source}: [guard] heartbeat_timeout_ms = {config.guard.heartbeat_timeout_ms}: "
+            f"must be more than two control periods ({2 * period_ms:.1f} ms at [loop] rate_hz = "
+            f"{config.loop.rate_hz})"
         )
 
 

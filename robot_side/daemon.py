@@ -13,6 +13,12 @@ One tick (thesis fig. 4.15, with a teacher in the loop):
 :func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
 wraps it for ``mrmc robot``. The endpoint, the Zenoh session and the recording are released
 in ``finally`` whatever happens.
+
+Failures (``robot_side.failure``): a faulty sensor frame is never controlled from
+(``robot_side.sensor_faults``); too many in a row, an exception inside a tick, too many
+overruns in a row, or a loop that stood still longer than the guard's heartbeat timeout end
+the run: the safe posture first (``robot_side.safe_posture``), then release, then a summary
+naming the failure, whose ``exit_code`` ``mrmc robot`` returns.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import gc
 import logging
 import threading
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,12 +45,15 @@ from robot_side.endpoint import (
     SteppedEndpoint,
 )
 from robot_side.endpoints import create_endpoint, load_class
+from robot_side.failure import EXIT_OK, Failure
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
 from robot_side.pacing import RatePacer
+from robot_side.safe_posture import SafePostureResult, enter_safe_posture
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
+from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.smoothing import RunningMean
-from robot_side.stats import percentiles
+from robot_side.stats import TimingRing, percentiles
 from robot_side.transport import Keys, make_config
 from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.walk.advice import operator_from_command
@@ -96,7 +106,8 @@ def resolve_cycle(config: DaemonConfig) -> WalkCycle:
 
 @dataclass(frozen=True)
 class TickTimings:
-    """Per-tick timing a benchmark reads (ms). ``period_error_ms[k]`` is tick k's start minus
+    """Per-tick timing a benchmark reads (ms), for the newest ``[loop] timing_window_ticks``
+    ticks (all of a shorter run). ``period_error_ms[k]`` is tick k's start minus
     its nominal start relative to tick k-1 (NaN for tick 0); ``sample_age_ms`` is the
     newest correction sample's age on the robot's clock at the tick (NaN before the first)."""
 
@@ -133,6 +144,10 @@ class DaemonSummary:
         timings: per-tick timing record.
         advice: advice operators taken from the teacher while walking (A-OPI), in order, and
             how many advice commands were rejected; each new cycle is saved beside the .rrd.
+        failure: why the run ended early (``robot_side.failure``), None for a full run.
+        safe_posture: what the failure path did to the robot (None without a failure).
+        sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
+        recording_stopped: why the recording stopped before the end (low disk), else None.
     """
 
     ticks: int
@@ -157,6 +172,16 @@ class DaemonSummary:
     timings: TickTimings = field(repr=False)
     advice: tuple[dict[str, Any], ...] = ()
     advice_rejected: int = 0
+    failure: Failure | None = None
+    safe_posture: SafePostureResult | None = None
+    sensor_faults: dict[str, int] = field(default_factory=dict)
+    sensor_faulty_frames: int = 0
+    recording_stopped: str | None = None
+
+    @property
+    def exit_code(self) -> int:
+        """``mrmc robot``'s exit code for this run (``robot_side.failure``)."""
+        return EXIT_OK if self.failure is None else self.failure.exit_code
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -169,6 +194,10 @@ class DaemonSummary:
             "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
             "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
             "advice": list(self.advice), "advice_rejected": self.advice_rejected,
+            "failure": None if self.failure is None else self.failure.to_json(),
+            "safe_posture": None if self.safe_posture is None else self.safe_posture.to_json(),
+            "sensor_faults": dict(self.sensor_faults), "sensor_faulty_frames": self.sensor_faulty_frames,
+            "recording_stopped": self.recording_stopped, "exit_code": self.exit_code,
             "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
             "tick_work_ms": percentiles(self.timings.tick_work_ms),
             "logging_ms": percentiles(self.timings.logging_ms),
@@ -224,14 +253,28 @@ class RobotDaemon:
         self.keys = Keys(config.zenoh.prefix, config.zenoh.robot)
         self.playback = OpenLoopPlayback(self.cycle)
         self.correction = load_class(mapping_spec)(apply_every_m_ticks=m, cycle_length=self.cycle.length)
+        ic = config.intake
         self.intake = CorrectionIntake(
             channels=len(self.signal_names), space=wire_space,
-            staleness_timeout_ms=config.intake.staleness_timeout_ms,
-            require_deadman=config.intake.require_deadman, queue_capacity=config.intake.queue_capacity,
+            # The promise holds end to end: a sample used at a tick is held until the next tick
+            # reads again (one period), and that tick's work reaches the joints and the state
+            # broadcast within its period (one more); see IntakeConfig.
+            staleness_timeout_ms=ic.staleness_timeout_ms - 2e3 * self.period_s,
+            late_after_ms=ic.staleness_timeout_ms,
+            require_deadman=ic.require_deadman, queue_capacity=ic.queue_capacity,
+            max_drain_per_tick=ic.max_drain_per_tick, max_senders=ic.max_senders,
+            clock_resync_ms=ic.clock_resync_ms,
         )
         self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
+        self.sensor_faults = SensorFaultMonitor(config.safety.max_sensor_faults_in_row)
+        self.failure: Failure | None = None
+        self.safe_posture_result: SafePostureResult | None = None
+        # Set while a guard watches this daemon's heartbeat (robot_side.guard): a loop that stood
+        # still longer than this must not resume driving a robot the guard has rested.
+        self.guard_timeout_ms: float | None = None
+        self._guard: Any = None
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
         self._safe_posture = safe_posture()
         self.endpoint: Any = None
@@ -251,7 +294,7 @@ class RobotDaemon:
         self.advice: list[dict[str, Any]] = []
         self.advice_rejected = 0
         self._last_logging_ms = 0.0
-        self._timing: list[tuple[float, float, float, float, float]] = []
+        self._timing = TimingRing(config.loop.timing_window_ticks, 5)
         self.last_reading: IntakeReading | None = None
         # Teacher commands (correct / elaborate) are kept for the task domains; the walk ignores them.
         self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
@@ -282,6 +325,7 @@ class RobotDaemon:
             self.endpoint = ep.__enter__()
             self._entered.append(lambda: ep.__exit__(None, None, None))
             self._stepped = isinstance(self.endpoint, SteppedEndpoint)
+            self._start_guard()
             if isinstance(self.endpoint, GroundTruthSource):
                 # What a person chasing the robot sees, for scripted teachers in other processes.
                 self._truth_pub = self.session.declare_publisher(truth_key(self.keys.state))
@@ -296,6 +340,28 @@ class RobotDaemon:
 
     def __exit__(self, *exc: object) -> None:
         self._release()
+
+    def _start_guard(self) -> None:
+        """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
+        from robot_side.endpoints import scheme_of
+
+        if not self.config.guard.enabled or scheme_of(self.config.endpoint.url) != "naoqi" \
+                or self._endpoint_given is not None:
+            return
+        from robot_side.guard import start_guard_process
+
+        self._guard = start_guard_process(self.config)
+        self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
+        # Registered after the endpoint, so released before it: leaving rests the robot, and
+        # the guard must not take that quiet for a dead daemon.
+        self._entered.append(self._stop_guard)
+
+    def _stop_guard(self) -> None:
+        guard, self._guard = self._guard, None
+        if guard is not None:
+            from robot_side.guard import stop_guard_process
+
+            stop_guard_process(guard)
 
     def _release(self) -> None:
         # Release in reverse order: the endpoint first (motors), the session last.
@@ -316,7 +382,13 @@ class RobotDaemon:
         ep = self.endpoint
         frame = ep.read_sensors()
         raw = model_sensor_vector(frame)
-        smoothed = self.smoother.update(raw)
+        faults = self.sensor_faults.check(frame, k)
+        valid = self.sensor_faults.last_valid
+        # Never control from a faulty frame: smooth and measure from the last valid one, apply
+        # no correction; the fall detector still sees the unknown tilt (it counts as a fall).
+        control_frame = frame if not faults else valid
+        smoothed = (self.smoother.update(model_sensor_vector(control_frame)) if control_frame is not None
+                    else np.full(len(MODEL_SENSOR_NAMES), np.nan))
         reading = self.intake.poll()
         self.last_reading = reading
         self.teacher_commands.extend(reading.commands)
@@ -327,7 +399,9 @@ class RobotDaemon:
         phase = self.playback.phase
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
         if self._previous_command is None:
-            self._previous_command = measured.copy()
+            if control_frame is None:
+                return self._skip_faulty_first_tick()
+            self._previous_command = np.asarray(control_frame.joint_positions_rad, dtype=float).copy()
         cc = self.config.correction
         scaled = None
         if reading.values is not None:
@@ -340,8 +414,8 @@ class RobotDaemon:
             applied = False
         else:
             model_action = self.playback.command()
-            signals = scaled if reading.intervening else None
-            if self.autonomous is not None and signals is None:
+            signals = scaled if reading.intervening and not faults else None
+            if self.autonomous is not None and signals is None and not faults:
                 step = self.autonomous.apply(model_action, smoothed, phase=phase, tick=k)
                 command, applied_signals, deltas, applied = (
                     step.command, step.applied_signals, step.joint_deltas, step.applied)
@@ -383,7 +457,7 @@ class RobotDaemon:
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening, fallen)
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults, fallen)
         if self._truth_pub is not None:
             # Ground truth goes to teachers only; nothing on the robot side reads it back.
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))
@@ -391,6 +465,11 @@ class RobotDaemon:
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
         if not fallen:
             self.playback.advance()
+        self.tick_index += 1
+
+    def _skip_faulty_first_tick(self) -> None:
+        # No valid frame yet: nothing is known about where the robot stands, so nothing is sent.
+        log.warning("tick %d: faulty sensor frame before any valid one; no command sent", self.tick_index)
         self.tick_index += 1
 
     def _take_advice(self, command: wire.TeacherCommand) -> None:
@@ -417,10 +496,13 @@ class RobotDaemon:
                        intervening: bool, fallen: bool) -> None:
         if self._state_pub is None:
             return
+        # Smoothed sensors are finite (faulty frames never reach the smoother) but for ticks
+        # before the first valid frame; the wire carries no NaN, so those say 0.
+        sensors = np.nan_to_num(np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS), nan=0.0)
         state = wire.RobotState(
             sequence=k, t_send_mono_ns=time.monotonic_ns(), tick=k, walk_phase=phase, resolution=0,
             action_code=0, intervening=intervening, fallen=fallen,
-            sensors=tuple(float(v) for v in np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS)),
+            sensors=tuple(float(v) for v in sensors),
             action=tuple(float(v) for v in action),
         )
         self._state_pub.put(wire.encode_state(state))
@@ -440,6 +522,7 @@ class RobotDaemon:
         self.pacer.reset()
         self.pacer.wait_next()  # anchor the schedule
         fell_reported = False
+        overruns_in_row = 0
         while (max_ticks is None or self.tick_index < max_ticks) and not (stop_event and stop_event.is_set()):
             try:
                 self.tick()
@@ -447,12 +530,44 @@ class RobotDaemon:
                 # The robot went away: stop, keep what was logged, report it in the summary.
                 log.error("endpoint lost at tick %d: %s; stopping", self.tick_index, exc)
                 self.endpoint_error = str(exc)
+                self.failure = Failure("endpoint_lost", str(exc), self.tick_index)
+                break
+            except SensorFaultError as exc:
+                log.error("sensor fault: %s; stopping", exc)
+                self.failure = Failure("sensor_fault", str(exc), self.tick_index)
+                break
+            except Exception as exc:  # noqa: BLE001 - any error ends the run the safe way, reported once
+                log.error("error in tick %d: %s", self.tick_index, "".join(traceback.format_exception(exc)).rstrip())
+                self.failure = Failure("tick_error", f"{type(exc).__name__}: {exc}", self.tick_index)
                 break
             if self.fall.fallen and not fell_reported:
                 fell_reported = True
                 log.warning("fall detected at tick %d: walking stopped, holding the crouch", self.fall.fell_at_tick)
+            overruns_before = self.pacer.overruns
             self.pacer.wait_next()
+            overruns_in_row = overruns_in_row + 1 if self.pacer.overruns > overruns_before else 0
+            if overruns_in_row >= self.config.safety.max_overruns_in_row:
+                self.failure = Failure("overruns", f"{overruns_in_row} ticks in a row more than a period late",
+                                       self.tick_index)
+                log.error("%s; stopping", self.failure.detail)
+                break
+            gap_ms = self.pacer.last_period_s * 1e3
+            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms:
+                self.failure = Failure("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
+                                       f"{self.guard_timeout_ms:.0f} ms heartbeat timeout)", self.tick_index)
+                log.error("%s; the guard has rested the robot; stopping", self.failure.detail)
+                break
+        if self.failure is not None:
+            self._fail_safe()
         return self.summary(duration_s=time.perf_counter() - t0)
+
+    def _fail_safe(self) -> None:
+        """The failure path's first step: the safe posture (release follows in ``__exit__``)."""
+        self._stop_guard()  # the daemon rests the robot itself now; its quiet is not a death
+        self.safe_posture_result = enter_safe_posture(
+            self.endpoint, previous_command=self._previous_command, limiter=self.limiter, period_s=self.period_s)
+        log.warning("failure %s: safe posture %s", self.failure.kind if self.failure else "?",
+                    self.safe_posture_result.to_json())
 
     def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
         counters = self.intake.counters()
@@ -462,7 +577,7 @@ class RobotDaemon:
                 distance = float(self.endpoint.ground_truth().distance_walked_m)
             except EndpointError as exc:
                 log.error("no ground truth from the endpoint: %s", exc)
-        t = np.array(self._timing, dtype=float).reshape(-1, 5)
+        t = self._timing.values()
         return DaemonSummary(
             ticks=self.tick_index, overruns=self.pacer.overruns, late=self.pacer.late,
             corrected_ticks=self.corrected_ticks, nonzero_corrected_ticks=self.nonzero_corrected_ticks,
@@ -475,6 +590,9 @@ class RobotDaemon:
             endpoint=self.config.endpoint.url,
             timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
             advice=tuple(self.advice), advice_rejected=self.advice_rejected,
+            failure=self.failure, safe_posture=self.safe_posture_result,
+            sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
+            recording_stopped=None if self.logger is None else self.logger.stopped_reason,
         )
 
 

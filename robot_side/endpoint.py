@@ -47,6 +47,8 @@ class SensorFrame:
         joint_positions_rad: (26,) measured joint positions in ``BODY_JOINT_NAMES`` order.
         fsr_kg: (8,) foot pressure sensors, LFoot then RFoot, each FrontLeft, FrontRight,
             RearLeft, RearRight, in kg as NAOqi reports them.
+        missing_keys: the ALMemory keys the endpoint got no value for (their values are NaN);
+            ``robot_side.sensor_faults`` counts them as faults.
     """
 
     t_mono_ns: int
@@ -55,6 +57,7 @@ class SensorFrame:
     torso_angle_rad: np.ndarray
     joint_positions_rad: np.ndarray
     fsr_kg: np.ndarray
+    missing_keys: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -4,13 +4,17 @@ Zenoh hands samples to a bounded ``RingChannel`` (Rust side: no Python callback,
 1 kHz; the oldest are dropped when full, which shows up as sequence gaps); each tick
 :meth:`CorrectionIntake.poll` drains it with ``try_recv``, decodes, counts and chooses.
 
-Receipt time, on the robot's monotonic clock, is what the staleness timeout and the log's
-"teacher_time" timeline use. A sample drained now arrived after the previous drain and
-before now; inside that interval its arrival is estimated per sender as
-``t_send + offset``, where ``offset`` is the smallest ``t_drain - t_send`` seen from that
-sender (its clock offset plus the shortest delivery), relaxed upward by 100 ppm so drift is
-tracked. Only differences of one sender's own clock are used: its absolute value is never
-compared with the robot's, so the sender may be another process or another machine.
+A sample's age comes from its sender's clock (``robot_side.sender_clock``): per sender, the
+clock offset is estimated as the smallest ``t_drain - t_send`` seen, and a sample's arrival
+as ``t_send + offset`` (the log's "teacher_time" timeline). A sample whose age on arrival
+exceeds ``late_after_ms`` was held up on its way (a stalled link delivering its backlog) and
+is rejected as ``late``: never applied, never the newest. The newest sample counts as fresh
+while its age is within ``staleness_timeout_ms``. Only differences of one sender's own clock
+are used, so the sender may be another process or another machine.
+
+Bounded work and memory: at most ``max_drain_per_tick`` messages are decoded per poll (the
+newest; the older ones are dropped unread and counted as ``overflow``), and at most
+``max_senders`` senders are tracked (the least recently heard is forgotten, counted).
 
 "No correction" and "correction = 0" are different facts: :class:`IntakeReading` has
 ``values`` None when no fresh sample exists, and ``correction`` zeros whenever the teacher
@@ -28,20 +32,26 @@ from typing import Any
 import numpy as np
 
 from robot_side import wire
+from robot_side.sender_clock import SenderClock
 from robot_side.transport import Keys
 
 log = logging.getLogger(__name__)
 
-# Rejections that are not wire errors: a well-formed sample the daemon cannot use.
-EXTRA_REJECT_REASONS = ("space", "channels")
+# Rejections that are not wire errors: a well-formed sample the daemon cannot use, or one
+# that arrived too late to be used (see the module docstring).
+EXTRA_REJECT_REASONS = ("space", "channels", "late")
 _HALF_SEQ = 1 << 31
 _SEQ_MOD = 1 << 32
 # A backward jump this large is a restarted sender, not a late packet.
 _RESTART_JUMP = 10_000
-# The receipt-time offset estimate rises by this fraction of elapsed time (tracks clock drift).
-_OFFSET_RELAX = 1e-4
-# An offset this much above the estimate is a sender clock reset, not a delay.
-_OFFSET_RESET_NS = 1_000_000_000
+
+
+@dataclass
+class _Sender:
+    """What the intake keeps per sender: its newest sequence number and its clock."""
+
+    last_seq: int
+    clock: SenderClock
 
 
 @dataclass(frozen=True)
@@ -58,6 +68,9 @@ class IntakeCounters:
         duplicates: samples with a sequence already seen.
         restarts: senders whose sequence restarted (large backward jump).
         commands_accepted / commands_rejected: teacher commands (task domains).
+        overflow: messages dropped unread because more than ``max_drain_per_tick`` waited.
+        senders_evicted: senders forgotten because more than ``max_senders`` were tracked.
+        clock_resyncs: sender clock estimates started over (see ``robot_side.sender_clock``).
     """
 
     arrived: int = 0
@@ -70,6 +83,9 @@ class IntakeCounters:
     restarts: int = 0
     commands_accepted: int = 0
     commands_rejected: dict[str, int] = field(default_factory=dict)
+    overflow: int = 0
+    senders_evicted: int = 0
+    clock_resyncs: int = 0
 
     @property
     def rejected_total(self) -> int:
@@ -83,6 +99,8 @@ class IntakeCounters:
             "duplicates": self.duplicates, "restarts": self.restarts,
             "commands_accepted": self.commands_accepted,
             "commands_rejected": sum(self.commands_rejected.values()),
+            "overflow": self.overflow, "senders_evicted": self.senders_evicted,
+            "clock_resyncs": self.clock_resyncs,
         }
 
 
@@ -154,15 +172,21 @@ class _Inbox:
     def put(self, payload: bytes, t_recv_mono_ns: int | None) -> None:
         self.queue.append((t_recv_mono_ns, payload))
 
-    def drain(self, subscriber: Any) -> list[tuple[int | None, bytes]]:
-        out: list[tuple[int | None, bytes]] = []
-        pop = self.queue.popleft
-        while self.queue:
-            out.append(pop())
+    def drain(self, subscriber: Any, keep: int) -> tuple[list[tuple[int | None, bytes]], int]:
+        """The newest ``keep`` messages waiting, and how many older ones were dropped unread.
+
+        At most ``capacity + keep`` are taken from the subscriber, so a flood that refills
+        its ring while it is drained cannot hold the tick.
+        """
+        out: list[tuple[int | None, bytes]] = list(self.queue)
+        self.queue.clear()
         if subscriber is not None:
-            while (sample := subscriber.try_recv()) is not None:
+            budget = self.queue.maxlen + keep
+            while budget > 0 and (sample := subscriber.try_recv()) is not None:
                 out.append((None, sample.payload.to_bytes()))
-        return out
+                budget -= 1
+        dropped = max(0, len(out) - keep)
+        return (out[dropped:] if dropped else out), dropped
 
 
 class CorrectionIntake:
@@ -180,20 +204,31 @@ class CorrectionIntake:
         staleness_timeout_ms: float = 100.0,
         require_deadman: bool = True,
         queue_capacity: int = 256,
+        late_after_ms: float | None = None,
+        max_drain_per_tick: int = 256,
+        max_senders: int = 16,
+        clock_resync_ms: float = 1000.0,
     ) -> None:
         self.channels = int(channels)
         self.space = space
         self.staleness_timeout_ns = int(staleness_timeout_ms * 1e6)
+        self.late_after_ns = int((staleness_timeout_ms if late_after_ms is None else late_after_ms) * 1e6)
         self.require_deadman = bool(require_deadman)
         self.queue_capacity = int(queue_capacity)
+        if max_drain_per_tick < 1 or max_senders < 1:
+            raise ValueError("max_drain_per_tick and max_senders must be >= 1")
+        self.max_drain_per_tick = int(max_drain_per_tick)
+        self.max_senders = int(max_senders)
+        self.clock_resync_ms = float(clock_resync_ms)
         self._inbox = _Inbox(queue_capacity)
         self._command_inbox = _Inbox(queue_capacity)
         self._correction_sub: Any = None
         self._command_sub: Any = None
-        self._last_seq: dict[int, int] = {}
-        # Per sender: (offset_ns, t_drain_ns when last lowered/relaxed), see the module docstring.
-        self._offset: dict[int, tuple[int, int]] = {}
-        self._prev_drain_ns: int | None = None
+        # Least recently heard first (an OrderedDict used as a bounded LRU table).
+        self._senders: collections.OrderedDict[int, _Sender] = collections.OrderedDict()
+        self._senders_evicted = 0
+        self._clock_resyncs_forgotten = 0
+        self._overflow = 0
         self._newest: wire.CorrectionSample | None = None
         self._newest_t_recv_ns: int | None = None
         self._arrived = 0
@@ -251,14 +286,24 @@ class CorrectionIntake:
     def _count(table: dict[str, int], reason: str) -> None:
         table[reason] = table.get(reason, 0) + 1
 
-    def _sequence_ok(self, sample: wire.CorrectionSample) -> bool:
+    def _sender(self, sample: wire.CorrectionSample) -> _Sender:
+        """The sender's table entry, created (and the least recently heard evicted) as needed."""
+        entry = self._senders.get(sample.sender_id)
+        if entry is None:
+            entry = self._senders[sample.sender_id] = _Sender(
+                sample.sequence - 1, SenderClock(resync_ms=self.clock_resync_ms))
+            while len(self._senders) > self.max_senders:
+                _, gone = self._senders.popitem(last=False)
+                self._clock_resyncs_forgotten += gone.clock.resyncs
+                self._senders_evicted += 1
+        else:
+            self._senders.move_to_end(sample.sender_id)
+        return entry
+
+    def _sequence_ok(self, entry: _Sender, sample: wire.CorrectionSample) -> bool:
         """Count gaps / reorders for this sender; True if the sample is the sender's newest."""
-        last = self._last_seq.get(sample.sender_id)
         seq = sample.sequence
-        if last is None:
-            self._last_seq[sample.sender_id] = seq
-            return True
-        diff = (seq - last) % _SEQ_MOD
+        diff = (seq - entry.last_seq) % _SEQ_MOD
         if diff == 0:
             self._duplicates += 1
             return False
@@ -266,41 +311,40 @@ class CorrectionIntake:
             if diff > 1:
                 self._gaps += diff - 1
                 self._gap_events += 1
-            self._last_seq[sample.sender_id] = seq
+            entry.last_seq = seq
             return True
         if _SEQ_MOD - diff > _RESTART_JUMP:
             self._restarts += 1
-            self._last_seq[sample.sender_id] = seq
-            self._offset.pop(sample.sender_id, None)
+            entry.last_seq = seq
             return True
         self._reordered += 1
         return False
 
-    def _receipt_times(self, samples: list[tuple[int | None, wire.CorrectionSample]], now: int) -> list[int]:
-        """Receipt time of each sample (given, or estimated within (previous drain, now])."""
-        batch_min: dict[int, int] = {}
-        for t_given, sample in samples:
-            if t_given is None:
-                d = now - sample.t_send_mono_ns
-                prev = batch_min.get(sample.sender_id)
-                batch_min[sample.sender_id] = d if prev is None else min(prev, d)
-        for sender, d in batch_min.items():
-            old = self._offset.get(sender)
-            if old is None:
-                self._offset[sender] = (d, now)
-                continue
-            relaxed = old[0] + int((now - old[1]) * _OFFSET_RELAX)
-            # A jump far beyond any delivery delay is a sender clock reset: start over.
-            self._offset[sender] = (d if d - relaxed > _OFFSET_RESET_NS else min(relaxed, d), now)
-        lo = self._prev_drain_ns if self._prev_drain_ns is not None else now - self.staleness_timeout_ns
-        times = []
-        for t_given, sample in samples:
-            if t_given is not None:
-                times.append(t_given)
-            else:
-                est = sample.t_send_mono_ns + self._offset[sample.sender_id][0]
-                times.append(min(now, max(lo + 1, est)))
-        return times
+    def _restarted(self, entry: _Sender, sample: wire.CorrectionSample) -> bool:
+        diff = (sample.sequence - entry.last_seq) % _SEQ_MOD
+        return diff >= _HALF_SEQ and _SEQ_MOD - diff > _RESTART_JUMP
+
+    def _arrivals(self, samples: list[tuple[int | None, wire.CorrectionSample]],
+                  now: int) -> list[tuple[_Sender, int, int]]:
+        """(sender entry, estimated arrival, age on arrival) of each sample; see the module docstring."""
+        entries = [self._sender(sample) for _, sample in samples]
+        # Keyed by the entry itself: a flood of sender ids may evict one within the batch.
+        batch_min: dict[int, tuple[_Sender, int]] = {}
+        for (t_given, sample), entry in zip(samples, entries):
+            if self._restarted(entry, sample):
+                entry.clock.reset()  # a new process: a new clock
+            d = (now if t_given is None else t_given) - sample.t_send_mono_ns
+            prev = batch_min.get(id(entry))
+            batch_min[id(entry)] = (entry, d if prev is None else min(prev[1], d))
+        for entry, d in batch_min.values():
+            entry.clock.observe(d, now, late_after_ns=self.late_after_ns)
+        out = []
+        for (t_given, sample), entry in zip(samples, entries):
+            seen = now if t_given is None else t_given
+            estimate = entry.clock.arrival_ns(sample.t_send_mono_ns, seen)
+            # A given receipt time is kept as it is; its delay is still judged from the clock.
+            out.append((entry, estimate if t_given is None else t_given, seen - estimate))
+        return out
 
     def counters(self) -> IntakeCounters:
         return IntakeCounters(
@@ -308,14 +352,17 @@ class CorrectionIntake:
             rejected=dict(self._rejected), gaps=self._gaps, gap_events=self._gap_events,
             reordered=self._reordered, duplicates=self._duplicates, restarts=self._restarts,
             commands_accepted=self._commands_accepted, commands_rejected=dict(self._commands_rejected),
+            overflow=self._overflow, senders_evicted=self._senders_evicted,
+            clock_resyncs=self._clock_resyncs_forgotten + sum(e.clock.resyncs for e in self._senders.values()),
         )
 
     # -- the tick -----------------------------------------------------------------------
     def poll(self, now_mono_ns: int | None = None) -> IntakeReading:
         """Drain everything that arrived since the last tick and say what holds now."""
         now = time.monotonic_ns() if now_mono_ns is None else now_mono_ns
-        raw = self._inbox.drain(self._correction_sub)
-        self._arrived += len(raw)
+        raw, dropped = self._inbox.drain(self._correction_sub, self.max_drain_per_tick)
+        self._overflow += dropped
+        self._arrived += len(raw) + dropped
         valid: list[tuple[int | None, wire.CorrectionSample]] = []
         for t_given, payload in raw:
             try:
@@ -330,15 +377,25 @@ class CorrectionIntake:
                 self._count(self._rejected, "channels")
                 continue
             valid.append((t_given, sample))
-        t_recv = self._receipt_times(valid, now)
-        self._prev_drain_ns = now
-        self._accepted += len(valid)
-        for (_, sample), t_ns in zip(valid, t_recv):
-            if self._sequence_ok(sample):
+        on_time: list[tuple[int | None, wire.CorrectionSample]] = []
+        t_recv: list[int] = []
+        for (t_given, sample), (entry, arrival, age) in zip(valid, self._arrivals(valid, now)):
+            if age > self.late_after_ns:
+                self._count(self._rejected, "late")
+                # Its sequence still counts: a later on-time sample is not a "gap".
+                self._sequence_ok(entry, sample)
+                continue
+            on_time.append((t_given, sample))
+            t_recv.append(arrival)
+            if self._sequence_ok(entry, sample):
                 self._newest = sample
-                self._newest_t_recv_ns = t_ns
+                self._newest_t_recv_ns = arrival
+        valid = on_time
+        self._accepted += len(valid)
         commands = []
-        for _, payload in self._command_inbox.drain(self._command_sub):
+        cmd_raw, cmd_dropped = self._command_inbox.drain(self._command_sub, self.max_drain_per_tick)
+        self._overflow += cmd_dropped
+        for _, payload in cmd_raw:
             try:
                 commands.append(wire.decode_command(payload))
                 self._commands_accepted += 1

@@ -37,6 +37,14 @@ tick still has its own row on the "tick" timeline; a live viewer sees the data
 
 A recording is only created when it has a sink (a file, a spawned or a connected viewer):
 a sink-less ``RecordingStream`` buffers in RAM without bound.
+
+Crash safety: besides the column batching above, the stream is flushed to the file every
+``[log] file_flush_s`` (a non-blocking ``flush``), so a SIGKILLed daemon's .rrd holds every
+tick up to about ``batch_ticks`` periods + ``file_flush_s`` before the kill (the file then has
+no footer, and its last message may be cut short: a reader keeps the whole messages before
+it). The disk's free space is checked at start and every few seconds
+(``robot_side.disk_space``): below ``min_free_disk_mb`` the recording stops cleanly
+(:attr:`TickLogger.stopped_reason`) and the robot loop goes on.
 """
 
 from __future__ import annotations
@@ -50,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.config import LogConfig
+from robot_side.disk_space import DiskSpaceCheck
 from robot_side.intake import TeacherBatch
 from robot_side.nao_body import BODY_JOINT_NAMES
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
@@ -142,6 +151,19 @@ class TickLogger:
         self._columns: dict[str, _Column] = {}
         self._teacher: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._teacher_turn = 0
+        self.stopped_reason: str | None = None
+        self._disk: DiskSpaceCheck | None = None
+        self._next_flush_s = 0.0
+        if self.record_path is not None:
+            self._disk = DiskSpaceCheck(self.record_path, config.min_free_disk_mb, config.warn_free_disk_mb)
+            reason = self._disk.check(time.monotonic())
+            if reason is not None:
+                # Not recording is better than a robot loop that dies on a full disk.
+                log.error("not recording to %s: %s", self.record_path, reason)
+                self.stopped_reason = reason
+                self.record_path = None
+                self._disk = None
+                self.enabled = bool(spawn or connect_url)
         if not self.enabled:
             return
         import rerun as rr
@@ -256,6 +278,21 @@ class TickLogger:
                 self._send(col)
         if self._teacher and turn == self._teacher_turn:
             self._send_teacher()
+        if self.record_path is None:
+            return
+        now = time.monotonic()
+        if now >= self._next_flush_s:
+            self._next_flush_s = now + self.config.file_flush_s
+            assert self._rec is not None
+            self._rec.flush(timeout_sec=0.0)  # start it, do not wait (crash safety, see above)
+        if self._disk is not None and (reason := self._disk.check(now)) is not None:
+            self.stop_recording(reason)
+
+    def stop_recording(self, reason: str) -> None:
+        """End the recording now, keeping what it holds (e.g. the disk is nearly full)."""
+        log.error("recording stopped at frame %d: %s; the robot loop goes on", self.frames, reason)
+        self.stopped_reason = reason
+        self.close()
 
     def _send(self, col: _Column) -> None:
         rr = self._rr

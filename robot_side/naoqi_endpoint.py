@@ -234,6 +234,7 @@ class NaoqiEndpoint:
         self._last_frame: SensorFrame | None = None
         self._missed_in_row = 0
         self._skip_command = False
+        self._rested = False
         self._write_future: Any = None
         self._write_error: str | None = None
         # After a reconnect: the last target sent, from which commands are rate-limited until
@@ -270,7 +271,9 @@ class NaoqiEndpoint:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            if self.connected:
+            if self.connected and self._rested:
+                log.info("NAOqi: already rested (safe posture); nothing more to release")
+            elif self.connected:
                 self._release()
             elif self._session is not None or self._entered:
                 log.error(
@@ -333,6 +336,7 @@ class NaoqiEndpoint:
         self._write_future = None
         self._write_error = None
         self._resume_from = None
+        self._rested = False
         frame = self._read_frame(timeout_ms=self.connect_timeout_s * 1000)
         if frame is None:
             raise EndpointError(f"ALMemory at {self.qi_url} did not answer within {self.connect_timeout_s} s")
@@ -363,6 +367,20 @@ class NaoqiEndpoint:
             return
         current = self._call(self._motion.getStiffnesses, "Body")
         self._ramp_stiffness(float(np.max(current)) if len(current) else self.stiffness, 0.0)
+
+    def rest(self) -> None:
+        """The safe posture, NAOqi's way: ``ALMotion.rest()`` (crouch, then stiffness off).
+
+        ``robot_side.safe_posture`` calls it on every failure path; leaving the endpoint
+        afterwards releases nothing more.
+        """
+        self._require_entered()
+        if not self.connected:
+            raise EndpointError(f"NAOqi at {self.qi_url} is unreachable: the robot cannot be rested")
+        self._wait_write()
+        self._call(self._motion.rest, timeout_s=max(10.0, self.connect_timeout_s))
+        self._rested = True
+        log.info("ALMotion.rest(): crouched, stiffness off (safe posture)")
 
     def _wait_write(self) -> None:
         fut = self._write_future
@@ -437,10 +455,12 @@ class NaoqiEndpoint:
         ms = (time.perf_counter_ns() - t0) / 1e6
         self.io_stats.record_read(ms)
         log.debug("ALMemory.getListData(%d keys): %.2f ms", len(self._keys), ms)
-        v = np.asarray(values, dtype=float)
-        if v.shape != (len(self._keys),):
-            raise RuntimeError(f"ALMemory.getListData returned {v.shape[0] if v.ndim else 'no'} values "
-                               f"for {len(self._keys)} keys")
+        if len(values) != len(self._keys):
+            raise RuntimeError(f"ALMemory.getListData returned {len(values)} values for {len(self._keys)} keys")
+        # A key ALMemory has no value for comes back as None: NaN here, named in missing_keys,
+        # so the daemon's sensor-fault check counts it rather than reading it as a number.
+        missing = tuple(k for k, x in zip(self._keys, values) if x is None)
+        v = np.array([math.nan if x is None else x for x in values], dtype=float)
         return SensorFrame(
             t_mono_ns=time.monotonic_ns(),
             accelerometer_mps2=v[_SLICES["acc"]].copy(),
@@ -448,6 +468,7 @@ class NaoqiEndpoint:
             torso_angle_rad=v[_SLICES["ang"]].copy(),
             joint_positions_rad=v[_SLICES["q"]].copy(),
             fsr_kg=v[_SLICES["fsr"]].copy(),
+            missing_keys=missing,
         )
 
     def _require_entered(self) -> None:

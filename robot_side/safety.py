@@ -58,7 +58,11 @@ class CommandLimiter:
 
 
 class FallDetector:
-    """Torso roll or pitch beyond ``fall_angle_rad`` for ``debounce_ticks`` ticks in a row; latched."""
+    """Torso roll or pitch beyond ``fall_angle_rad`` for ``debounce_ticks`` ticks in a row; latched.
+
+    An unknown tilt (NaN, inf, a missing reading) counts as beyond the angle: a robot whose
+    IMU cannot say it is upright is never judged upright (``unknown_tilt_ticks`` counts them).
+    """
 
     def __init__(self, *, fall_angle_rad: float = 0.7, debounce_ticks: int = 3) -> None:
         if fall_angle_rad <= 0 or debounce_ticks < 1:
@@ -68,13 +72,17 @@ class FallDetector:
         self._over = 0
         self.fallen = False
         self.fell_at_tick: int | None = None
+        self.unknown_tilt_ticks = 0
 
     def update(self, torso_angle_rad: np.ndarray, tick: int = 0) -> bool:
         """Feed this tick's (roll, pitch); return whether the robot has fallen (latched)."""
         if self.fallen:
             return True
-        tilt = float(np.max(np.abs(np.asarray(torso_angle_rad, dtype=float))))
-        self._over = self._over + 1 if tilt > self.fall_angle_rad else 0
+        angles = np.asarray(torso_angle_rad, dtype=float)
+        unknown = angles.size == 0 or not bool(np.all(np.isfinite(angles)))
+        self.unknown_tilt_ticks += int(unknown)
+        beyond = unknown or float(np.max(np.abs(angles))) > self.fall_angle_rad
+        self._over = self._over + 1 if beyond else 0
         if self._over >= self.debounce_ticks:
             self.fallen = True
             self.fell_at_tick = tick

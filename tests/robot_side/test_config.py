@@ -73,9 +73,16 @@ def test_invalid_toml_and_missing_file_name_the_file(tmp_path):
         load_config(tmp_path / "absent.toml")
 
 
-def test_staleness_shorter_than_a_period_rejected(tmp_path):
-    with pytest.raises(ConfigError, match=r"\[intake\] staleness_timeout_ms = 10.0.*one control period"):
-        load_config(_write(tmp_path, "[intake]\nstaleness_timeout_ms = 10.0\n"))
+def test_staleness_within_three_periods_rejected(tmp_path):
+    # Two periods are the promise's tick quantisation; a sample needs at least one more to be used.
+    with pytest.raises(ConfigError, match=r"\[intake\] staleness_timeout_ms = 60.0.*three control periods"):
+        load_config(_write(tmp_path, "[intake]\nstaleness_timeout_ms = 60.0\n"))
+    assert load_config(_write(tmp_path, "[intake]\nstaleness_timeout_ms = 61.0\n")).intake.staleness_timeout_ms == 61.0
+
+
+def test_guard_timeout_within_two_periods_rejected(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[guard\] heartbeat_timeout_ms = 40.0.*two control periods"):
+        load_config(_write(tmp_path, "[guard]\nheartbeat_timeout_ms = 40.0\n"))
 
 
 def test_relative_cycle_path_resolves_against_the_file(tmp_path):

@@ -217,7 +217,7 @@ def test_ring_overflow_between_ticks_shows_as_gaps(robot_session, connect_teache
         seen0 = intake.counters().accepted
         for seq in range(1, 50):
             pub.put(_enc(seq))
-        time.sleep(0.3)  # the loop "stalls": 49 samples arrive, the ring keeps the newest 8
+        time.sleep(0.05)  # the loop "stalls": 49 samples arrive, the ring keeps the newest 8
         r = intake.poll()
         assert r.batch.sequence.tolist() == list(range(42, 50))
         assert r.counters.accepted - seen0 == 8
@@ -226,7 +226,7 @@ def test_ring_overflow_between_ticks_shows_as_gaps(robot_session, connect_teache
         intake.close()
 
 
-def test_estimated_receipt_times_stay_between_drains():
+def test_estimated_receipt_times_follow_the_senders_clock():
     intake = CorrectionIntake()
     t_send0 = 5_000_000_000  # the sender's own clock: unrelated to the robot's
     intake.poll(1_000_000_000)
@@ -242,10 +242,10 @@ def test_estimated_receipt_times_stay_between_drains():
     # (+ the 100 ppm relaxation of the offset over the 20 ms tick: 2 us)
     assert r.batch.t_recv_mono_ns[0] == pytest.approx(1_030_000_000, abs=5_000)
     assert r.sample_age_ms == pytest.approx(10.0, abs=0.01)
-    # A sender clock that says nonsense is still bounded by the drain interval.
+    # A sample whose send time says it spent 5 s on its way is late: rejected, never the newest.
     intake.feed(wire.encode_correction(CorrectionSample(6, 0, 1, GOOD, 0, True)))
     r = intake.poll(1_060_000_000)
-    assert 1_040_000_000 < r.batch.t_recv_mono_ns[0] <= 1_060_000_000
+    assert len(r.batch) == 0 and r.counters.rejected == {"late": 1} and r.sequence == 5
 
 
 def test_teacher_commands_decoded_and_counted(robot_session, connect_teacher):
