@@ -200,6 +200,7 @@ class SimNaoqiState:
         self.extra_memory: dict[str, Any] = {}
         self.fall_manager_enabled = True
         self.calls: dict[str, int] = {}
+        self.first_call_ns: dict[str, int] = {}
         # Key -> value; replaced whole each tick (readers never see half a tick).
         self.memory: dict[str, Any] = {}
         self.truth: dict[str, Any] = {}
@@ -208,6 +209,8 @@ class SimNaoqiState:
         # Services are called from several libqi threads at once.
         with self.lock:
             self.calls[name] = self.calls.get(name, 0) + 1
+            # CLOCK_MONOTONIC is system-wide: tests compare it with their own signal times.
+            self.first_call_ns.setdefault(name, time.monotonic_ns())
 
     # -- per tick ------------------------------------------------------------------------
     def next_targets(self, now_ms: float, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -365,6 +368,7 @@ class ALMotionService:
         # crouch, then limp. All joints move in step (linear in time), as ALMotion's
         # interpolation does; joints racing at their own speeds would tip the robot over.
         state = self.__state
+        state.count("ALMotion.rest")
         q = np.array(self.getAngles("Body", False), dtype=float)
         for posture, duration_s in ((_STAND_POSTURE, 0.4), (_REST_POSTURE, 0.8)):
             goal = q.copy()
@@ -448,6 +452,11 @@ class SimTruthService:
     def callCounts(self):
         with self.__state.lock:
             return dict(self.__state.calls)
+
+    def firstCallTimes(self):
+        # Each counted call's first arrival, monotonic ns (a string: libqi's int is 32-bit here).
+        with self.__state.lock:
+            return {k: str(v) for k, v in self.__state.first_call_ns.items()}
 
 
 class NaoqiSimServer:

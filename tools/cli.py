@@ -19,6 +19,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("teleop",): ("teleop.cli", "stream a teacher's corrections from a device over Zenoh"),
     ("console",): ("teleop.console.cli", "the teacher console for the task domains (thesis fig. 6.7)"),
     ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
+    ("guard",): ("robot_side.guard_cli", "rest a Nao when the daemon's heartbeat stops"),
     ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
     ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
     ("walk", "advise"): ("robot_side.walk.advice_cli", "apply advice operators (A-OPI) to a walk cycle"),
