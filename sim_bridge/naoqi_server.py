@@ -31,7 +31,9 @@ stays crouched rather than lying on the floor.
 This is the only place that reaches into ``SimNaoEndpoint``'s private ``_max_force``.
 
 One more service, ``MrmcSimTruth`` (not NAOqi; a real robot has none), answers
-``groundTruth()`` for tests and for ``mrmc sim naoqi --json``.
+``groundTruth()`` for tests and for ``mrmc sim naoqi --json``, counts calls
+(``callCounts``, ``firstCallTimes``) and injects sensor faults
+(``injectSensorFault(key, "nan"|"none", seconds)``: ``getListData`` serves NaN or None for it).
 """
 
 from __future__ import annotations
@@ -201,6 +203,8 @@ class SimNaoqiState:
         self.fall_manager_enabled = True
         self.calls: dict[str, int] = {}
         self.first_call_ns: dict[str, int] = {}
+        # Injected sensor faults: key -> (value served instead, until this monotonic ns).
+        self.sensor_faults: dict[str, tuple[Any, int]] = {}
         # Key -> value; replaced whole each tick (readers never see half a tick).
         self.memory: dict[str, Any] = {}
         self.truth: dict[str, Any] = {}
@@ -313,7 +317,14 @@ class ALMemoryService:
     def getListData(self, keys):
         self.__state.count("ALMemory.getListData")
         state = self.__state
-        return [_memory_value(state, str(k)) for k in keys]
+        values = [_memory_value(state, str(k)) for k in keys]
+        if state.sensor_faults:
+            now = time.monotonic_ns()
+            for i, k in enumerate(keys):
+                fault = state.sensor_faults.get(str(k))
+                if fault is not None and now < fault[1]:
+                    values[i] = fault[0]
+        return values
 
     def insertData(self, key, value):
         with self.__state.lock:
@@ -452,6 +463,15 @@ class SimTruthService:
     def callCounts(self):
         with self.__state.lock:
             return dict(self.__state.calls)
+
+    def injectSensorFault(self, key, kind, seconds):
+        # A failing sensor, as ALMemory.getListData shows it: "nan" serves NaN, "none" serves
+        # None (no value) for `key` during the next `seconds`.
+        if str(kind) not in ("nan", "none"):
+            raise RuntimeError(f"injectSensorFault: kind {kind!r} is not 'nan' or 'none'")
+        value = float("nan") if str(kind) == "nan" else None
+        with self.__state.lock:
+            self.__state.sensor_faults[str(key)] = (value, time.monotonic_ns() + int(float(seconds) * 1e9))
 
     def firstCallTimes(self):
         # Each counted call's first arrival, monotonic ns (a string: libqi's int is 32-bit here).
