@@ -21,18 +21,24 @@ import argparse
 import json
 import logging
 import math
-import multiprocessing as mp
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tools import significance
+from tools.jobs import (
+    Interrupted,
+    JobRunner,
+    add_runner_arguments,
+    run_command,
+    runner_from_args,
+)
 from tools.report import print_report
 
 log = logging.getLogger("experiment.teacher")
 
-ALPHA = 0.05
 OPEN_LOOP = "open loop"
 
 
@@ -63,39 +69,51 @@ def episode_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def paired_difference(teacher_m: np.ndarray, open_m: np.ndarray) -> dict[str, Any]:
     """Seed-by-seed difference (teacher - open loop): mean, standard error, wins, one-sided Wilcoxon."""
-    from scipy.stats import wilcoxon
-
     d = np.asarray(teacher_m, dtype=float) - np.asarray(open_m, dtype=float)
-    se = float(np.std(d, ddof=1) / math.sqrt(len(d))) if len(d) > 1 else float("nan")
-    p = float("nan")
-    if len(d) > 1 and np.any(d != 0.0):
-        p = float(wilcoxon(d, alternative="greater").pvalue)
-    return {"mean_m": float(np.mean(d)), "se_m": se, "wins": int(np.sum(d > 0)), "losses": int(np.sum(d < 0)),
-            "wilcoxon_p": p, "significant": bool(p < ALPHA) if not math.isnan(p) else False,
-            "per_seed_m": [float(x) for x in d]}
+    mean = significance.paired_mean_difference(d)
+    test = significance.wilcoxon_greater(d)
+    return {"mean_m": mean["mean"], "se_m": mean["se"], "wins": int(np.sum(d > 0)), "losses": int(np.sum(d < 0)),
+            "wilcoxon_p": test["p"], "significant": test["significant"], "per_seed_m": [float(x) for x in d]}
+
+
+def _jobs(cycle: str, variants: dict[str, dict[str, Any]], seeds: list[int], max_seconds: float,
+          uncertainty: Any) -> list[dict[str, Any]]:
+    names: list[str | None] = [None, *variants]
+    return [{"key": f"{name}:{s}", "variant": name, "overrides": variants.get(name, {}) if name else {},
+             "seed": s, "cycle": cycle, "max_seconds": max_seconds, "uncertainty": uncertainty}
+            for name in names for s in seeds]
 
 
 def run_probe(*, cycle: str, variants: dict[str, dict[str, Any]], seeds: list[int], max_seconds: float,
-              uncertainty: Any, workers: int = 1, out: Path | None = None) -> dict[str, Any]:
-    from tools.progress import Progress
-
-    names: list[str | None] = [None, *variants]
-    jobs = [{"key": f"{name}:{s}", "variant": name, "overrides": variants.get(name, {}) if name else {},
-             "seed": s, "cycle": cycle, "max_seconds": max_seconds, "uncertainty": uncertainty}
-            for name in names for s in seeds]
+              uncertainty: Any, workers: int = 1, out: Path | None = None,
+              runner: JobRunner | None = None) -> dict[str, Any]:
+    """The open loop and each variant on ``seeds``; ``runner`` (default: ``workers`` local processes) runs them."""
+    if runner is None:
+        with JobRunner(workers=workers) as own:
+            return run_probe(cycle=cycle, variants=variants, seeds=seeds, max_seconds=max_seconds,
+                             uncertainty=uncertainty, out=out, runner=own)
     t0 = time.monotonic()
-    bar = Progress(len(jobs), "episodes")
-    results: dict[str, dict[str, Any]] = {}
-    pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
-    try:
-        it = pool.imap_unordered(episode_job, jobs) if pool is not None else map(episode_job, jobs)
-        for r in it:
-            results[r["key"]] = r
-            bar.step()
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    rows = runner.map(episode_job, _jobs(cycle, variants, seeds, max_seconds, uncertainty), "episodes")
+    result = summarise(rows, cycle=cycle, variants=variants, seeds=seeds, max_seconds=max_seconds,
+                       uncertainty=uncertainty)
+    result["wall_s"] = time.monotonic() - t0
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        result["plot"] = str(difference_plot(result, out / "teacher_differences.png"))
+        (out / "results.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _mean(values: Any) -> float:
+    return float(np.mean(values)) if len(values) else float("nan")
+
+
+def summarise(rows: list[dict[str, Any]], *, cycle: str, variants: dict[str, dict[str, Any]], seeds: list[int],
+              max_seconds: float, uncertainty: Any) -> dict[str, Any]:
+    """The table's numbers from the episodes in ``rows``; only seeds that every column walked count."""
+    results = {r["key"]: r for r in rows}
+    names: list[str | None] = [None, *variants]
+    seeds = [s for s in seeds if all(f"{name}:{s}" in results for name in names)]
 
     def column(name: str | None) -> list[dict[str, Any]]:
         return [results[f"{name}:{s}"] for s in seeds]
@@ -107,22 +125,24 @@ def run_probe(*, cycle: str, variants: dict[str, dict[str, Any]], seeds: list[in
         rows = column(name)
         dist = np.array([r["distance_m"] for r in rows])
         out_variants[name] = {
-            "overrides": overrides, "distances_m": dist.tolist(), "mean_m": float(np.mean(dist)),
-            "fall_fraction": float(np.mean([r["fell"] for r in rows])),
-            "intervening_share": float(np.mean([r["intervening_share"] for r in rows])),
+            "overrides": overrides, "distances_m": dist.tolist(), "mean_m": _mean(dist),
+            "fall_fraction": _mean([r["fell"] for r in rows]),
+            "intervening_share": _mean([r["intervening_share"] for r in rows]),
             "difference_m": paired_difference(dist, open_m),
         }
     result: dict[str, Any] = {
         "cycle": cycle, "seeds": seeds, "max_seconds": max_seconds, "uncertainty": uncertainty,
-        "open_loop": {"distances_m": open_m.tolist(), "mean_m": float(np.mean(open_m)),
-                      "fall_fraction": float(np.mean([r["fell"] for r in open_rows]))},
-        "variants": out_variants, "wall_s": time.monotonic() - t0,
+        "open_loop": {"distances_m": open_m.tolist(), "mean_m": _mean(open_m),
+                      "fall_fraction": _mean([r["fell"] for r in open_rows])},
+        "variants": out_variants,
     }
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        result["plot"] = str(difference_plot(result, out / "teacher_differences.png"))
-        (out / "results.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+def partial_report(stop: Interrupted, **settings: Any) -> tuple[str, dict[str, Any]]:
+    """The table of the seeds every column finished before Ctrl-C."""
+    result = summarise(stop.results("episodes"), **settings)
+    return table_text(result), result
 
 
 def difference_plot(result: dict[str, Any], path: Path) -> Path:
@@ -204,7 +224,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a teacher variant: WalkTeacherConfig overrides as JSON (repeatable; "
                              "default: one variant 'teacher' with the shipped settings)")
     parser.add_argument("--uncertainty", default="default", help="level name or JSON table (default 'default')")
-    parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    add_runner_arguments(parser)
     parser.add_argument("--out", default=None, help="folder for the plot and results.json")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
@@ -212,8 +232,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from robot_side.walk.cycle import default_cycle_path
 
-    if args.runs < 1 or args.workers < 1 or not args.max_seconds > 0:
-        log.error("--runs and --workers must be >= 1 and --max-seconds > 0")
+    if args.runs < 1 or not args.max_seconds > 0:
+        log.error("--runs must be >= 1 and --max-seconds > 0")
         return 2
     try:
         variants = dict(_parse_variant(v) for v in args.variant) or {"teacher": {}}
@@ -225,9 +245,18 @@ def main(args: argparse.Namespace) -> int:
     if not Path(cycle).is_file():
         log.error("--cycle %s: no such file", cycle)
         return 2
-    result = run_probe(cycle=cycle, variants=variants, seeds=list(range(args.seed, args.seed + args.runs)),
-                       max_seconds=args.max_seconds, uncertainty=uncertainty, workers=args.workers,
-                       out=None if args.out is None else Path(args.out))
+    try:
+        runner = runner_from_args(args)
+    except ValueError as exc:
+        log.error("%s", exc)
+        return 2
+    out = None if args.out is None else Path(args.out)
+    settings = {"cycle": cycle, "variants": variants, "seeds": list(range(args.seed, args.seed + args.runs)),
+                "max_seconds": args.max_seconds, "uncertainty": uncertainty}
+    result = run_command(runner, lambda r: run_probe(**settings, out=out, runner=r),
+                         lambda stop: partial_report(stop, **settings), out=out, as_json=args.json)
+    if isinstance(result, int):
+        return result
     print_report(table_text(result), result, as_json=args.json)
     if not args.json and "plot" in result:
         print(f"plot: {result['plot']}")

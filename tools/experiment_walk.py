@@ -38,7 +38,6 @@ import argparse
 import json
 import logging
 import math
-import multiprocessing as mp
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -46,7 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from tools.progress import Progress
+from tools import significance
+from tools.jobs import Interrupted, JobRunner, add_runner_arguments, run_command
 from tools.report import print_report
 
 log = logging.getLogger("experiment.walk")
@@ -64,7 +64,7 @@ CASE_LABELS: dict[str, str] = {
 TEST_PAIRS: tuple[tuple[str, str], ...] = (
     ("b", "a"), ("c", "a"), ("d", "a"), ("e", "a"), ("c", "b"), ("d", "c"), ("e", "d"), ("e", "b"), ("e", "c"),
 )
-ALPHA = 0.05
+ALPHA = significance.ALPHA
 EVERY_N_TICKS = 26
 K_SIGMA = 3.0
 BLEND_TICKS = 50
@@ -72,6 +72,9 @@ BLEND_TICKS = 50
 TRAIN_JOINT_SEED = 10000
 ADVICE_SEED = 20000
 TRAIN_TASK_SEED = 30000
+# Teaching sessions are launched this many at a time (each wave's caps depend on the time left),
+# a constant so that the sessions -- and the results -- do not depend on where the jobs run.
+TEACH_WAVE = 4
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class ExperimentConfig:
         train_minutes: simulated minutes of scripted teaching per space (joint, task).
         session_seconds: cap of one teaching session (a fall ends it earlier).
         max_seconds: evaluation episode cap (11.37 m at ~9 cm/s is ~130 s).
-        workers: parallel processes.
+        workers: parallel processes on this machine (``cluster``: on a Dask cluster instead).
         advice_seeds: training seeds each advice candidate is tried on.
         advice_seconds: cap of an advice-search episode.
         hold: fixed-interval cases hold the N-th tick's correction until the next N-th tick.
@@ -100,6 +103,7 @@ class ExperimentConfig:
     session_seconds: float = 60.0
     max_seconds: float = 150.0
     workers: int = 2
+    cluster: str | None = None
     advice_seeds: int = 8
     advice_seconds: float = 40.0
     hold: bool = True
@@ -210,17 +214,6 @@ def teach_job(job: dict[str, Any]) -> dict[str, Any]:
 # Driver side.
 
 
-def _map(pool: Any, fn: Any, jobs: list[dict[str, Any]], stage: str) -> list[dict[str, Any]]:
-    bar = Progress(len(jobs), stage)
-    results = []
-    it = pool.imap_unordered(fn, jobs) if pool is not None else map(fn, jobs)
-    for r in it:
-        results.append(r)
-        bar.step()
-    order = {j["key"]: i for i, j in enumerate(jobs)}
-    return sorted(results, key=lambda r: order[r["key"]])
-
-
 def _advice_op(name: str, value: float):
     from robot_side.walk.advice import ChangeArms, ChangeFeetDistance, ScaleSwing
 
@@ -228,7 +221,7 @@ def _advice_op(name: str, value: float):
             "ChangeArms": lambda v: ChangeArms(v)}[name](value)
 
 
-def advice_search(pool: Any, cycle_path: Path, cfg: ExperimentConfig, out: Path) -> tuple[Path, dict[str, Any]]:
+def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, out: Path) -> tuple[Path, dict[str, Any]]:
     """The A-OPI loop (fig. 4.4) played by a teacher who watches training walks.
 
     Each iteration tries the candidates of one operator on the current best cycle and keeps the
@@ -248,7 +241,7 @@ def advice_search(pool: Any, cycle_path: Path, cfg: ExperimentConfig, out: Path)
     def evaluate(path: Path, label: str, record: bool = False) -> list[dict[str, Any]]:
         jobs = [{"key": f"{label}:{s}", "cycle": str(path), "policy": None, "seed": s,
                  "max_seconds": cfg.advice_seconds, "record_sensors": record} for s in seeds]
-        return _map(pool, eval_job, jobs, f"advice {label}"[:14])
+        return runner.map(eval_job, jobs, f"advice {label}"[:14])
 
     base = evaluate(best_path, "base", record=True)
     best_mean = float(np.mean([r["distance_m"] for r in base]))
@@ -301,7 +294,7 @@ def advice_search(pool: Any, cycle_path: Path, cfg: ExperimentConfig, out: Path)
     return improved_path, info
 
 
-def teaching(pool: Any, cycle_path: Path, space: str, first_seed: int, cfg: ExperimentConfig,
+def teaching(runner: JobRunner, cycle_path: Path, space: str, first_seed: int, cfg: ExperimentConfig,
              teacher: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
     """Scripted-teacher sessions totalling ``train_minutes`` of simulated time; the selected points."""
     from robot_side.walk.cycle import load_cycle
@@ -317,11 +310,11 @@ def teaching(pool: Any, cycle_path: Path, space: str, first_seed: int, cfg: Expe
     total_s = 0.0
     while total_s < budget_s - 1e-9:
         remaining = budget_s - total_s
-        n = max(1, min(cfg.workers * 2, int(math.ceil(remaining / max(cfg.session_seconds, 1e-9) * 2))))
+        n = max(1, min(TEACH_WAVE, int(math.ceil(remaining / max(cfg.session_seconds, 1e-9) * 2))))
         jobs = [{"key": f"teach-{space}:{seed + i}", "cycle": str(cycle_path), "space": space, "seed": seed + i,
                  "max_seconds": min(cfg.session_seconds, remaining), "teacher": teacher or {}} for i in range(n)]
         seed += n
-        for r in _map(pool, teach_job, jobs, f"teach {space}"):
+        for r in runner.map(teach_job, jobs, f"teach {space}"):
             if total_s >= budget_s - 1e-9:
                 break
             sessions.append(r["summary"])
@@ -410,43 +403,20 @@ def case_stats(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 def mann_whitney_tests(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """One-sided Mann-Whitney U, H1: the first case walks farther than the second."""
-    from scipy.stats import mannwhitneyu
-
-    tests: dict[str, Any] = {}
-    for x, y in TEST_PAIRS:
-        dx, dy = cases[x]["distances_m"], cases[y]["distances_m"]
-        if len(dx) < 1 or len(dy) < 1:
-            continue
-        try:
-            u, p = mannwhitneyu(dx, dy, alternative="greater")
-            u, p = float(u), float(p)
-        except ValueError:
-            u, p = float("nan"), float("nan")
-        tests[f"{x}>{y}"] = {"u": u, "p": p, "significant": bool(p < ALPHA) if not math.isnan(p) else False,
-                             "alternative": "greater", "n": [len(dx), len(dy)]}
-    return tests
+    return {f"{x}>{y}": significance.mann_whitney_greater(cases[x]["distances_m"], cases[y]["distances_m"])
+            for x, y in TEST_PAIRS if cases[x]["distances_m"] and cases[y]["distances_m"]}
 
 
 def paired_tests(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """One-sided Wilcoxon signed-rank tests paired by seed (every case runs the same seeds, so
     the same pushes and floor): H1, the first case walks farther on the same seed."""
-    from scipy.stats import wilcoxon
-
     tests: dict[str, Any] = {}
     for x, y in TEST_PAIRS:
         by_seed_y = dict(zip(cases[y].get("seeds", []), cases[y]["distances_m"]))
-        pairs = [(d, by_seed_y[s]) for s, d in zip(cases[x].get("seeds", []), cases[x]["distances_m"]) if s in by_seed_y]
-        if len(pairs) < 2:
+        d = [dx - by_seed_y[s] for s, dx in zip(cases[x].get("seeds", []), cases[x]["distances_m"]) if s in by_seed_y]
+        if len(d) < 2:
             continue
-        dx, dy = np.array(pairs).T
-        try:
-            w, p = wilcoxon(dx, dy, alternative="greater")
-            w, p = float(w), float(p)
-        except ValueError:  # all differences zero
-            w, p = float("nan"), float("nan")
-        tests[f"{x}>{y}"] = {"w": w, "p": p, "significant": bool(p < ALPHA) if not math.isnan(p) else False,
-                             "alternative": "greater", "n_pairs": len(pairs),
-                             "mean_difference_m": float(np.mean(dx - dy))}
+        tests[f"{x}>{y}"] = {**significance.wilcoxon_greater(d), "mean_difference_m": float(np.mean(d))}
     return tests
 
 
@@ -492,50 +462,69 @@ def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Pat
     return path
 
 
-def run_experiment(cfg: ExperimentConfig) -> dict[str, Any]:
+def _runner(cfg: ExperimentConfig) -> JobRunner:
+    # A fresh worker process every 50 episodes keeps PyBullet's memory in check.
+    return JobRunner(workers=cfg.workers, cluster=cfg.cluster, max_tasks_per_child=50)
+
+
+def summarise(results: list[dict[str, Any]], run: set[str]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """(case statistics, Mann-Whitney tests, paired tests) of the evaluation runs in ``results``."""
+    cases = {c: case_stats([r for r in results if r["key"].startswith(c + ":")]) for c in CASES}
+    for c in CASES:
+        cases[c]["ran"] = c in run
+    return cases, mann_whitney_tests(cases), paired_tests(cases)
+
+
+_RUN_FIELDS = ("key", "seed", "distance_m", "fell", "time_s", "capped")
+
+
+def partial_report(stop: Interrupted, cfg: ExperimentConfig) -> tuple[str, dict[str, Any]]:
+    """The table of the evaluation runs finished before Ctrl-C (no plot: the exit must be quick)."""
+    evaluation = stop.results("evaluation")
+    cases, tests, paired = summarise(evaluation, set(cfg.cases))
+    return table_text(cases, tests, paired), {"cases": cases, "tests": tests, "tests_paired": paired,
+                                              "runs_finished": [{k: r[k] for k in _RUN_FIELDS} for r in stop.results()
+                                                                if "distance_m" in r],
+                                              "config": asdict(cfg)}
+
+
+def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> dict[str, Any]:
+    """The five cases; ``runner`` (default: one made from ``cfg``, opened and closed here) runs the episodes."""
+    if runner is None:
+        with _runner(cfg) as own:
+            return run_experiment(cfg, own)
     from robot_side.walk.cycle import default_cycle_path, load_cycle
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     shipped = default_cycle_path()
     t_start = time.monotonic()
-    ctx = mp.get_context("spawn") if cfg.workers > 1 else None
-    pool = ctx.Pool(cfg.workers, maxtasksperchild=50) if ctx is not None else None
-    try:
-        run = set(cfg.cases)
-        shipped_len = load_cycle(shipped).length
-        improved_path, advice_info = shipped, {"chosen": [], "training_seeds": []}
-        if run & {"d", "e"}:
-            # (d) A-OPI on training seeds.
-            improved_path, advice_info = advice_search(pool, shipped, cfg, out)
-        # Teaching sessions: joint space on the shipped cycle, task space on the improved one.
-        demo_joint = demo_task = None
-        teach_joint = teach_task = None
-        if "c" in run:
-            demo_joint, teach_joint = teaching(pool, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED, cfg)
-        if "e" in run:
-            demo_task, teach_task = teaching(pool, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg)
-        policies = fit_policies(demo_joint, demo_task, shipped_len, out, lwr_bandwidth=cfg.lwr_bandwidth)
-        specs = {
-            "a": {"cycle": str(shipped), "policy": None, "gate": None},
-            "b": {"cycle": str(shipped), "policy": "hand_tuned", "gate": "every_nth"},
-            "c": {"cycle": str(shipped), "policy": policies["c"], "gate": "every_nth"},
-            "d": {"cycle": str(improved_path), "policy": None, "gate": None},
-            "e": {"cycle": str(improved_path), "policy": policies["e"], "gate": "anomaly"},
-        }
-        seeds = [cfg.seed + i for i in range(cfg.runs)]
-        jobs = [{"key": f"{c}:{s}", **specs[c], "seed": s, "max_seconds": cfg.max_seconds, "hold": cfg.hold}
-                for s in seeds for c in CASES if c in run]
-        results = _map(pool, eval_job, jobs, "evaluation")
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-    cases = {c: case_stats([r for r in results if r["key"].startswith(c + ":")]) for c in CASES}
-    for c in CASES:
-        cases[c]["ran"] = c in run
-    tests = mann_whitney_tests(cases)
-    paired = paired_tests(cases)
+    run = set(cfg.cases)
+    shipped_len = load_cycle(shipped).length
+    improved_path, advice_info = shipped, {"chosen": [], "training_seeds": []}
+    if run & {"d", "e"}:
+        # (d) A-OPI on training seeds.
+        improved_path, advice_info = advice_search(runner, shipped, cfg, out)
+    # Teaching sessions: joint space on the shipped cycle, task space on the improved one.
+    demo_joint = demo_task = None
+    teach_joint = teach_task = None
+    if "c" in run:
+        demo_joint, teach_joint = teaching(runner, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED, cfg)
+    if "e" in run:
+        demo_task, teach_task = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg)
+    policies = fit_policies(demo_joint, demo_task, shipped_len, out, lwr_bandwidth=cfg.lwr_bandwidth)
+    specs = {
+        "a": {"cycle": str(shipped), "policy": None, "gate": None},
+        "b": {"cycle": str(shipped), "policy": "hand_tuned", "gate": "every_nth"},
+        "c": {"cycle": str(shipped), "policy": policies["c"], "gate": "every_nth"},
+        "d": {"cycle": str(improved_path), "policy": None, "gate": None},
+        "e": {"cycle": str(improved_path), "policy": policies["e"], "gate": "anomaly"},
+    }
+    seeds = [cfg.seed + i for i in range(cfg.runs)]
+    jobs = [{"key": f"{c}:{s}", **specs[c], "seed": s, "max_seconds": cfg.max_seconds, "hold": cfg.hold}
+            for s in seeds for c in CASES if c in run]
+    results = runner.map(eval_job, jobs, "evaluation")
+    cases, tests, paired = summarise(results, run)
     title = (f"fig. 4.17 in simulation: {cfg.runs} runs per case, default uncertainty, "
              f"cap {cfg.max_seconds:g} s")
     png = box_plot(cases, out / "fig4_17.png", title=title)
@@ -572,7 +561,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"simulated minutes of scripted teaching per space (default {d.train_minutes:g})")
     parser.add_argument("--max-seconds", type=float, default=d.max_seconds,
                         help=f"evaluation episode cap in simulated seconds (default {d.max_seconds:g})")
-    parser.add_argument("--workers", type=int, default=d.workers, help=f"parallel processes (default {d.workers})")
+    add_runner_arguments(parser, workers_default=d.workers)
     parser.add_argument("--advice-seeds", type=int, default=d.advice_seeds,
                         help=f"training seeds per advice candidate (default {d.advice_seeds})")
     parser.add_argument("--advice-seconds", type=float, default=d.advice_seconds,
@@ -589,7 +578,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    for name, ok in (("--runs", args.runs >= 1), ("--workers", args.workers >= 1),
+    for name, ok in (("--runs", args.runs >= 1),
                      ("--train-minutes", args.train_minutes > 0), ("--max-seconds", args.max_seconds > 0),
                      ("--advice-seeds", args.advice_seeds >= 1), ("--advice-seconds", args.advice_seconds > 0),
                      ("--session-seconds", args.session_seconds > 0), ("--lwr-bandwidth", args.lwr_bandwidth > 0)):
@@ -604,8 +593,16 @@ def main(args: argparse.Namespace) -> int:
                            session_seconds=args.session_seconds, max_seconds=args.max_seconds,
                            workers=args.workers, advice_seeds=args.advice_seeds,
                            advice_seconds=args.advice_seconds, hold=not args.no_hold,
-                           lwr_bandwidth=args.lwr_bandwidth)
-    result = run_experiment(cfg)
+                           lwr_bandwidth=args.lwr_bandwidth, cluster=args.cluster)
+    try:
+        runner = _runner(cfg)
+    except ValueError as exc:
+        log.error("%s", exc)
+        return 2
+    result = run_command(runner, lambda r: run_experiment(cfg, r), lambda stop: partial_report(stop, cfg),
+                         out=Path(cfg.out), as_json=args.json)
+    if isinstance(result, int):
+        return result
     print_report(table_text(result["cases"], result["tests"], result.get("tests_paired")), result,
                  as_json=args.json)
     if not args.json:

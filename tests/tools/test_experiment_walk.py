@@ -16,7 +16,6 @@ from tools.experiment_walk import (
     mann_whitney_tests,
     table_text,
 )
-from tools.progress import Progress
 
 
 def _fake(distances, fell=True):
@@ -39,15 +38,6 @@ def test_statistics_find_a_real_difference_and_not_a_fake_one():
     assert s["fall_fraction"] == 1.0 and s["capped_runs"] == 0
     text = table_text(cases, tests)
     assert "(e)" in text and "not significant" in text and "significant" in text
-
-
-def test_progress_bar_counts_to_the_total():
-    buf = io.StringIO()
-    bar = Progress(3, "stage", stream=buf)
-    for _ in range(3):
-        bar.step()
-    out = buf.getvalue()
-    assert "3/3" in out and "ETA" in out and out.endswith("\n")
 
 
 def test_tiny_experiment_prints_the_json_shape_and_writes_the_plot(tmp_path):
