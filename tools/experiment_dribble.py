@@ -50,7 +50,15 @@ from typing import Any
 import numpy as np
 
 from robot_side.tasks.field_types import Obstacle, Pose2D
-from tools.progress import Progress
+from tools import significance
+from tools.jobs import (
+    Interrupted,
+    JobRunner,
+    add_runner_arguments,
+    run_command,
+    runner_from_args,
+)
+from tools.progress import progress
 from tools.report import print_report
 
 log = logging.getLogger(__name__)
@@ -95,6 +103,27 @@ def _episode(case: DribbleCase, seed: int, decider: Any, *, uncertainty: str, ti
         return run_episode(world, decider, teacher=teacher, corrections=corrections, timeout_s=timeout_s)
 
 
+# Per worker process: the correction database of one training session (``stamp``), opened once.
+_CORRECTIONS: dict[str, Any] = {}
+
+
+def evaluate_job(job: dict[str, Any]) -> Any:
+    """One evaluation episode: the Model alone (``condition`` "m") or M+C with the session's database."""
+    from robot_side.tasks.dribble.correction import DribbleCorrections
+    from robot_side.tasks.dribble.reuse import DribbleMC
+
+    corr = None
+    if job["condition"] == "mc":
+        key = f"{job['database']}@{job['stamp']}"
+        if key not in _CORRECTIONS:
+            for old in list(_CORRECTIONS):
+                _CORRECTIONS.pop(old).close()
+            _CORRECTIONS[key] = DribbleCorrections.open(job["database"], readonly=True)
+        corr = _CORRECTIONS[key]
+    return _episode(CASES[job["case"]], job["seed"], DribbleMC(corrections=corr), uncertainty=job["uncertainty"],
+                    timeout_s=job["timeout_s"])
+
+
 def _summary(results: list[Any]) -> dict[str, Any]:
     from robot_side.tasks.dribble.behaviour import FAILURE_KINDS
 
@@ -122,34 +151,53 @@ def _summary(results: list[Any]) -> dict[str, Any]:
 
 
 def _tests(m: dict[str, Any], mc: dict[str, Any], alpha: float) -> dict[str, Any]:
-    from scipy import stats
-
     tm, tc = m["time_s"]["values"], mc["time_s"]["values"]
     out: dict[str, Any] = {"alpha": alpha}
     if len(tm) >= 2 and len(tc) >= 2:
-        u = stats.mannwhitneyu(tm, tc, alternative="greater")
-        w = stats.ttest_ind(tm, tc, equal_var=False, alternative="greater")
-        out["time_mannwhitney_u"] = float(u.statistic)
-        out["time_p"] = float(u.pvalue)
-        out["time_welch_t"] = float(w.statistic)
-        out["time_welch_p"] = float(w.pvalue)
-        out["time_significant"] = bool(u.pvalue < alpha)
-        out["mean_difference_s"] = float(np.mean(tm) - np.mean(tc))
+        u = significance.mann_whitney_greater(tm, tc, alpha=alpha)
+        w = significance.welch_greater(tm, tc, alpha=alpha)
+        out.update(time_mannwhitney_u=u["u"], time_p=u["p"], time_welch_t=w["t"], time_welch_p=w["p"],
+                   time_significant=u["significant"], mean_difference_s=float(np.mean(tm) - np.mean(tc)))
     else:
         out.update(time_mannwhitney_u=None, time_p=None, time_welch_t=None, time_welch_p=None,
                    time_significant=False, mean_difference_s=None)
-    table = [[m["scored"], m["trials"] - m["scored"]], [mc["scored"], mc["trials"] - mc["scored"]]]
-    res = stats.fisher_exact(table, alternative="two-sided")
-    out["success_fisher_p"] = float(res.pvalue)
-    out["success_significant"] = bool(res.pvalue < alpha)
+    fisher = significance.fisher_two_sided(m["scored"], m["trials"], mc["scored"], mc["trials"], alpha=alpha)
+    out["success_fisher_p"] = fisher["p"]
+    out["success_significant"] = fisher["significant"]
     return out
 
 
+def summarise_cases(episodes: dict[str, dict[str, list[Any]]], alpha: float) -> dict[str, Any]:
+    """Per case: M's and M+C's summaries and the tests between them."""
+    results: dict[str, Any] = {}
+    for name, by_condition in episodes.items():
+        m, mc = _summary(by_condition["m"]), _summary(by_condition["mc"])
+        results[name] = {"description": CASES[name].description, "m": m, "mc": mc, "test": _tests(m, mc, alpha)}
+    return results
+
+
+def partial_report(stop: Interrupted, *, trials: int, uncertainty: str,
+                   alpha: float = significance.ALPHA) -> tuple[str, dict[str, Any]]:
+    """The table of the evaluation episodes finished before Ctrl-C."""
+    episodes: dict[str, dict[str, list[Any]]] = {}
+    for job, episode in stop.finished.get("evaluation (M, M+C)", []):
+        episodes.setdefault(job["case"], {k: [] for k in CONDITIONS})[job["condition"]].append(episode)
+    obj = {"experiment": "dribble", "config": {"trials": trials, "uncertainty": uncertainty},
+           "database": {"action": "?", "direction": "?"}, "cases": summarise_cases(episodes, alpha)}
+    return table_text(obj), obj
+
+
 def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0, uncertainty: str = "low",
-                   teacher_mistakes: float = 0.05, timeout_s: float = 300.0, alpha: float = 0.05,
+                   teacher_mistakes: float = 0.05, timeout_s: float = 300.0, alpha: float = significance.ALPHA,
                    out_dir: Path | None = None, cases: tuple[str, ...] = tuple(CASES),
-                   keep_paths: int = 5) -> tuple[dict[str, Any], dict[str, dict[str, list[Any]]]]:
-    """(the JSON object, the episodes by case and condition)."""
+                   keep_paths: int = 5, runner: JobRunner | None = None,
+                   ) -> tuple[dict[str, Any], dict[str, dict[str, list[Any]]]]:
+    """(the JSON object, the episodes by case and condition); ``runner`` runs the evaluation episodes."""
+    if runner is None:
+        with JobRunner() as own:
+            return run_experiment(trials=trials, train_trials=train_trials, seed=seed, uncertainty=uncertainty,
+                                  teacher_mistakes=teacher_mistakes, timeout_s=timeout_s, alpha=alpha,
+                                  out_dir=out_dir, cases=cases, keep_paths=keep_paths, runner=own)
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
     from robot_side.tasks.dribble.teacher import ScriptedDribbleTeacher, TeacherConfig
@@ -163,6 +211,7 @@ def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0,
         db_dir = out_dir
         db_dir.mkdir(parents=True, exist_ok=True)
     db_path = db_dir / "dribble_corrections.demo"
+    stamp = f"{db_path.resolve()}@{time.time_ns()}"
     if db_path.exists():
         db_path.unlink()  # each run trains its own session from scratch
     chosen = [CASES[c] for c in cases]
@@ -173,34 +222,28 @@ def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0,
             teacher = ScriptedDribbleTeacher(TeacherConfig(mistake_rate=teacher_mistakes), seed=seed)
             mc_train = DribbleMC(corrections=corr)
             # Interleave the cases so the common database grows from all three at once.
-            bar = Progress(train_trials * len(chosen), "training (teacher)")
             per_case = {c.name: [] for c in chosen}
-            for i in range(train_trials):
-                for ci, case in enumerate(chosen):
-                    r = _episode(case, _seed(seed, ci, i, training=True), mc_train, uncertainty=uncertainty,
-                                 timeout_s=timeout_s, teacher=teacher, corrections=corr)
-                    per_case[case.name].append(r)
-                    bar.step()
+            with progress(train_trials * len(chosen), "training (teacher)") as bar:
+                for i in range(train_trials):
+                    for ci, case in enumerate(chosen):
+                        r = _episode(case, _seed(seed, ci, i, training=True), mc_train, uncertainty=uncertainty,
+                                     timeout_s=timeout_s, teacher=teacher, corrections=corr)
+                        per_case[case.name].append(r)
+                        bar.update()
             for name, rs in per_case.items():
                 training[name] = {"trials": len(rs), "corrections": sum(r.corrections for r in rs),
                                   "scored": sum(1 for r in rs if r.scored)}
             counts = corr.counts()
-            deciders = {"m": DribbleMC(), "mc": DribbleMC(corrections=corr)}
-            bar = Progress(trials * len(chosen) * len(CONDITIONS), "evaluation (M, M+C)")
-            for ci, case in enumerate(chosen):
-                for i in range(trials):
-                    s = _seed(seed, ci, i, training=False)
-                    for cond in CONDITIONS:
-                        episodes[case.name][cond].append(
-                            _episode(case, s, deciders[cond], uncertainty=uncertainty, timeout_s=timeout_s))
-                        bar.step()
+        # Held-out evaluation, M and M+C on the same seeds, wherever the runner runs.
+        jobs = [{"case": case.name, "condition": cond, "seed": _seed(seed, ci, i, training=False),
+                 "database": str(db_path), "stamp": stamp, "uncertainty": uncertainty, "timeout_s": timeout_s}
+                for ci, case in enumerate(chosen) for i in range(trials) for cond in CONDITIONS]
+        for job, episode in zip(jobs, runner.map(evaluate_job, jobs, "evaluation (M, M+C)")):
+            episodes[job["case"]][job["condition"]].append(episode)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    results: dict[str, Any] = {}
-    for case in chosen:
-        m, mc = _summary(episodes[case.name]["m"]), _summary(episodes[case.name]["mc"])
-        results[case.name] = {"description": case.description, "m": m, "mc": mc, "test": _tests(m, mc, alpha)}
+    results = summarise_cases(episodes, alpha)
     obj: dict[str, Any] = {
         "experiment": "dribble",
         "thesis": "table 5.1",
@@ -349,6 +392,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fraction of needed corrections the teacher gets wrong (spurious corrections: a fifth of it)")
     parser.add_argument("--timeout-s", type=float, default=300.0, help="simulated time budget per trial")
     parser.add_argument("--case", action="append", choices=sorted(CASES), help="run only this case (repeatable)")
+    add_runner_arguments(parser)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -365,11 +409,22 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"mrmc experiment dribble: {exc}", file=sys.stderr)
         return 2
+    try:
+        runner = runner_from_args(args)
+    except ValueError as exc:
+        print(f"mrmc experiment dribble: {exc}", file=sys.stderr)
+        return 2
     train = 2 * args.trials if args.train_trials is None else args.train_trials
-    obj, episodes = run_experiment(trials=args.trials, train_trials=train, seed=args.seed,
-                                   uncertainty=args.uncertainty, teacher_mistakes=args.teacher_mistakes,
-                                   timeout_s=args.timeout_s, out_dir=args.out,
-                                   cases=tuple(args.case) if args.case else tuple(CASES))
+    ran = run_command(
+        runner, lambda r: run_experiment(trials=args.trials, train_trials=train, seed=args.seed,
+                                         uncertainty=args.uncertainty, teacher_mistakes=args.teacher_mistakes,
+                                         timeout_s=args.timeout_s, out_dir=args.out,
+                                         cases=tuple(args.case) if args.case else tuple(CASES), runner=r),
+        lambda stop: partial_report(stop, trials=args.trials, uncertainty=args.uncertainty),
+        out=args.out, as_json=args.json)
+    if isinstance(ran, int):
+        return ran
+    obj, episodes = ran
     if args.out is not None:
         obj["plots"] = write_plots(obj, episodes, args.out)
         (args.out / "dribble_results.json").write_text(json.dumps(obj, indent=1))

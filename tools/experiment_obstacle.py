@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import time
 from collections import Counter
 from pathlib import Path
@@ -36,7 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from tools.progress import Progress
+from tools import significance
+from tools.jobs import (
+    Interrupted,
+    JobRunner,
+    add_runner_arguments,
+    run_command,
+    runner_from_args,
+)
 from tools.report import print_report
 
 log = logging.getLogger(__name__)
@@ -61,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mistake-rate", type=float, default=0.05, help="scripted teacher's wrong-button rate")
     parser.add_argument("--table61-uncertainty", default="low", help="uncertainty level for table 6.1")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    add_runner_arguments(parser)
 
 
 def _trial_seed(*parts: int) -> int:
@@ -111,62 +118,80 @@ def _training_level(uncertainty: str, i: int) -> str:
     return LEVELS_ALL[i % len(LEVELS_ALL)] if uncertainty == "all" else uncertainty
 
 
-def train(out: Path, *, configs: tuple[str, ...], trials_per_config: int, uncertainty: str, mistake_rate: float,
-          seed: int) -> dict[str, Any]:
-    """Fig. 3.3 sessions for low_mc, med_mc, high_mc and the shared MRTE/MRM+C databases."""
+TRAINED_KEYS = ("low_mc", "med_mc", "high_mc", "mrmc")
+
+
+def train_job(job: dict[str, Any]) -> dict[str, Any]:
+    """One fig. 3.3 training session into its own databases (``job["key"]``'s folder)."""
     from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
     from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
 
-    keys = ("low_mc", "med_mc", "high_mc", "mrmc")
-    summary: dict[str, Any] = {}
-    bar = Progress(len(keys) * len(configs) * trials_per_config, "training")
-    for k_i, key in enumerate(keys):
-        folder = out / "databases" / key
-        for f in folder.glob("*.mrmcdemo"):
-            f.unlink()  # a fresh session each run: the files are append-only
-        teacher = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=mistake_rate), seed=_trial_seed(seed, 77, k_i))
-        outcomes: Counter = Counter()
-        with ObstacleDatabases(folder) as dbs:
-            controller = ObstacleMRMC(key, dbs)
-            # First the teacher watches each configuration at each uncertainty level (no feedback).
-            teacher.watching_only = True
+    key, folder, configs = job["key"], Path(job["folder"]), tuple(job["configs"])
+    seed, uncertainty, trials_per_config = job["seed"], job["uncertainty"], job["trials_per_config"]
+    for f in folder.glob("*.mrmcdemo"):
+        f.unlink()  # a fresh session each run: the files are append-only
+    teacher = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=job["mistake_rate"]),
+                                      seed=_trial_seed(seed, 77, TRAINED_KEYS.index(key)))
+    outcomes: Counter = Counter()
+    with ObstacleDatabases(folder) as dbs:
+        controller = ObstacleMRMC(key, dbs)
+        # First the teacher watches each configuration at each uncertainty level (no feedback).
+        teacher.watching_only = True
+        for c_i, cfg in enumerate(configs):
+            for i in range(min(len(LEVELS_ALL), trials_per_config)):
+                _run(controller, config=cfg, distorted=bool(i % 2), seed=_trial_seed(seed, 2000 + c_i, i),
+                     uncertainty=_training_level(uncertainty, i), teacher=teacher, session=f"watch-{key}-{cfg}-{i}")
+        teacher.watching_only = False
+        # Configurations take turns (a session meets them all, not one after another).
+        for i in range(trials_per_config):
             for c_i, cfg in enumerate(configs):
-                for i in range(min(len(LEVELS_ALL), trials_per_config)):
-                    _run(controller, config=cfg, distorted=bool(i % 2), seed=_trial_seed(seed, 2000 + c_i, i),
+                r = _run(controller, config=cfg, distorted=bool(i % 2), seed=_trial_seed(seed, 1000 + c_i, i),
                          uncertainty=_training_level(uncertainty, i), teacher=teacher,
-                         session=f"watch-{key}-{cfg}-{i}")
-            teacher.watching_only = False
-            # Configurations take turns (a session meets them all, not one after another).
-            for i in range(trials_per_config):
-                for c_i, cfg in enumerate(configs):
-                    s = _trial_seed(seed, 1000 + c_i, i)
-                    r = _run(controller, config=cfg, distorted=bool(i % 2), seed=s,
-                             uncertainty=_training_level(uncertainty, i), teacher=teacher,
-                             session=f"train-{key}-{cfg}-{i}")
-                    outcomes[r.outcome] += 1
-                    bar.step()
-            summary[key] = {"databases": dbs.counts(), "teacher": dict(teacher.interventions),
-                            "outcomes": dict(outcomes), "folder": str(folder)}
-    return summary
+                         session=f"train-{key}-{cfg}-{i}")
+                outcomes[r.outcome] += 1
+        return {"databases": dbs.counts(), "teacher": dict(teacher.interventions), "outcomes": dict(outcomes),
+                "folder": str(folder)}
+
+
+def train(out: Path, *, configs: tuple[str, ...], trials_per_config: int, uncertainty: str, mistake_rate: float,
+          seed: int, runner: JobRunner) -> dict[str, Any]:
+    """Fig. 3.3 sessions for low_mc, med_mc, high_mc and the shared MRTE/MRM+C databases, one job each."""
+    jobs = [{"key": key, "folder": str(out / "databases" / key), "configs": list(configs), "seed": seed,
+             "uncertainty": uncertainty, "trials_per_config": trials_per_config, "mistake_rate": mistake_rate}
+            for key in TRAINED_KEYS]
+    return dict(zip(TRAINED_KEYS, runner.map(train_job, jobs, "training")))
+
+
+# Per worker process: the databases each trial's controller reads, opened once per training
+# session (``stamp``), so a long-lived cluster worker never reads an older session's files.
+_DATABASES: dict[tuple[str, str], Any] = {}
+
+
+def _controller(mode: str, folder: str | None, stamp: str):
+    from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
+
+    if folder is None:
+        return ObstacleMRMC(mode, None)
+    if (folder, stamp) not in _DATABASES:
+        for old in [k for k in _DATABASES if k[0] == folder]:
+            _DATABASES.pop(old).close()
+        _DATABASES[(folder, stamp)] = ObstacleDatabases(folder, readonly=True)
+    return ObstacleMRMC(mode, _DATABASES[(folder, stamp)])
+
+
+def trial_job(job: dict[str, Any]) -> dict[str, Any]:
+    """One evaluation trial of one method (fig. 3.4), as a plain dict."""
+    ctl = _controller(job["mode"], job["folder"], job["stamp"])
+    r = _run(ctl, config=job["config"], distorted=job["distorted"], seed=job["seed"], uncertainty=job["uncertainty"])
+    return {"mode": job["mode"], "success": r.success, "outcome": r.outcome, "time_s": r.time_s,
+            "actions": dict(r.actions), "decide_us": list(r.decide_us),
+            "finest_states": list(r.finest_states) if job.get("keep_states") else []}
 
 
 def _paired_diff(a: list[bool], b: list[bool]) -> dict[str, float]:
     """Mean paired difference a - b of success (same seeds) with a normal 95 % interval."""
-    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-    n = len(d)
-    mean = float(d.mean()) if n else float("nan")
-    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
-    lo, hi = mean - 1.96 * se, mean + 1.96 * se
-    return {"diff": mean, "ci95": [lo, hi], "n": n, "significant": bool(n > 1 and (lo > 0 or hi < 0))}
-
-
-def _wilson(k: int, n: int) -> list[float]:
-    if n == 0:
-        return [float("nan"), float("nan")]
-    z, p = 1.96, k / n
-    c = (p + z * z / (2 * n)) / (1 + z * z / n)
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [c - h, c + h]
+    d = significance.paired_mean_difference(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+    return {"diff": d["mean"], "ci95": d["ci95"], "n": d["n"], "significant": d["significant"]}
 
 
 def decision_costs(out: Path, finest_states: list[np.ndarray], *, repeats: int = 3) -> dict[str, Any]:
@@ -203,18 +228,8 @@ def decision_costs(out: Path, finest_states: list[np.ndarray], *, repeats: int =
     return result
 
 
-def run_experiment(args: argparse.Namespace) -> dict[str, Any]:
-    from robot_side.tasks.obstacle.arbitrator import (
-        MODES,
-        TRAINED_BY,
-        ObstacleDatabases,
-        ObstacleMRMC,
-    )
-    from robot_side.tasks.obstacle.behaviour import (
-        ACTION_KINDS,
-        FIGURE_7_4_CONFIGS,
-        TABLE_6_1_CONFIGS,
-    )
+def _check(args: argparse.Namespace) -> tuple[str, ...]:
+    """The evaluation's uncertainty levels; ValueError naming a bad argument."""
     from sim_bridge.field.uncertainty_levels import uncertainty_level
 
     levels = LEVELS_ALL if args.uncertainty == "all" else (uncertainty_level(args.uncertainty).name,)
@@ -223,103 +238,150 @@ def run_experiment(args: argparse.Namespace) -> dict[str, Any]:
     uncertainty_level(args.table61_uncertainty)
     if args.trials < 1 or args.train_trials < 0:
         raise ValueError("--trials must be >= 1 and --train-trials >= 0")
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    t_start = time.monotonic()
+    return levels
+
+
+def _train_configs(args: argparse.Namespace) -> tuple[str, ...]:
+    from robot_side.tasks.obstacle.behaviour import (
+        FIGURE_7_4_CONFIGS,
+        TABLE_6_1_CONFIGS,
+    )
 
     # Thesis 7.3 trains the system for the task it is then evaluated on: training meets the
     # two configurations of fig. 7.3 (fixed and distorted), so that the databases cover the
     # states met in evaluation; --train-all-configs adds table 6.1's obstacle cases.
-    train_configs = FIGURE_7_4_CONFIGS + (
+    return FIGURE_7_4_CONFIGS + (
         tuple(c for c in TABLE_6_1_CONFIGS if c != "empty") if args.train_all_configs else ())
+
+
+def run_experiment(args: argparse.Namespace, runner: JobRunner | None = None) -> dict[str, Any]:
+    """Training, figure 7.4 / table 7.1, table 6.1 and the decision costs; ``runner`` runs the trials."""
+    if runner is None:
+        with runner_from_args(args) as own:
+            return run_experiment(args, own)
+    from robot_side.tasks.obstacle.arbitrator import MODES, TRAINED_BY
+    from robot_side.tasks.obstacle.behaviour import (
+        FIGURE_7_4_CONFIGS,
+        TABLE_6_1_CONFIGS,
+    )
+
+    levels = _check(args)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.monotonic()
+    train_configs = _train_configs(args)
     training = train(out, configs=train_configs, trials_per_config=args.train_trials,
-                     uncertainty=args.train_uncertainty, mistake_rate=args.mistake_rate, seed=args.seed)
+                     uncertainty=args.train_uncertainty, mistake_rate=args.mistake_rate, seed=args.seed, runner=runner)
+    stamp = f"{out.resolve()}@{time.time_ns()}"
 
-    dbs = {key: ObstacleDatabases(out / "databases" / key, readonly=True) for key in ("low_mc", "med_mc", "high_mc", "mrmc")}
-    try:
-        controllers = {m: ObstacleMRMC(m, None if TRAINED_BY[m] is None else dbs[TRAINED_BY[m]]) for m in MODES}
-        # -- figure 7.4 / table 7.1 ------------------------------------------------------------
-        jobs = [(lv, cfg, dist, i) for lv in levels for cfg in FIGURE_7_4_CONFIGS for dist in (False, True)
-                for i in range(args.trials)]
-        outcome: dict[str, list[bool]] = {m: [] for m in MODES}
-        by_level: dict[str, dict[str, list[bool]]] = {m: {lv: [] for lv in levels} for m in MODES}
-        actions: dict[str, Counter] = {m: Counter() for m in MODES}
-        failures: dict[str, Counter] = {m: Counter() for m in MODES}
-        times: dict[str, list[float]] = {m: [] for m in MODES}
-        decide_us: dict[str, list[float]] = {m: [] for m in MODES}
-        mrmc_states: list[np.ndarray] = []
-        bar = Progress(len(jobs) * len(MODES), "figure 7.4")
-        for lv, cfg, dist, i in jobs:
-            s = _trial_seed(args.seed, LEVELS_ALL.index(lv), FIGURE_7_4_CONFIGS.index(cfg), int(dist), i)
-            for m in MODES:
-                r = _run(controllers[m], config=cfg, distorted=dist, seed=s, uncertainty=lv)
-                outcome[m].append(r.success)
-                by_level[m][lv].append(r.success)
-                decide_us[m].extend(r.decide_us)
-                if r.success:
-                    actions[m].update(r.actions)
-                    times[m].append(r.time_s)
-                else:
-                    failures[m][r.outcome] += 1
-                if m == "mrmc" and len(mrmc_states) < 400:
-                    mrmc_states.extend(r.finest_states)
-                bar.step()
-        # -- table 6.1 ------------------------------------------------------------------------
-        t61_jobs = [(cfg, dist, i) for cfg in TABLE_6_1_CONFIGS for dist in (False, True) for i in range(args.trials)]
-        t61: dict[str, dict[str, dict[str, list]]] = {m: {c: {"ok": [], "time": []} for c in TABLE_6_1_CONFIGS}
-                                                      for m in TABLE_6_1_METHODS}
-        bar = Progress(len(t61_jobs) * len(TABLE_6_1_METHODS), "table 6.1")
-        for cfg, dist, i in t61_jobs:
-            s = _trial_seed(args.seed, 50, TABLE_6_1_CONFIGS.index(cfg), int(dist), i)
-            for m in TABLE_6_1_METHODS:
-                r = _run(controllers[m], config=cfg, distorted=dist, seed=s, uncertainty=args.table61_uncertainty)
-                t61[m][cfg]["ok"].append(r.success)
-                if r.success:
-                    t61[m][cfg]["time"].append(r.time_s)
-                bar.step()
-    finally:
-        for d in dbs.values():
-            d.close()
+    def job(m: str, **trial: Any) -> dict[str, Any]:
+        folder = None if TRAINED_BY[m] is None else training[TRAINED_BY[m]]["folder"]
+        return {"mode": m, "folder": folder, "stamp": stamp, "keep_states": m == "mrmc", **trial}
 
-    cost = decision_costs(out, mrmc_states[:400])
-    n_per_mode = len(jobs)
-    success = {m: float(np.mean(outcome[m])) for m in MODES}
-    n_success = {m: int(np.sum(outcome[m])) for m in MODES}
-    result: dict[str, Any] = {
-        "success": success,
-        "actions": {m: {k: (actions[m][k] / n_success[m] if n_success[m] else 0.0) for k in ACTION_KINDS}
-                    for m in MODES},
-        "cost_us": cost,
-        "success_by_level": {m: {lv: float(np.mean(by_level[m][lv])) for lv in levels} for m in MODES},
-        "success_ci95": {m: _wilson(n_success[m], n_per_mode) for m in MODES},
-        "failures": {m: dict(failures[m]) for m in MODES},
-        "time_s_successful": {m: (float(np.mean(times[m])) if times[m] else None) for m in MODES},
-        "decide_us_median": {m: (float(np.median(decide_us[m])) if decide_us[m] else None) for m in MODES},
-        "comparisons": {
-            "low_mc-low_m": _paired_diff(outcome["low_mc"], outcome["low_m"]),
-            "med_mc-med_m": _paired_diff(outcome["med_mc"], outcome["med_m"]),
-            "high_mc-high_m": _paired_diff(outcome["high_mc"], outcome["high_m"]),
-            "mrmc-mrte": _paired_diff(outcome["mrmc"], outcome["mrte"]),
-            "mrmc-high_mc": _paired_diff(outcome["mrmc"], outcome["high_mc"]),
-            "mrte-high_m": _paired_diff(outcome["mrte"], outcome["high_m"]),
-        },
-        "table_6_1": {m: {c: {"rate": float(np.mean(t61[m][c]["ok"])),
-                              "time_s": (float(np.mean(t61[m][c]["time"])) if t61[m][c]["time"] else None),
-                              "n": len(t61[m][c]["ok"])}
-                          for c in TABLE_6_1_CONFIGS} for m in TABLE_6_1_METHODS},
-        "training": training,
-        "settings": {"trials": args.trials, "trials_per_mode": n_per_mode, "uncertainty": list(levels),
-                     "configs": list(FIGURE_7_4_CONFIGS), "seed": args.seed, "train_trials": args.train_trials,
-                     "train_uncertainty": args.train_uncertainty, "train_configs": list(train_configs), "mistake_rate": args.mistake_rate,
-                     "table61_uncertainty": args.table61_uncertainty},
-        "elapsed_s": time.monotonic() - t_start,
-    }
-    low_share = _low_share(result["actions"]["mrmc"])
-    result["mrmc_low_resolution_share"] = low_share
+    # -- figure 7.4 / table 7.1: every method on the same seeds ----------------------------------
+    fig_jobs = [job(m, level=lv, config=cfg, distorted=dist, uncertainty=lv,
+                    seed=_trial_seed(args.seed, LEVELS_ALL.index(lv), FIGURE_7_4_CONFIGS.index(cfg), int(dist), i))
+                for lv in levels for cfg in FIGURE_7_4_CONFIGS for dist in (False, True) for i in range(args.trials)
+                for m in MODES]
+    fig = list(zip(fig_jobs, runner.map(trial_job, fig_jobs, "figure 7.4")))
+    # -- table 6.1 --------------------------------------------------------------------------------
+    t61_jobs = [job(m, config=cfg, distorted=dist, uncertainty=args.table61_uncertainty,
+                    seed=_trial_seed(args.seed, 50, TABLE_6_1_CONFIGS.index(cfg), int(dist), i))
+                for cfg in TABLE_6_1_CONFIGS for dist in (False, True) for i in range(args.trials)
+                for m in TABLE_6_1_METHODS]
+    t61 = list(zip(t61_jobs, runner.map(trial_job, t61_jobs, "table 6.1")))
+
+    result = summarise(args, levels, training, fig, t61)
+    mrmc_states = [z for jb, r in fig if jb["mode"] == "mrmc" for z in r["finest_states"]]
+    result["cost_us"] = decision_costs(out, mrmc_states[:400])
+    result["elapsed_s"] = time.monotonic() - t_start
     (out / "results.json").write_text(json.dumps(result, indent=1))
     if not args.no_plots:
         result["plots"] = plot(result, out)
     return result
+
+
+def summarise(args: argparse.Namespace, levels: tuple[str, ...], training: dict[str, Any],
+              fig: list[tuple[dict[str, Any], dict[str, Any]]],
+              t61: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
+    """The tables' numbers from (job, trial) pairs of figure 7.4 and table 6.1 (all, or those finished)."""
+    from robot_side.tasks.obstacle.arbitrator import MODES
+    from robot_side.tasks.obstacle.behaviour import (
+        ACTION_KINDS,
+        FIGURE_7_4_CONFIGS,
+        TABLE_6_1_CONFIGS,
+    )
+
+    outcome: dict[str, list[bool]] = {m: [] for m in MODES}
+    by_level: dict[str, dict[str, list[bool]]] = {m: {lv: [] for lv in levels} for m in MODES}
+    actions: dict[str, Counter] = {m: Counter() for m in MODES}
+    failures: dict[str, Counter] = {m: Counter() for m in MODES}
+    times: dict[str, list[float]] = {m: [] for m in MODES}
+    decide_us: dict[str, list[float]] = {m: [] for m in MODES}
+    for jb, r in fig:
+        m = jb["mode"]
+        outcome[m].append(r["success"])
+        by_level[m][jb["level"]].append(r["success"])
+        decide_us[m].extend(r["decide_us"])
+        if r["success"]:
+            actions[m].update(r["actions"])
+            times[m].append(r["time_s"])
+        else:
+            failures[m][r["outcome"]] += 1
+    t61_rows: dict[str, dict[str, dict[str, list]]] = {m: {c: {"ok": [], "time": []} for c in TABLE_6_1_CONFIGS}
+                                                       for m in TABLE_6_1_METHODS}
+    for jb, r in t61:
+        row = t61_rows[jb["mode"]][jb["config"]]
+        row["ok"].append(r["success"])
+        if r["success"]:
+            row["time"].append(r["time_s"])
+
+    def mean(values: list[Any]) -> float:
+        return float(np.mean(values)) if values else float("nan")
+
+    n_success = {m: int(np.sum(outcome[m])) for m in MODES}
+    result: dict[str, Any] = {
+        "success": {m: mean(outcome[m]) for m in MODES},
+        "actions": {m: {k: (actions[m][k] / n_success[m] if n_success[m] else 0.0) for k in ACTION_KINDS}
+                    for m in MODES},
+        "success_by_level": {m: {lv: mean(by_level[m][lv]) for lv in levels} for m in MODES},
+        "success_ci95": {m: significance.wilson_interval(n_success[m], len(outcome[m])) for m in MODES},
+        "failures": {m: dict(failures[m]) for m in MODES},
+        "time_s_successful": {m: (float(np.mean(times[m])) if times[m] else None) for m in MODES},
+        "decide_us_median": {m: (float(np.median(decide_us[m])) if decide_us[m] else None) for m in MODES},
+        "comparisons": {f"{a}-{b}": _paired_diff(outcome[a], outcome[b]) for a, b in COMPARISONS
+                        if len(outcome[a]) == len(outcome[b])},
+        "table_6_1": {m: {c: {"rate": mean(t61_rows[m][c]["ok"]),
+                              "time_s": (float(np.mean(t61_rows[m][c]["time"])) if t61_rows[m][c]["time"] else None),
+                              "n": len(t61_rows[m][c]["ok"])}
+                          for c in TABLE_6_1_CONFIGS} for m in TABLE_6_1_METHODS},
+        "training": training,
+        "settings": {"trials": args.trials, "trials_per_mode": max(len(v) for v in outcome.values()),
+                     "uncertainty": list(levels), "configs": list(FIGURE_7_4_CONFIGS), "seed": args.seed,
+                     "train_trials": args.train_trials, "train_uncertainty": args.train_uncertainty,
+                     "train_configs": list(_train_configs(args)), "mistake_rate": args.mistake_rate,
+                     "table61_uncertainty": args.table61_uncertainty},
+    }
+    result["mrmc_low_resolution_share"] = _low_share(result["actions"]["mrmc"])
+    return result
+
+
+def partial_report(stop: Interrupted, args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """What the trials finished before Ctrl-C say (no decision costs, no plots)."""
+    training = {jb["key"]: r for jb, r in stop.finished.get("training", [])}
+    result = summarise(args, _check(args), training, stop.finished.get("figure 7.4", []),
+                       stop.finished.get("table 6.1", []))
+    for pairs in (stop.finished.get("figure 7.4", []), stop.finished.get("table 6.1", [])):
+        for _, r in pairs:
+            r.pop("finest_states", None)
+    return format_tables(result), result
+
+
+# The paired comparisons of success the report tests (same seeds).
+COMPARISONS: tuple[tuple[str, str], ...] = (
+    ("low_mc", "low_m"), ("med_mc", "med_m"), ("high_mc", "high_m"), ("mrmc", "mrte"), ("mrmc", "high_mc"),
+    ("mrte", "high_m"),
+)
 
 
 def _low_share(acts: dict[str, float]) -> float | None:
@@ -353,11 +415,12 @@ def format_tables(result: dict[str, Any]) -> str:
     if share is not None:
         lines.append(f"MRM+C: {100 * share:.0f}% of executed actions at low resolution")
     lines.append("")
-    cost = result["cost_us"]
-    lines.append("Cost per decision (median us): " + ", ".join(
-        f"{lv} {cost[lv]:.1f} (model only {cost[lv + '_model_only']:.1f}, {cost[lv + '_db_size']} corrections)"
-        for lv in ("low", "medium", "high")))
-    lines.append("")
+    cost = result.get("cost_us")
+    if cost is not None:
+        lines.append("Cost per decision (median us): " + ", ".join(
+            f"{lv} {cost[lv]:.1f} (model only {cost[lv + '_model_only']:.1f}, {cost[lv + '_db_size']} corrections)"
+            for lv in ("low", "medium", "high")))
+        lines.append("")
     lines.append(f"Table 6.1 (uncertainty {result['settings']['table61_uncertainty']}): rate (%) / time (s)")
     t61 = result["table_6_1"]
     cfgs = list(next(iter(t61.values())))
@@ -432,9 +495,14 @@ def plot(result: dict[str, Any], out: Path) -> list[str]:
 
 def main(args: argparse.Namespace) -> int:
     try:
-        result = run_experiment(args)
+        _check(args)
+        runner = runner_from_args(args)
     except ValueError as exc:
         log.error("%s", exc)
         return 2
+    result = run_command(runner, lambda r: run_experiment(args, r), lambda stop: partial_report(stop, args),
+                         out=args.out, as_json=args.json)
+    if isinstance(result, int):
+        return result
     print_report(format_tables(result), result, as_json=args.json)
     return 0

@@ -23,9 +23,11 @@ the experiment prints and saves its partial table from them and exits with 130
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import multiprocessing as mp
+import os
 import re
 import signal
 import time
@@ -104,6 +106,7 @@ class JobRunner:
         self._pool: Any = None
         self._client: Any = None
         self._local_cluster: Any = None
+        self._local_pids: list[int] = []
 
     @property
     def kind(self) -> str:
@@ -123,9 +126,20 @@ class JobRunner:
 
         if self.cluster.startswith("local:"):
             n = int(self.cluster.split(":", 1)[1])
-            self._local_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+            # The scheduler runs in this process: its INFO lines would drown the progress bar.
+            logging.getLogger("distributed").setLevel(logging.WARNING)
+            # Worker processes started while SIGINT is ignored keep ignoring it (Python and asyncio
+            # install no handler then), so a terminal's Ctrl-C reaches only this process.
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                self._local_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                   host="127.0.0.1", dashboard_address=None,
+                                                   silence_logs=logging.ERROR)
+            finally:
+                signal.signal(signal.SIGINT, previous)
             self._client = Client(self._local_cluster)
+            # Ctrl-C kills these at once (a running episode is not worth finishing).
+            self._local_pids = list(self._client.run(os.getpid).values())
         else:
             self._client = Client(self.cluster, timeout=10)
         log.info("jobs run on the Dask cluster %s (%d workers)", self.cluster,
@@ -145,10 +159,21 @@ class JobRunner:
             pool.join()
         client, self._client = self._client, None
         cluster, self._local_cluster = self._local_cluster, None
-        if client is not None:
-            client.close(timeout=_CLUSTER_CLOSE_S if abort else 10)
-        if cluster is not None:
-            cluster.close(timeout=_CLUSTER_CLOSE_S if abort else 10)
+        if abort:
+            for pid in self._local_pids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        self._local_pids = []
+        for closable in (client, cluster):
+            if closable is None:
+                continue
+            try:
+                closable.close(timeout=_CLUSTER_CLOSE_S if abort else 10)
+            except (TimeoutError, OSError, RuntimeError) as exc:
+                if not abort:
+                    raise
+                log.warning("Dask did not close cleanly within %.0f s (%s); its processes end with this one",
+                            _CLUSTER_CLOSE_S, type(exc).__name__)
 
     def _unordered(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         """(job index, result) as they finish."""
