@@ -5,7 +5,9 @@
 
 SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
 recording are released before it exits. With ``--json`` the session summary is the one
-JSON object on stdout.
+JSON object on stdout. Exit codes (``robot_side.failure``): 0 a full run, 2 bad config,
+3 robot lost, 4 sensor fault, 5 error in a tick, 6 overruns in a row, 7 loop stalled past
+the guard's timeout; every failure ends in the safe posture before release.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import zenoh
 from robot_side.config import ConfigError, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import url_forms
+from robot_side.failure import EXIT_CODES
 from robot_side.stop_signals import stop_on_signals
 from robot_side.transport import zenoh_endpoint_argument
 
@@ -77,7 +80,7 @@ def main(args: argparse.Namespace) -> int:
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
-        return 3
+        return EXIT_CODES["endpoint_lost"]
     except zenoh.ZError as exc:
         print(f"mrmc robot: {zenoh_open_error(exc, config.zenoh.listen)}", file=sys.stderr)
         return 2
@@ -93,7 +96,10 @@ def main(args: argparse.Namespace) -> int:
         log.info("policy %s (%s): autonomous ticks %d of %d (the policy changed the command)",
                  args.policy, daemon.autonomous.policy.kind, summary.autonomous_ticks, summary.ticks)
         result["policy"] = str(args.policy)
+    if summary.failure is not None:
+        log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,
+                  summary.failure.detail, summary.exit_code)
     if args.json:
         print(json.dumps(result))
-    # 3: the robot went away (the summary says why); scripts can tell it from a full run.
-    return 3 if summary.endpoint_error else 0
+    # Scripts tell a full run from each kind of failure (the summary says which and why).
+    return summary.exit_code
