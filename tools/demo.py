@@ -45,6 +45,8 @@ def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
         "link_latency_ms": s.get("sample_age_ms"),
         "period_error_ms": s["period_error_ms"],
         "teacher": {"exit_code": session.teacher_exit_code, **session.teacher},
+        "failure": s.get("failure"),
+        "exit_code": summary.exit_code,
     }
 
 
@@ -65,8 +67,9 @@ def main(args: argparse.Namespace) -> int:
     with stop_on_signals("mrmc demo") as stop:
         result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint, stop_event=stop)
     result["interrupted"] = stop.is_set()
-    # 130 (128 + SIGINT), as a shell reports an interrupted command; the summary is printed either way.
-    rc = 130 if stop.is_set() else 0
+    # The daemon's own code when it stopped early (robot_side.failure); else 130 (128 + SIGINT), as a
+    # shell reports an interrupted command. The summary is printed either way.
+    rc = result["exit_code"] or (130 if stop.is_set() else 0)
     if args.json:
         details = {k: v for k, v in result.items() if k not in _JSON_KEYS}
         print(json.dumps({k: result[k] for k in _JSON_KEYS} | {"details": details}))
@@ -82,6 +85,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"distance walked  {'n/a' if dist is None else f'{dist:.2f} m'}{'  (fell)' if result['fallen'] else ''}")
     print(f"recording        {result['rrd']}")
     print(f"open it with     rerun {result['rrd']}")
-    if stop.is_set():
+    if result["failure"] is not None:
+        f = result["failure"]
+        print(f"stopped early    at tick {f.get('tick')}: {f.get('kind')}: {f.get('detail')} (exit code {rc})")
+    elif stop.is_set():
         print(f"interrupted      by Ctrl-C, {time.monotonic() - t0:.1f} s into a {args.seconds:g} s session")
     return rc

@@ -58,7 +58,7 @@ def main(args: argparse.Namespace) -> int:
         cycle = load_cycle(src)
     except CycleFileError as exc:
         log.error("%s", exc)
-        return 1
+        return 2  # bad input, as every other command
     out = apply_advice(cycle, ops)
     out.save(args.output)
     new_records = out.provenance["advice"][-len(ops):]

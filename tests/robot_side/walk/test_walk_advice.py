@@ -94,3 +94,16 @@ def test_cli_writes_a_cycle_that_records_its_advice(cycle, tmp_path, capsys):
     assert result["feet_distance_m"]["after"] - result["feet_distance_m"]["before"] == pytest.approx(0.010, abs=1e-4)
     assert mrmc(["walk", "advise", "--cycle", str(src), "-o", str(dst)]) == 2  # no operator given
     assert mrmc(["walk", "advise", "--cycle", str(src), "--scale-swing", "2.5", "-o", str(dst)]) == 2
+
+
+def test_cli_finds_the_shipped_cycle_by_name_or_package_path_from_any_folder(tmp_path, monkeypatch, capsys):
+    from robot_side.walk.cycle import default_cycle_path
+
+    monkeypatch.chdir(tmp_path)  # not the repository root
+    for name in ("default", "robot_side/walk/default_cycle.npz"):
+        dst = tmp_path / "advised.npz"
+        assert mrmc(["walk", "advise", "--cycle", name, "--scale-swing", "0.9", "-o", str(dst), "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["input"] == str(default_cycle_path())
+        assert load_cycle(dst).provenance["advice"][-1]["operator"] == "ScaleSwing"
+    (tmp_path / "robot_side").mkdir()  # a path that exists from here wins over the package's
+    assert mrmc(["walk", "advise", "--cycle", "robot_side", "--scale-swing", "0.9", "-o", str(dst)]) == 2
