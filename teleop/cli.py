@@ -27,6 +27,7 @@ from robot_side.transport import (
 )
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
+from teleop.devices.protocol import UsesKeys
 from teleop.devices.scripted.configuration_scripted import SCRIPTS
 from teleop.live_view import VIEWS, make_view
 from teleop.profiles import (
@@ -130,7 +131,9 @@ def main(args: argparse.Namespace) -> int:
     full_scale = tuple(s.clamp for s in profile.signals)
     try:
         device = create_device(args.device, **_device_options(args, keys=keys, connect=connect))
-        view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale)
+        reserved = device.keys_in_use if isinstance(device, UsesKeys) else frozenset()
+        view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale,
+                         reserved_keys=reserved)
         with stop_on_signals("teleop", stop):
             stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,
                             seconds=args.seconds, sender_id=args.sender_id, stop=stop, view=view)

@@ -123,9 +123,15 @@ class PhaseBand:
         return sum(1 for entry in self._stats.values() if entry[0][0] >= self.min_samples)
 
 
-def advice_legend() -> list[str]:
-    """The advice keys, one entry each (the window wraps them to its width)."""
-    return [f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items()]
+def advice_legend(reserved_keys: frozenset[str] = frozenset()) -> list[str]:
+    """The advice keys, one entry each (the window wraps them to its width); keys the device
+    steers with are listed as off."""
+    entries = [f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items()
+               if k not in reserved_keys]
+    taken = sorted(set(ADVICE_KEYS) & set(reserved_keys))
+    if taken:
+        entries.append(f"(off: {', '.join(taken)} steer the keyboard device)")
+    return entries
 
 
 class WindowView:
@@ -134,9 +140,11 @@ class WindowView:
 
     def __init__(self, names: tuple[str, ...], *, size: tuple[int, int] = (820, 600),
                  screenshot: str | None = None, on_quit: Callable[[], None] | None = None,
-                 full_scale: tuple[float, ...] | None = None) -> None:
+                 full_scale: tuple[float, ...] | None = None, reserved_keys: frozenset[str] = frozenset()) -> None:
         self.names = names
         self.size = size
+        # Keys the input device steers with (UsesKeys): never also advice.
+        self.reserved_keys = frozenset(reserved_keys)
         self.screenshot = screenshot
         self.on_quit = on_quit
         self.full_scale = full_scale or (0.2,) * len(names)
@@ -230,7 +238,7 @@ class WindowView:
         """The advice keys, wrapped over as many lines as the window's width needs (nothing cut off)."""
         width = self.size[0] - 16
         lines, line = [], "advice keys:"
-        for entry in advice_legend():
+        for entry in advice_legend(self.reserved_keys):
             candidate = f"{line}   {entry}"
             if self._small.size(candidate)[0] > width and line != "advice keys:":
                 lines.append(line)
@@ -259,7 +267,8 @@ class WindowView:
             if self.on_quit is not None:
                 self.on_quit()
         while self._keys:
-            op = advice_for_key(self._keys.popleft().unicode or "")
+            key = self._keys.popleft().unicode or ""
+            op = None if key in self.reserved_keys else advice_for_key(key)
             if op is not None:
                 self._advice.append(op)
         s = self._surface
@@ -301,12 +310,13 @@ class WindowView:
 
 def make_view(kind: str, names: tuple[str, ...], *, screenshot: str | None = None,
               on_quit: Callable[[], None] | None = None,
-              full_scale: tuple[float, ...] | None = None):
-    """A view by name (``VIEWS``), or None for "none"."""
+              full_scale: tuple[float, ...] | None = None, reserved_keys: frozenset[str] = frozenset()):
+    """A view by name (``VIEWS``), or None for "none"; ``reserved_keys``: the device's own keys."""
     if kind == "none":
         return None
     if kind == "terminal":
         return TerminalView(names)
     if kind == "window":
-        return WindowView(names, screenshot=screenshot, on_quit=on_quit, full_scale=full_scale)
+        return WindowView(names, screenshot=screenshot, on_quit=on_quit, full_scale=full_scale,
+                          reserved_keys=reserved_keys)
     raise ValueError(f"--view {kind!r}; allowed: {list(VIEWS)}")

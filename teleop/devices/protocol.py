@@ -88,6 +88,15 @@ class ReportsCounters(Protocol):
         ...
 
 
+@runtime_checkable
+class UsesKeys(Protocol):
+    """A device read from the keyboard: the keys it steers with (pygame key names), so that
+    a view sharing its window does not also act on them (the teleop window's advice keys)."""
+
+    @property
+    def keys_in_use(self) -> frozenset[str]: ...
+
+
 def check_device(device: InputDevice, *, polls: int = 20) -> list[DeviceReading]:
     """Conformance check for an input device (opens, polls and closes it).
 
@@ -121,3 +130,4 @@ def check_device(device: InputDevice, *, polls: int = 20) -> list[DeviceReading]
                 assert not any(r.buttons), "a disconnected device reports no pressed button"
             readings.append(r)
     return readings
+

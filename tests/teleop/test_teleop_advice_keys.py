@@ -22,3 +22,25 @@ def test_window_view_turns_advice_keys_into_operators():
         assert view.take_advice() == []
     finally:
         view.close()
+
+
+def test_the_keyboard_devices_own_keys_are_never_also_advice():
+    from teleop.devices.keyboard.keyboard import Keyboard
+    from teleop.devices.protocol import UsesKeys
+    from teleop.live_view import advice_legend
+
+    keyboard = Keyboard()
+    assert isinstance(keyboard, UsesKeys) and {"w", "s", "a", "d", "space"} <= keyboard.keys_in_use
+    names = ("C_roll_left", "C_pitch_left", "C_roll_right", "C_pitch_right")
+    view = WindowView(names, reserved_keys=keyboard.keys_in_use)
+    try:
+        for key in ("s", "w", "u", "n"):  # s and w steer the left hip: no ScaleSwing, no wider feet
+            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=ord(key), unicode=key, mod=0, scancode=0))
+        cond = Conditioned(t_mono_ns=0, values=(0.0,) * 4, raw=(0.0,) * 4, deadman=False, buttons=0, connected=True)
+        view.update(DeviceReading(0, True), cond, LinkState(False, None, False, False), PublisherStats())
+        assert [op.name for op in view.take_advice()] == ["ChangeArms", "ChangeFeetDistance"]
+    finally:
+        view.close()
+    legend = advice_legend(keyboard.keys_in_use)
+    assert not any(entry.startswith(("s:", "w:")) for entry in legend)
+    assert legend[-1] == "(off: s, w steer the keyboard device)"

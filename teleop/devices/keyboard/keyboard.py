@@ -27,6 +27,11 @@ class Keyboard:
         self._axis_keys: list[tuple[int, int]] = []
         self._button_keys: list[int] = []
 
+    @property
+    def keys_in_use(self) -> frozenset[str]:
+        """Every key this device reads (its axes and buttons), by pygame key name."""
+        return frozenset({key for pair in self.config.axes for key in pair} | set(self.config.buttons))
+
     def __enter__(self) -> Keyboard:
         pg = pygame_host.acquire()
         self._pygame = pg
