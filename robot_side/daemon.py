@@ -7,7 +7,7 @@ One tick (thesis fig. 4.15, with a teacher in the loop):
          or task space, eqs. 4.3-4.8, per [correction] space); with --policy and no teacher,
          + the correction policy's answer through its gate (autonomous M+C)
     -> safety (limits, joint speed; after a fall: hold the crouch) -> command the joints
-    -> step the simulator (SteppedEndpoint) -> log the frame -> broadcast RobotState
+    -> broadcast RobotState -> step the simulator (SteppedEndpoint) -> log the frame
     -> t <- t + 1 mod T (not after a fall) -> wait for the next deadline
 
 :func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
@@ -426,6 +426,9 @@ class RobotDaemon:
         command = self.limiter.limit(command, self._previous_command)
         self._previous_command = command
         ep.command_joints(command)
+        # Broadcast what was just commanded before stepping and logging, so a teacher (and the
+        # staleness promise) sees the applied correction as early as it takes effect.
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults, fallen)
         if self._stepped:
             ep.step_tick()
         if reading.intervening:
@@ -457,7 +460,6 @@ class RobotDaemon:
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults, fallen)
         if self._truth_pub is not None:
             # Ground truth goes to teachers only; nothing on the robot side reads it back.
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))

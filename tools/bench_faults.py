@@ -181,7 +181,9 @@ def link_stall(*, stall_s: float = 2.0, endpoint: str = "standin", before_s: flo
     summary = daemon.json_summary(out) or {}
     sent = streamer.sent_ns
     applied = [(s, _seq_of(s.action)) for s in states if s.intervening and any(v != 0.0 for v in s.action)]
-    ages_ms = [(s.t_recv_ns - sent[q]) / 1e6 for s, q in applied if 0 <= q < len(sent)]
+    traced = [(s, q, (s.t_recv_ns - sent[q]) / 1e6) for s, q in applied if 0 <= q < len(sent)]
+    ages_ms = [age for _, _, age in traced]
+    worst = max(traced, key=lambda x: x[2], default=None)
     # The backlog: samples sent during the stall that had waited longer than the promise when the
     # relay delivered them.
     backlog = [q for q, t in enumerate(sent) if t_stall <= t < t_resume - PROMISE_MS * 1e6]
@@ -194,6 +196,11 @@ def link_stall(*, stall_s: float = 2.0, endpoint: str = "standin", before_s: flo
         "sent": len(sent), "backlog_samples": len(backlog), "backlog_bytes": backlog_bytes,
         "backlog_applied": backlog_applied,
         "applied_ticks": len(applied), "applied_age_ms": percentiles(ages_ms),
+        "oldest_applied": None if worst is None else {
+            "tick": worst[0].tick, "age_ms": worst[2], "sent_after_stall_ms": (sent[worst[1]] - t_stall) / 1e6,
+            "seen_after_resume_ms": (worst[0].t_recv_ns - t_resume) / 1e6},
+        "daemon_tick_work_ms": summary.get("tick_work_ms"), "daemon_period_error_ms": summary.get("period_error_ms"),
+        "daemon_overruns": summary.get("overruns"),
         "intervening_during_stall": sum(s.intervening for s in quiet), "states_during_stall": len(quiet),
         "resumed_after_ms": None if not resumed else (resumed[0].t_recv_ns - t_resume) / 1e6,
         "daemon_rejected_by_reason": summary.get("rejected_by_reason"),

@@ -295,7 +295,7 @@ def test_sigkilled_teleop_process_stops_intervening_within_100_ms(tmp_path, daem
         for p in procs:
             if p.poll() is None:
                 p.kill()
-    assert summary.intervening_ticks > 5, "the scripted teacher never held the deadman"
+    assert summary.intervening_ticks > 5, f"the scripted teacher never held the deadman: {summary.intake}"
     log = RrdLog.load(rrd)
     teacher = log.series("teacher/samples", index="teacher_time")
     assert teacher.values[-1, -1] == 1.0  # the deadman was held when the process died
