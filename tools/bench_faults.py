@@ -17,6 +17,10 @@
   extensions, wrong magic / version / kind / count / enum bytes, non-finite and out-of-range
   values; each invalid by the README's rules by construction) at 5 kHz; the daemon's own
   summary says how many it saw, rejected by reason, accepted, applied, and its tick timing.
+* ``recording-kill``: a daemon recording an .rrd is SIGKILLed (``--runs`` times); the file is
+  read back with Rerun's own Python reader (``rerun.chunk.RrdReader``) as the kill left it, and
+  through Rerun's own decoder (``rerun rrd merge``, the viewer's); reported: up to which tick
+  every per-tick entity is complete, and how much before the kill that is.
 """
 
 from __future__ import annotations
@@ -26,9 +30,12 @@ import logging
 import random
 import signal
 import struct
+import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 from statistics import median
 from typing import Any
 
@@ -302,7 +309,87 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
     }
 
 
-SCENARIOS = {"teacher-loss": teacher_loss, "link-stall": link_stall, "fuzz": fuzz}
+# -- a killed daemon's recording ----------------------------------------------------------
+# Entities the daemon logs on every tick (the others are absent on some ticks by design).
+EVERY_TICK_ENTITIES = ("robot/timing", "robot/walk/phase", "robot/sensors/raw", "robot/sensors/smoothed",
+                       "robot/action/model", "robot/action/command", "robot/joints/measured",
+                       "robot/correction/applied", "robot/correction/joint_deltas", "robot/flags",
+                       "robot/intake/counters")
+
+
+def rerun_cli() -> str:
+    """The ``rerun`` executable that ships with rerun-sdk (beside this Python's)."""
+    import shutil
+
+    beside = Path(sys.executable).with_name("rerun")
+    found = str(beside) if beside.exists() else shutil.which("rerun")
+    if found is None:
+        raise RuntimeError("the rerun executable (rerun-sdk) is not installed")
+    return found
+
+
+def ticks_covered(path: Path) -> dict[str, int]:
+    """Per every-tick entity, the newest tick in the file, read with Rerun's own ``RrdReader``."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    newest: dict[str, int] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a footer-less file: rerun warns about the legacy scan
+        for chunk in RrdReader(path).stream():
+            entity = chunk.entity_path.lstrip("/")
+            if entity not in EVERY_TICK_ENTITIES:
+                continue
+            batch = chunk.to_record_batch()
+            if "tick" in batch.schema.names and batch.num_rows:
+                newest[entity] = max(newest.get(entity, -1), max(batch.column("tick").to_pylist()))
+    return newest
+
+
+def recording_kill(*, runs: int = 3, endpoint: str = "standin", seconds_before: float = 3.0) -> dict[str, Any]:
+    """SIGKILL a recording daemon; how much of the .rrd Rerun's own tools read back."""
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(runs):
+            rrd = Path(tmp) / f"killed-{i}.rrd"
+            port = free_tcp_port()
+            daemon = start_daemon(port, endpoint=endpoint, record=rrd)
+            try:
+                with StateWatcher(port) as watcher:
+                    _wait_ticking(watcher, daemon)
+                    time.sleep(seconds_before)
+                    daemon.send(signal.SIGKILL)
+                    t_kill = time.monotonic_ns()
+                    last = max((s for s in watcher.states if s.t_recv_ns <= t_kill), key=lambda s: s.tick)
+            finally:
+                daemon.stop()
+            run: dict[str, Any] = {"bytes": rrd.stat().st_size, "last_tick_broadcast": last.tick}
+            # Rerun's Python reader on the file as the kill left it ...
+            try:
+                direct = ticks_covered(rrd)
+                run["rrd_reader_direct"] = True
+            except RuntimeError as exc:
+                direct, run["rrd_reader_direct"] = None, str(exc)[:200]
+            # ... and Rerun's own decoder (the viewer's), through `rerun rrd merge`.
+            merged = Path(tmp) / f"merged-{i}.rrd"
+            proc = subprocess.run([rerun_cli(), "rrd", "merge", str(rrd), "-o", str(merged)],
+                                  capture_output=True, text=True, timeout=60)
+            run["rerun_merge_rc"] = proc.returncode
+            covered = ticks_covered(merged) if proc.returncode == 0 else (direct or {})
+            complete_to = min(covered.get(e, -1) for e in EVERY_TICK_ENTITIES)
+            run["complete_to_tick"] = complete_to
+            # Every tick up to complete_to is in the file; the kill came within a period of the
+            # last broadcast tick's start.
+            run["lost_before_kill_ms"] = (last.tick - complete_to) * 20.0 + (t_kill - last.t_recv_ns) / 1e6
+            run["direct_matches_merged"] = direct == covered if direct is not None else None
+            results.append(run)
+    lost = [r["lost_before_kill_ms"] for r in results]
+    return {"scenario": "recording-kill", "endpoint": endpoint, "runs": results,
+            "lost_before_kill_ms": {"median": median(lost), "max": max(lost)}}
+
+
+SCENARIOS = {"teacher-loss": teacher_loss, "link-stall": link_stall, "fuzz": fuzz, "recording-kill": recording_kill}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -337,6 +424,12 @@ def _tables(results: dict[str, Any]) -> str:
         lines.append(f"fuzz: sent {r['sent']}, the daemon saw {r['daemon_arrived']}, accepted {r['daemon_accepted']}, "
                      f"intervening ticks {r['intervening_ticks']}, exit code {r['daemon_exit_code']}, "
                      f"period error max {r['period_error_ms'].get('max')} ms; rejected {r['daemon_rejected_by_reason']}")
+    if "recording-kill" in results:
+        r = results["recording-kill"]
+        for run in r["runs"]:
+            lines.append(f"recording kill: complete to tick {run['complete_to_tick']} of {run['last_tick_broadcast']} "
+                         f"broadcast; lost {run['lost_before_kill_ms']:.0f} ms before the kill; Rerun's RrdReader on the "
+                         f"file as left: {run['rrd_reader_direct']}; rerun rrd merge rc {run['rerun_merge_rc']}")
     return "\n".join(lines)
 
 
@@ -350,7 +443,7 @@ def main(args: argparse.Namespace) -> int:
         kwargs: dict[str, Any] = {}
         if args.endpoint:
             kwargs["endpoint"] = args.endpoint
-        if name == "teacher-loss":
+        if name in ("teacher-loss", "recording-kill"):
             kwargs["runs"] = args.runs
         elif name == "fuzz":
             kwargs["messages"] = args.messages
