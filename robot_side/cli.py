@@ -18,42 +18,46 @@ import json
 import logging
 import sys
 
-from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
+import zenoh
+
+from robot_side.config import ConfigError, ZenohConfig, load_config
 from robot_side.endpoint import EndpointError
-from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.endpoints import url_forms
 from robot_side.failure import EXIT_CODES
 from robot_side.stop_signals import stop_on_signals
+from robot_side.transport import zenoh_endpoint_argument
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({', '.join(ENDPOINTS)})")
+    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({url_forms()})")
     parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
     parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
     parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
     parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
-    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
     parser.add_argument("--policy", metavar="POLICY.npz",
                         help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
     parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
 
 
+def zenoh_open_error(exc: Exception, listen: tuple[str, ...]) -> str:
+    """zenoh's error on opening the session, in one line without its Rust source paths."""
+    detail = str(exc).split(" at /", 1)[0].strip()
+    if "Address already in use" in detail:
+        return (f"cannot listen on {', '.join(listen)}: the address is already in use (is another mrmc robot "
+                f"running? choose another with --listen tcp/127.0.0.1:PORT)")
+    return f"cannot open the Zenoh session ({detail})"
+
+
 def main(args: argparse.Namespace) -> int:
     from robot_side.daemon import RobotDaemon
 
     try:
-        config = load_config(args.config)
-        if args.endpoint:
-            endpoint = dataclasses.replace(config.endpoint, url=args.endpoint)
-            # Options in the config belong to the configured endpoint class; a different one starts clean.
-            if scheme_of(endpoint.url) != scheme_of(config.endpoint.url):
-                endpoint = EndpointConfig(url=args.endpoint)
-            if scheme_of(endpoint.url) not in ENDPOINTS:
-                raise ConfigError(f"--endpoint {args.endpoint!r}: allowed values are {', '.join(ENDPOINTS)}")
-            config = dataclasses.replace(config, endpoint=endpoint)
+        config = load_config(args.config, endpoint_url=args.endpoint or None)
         if args.listen:
             config = dataclasses.replace(
                 config, zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, tuple(args.listen), config.zenoh.connect)
@@ -69,13 +73,17 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         with stop_on_signals("robot daemon") as stop:
-            log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
             with daemon:
+                # Only once the session is open: a port already taken is reported instead, in one line.
+                log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
                 summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return EXIT_CODES["endpoint_lost"]
+    except zenoh.ZError as exc:
+        print(f"mrmc robot: {zenoh_open_error(exc, config.zenoh.listen)}", file=sys.stderr)
+        return 2
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",
@@ -83,6 +91,11 @@ def main(args: argparse.Namespace) -> int:
         "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
         f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
     )
+    if daemon.autonomous is not None:
+        # "corrected ticks" counts the teacher's; say what the policy did, or a policy run reads as idle.
+        log.info("policy %s (%s): autonomous ticks %d of %d (the policy changed the command)",
+                 args.policy, daemon.autonomous.policy.kind, summary.autonomous_ticks, summary.ticks)
+        result["policy"] = str(args.policy)
     if summary.failure is not None:
         log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,
                   summary.failure.detail, summary.exit_code)
