@@ -7,12 +7,20 @@ from tools.cli import main as cli_main
 MODES = {"low_m", "low_mc", "med_m", "med_mc", "high_m", "high_mc", "mrte", "mrmc"}
 
 
-def test_experiment_obstacle_json_shape(tmp_path, capsys):
-    rc = cli_main(["experiment", "obstacle", "--trials", "1", "--train-trials", "1", "--uncertainty", "none",
-                   "--out", str(tmp_path), "--json"])
+TINY = ["experiment", "obstacle", "--trials", "1", "--train-trials", "1", "--uncertainty", "none", "--json"]
+# What must be identical wherever the trials run (timings are not).
+OUTCOMES = ("success", "success_by_level", "success_ci95", "actions", "failures", "time_s_successful", "comparisons",
+            "table_6_1", "mrmc_low_resolution_share")
+
+
+def _run(args, capsys):
+    rc = cli_main(args)
     assert rc == 0
-    out = capsys.readouterr().out
-    result = json.loads(out)  # exactly one JSON object on stdout
+    return json.loads(capsys.readouterr().out)  # exactly one JSON object on stdout
+
+
+def test_experiment_obstacle_json_shape(tmp_path, capsys):
+    result = _run([*TINY, "--out", str(tmp_path)], capsys)
     assert set(result["success"]) == MODES and set(result["actions"]) == MODES
     assert all(0.0 <= v <= 1.0 for v in result["success"].values())
     assert set(result["actions"]["mrmc"]) == {f"{lv}_{src}" for lv in ("low", "medium", "high")
@@ -55,3 +63,13 @@ def test_the_teachers_field_view_is_the_noiseless_perception_from_a_pose():
         # Looking from elsewhere moves nothing in the world.
         field_view(w)(Pose2D(1.0, -1.0, 0.0))
         assert w.truth().robot_pose == pose
+
+
+def test_a_local_dask_cluster_gives_the_same_tables_as_this_process(tmp_path, capsys):
+    here = _run([*TINY, "--no-plots", "--out", str(tmp_path / "here")], capsys)
+    cluster = _run([*TINY, "--no-plots", "--cluster", "local:2", "--out", str(tmp_path / "cluster")], capsys)
+    for key in OUTCOMES:
+        assert cluster[key] == here[key], key
+    assert {k: v["databases"] for k, v in cluster["training"].items()} == \
+        {k: v["databases"] for k, v in here["training"].items()}
+    assert sum(here["actions"]["mrmc"].values()) > 0  # trials really ran
