@@ -25,7 +25,7 @@ import numpy as np
 
 from robot_side.endpoint import v2_accelerometer_counts
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
-from tools.log_reader import NotAnRrdError, Series, read_scalar_tables
+from tools.log_reader import NotAnRrdError, ScalarTables, Series, read_scalar_tables
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,7 @@ __all__ = [
     "JOINT_SIGNALS",
     "SENSOR_INDEX",
     "TASK_SIGNALS",
+    "WALK_ENTITIES",
     "NotAnRrdError",
     "WalkLogError",
     "WalkSessionLog",
@@ -235,7 +236,7 @@ def load_npz(path: str | Path) -> WalkSessionLog:
     return WalkSessionLog(source=meta["source"], space=meta["space"], **arrays)
 
 
-def _rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+def rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     """(present (n,), values (n, width) NaN where absent) of a series at the given ticks."""
     out = np.full((ticks.shape[0], width), np.nan)
     present = np.zeros(ticks.shape[0], dtype=bool)
@@ -254,8 +255,15 @@ def _rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndar
     return present, out
 
 
-def read_walk_log(path: str | Path) -> WalkSessionLog:
+# Every entity read_walk_log reads.
+WALK_ENTITIES = frozenset(_REQUIRED) | frozenset(_OPTIONAL)
+
+
+def read_walk_log(path: str | Path, *, tables: ScalarTables | None = None) -> WalkSessionLog:
     """The per-tick arrays of a daemon's .rrd; every intact frame of a damaged one (with a warning).
+
+    ``tables``: the file's tables already read (with at least :data:`WALK_ENTITIES`), for a
+    caller that needs more entities of the same file than the walk log holds.
 
     Raises:
         NotAnRrdError: not an .rrd file.
@@ -263,7 +271,8 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
         FileNotFoundError: no such file.
     """
     path = Path(path)
-    tables = read_scalar_tables(path, entities=set(_REQUIRED) | set(_OPTIONAL))
+    if tables is None:
+        tables = read_scalar_tables(path, entities=set(WALK_ENTITIES))
     on_tick = {e: per.get("tick") for e, per in tables.series.items()}
     on_time = tables.series.get("robot/timing", {}).get("time")
     missing = [e for e in _REQUIRED if on_tick.get(e) is None]
@@ -274,7 +283,7 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
               "robot/sensors/smoothed": len(MODEL_SENSOR_NAMES), "robot/correction/applied": 4,
               "robot/flags": len(FLAG_NAMES), "robot/correction/received": 4, "robot/intake/sample_age_ms": 1,
               "robot/intake/counters": len(COUNTER_NAMES), **{b: 4 for b in _BANDS}}
-    rows = {e: _rows_at(on_tick.get(e), all_ticks, w) for e, w in widths.items()}
+    rows = {e: rows_at(on_tick.get(e), all_ticks, w) for e, w in widths.items()}
     intact = np.ones(all_ticks.shape[0], dtype=bool)
     for e in _REQUIRED:
         intact &= rows[e][0]  # a row exists (its values may be NaN: the first tick has no period)
@@ -296,7 +305,7 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
     if on_time is not None and timing_ticks is not None and len(on_time) == len(timing_ticks):
         # The same rows on both timelines; both grow with the tick, so sorted orders agree.
         ns = Series(timing_ticks, on_time.index.astype(float).reshape(-1, 1))
-        time_s = _rows_at(ns, ticks, 1)[1][:, 0] / 1e9
+        time_s = rows_at(ns, ticks, 1)[1][:, 0] / 1e9
     period_ms = pick["robot/timing"][:, 0]
     if np.isnan(time_s).any():
         # Fall back to the measured periods (a lost time column must not lose the frames).
