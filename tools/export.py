@@ -182,7 +182,7 @@ def feature_stats(values: np.ndarray) -> dict[str, list[float]]:
     """LeRobot's per-feature statistics over frames (NaN, "no correction", left out), as lists."""
     v = np.asarray(values, dtype=np.float64)
     v = v.reshape(len(v), -1)
-    out: dict[str, list[float]] = {"count": [int(len(v))]}
+    out: dict[str, list[float]] = {"count": [len(v)]}
     finite = np.isfinite(v)
     for name, fn in (("min", np.nanmin), ("max", np.nanmax), ("mean", np.nanmean), ("std", np.nanstd)):
         out[name] = [float(fn(v[:, k])) if finite[:, k].any() else 0.0 for k in range(v.shape[1])]

@@ -37,5 +37,6 @@ def progress(total: int, stage: str, *, stream: Any = None) -> tqdm:
     if bool(getattr(stream, "isatty", lambda: False)()):
         return tqdm(total=total, desc=f"{stage:<14}", file=stream, dynamic_ncols=True, mininterval=REDRAW_S,
                     unit="run")
+    # maxinterval: tqdm's monitor thread would otherwise drop to a line per update after a slow tenth.
     return tqdm(total=total, desc=f"{stage:<14}", file=_Lines(stream), ascii=True, ncols=80, mininterval=0.0,
-                miniters=max(1, total // 10), unit="run")
+                miniters=max(1, total // 10), maxinterval=float("inf"), unit="run")

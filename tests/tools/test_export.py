@@ -14,8 +14,8 @@ pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 datasets = pytest.importorskip("datasets", reason="the export's tests need Hugging Face datasets (pip install datasets)")
 
-from tools.cli import main as mrmc  # noqa: E402
-from tools.log_reader import RrdLog  # noqa: E402
+from tools.cli import main as mrmc
+from tools.log_reader import RrdLog
 
 
 def _values(seq):
