@@ -47,11 +47,10 @@ def make_config(*, listen: list[str] | None = None, connect: list[str] | None = 
     ``lowlatency`` selects Zenoh's low-latency unicast transport (QoS off, so priorities are
     ignored; a shorter transmission path). ``mrmc bench transport`` measured it on this
     2-core machine at one-way p99 0.21-0.35 ms against 0.30-0.43 ms for the default transport
-    (1 kHz, zero loss either way). Both ends of a link must agree on it: every mrmc process
-    uses this function (``mrmc task`` and the teacher console always with the default), and a
-    peer outside mrmc (a router, ``z_sub``) needs ``transport/unicast/lowlatency: true`` and
-    ``qos/enabled: false`` too, or the daemon's ``[zenoh] lowlatency = false`` and
-    ``mrmc teleop --no-lowlatency``.
+    (1 kHz, zero loss either way). Peers need not agree on it: a low-latency peer and one with
+    Zenoh's default transport open a session and exchange every sample, in either role
+    (tests/robot_side/test_transport_mixed.py); the measured latency gain is for two
+    low-latency ends (``mrmc task`` and the teacher console always use the default).
     """
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
