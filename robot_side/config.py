@@ -16,7 +16,13 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from robot_side.endpoints import ENDPOINTS, create_endpoint, endpoint_options, scheme_of, url_forms
+from robot_side.endpoints import (
+    ENDPOINTS,
+    create_endpoint,
+    endpoint_options,
+    scheme_of,
+    url_forms,
+)
 from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT, check_zenoh_endpoint
 
 

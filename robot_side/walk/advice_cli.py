@@ -20,7 +20,12 @@ from robot_side.walk.advice import (
     feet_distance_m,
     hip_roll_amplitude_rad,
 )
-from robot_side.walk.cycle import CycleFileError, cycle_path_argument, default_cycle_path, load_cycle
+from robot_side.walk.cycle import (
+    CycleFileError,
+    cycle_path_argument,
+    default_cycle_path,
+    load_cycle,
+)
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,14 @@ import pytest
 from robot_side.wire import CorrectionSpace, RobotState
 from teleop.conditioning import SIGNAL_NAMES, Conditioned
 from teleop.devices.protocol import DeviceReading
-from teleop.live_view import STATE_SENSORS, PhaseBand, TerminalView, WindowView, advice_legend, status_line
+from teleop.live_view import (
+    STATE_SENSORS,
+    PhaseBand,
+    TerminalView,
+    WindowView,
+    advice_legend,
+    status_line,
+)
 from teleop.publisher import LinkState, PublisherStats
 
 NAMES = SIGNAL_NAMES[CorrectionSpace.JOINT]

@@ -22,7 +22,7 @@ _LOG_LINE = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d")
 
 def mrmc(*args: str, cwd: Path, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "tools.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout_s, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])})
+                          timeout=timeout_s, check=False, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])})
 
 
 def one_error_line(done: subprocess.CompletedProcess, command: str) -> str:
@@ -167,6 +167,6 @@ def test_demo_prints_its_summary_on_ctrl_c(tmp_path):
             proc.kill()
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    ticks = int(re.search(r"^ticks\s+(\d+)", out, re.M).group(1))
+    ticks = int(re.search(r"^ticks\s+(\d+)", out, re.MULTILINE).group(1))
     assert 0 < ticks < 3000
     assert "interrupted      by Ctrl-C" in out and f"recording        {tmp_path / 'demo.rrd'}" in out
