@@ -16,10 +16,11 @@ import json
 import logging
 import sys
 
-from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_config
+from robot_side.config import ConfigError, EndpointConfig, load_config
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import ENDPOINTS, scheme_of
 from robot_side.stop_signals import stop_on_signals
+from robot_side.transport import ZenohConfigError, add_zenoh_config_argument
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
     parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
     parser.add_argument("--listen", action="append", metavar="ENDPOINT",
-                        help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
+                        help="Zenoh endpoint to listen on, overrides [zenoh] listen and a Zenoh config file's "
+                             "listen/endpoints (repeatable)")
+    add_zenoh_config_argument(parser, overrides="[zenoh] config_file")
     parser.add_argument("--policy", metavar="POLICY.npz",
                         help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
     parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
@@ -51,28 +54,31 @@ def main(args: argparse.Namespace) -> int:
             if scheme_of(endpoint.url) not in ENDPOINTS:
                 raise ConfigError(f"--endpoint {args.endpoint!r}: allowed values are {', '.join(ENDPOINTS)}")
             config = dataclasses.replace(config, endpoint=endpoint)
-        if args.listen:
-            config = dataclasses.replace(
-                config, zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, tuple(args.listen), config.zenoh.connect)
-            )
+        if args.zenoh_config:
+            config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=args.zenoh_config))
         if args.seconds is not None and not args.seconds > 0:
             raise ConfigError(f"--seconds {args.seconds}: must be > 0")
         # Build (not yet enter) the daemon here so a bad config or policy file exits 2 before anything starts.
         daemon = RobotDaemon(config, record_path=args.record, spawn=args.spawn, connect_url=args.connect,
-                             policy_path=args.policy)
+                             policy_path=args.policy, listen=args.listen)
     except (ConfigError, ValueError) as exc:  # PolicyFileError and CycleFileError are ValueErrors
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 2
 
     try:
         with stop_on_signals("robot daemon") as stop:
-            log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
+            log.info("robot daemon: endpoint %s, zenoh %s", config.endpoint.url,
+                     f"config {config.zenoh.config_file}" if config.zenoh.config_file
+                     else f"{config.zenoh.mode}, listening on {', '.join(args.listen or config.zenoh.listen)}")
             with daemon:
                 summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 3
+    except ZenohConfigError as exc:
+        print(f"mrmc robot: {exc}", file=sys.stderr)
+        return 2
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",

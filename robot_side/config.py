@@ -17,7 +17,7 @@ from types import MappingProxyType
 from typing import Any
 
 from robot_side.endpoints import ENDPOINTS, scheme_of
-from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT
+from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT, ZENOH_MODES
 
 
 class ConfigError(ValueError):
@@ -129,17 +129,25 @@ class ZenohConfig:
     Attributes:
         prefix: key-expression prefix.
         robot: the robot's name in key expressions.
+        mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
+            named in ``connect``).
         listen: endpoints the daemon listens on (teleop connects here).
         connect: endpoints the daemon connects to.
         lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
             every peer of the daemon must agree.
+        config_file: a standard Zenoh JSON5 file (relative to this config file); when set it
+            is the whole session configuration and mode, listen, connect and lowlatency above
+            are not used (``mrmc robot --listen`` still replaces its listen endpoints).
+            ``mrmc robot --zenoh-config`` overrides it; without either, ``$ZENOH_CONFIG``.
     """
 
     prefix: str = DEFAULT_PREFIX
     robot: str = DEFAULT_ROBOT
+    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
+    config_file: str = field(default="", metadata={"help": "Zenoh JSON5 configuration file"})
 
 
 @dataclass(frozen=True)
@@ -218,7 +226,8 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
         if not math.isfinite(value):
             raise ConfigError(f"{where} = {value!r}: must be finite")
     elif isinstance(default, str):
-        if not isinstance(value, str) or not value:
+        # A key whose default is "" may stay empty (an optional path); others may not.
+        if not isinstance(value, str) or (not value and default != ""):
             raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
     lo, hi = f.metadata.get("range", (None, None))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
@@ -290,4 +299,8 @@ def load_config(path: str | Path | None = None) -> DaemonConfig:
     cycle = config.walk.cycle
     if cycle not in ("default", "standing") and not Path(cycle).is_absolute():
         config = dataclasses.replace(config, walk=WalkConfig(cycle=str((path.parent / cycle).resolve())))
+    zenoh_file = config.zenoh.config_file
+    if zenoh_file and not Path(zenoh_file).is_absolute():
+        config = dataclasses.replace(config, zenoh=dataclasses.replace(
+            config.zenoh, config_file=str((path.parent / zenoh_file).resolve())))
     return config

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from robot_side import wire
-from robot_side.config import ConfigError, DaemonConfig
+from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
 from robot_side.endpoint import (
     EndpointError,
     GroundTruthSource,
@@ -44,7 +44,7 @@ from robot_side.pacing import RatePacer
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.smoothing import RunningMean
 from robot_side.stats import percentiles
-from robot_side.transport import Keys, make_config
+from robot_side.transport import Keys, config_file_from, make_config, open_session
 from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.walk.advice import operator_from_command
 from robot_side.walk.cycle import (
@@ -92,6 +92,17 @@ def resolve_cycle(config: DaemonConfig) -> WalkCycle:
             return standing_cycle(period_s=1.0 / config.loop.rate_hz)
         return load_cycle(path)
     return load_cycle(Path(name))
+
+
+def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
+    """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
+    set, else mrmc's own from ``[zenoh]``; ``listen`` (``mrmc robot --listen``) replaces the
+    listen endpoints either way."""
+    file = config_file_from(None, zc.config_file or None)
+    if file is not None:
+        return make_config(config_file=file, listen=listen)
+    return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
+                       lowlatency=zc.lowlatency, mode=zc.mode)
 
 
 @dataclass(frozen=True)
@@ -189,6 +200,7 @@ class RobotDaemon:
         endpoint: RobotEndpoint | None = None,
         session: Any = None,
         policy_path: str | Path | None = None,
+        listen: list[str] | None = None,
     ) -> None:
         if config.correction.space not in CORRECTION_SPACES:
             raise ConfigError(f"{config.source}: [correction] space = {config.correction.space!r}: "
@@ -199,6 +211,7 @@ class RobotDaemon:
         self._connect_url = connect_url
         self._endpoint_given = endpoint
         self._session_given = session
+        self._listen = listen
         self.cycle = resolve_cycle(config)
         # Autonomous M+C (thesis figs. 4.15/4.16): a correction policy the daemon asks when no
         # teacher is intervening; a teacher who intervenes overrides it.
@@ -260,12 +273,8 @@ class RobotDaemon:
     def __enter__(self) -> RobotDaemon:
         try:
             if self._session_given is None:
-                import zenoh
-
-                self.session = zenoh.open(
-                    make_config(listen=list(self.config.zenoh.listen), connect=list(self.config.zenoh.connect),
-                                lowlatency=self.config.zenoh.lowlatency)
-                )
+                self.session = open_session(session_config(self.config.zenoh, listen=self._listen),
+                                            what="robot daemon")
                 self._entered.append(self.session.close)
             else:
                 self.session = self._session_given

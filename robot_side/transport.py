@@ -7,13 +7,25 @@ gossip off, so nothing listens on every interface and nothing scouts the LAN.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import zenoh
 
 DEFAULT_PREFIX = "mrmc"
 DEFAULT_ROBOT = "nao"
 DEFAULT_PORT = 7447
+# Session modes mrmc builds itself: peer (a direct link to the daemon) or client (through a
+# router: a peer-mode mrmc behind a router received nothing when tried here, a client did).
+ZENOH_MODES = ("peer", "client")
+# Zenoh's own variable for a configuration file (zenoh.Config.from_env reads the same name).
+ZENOH_CONFIG_ENV = zenoh.Config.DEFAULT_CONFIG_PATH_ENV
+
+
+class ZenohConfigError(ValueError):
+    """A Zenoh configuration file that cannot be used; the message names the file."""
 
 
 @dataclass(frozen=True)
@@ -35,26 +47,71 @@ class Keys:
     def state(self) -> str:
         return f"{self.prefix}/{self.robot}/state"
 
+    @property
+    def stop(self) -> str:
+        """Emergency STOP: outside ``teleop/**`` so that any authenticated peer may send it."""
+        return f"{self.prefix}/{self.robot}/safety/stop"
+
+    @property
+    def estop(self) -> str:
+        """E-stop endpoint check-ins (``[safety] estop_heartbeat_ms``)."""
+        return f"{self.prefix}/{self.robot}/safety/estop"
+
 
 def loopback_endpoint(port: int = DEFAULT_PORT) -> str:
     return f"tcp/127.0.0.1:{port}"
 
 
-def make_config(*, listen: list[str] | None = None, connect: list[str] | None = None,
-                lowlatency: bool = True) -> zenoh.Config:
-    """A peer configuration that only uses the endpoints it is given.
+def config_file_from(explicit: str | Path | None, configured: str | Path | None = None) -> Path | None:
+    """The Zenoh configuration file to use: ``--zenoh-config``, else a configured one
+    (the daemon's ``[zenoh] config_file``), else ``$ZENOH_CONFIG``, else None."""
+    for candidate in (explicit, configured, os.environ.get(ZENOH_CONFIG_ENV) or None):
+        if candidate:
+            return Path(candidate)
+    return None
 
-    ``lowlatency`` selects Zenoh's low-latency unicast transport (QoS off, so priorities are
-    ignored; a shorter transmission path). ``mrmc bench transport`` measured it on this
-    2-core machine at one-way p99 0.21-0.35 ms against 0.30-0.43 ms for the default transport
-    (1 kHz, zero loss either way). Both ends of a link must agree on it: every mrmc process
-    uses this function (``mrmc task`` and the teacher console always with the default), and a
-    peer outside mrmc (a router, ``z_sub``) needs ``transport/unicast/lowlatency: true`` and
-    ``qos/enabled: false`` too, or the daemon's ``[zenoh] lowlatency = false`` and
-    ``mrmc teleop --no-lowlatency``.
+
+def load_config_file(path: str | Path) -> zenoh.Config:
+    """A standard Zenoh JSON5 configuration, read by zenoh's own loader."""
+    try:
+        return zenoh.Config.from_file(str(path))
+    except zenoh.ZError as exc:
+        # zenoh appends the Rust source location; the person needs the file and the cause.
+        detail = str(exc).split(" at /", 1)[0].strip()
+        raise ZenohConfigError(f"{path}: not a usable Zenoh configuration ({detail})") from None
+
+
+def make_config(*, listen: list[str] | None = None, connect: list[str] | None = None,
+                lowlatency: bool = True, mode: str = "peer", config_file: str | Path | None = None) -> zenoh.Config:
+    """The session configuration of every mrmc process.
+
+    Without ``config_file``, mrmc builds it: ``mode`` (peer or client), only the endpoints it
+    is given, multicast scouting and gossip off, and ``lowlatency`` selects Zenoh's low-latency
+    unicast transport (QoS off, so priorities are ignored; a shorter transmission path).
+    ``mrmc bench transport`` measured it on this 2-core machine at one-way p99 0.21-0.35 ms
+    against 0.30-0.43 ms for the default transport (1 kHz, zero loss either way). Both ends of
+    a link must agree on it: every mrmc process uses this function (``mrmc task`` and the
+    teacher console always with the default), and a peer outside mrmc (a router, ``z_sub``)
+    needs ``transport/unicast/lowlatency: true`` and ``qos/enabled: false`` too, or the
+    daemon's ``[zenoh] lowlatency = false`` and ``mrmc teleop --no-lowlatency``.
+
+    With ``config_file`` (a standard Zenoh JSON5 file), the file is the configuration: its
+    mode, endpoints, scouting, transport, TLS, authentication and access control are used as
+    written, and ``mode`` and ``lowlatency`` here are not applied. Only ``listen`` / ``connect``
+    given explicitly (not None: the command line's ``--listen`` / ``--connect``) replace the
+    file's ``listen/endpoints`` / ``connect/endpoints``.
     """
+    if config_file is not None:
+        conf = load_config_file(config_file)
+        if listen is not None:
+            conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+        if connect is not None:
+            conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        return conf
+    if mode not in ZENOH_MODES:
+        raise ValueError(f"zenoh mode {mode!r}: allowed values are {', '.join(ZENOH_MODES)}")
     conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
@@ -63,6 +120,39 @@ def make_config(*, listen: list[str] | None = None, connect: list[str] | None = 
         conf.insert_json5("transport/unicast/lowlatency", "true")
         conf.insert_json5("transport/unicast/qos/enabled", "false")
     return conf
+
+
+def command_line_config(zenoh_config: str | Path | None, *, listen: list[str] | None, connect: list[str] | None,
+                        default_listen: list[str] | None = None, default_connect: list[str] | None = None,
+                        lowlatency: bool = True, mode: str = "peer") -> zenoh.Config:
+    """A command's session configuration: ``--zenoh-config`` (or ``$ZENOH_CONFIG``) with the
+    explicit ``--listen`` / ``--connect`` (None: not given) over it, or else mrmc's own with
+    the command's defaults for what was not given."""
+    file = config_file_from(zenoh_config)
+    if file is not None:
+        return make_config(config_file=file, listen=listen, connect=connect)
+    return make_config(listen=list(listen if listen is not None else default_listen or []),
+                       connect=list(connect if connect is not None else default_connect or []),
+                       lowlatency=lowlatency, mode=mode)
+
+
+def open_session(conf: zenoh.Config, *, what: str = "mrmc") -> zenoh.Session:
+    """``zenoh.open`` with a one-line error: a client that reaches no router, a TLS link the
+    other side refuses, a port already taken."""
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as exc:
+        detail = str(exc).split(" at /", 1)[0].strip()
+        raise ZenohConfigError(f"{what}: cannot open the Zenoh session ({detail})") from None
+
+
+def add_zenoh_config_argument(parser: Any, *, overrides: str | None = None) -> None:
+    """``--zenoh-config FILE`` for every mrmc command that opens a session."""
+    parser.add_argument(
+        "--zenoh-config", metavar="FILE", default=None,
+        help="a standard Zenoh JSON5 configuration (TLS, access control, client mode, routers); it replaces "
+             f"mrmc's own session settings{', overrides ' + overrides if overrides else ''} "
+             f"(default: ${ZENOH_CONFIG_ENV} if set)")
 
 
 def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

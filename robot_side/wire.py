@@ -10,11 +10,22 @@ counts, so a decoder checks the size exactly before reading a value:
     COMMAND      (kind 2)  sender_id u32 | command u8 (1 correct, 2 elaborate, 3 advice) | resolution u8 | action_code u16
                             | decision_seq u32 | n u8 | pad 3 | n x float32 parameters
     ROBOT_STATE  (kind 3)  tick u32 | walk_phase u16 | resolution u8 | flags u8 | action_code u16
-                            | n_sensors u8 | n_action u8 | n_sensors x float32 | n_action x float32
+                            | n_sensors u8 | n_action u8 | holder_id u32 | stopped_by u32 | n_senders u8
+                            | pad 3 | n_sensors x float32 | n_action x float32
+                            | n_senders x (sender_id u32 | status u8 | pad 3)
+    STOP         (kind 4)  sender_id u32 | cause u8 (1 operator, 2 E-stop endpoint) | pad 3
+    ESTOP_CHECKIN (kind 5) sender_id u32 (an E-stop endpoint says it is there)
 
 Decoding is strict: a wrong magic, version, kind or size, a count above its maximum, a
 non-finite value or a value outside its allowed range raises a :class:`WireError` whose
 ``reason`` is one of :data:`REJECT_REASONS`, so callers count rejections by reason.
+
+Versions: the header's version must equal :data:`WIRE_VERSION`; anything else is rejected
+with reason ``version`` (never half-decoded), and the daemon reports that reason back to the
+sender in its state broadcast (:func:`peek_sender_id` still finds the sender of a correction
+or command of another version: its ``sender_id`` has sat at the same offset since version 1).
+Version 2 added STOP, ESTOP_CHECKIN and the lease / sender-status fields of ROBOT_STATE; a
+version-1 teleop is refused as a whole, so a peer that cannot send STOP cannot correct either.
 """
 
 from __future__ import annotations
@@ -25,7 +36,7 @@ import struct
 from dataclasses import dataclass, field
 
 MAGIC = b"MR"
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 
 # Corrections are angles (rad) or foot offsets (m) after the teacher's scaling; anything
 # beyond this magnitude is a corrupt or hostile message, never a real correction.
@@ -36,19 +47,41 @@ MAX_STATE_VALUES = 64
 # Robot-state values are sensor readings and actions in SI units; bound them loosely.
 MAX_STATE_ABS = 1.0e4
 MAX_COMMAND_PARAM_ABS = 1.0e4
+# Senders the robot state reports on (the most recent ones).
+MAX_STATE_SENDERS = 8
 
 REJECT_REASONS = ("magic", "version", "kind", "size", "count", "non_finite", "range", "enum")
 
 _HEADER = struct.Struct("<2sBBIq")
 _CORRECTION_FIXED = struct.Struct("<IIBBBx")
 _COMMAND_FIXED = struct.Struct("<IBBHIB3x")
-_STATE_FIXED = struct.Struct("<IHBBHBB")
+_STATE_FIXED = struct.Struct("<IHBBHBBIIB3x")
+_SENDER_ENTRY = struct.Struct("<IB3x")
+_STOP_FIXED = struct.Struct("<IB3x")
+_CHECKIN_FIXED = struct.Struct("<I")
 
 
 class MessageKind(enum.IntEnum):
     CORRECTION = 1
     COMMAND = 2
     ROBOT_STATE = 3
+    STOP = 4
+    ESTOP_CHECKIN = 5
+
+
+class StopCause(enum.IntEnum):
+    """Who asked for the emergency stop."""
+
+    # A person: `mrmc stop`, a teleop profile's stop button, the console's stop key.
+    OPERATOR = 1
+    # An E-stop endpoint (`mrmc estop`) whose STOP key was pressed.
+    ESTOP = 2
+
+
+# What the robot last did with a sender's messages, reported back in its state broadcast.
+# "holder": its samples apply (it holds the lease); "accepted": valid, no lease held by anyone;
+# the rest are rejection reasons, counted by the daemon under the same name.
+SENDER_STATUSES = ("accepted", "holder", "not_lease_holder", "stopped", *REJECT_REASONS, "space", "channels")
 
 
 class CorrectionSpace(enum.IntEnum):
@@ -120,10 +153,45 @@ class RobotState:
     fallen: bool
     sensors: tuple[float, ...] = field(default=())
     action: tuple[float, ...] = field(default=())
+    holder_id: int | None = None
+    stopped: bool = False
+    stopped_by: int | None = None
+    senders: tuple[SenderStatus, ...] = field(default=())
+
+
+@dataclass(frozen=True)
+class SenderStatus:
+    """What the robot did with one sender's latest message (``status`` in SENDER_STATUSES)."""
+
+    sender_id: int
+    status: str
+
+
+@dataclass(frozen=True)
+class StopMessage:
+    """Emergency stop: the robot goes to its safe posture and stays there until restarted."""
+
+    sequence: int
+    t_send_mono_ns: int
+    sender_id: int
+    cause: StopCause = StopCause.OPERATOR
+
+
+@dataclass(frozen=True)
+class EstopCheckin:
+    """An E-stop endpoint's heartbeat (``[safety] estop_heartbeat_ms``)."""
+
+    sequence: int
+    t_send_mono_ns: int
+    sender_id: int
 
 
 _FLAG_INTERVENING = 0x01
 _FLAG_FALLEN = 0x02
+_FLAG_HOLDER = 0x04
+_FLAG_STOPPED = 0x08
+_FLAG_STOPPED_BY = 0x10
+_STATE_FLAGS = _FLAG_INTERVENING | _FLAG_FALLEN | _FLAG_HOLDER | _FLAG_STOPPED | _FLAG_STOPPED_BY
 
 
 def _check_values(values: tuple[float, ...], limit: float, what: str) -> None:
@@ -165,19 +233,37 @@ def encode_command(msg: TeacherCommand) -> bytes:
 
 
 def encode_state(msg: RobotState) -> bytes:
-    ns, na = len(msg.sensors), len(msg.action)
+    ns, na, nsend = len(msg.sensors), len(msg.action), len(msg.senders)
     if ns > MAX_STATE_VALUES or na > MAX_STATE_VALUES:
         raise WireError("count", f"{ns} sensors / {na} action values > {MAX_STATE_VALUES}")
+    if nsend > MAX_STATE_SENDERS:
+        raise WireError("count", f"{nsend} senders > {MAX_STATE_SENDERS}")
     _check_values(msg.sensors, MAX_STATE_ABS, "sensors")
     _check_values(msg.action, MAX_STATE_ABS, "action")
-    flags = (_FLAG_INTERVENING if msg.intervening else 0) | (_FLAG_FALLEN if msg.fallen else 0)
+    flags = ((_FLAG_INTERVENING if msg.intervening else 0) | (_FLAG_FALLEN if msg.fallen else 0)
+             | (_FLAG_HOLDER if msg.holder_id is not None else 0) | (_FLAG_STOPPED if msg.stopped else 0)
+             | (_FLAG_STOPPED_BY if msg.stopped_by is not None else 0))
+    entries = b"".join(_SENDER_ENTRY.pack(e.sender_id & 0xFFFFFFFF, SENDER_STATUSES.index(e.status))
+                       for e in msg.senders)
     return (
         _header(MessageKind.ROBOT_STATE, msg.sequence, msg.t_send_mono_ns)
         + _STATE_FIXED.pack(
-            msg.tick & 0xFFFFFFFF, msg.walk_phase, msg.resolution, flags, msg.action_code, ns, na
+            msg.tick & 0xFFFFFFFF, msg.walk_phase, msg.resolution, flags, msg.action_code, ns, na,
+            (msg.holder_id or 0) & 0xFFFFFFFF, (msg.stopped_by or 0) & 0xFFFFFFFF, nsend,
         )
         + struct.pack(f"<{ns + na}f", *msg.sensors, *msg.action)
+        + entries
     )
+
+
+def encode_stop(msg: StopMessage) -> bytes:
+    return (_header(MessageKind.STOP, msg.sequence, msg.t_send_mono_ns)
+            + _STOP_FIXED.pack(msg.sender_id & 0xFFFFFFFF, int(msg.cause)))
+
+
+def encode_checkin(msg: EstopCheckin) -> bytes:
+    return (_header(MessageKind.ESTOP_CHECKIN, msg.sequence, msg.t_send_mono_ns)
+            + _CHECKIN_FIXED.pack(msg.sender_id & 0xFFFFFFFF))
 
 
 def peek_kind(data: bytes) -> MessageKind:
@@ -193,6 +279,18 @@ def peek_kind(data: bytes) -> MessageKind:
         return MessageKind(kind)
     except ValueError:
         raise WireError("kind", f"unknown kind {kind}") from None
+
+
+def peek_sender_id(data: bytes) -> int | None:
+    """The sender of a correction, command, STOP or check-in of any version, or None (too short,
+    another kind, not ours): enough to tell a sender why its message was refused."""
+    if len(data) < _HEADER.size + 4:
+        return None
+    magic, _, kind, _, _ = _HEADER.unpack_from(data)
+    if magic != MAGIC or kind not in (MessageKind.CORRECTION, MessageKind.COMMAND, MessageKind.STOP,
+                                      MessageKind.ESTOP_CHECKIN):
+        return None
+    return struct.unpack_from("<I", data, _HEADER.size)[0]
 
 
 def _expect(data: bytes, kind: MessageKind) -> tuple[int, int]:
@@ -250,15 +348,50 @@ def decode_state(data: bytes) -> RobotState:
     off = _HEADER.size
     if len(data) < off + _STATE_FIXED.size:
         raise WireError("size", f"{len(data)} bytes is too short for a robot state")
-    tick, phase, resolution, flags, action_code, ns, na = _STATE_FIXED.unpack_from(data, off)
+    (tick, phase, resolution, flags, action_code, ns, na, holder, stopped_by,
+     nsend) = _STATE_FIXED.unpack_from(data, off)
     if ns > MAX_STATE_VALUES or na > MAX_STATE_VALUES:
         raise WireError("count", f"{ns} sensors / {na} action values > {MAX_STATE_VALUES}")
-    if flags & ~(_FLAG_INTERVENING | _FLAG_FALLEN):
+    if nsend > MAX_STATE_SENDERS:
+        raise WireError("count", f"{nsend} senders > {MAX_STATE_SENDERS}")
+    if flags & ~_STATE_FLAGS:
         raise WireError("enum", f"unknown state flags {flags:#x}")
-    values = _floats(data, off + _STATE_FIXED.size, ns + na)
+    off += _STATE_FIXED.size
+    entries_at = off + 4 * (ns + na)
+    if len(data) != entries_at + nsend * _SENDER_ENTRY.size:
+        raise WireError("size", f"{len(data)} bytes, expected {entries_at + nsend * _SENDER_ENTRY.size}")
+    values = struct.unpack_from(f"<{ns + na}f", data, off)
     _check_values(values, MAX_STATE_ABS, "state")
+    senders = []
+    for i in range(nsend):
+        sender, status = _SENDER_ENTRY.unpack_from(data, entries_at + i * _SENDER_ENTRY.size)
+        if status >= len(SENDER_STATUSES):
+            raise WireError("enum", f"unknown sender status {status}")
+        senders.append(SenderStatus(sender, SENDER_STATUSES[status]))
     return RobotState(
         seq, t_ns, tick, phase, resolution, action_code,
         bool(flags & _FLAG_INTERVENING), bool(flags & _FLAG_FALLEN),
         tuple(values[:ns]), tuple(values[ns:]),
+        holder_id=holder if flags & _FLAG_HOLDER else None, stopped=bool(flags & _FLAG_STOPPED),
+        stopped_by=stopped_by if flags & _FLAG_STOPPED_BY else None, senders=tuple(senders),
     )
+
+
+def decode_stop(data: bytes) -> StopMessage:
+    seq, t_ns = _expect(data, MessageKind.STOP)
+    if len(data) != _HEADER.size + _STOP_FIXED.size:
+        raise WireError("size", f"{len(data)} bytes, expected {_HEADER.size + _STOP_FIXED.size}")
+    sender, cause = _STOP_FIXED.unpack_from(data, _HEADER.size)
+    try:
+        cause_enum = StopCause(cause)
+    except ValueError:
+        raise WireError("enum", f"unknown stop cause {cause}") from None
+    return StopMessage(seq, t_ns, sender, cause_enum)
+
+
+def decode_checkin(data: bytes) -> EstopCheckin:
+    seq, t_ns = _expect(data, MessageKind.ESTOP_CHECKIN)
+    if len(data) != _HEADER.size + _CHECKIN_FIXED.size:
+        raise WireError("size", f"{len(data)} bytes, expected {_HEADER.size + _CHECKIN_FIXED.size}")
+    (sender,) = _CHECKIN_FIXED.unpack_from(data, _HEADER.size)
+    return EstopCheckin(seq, t_ns, sender)

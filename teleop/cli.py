@@ -21,8 +21,11 @@ from robot_side.transport import (
     DEFAULT_PREFIX,
     DEFAULT_ROBOT,
     Keys,
+    ZenohConfigError,
+    add_zenoh_config_argument,
+    command_line_config,
+    config_file_from,
     loopback_endpoint,
-    make_config,
 )
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
@@ -59,6 +62,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
                         help="Zenoh's default transport instead of the low-latency one (must match the robot's "
                              "[zenoh] lowlatency)")
+    parser.add_argument("--mode", choices=("peer", "client"), default="peer",
+                        help="Zenoh session mode: peer (connect to the daemon, the default) or client "
+                             "(through a Zenoh router given with --connect)")
+    add_zenoh_config_argument(parser, overrides="--mode and --no-lowlatency")
     parser.add_argument("--sender-id", type=int, default=None, help="u32 sender id (default random per process)")
     parser.add_argument("--view", choices=VIEWS, default=None,
                         help="live view (default terminal when stderr is a terminal, else none)")
@@ -72,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the exit counters as one JSON object on stdout")
 
 
-def _device_options(args: argparse.Namespace, *, keys: Keys, connect: list[str]) -> dict:
+def _device_options(args: argparse.Namespace, *, keys: Keys) -> dict:
     if args.device == "scripted":
         from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 
@@ -98,8 +105,10 @@ def _device_options(args: argparse.Namespace, *, keys: Keys, connect: list[str])
 
         # It watches the robot's ground truth where the correction stream goes.
         space = "task" if (args.profile or "").endswith("task") else "joint"
-        return {"config": WalkTeacherConfig(space=space), "keys": keys, "connect": connect,
-                "listen": args.listen or (), "lowlatency": args.lowlatency}
+        # args.connect as given: None lets a --zenoh-config file's endpoints stand.
+        return {"config": WalkTeacherConfig(space=space), "keys": keys, "connect": args.connect,
+                "listen": args.listen or (), "lowlatency": args.lowlatency, "zenoh_config": args.zenoh_config,
+                "mode": args.mode}
     return {}
 
 
@@ -118,21 +127,30 @@ def main(args: argparse.Namespace) -> int:
         log.error("--rate-hz must be > 0")
         return 2
     connect = args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
-    conf = make_config(listen=args.listen or [], connect=connect, lowlatency=args.lowlatency)
-    # The teacher may start before the robot daemon: retry the connect often (zenoh's default
-    # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
-    conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")
+    try:
+        conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
+                                   default_connect=connect, lowlatency=args.lowlatency, mode=args.mode)
+    except ZenohConfigError as exc:
+        log.error("teleop: %s", exc)
+        return 2
+    if config_file_from(args.zenoh_config) is None:
+        # The teacher may start before the robot daemon: retry the connect often (zenoh's default
+        # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
+        conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")
     keys = Keys(prefix=args.prefix, robot=args.robot)
     stop = threading.Event()
     view_kind = args.view or ("terminal" if sys.stderr.isatty() else "none")
     names = SIGNAL_NAMES[profile.space]
     full_scale = tuple(s.clamp for s in profile.signals)
     try:
-        device = create_device(args.device, **_device_options(args, keys=keys, connect=connect))
+        device = create_device(args.device, **_device_options(args, keys=keys))
         view = make_view(view_kind, names, screenshot=args.screenshot, on_quit=stop.set, full_scale=full_scale)
         with stop_on_signals("teleop", stop):
             stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,
                             seconds=args.seconds, sender_id=args.sender_id, stop=stop, view=view)
+    except ZenohConfigError as exc:
+        log.error("teleop: %s", exc)
+        return 2
     except (DeviceError, ValueError) as exc:
         log.error("teleop: %s", exc)
         return 1

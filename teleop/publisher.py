@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 import zenoh
 
 from robot_side.pacing import RatePacer
-from robot_side.transport import Keys, declare_correction_publisher
+from robot_side.transport import Keys, declare_correction_publisher, open_session
 from robot_side.walk.advice import advice_command_fields
 from robot_side.wire import (
     CorrectionSample,
@@ -144,7 +144,7 @@ def main(
     t_start = time.monotonic()
     try:
         with device:
-            session = zenoh.open(conf)
+            session = open_session(conf, what="teleop")
             try:
                 # The stream's QoS lives in one place for teleop and the benchmark.
                 pub = declare_correction_publisher(session, keys.correction)

@@ -30,8 +30,11 @@ from robot_side.transport import (
     DEFAULT_PREFIX,
     DEFAULT_ROBOT,
     Keys,
+    ZenohConfigError,
+    add_zenoh_config_argument,
+    command_line_config,
     loopback_endpoint,
-    make_config,
+    open_session,
 )
 
 log = logging.getLogger(__name__)
@@ -73,6 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help=f"Zenoh endpoint to listen on (repeatable; default {loopback_endpoint(DEFAULT_PORT)})")
     net.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
                      help="Zenoh endpoint to connect to instead (repeatable)")
+    add_zenoh_config_argument(parser)
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the keys (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
     parser.add_argument("--wait-s", type=float, default=DEFAULT_WAIT_S,
@@ -239,8 +243,6 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
 
 
 def main(args: argparse.Namespace) -> int:
-    import zenoh
-
     method = args.method or ("mrmc" if args.task == "obstacle" else "mc")
     if args.trials < 1:
         print("mrmc task: --trials must be >= 1", file=sys.stderr)
@@ -255,6 +257,12 @@ def main(args: argparse.Namespace) -> int:
     session_id = args.session_id or time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
     listen = list(args.listen or ([] if args.connect else [loopback_endpoint(DEFAULT_PORT)]))
     connect = list(args.connect or [])
+    try:
+        zenoh_conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
+                                         default_listen=listen)
+    except ZenohConfigError as exc:
+        print(f"mrmc task: {exc}", file=sys.stderr)
+        return 2
     keys = Keys(args.prefix, args.robot)
 
     def on_trial(row: dict[str, Any]) -> None:
@@ -267,9 +275,9 @@ def main(args: argparse.Namespace) -> int:
         "uncertainty": args.uncertainty, "seed": args.seed, "db_dir": db_dir, "wait_s": args.wait_s,
         "session_id": session_id, "speak": args.speak, "on_trial": on_trial}
     try:
-        session = zenoh.open(make_config(listen=listen, connect=connect))
-    except Exception as exc:  # noqa: BLE001 - one line, not a traceback, for a busy port
-        print(f"mrmc task: cannot open Zenoh session (listen {listen}, connect {connect}): {exc}", file=sys.stderr)
+        session = open_session(zenoh_conf, what=f"mrmc task (listen {listen}, connect {connect})")
+    except ZenohConfigError as exc:  # one line, not a traceback, for a busy port
+        print(f"mrmc task: {exc}", file=sys.stderr)
         return 3
     try:
         if args.task == "obstacle":

@@ -24,8 +24,11 @@ from robot_side.transport import (
     DEFAULT_PREFIX,
     DEFAULT_ROBOT,
     Keys,
+    ZenohConfigError,
+    add_zenoh_config_argument,
+    command_line_config,
     loopback_endpoint,
-    make_config,
+    open_session,
 )
 from teleop.console import state_codec as sc
 
@@ -40,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "none with --demo)")
     parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                         help="Zenoh endpoint to listen on (repeatable; default none)")
+    add_zenoh_config_argument(parser)
     parser.add_argument("--robot", default=DEFAULT_ROBOT,
                         help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
@@ -55,16 +59,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    import zenoh
-
     from teleop.console.app import ConsoleApp
 
     keys = Keys(args.prefix, args.robot)
-    listen = list(args.listen or [])
     connect = list(args.connect or ([] if args.demo else [loopback_endpoint(DEFAULT_PORT)]))
     result: dict = {"task": args.task}
     with ExitStack() as stack:
-        session = zenoh.open(make_config(listen=listen, connect=connect))
+        try:
+            session = open_session(command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
+                                                       default_connect=connect), what="console")
+        except ZenohConfigError as exc:
+            print(f"mrmc console: {exc}", file=sys.stderr)
+            return 2
         stack.callback(session.close)
         link = None
         if args.demo:
@@ -91,7 +97,7 @@ def main(args: argparse.Namespace) -> int:
                 stored.extend(link.poll())
                 return sent
             app.step = step  # type: ignore[method-assign]
-        log.info("console for %s on %s (connect %s, listen %s)", args.task, keys.state, connect, listen)
+        log.info("console for %s on %s (connect %s, listen %s)", args.task, keys.state, connect, args.listen or [])
         counters = app.run(seconds=args.seconds)
         if args.screenshot:
             app.poll_state()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from robot_side.transport import DEFAULT_PORT, Keys, loopback_endpoint, make_config
+from robot_side.transport import DEFAULT_PORT, Keys, command_line_config, loopback_endpoint
 from robot_side.truth_wire import TruthWireError, decode_truth, truth_key
 from teleop.devices.protocol import DeviceReading
 from teleop.teachers.walk_teacher import (
@@ -33,12 +33,15 @@ class WalkTeacherDevice:
 
     def __init__(self, config: WalkTeacherConfig | None = None, *, keys: Keys | None = None,
                  connect: Sequence[str] | None = None, listen: Sequence[str] = (), session=None,
-                 lowlatency: bool = True) -> None:
+                 lowlatency: bool = True, zenoh_config: str | None = None, mode: str = "peer") -> None:
         self.config = config or WalkTeacherConfig()
         self.keys = keys or Keys()
         self._connect = list(connect) if connect is not None else ([] if listen else [loopback_endpoint(DEFAULT_PORT)])
         self._listen = list(listen)
         self._lowlatency = lowlatency
+        self._explicit = (list(listen) if listen else None, list(connect) if connect is not None else None)
+        self._zenoh_config = zenoh_config
+        self._mode = mode
         self._session_given = session
         self._session = None
         self._sub = None
@@ -58,8 +61,10 @@ class WalkTeacherDevice:
         if self._session_given is not None:
             self._session = self._session_given
         else:
-            self._session = zenoh.open(make_config(listen=self._listen, connect=self._connect,
-                                                   lowlatency=self._lowlatency))
+            self._session = zenoh.open(command_line_config(
+                self._zenoh_config, listen=self._explicit[0], connect=self._explicit[1],
+                default_listen=self._listen, default_connect=self._connect, lowlatency=self._lowlatency,
+                mode=self._mode))
         try:
             # Keep a few messages: polled at 1 kHz we normally take each 50 Hz message as it comes.
             self._sub = self._session.declare_subscriber(truth_key(self.keys.state), zenoh.handlers.RingChannel(16))
