@@ -65,11 +65,15 @@ class IntakeConfig:
         require_deadman: a correction counts only while the teacher holds the deadman.
         queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
             the oldest are dropped beyond it, and the drop shows up as sequence gaps.
+        lease_release_grace_ms: the control lease (one teacher at a time, robot_side.lease)
+            ends when its holder has let go of the deadman this long (or its stream is stale
+            past the staleness timeout); then another teacher may take it.
     """
 
     staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
     require_deadman: bool = True
     queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
+    lease_release_grace_ms: float = field(default=500.0, metadata=_rng(0.0, 60000.0, "ms"))
 
 
 @dataclass(frozen=True)
@@ -102,11 +106,35 @@ class SafetyConfig:
             maximum from the joint table caps it further).
         fall_angle_rad: torso roll or pitch beyond this counts toward a fall.
         fall_debounce_ticks: ticks in a row beyond the angle before the fall is declared.
+        estop_heartbeat_ms: 0 = off; else the robot holds its safe posture until an E-stop
+            endpoint (``mrmc estop``) checks in, and stops (latched) when none has checked in
+            for this long (robot_side.emergency_stop).
     """
 
     max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
     fall_angle_rad: float = field(default=0.7, metadata=_rng(0.05, 1.57, "rad"))
     fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
+    estop_heartbeat_ms: float = field(default=0.0, metadata=_rng(0.0, 60000.0, "ms, 0 = off"))
+
+
+@dataclass(frozen=True)
+class AdviceConfig:
+    """Live advice operators (robot_side.walk.advice_gate): rate and cumulative bounds.
+
+    Attributes:
+        min_interval_ms: at most one advice applied per this interval.
+        swing_scale_min / swing_scale_max: the product of all ScaleSwing factors stays inside.
+        feet_distance_min_mm / feet_distance_max_mm: the sum of ChangeFeetDistance stays inside.
+        arm_angle_min_rad / arm_angle_max_rad: the sum of ChangeArms stays inside.
+    """
+
+    min_interval_ms: float = field(default=200.0, metadata=_rng(0.0, 60000.0, "ms"))
+    swing_scale_min: float = field(default=0.5, metadata=_rng(0.0, 1.0, "factor"))
+    swing_scale_max: float = field(default=1.5, metadata=_rng(1.0, 2.0, "factor"))
+    feet_distance_min_mm: float = field(default=-30.0, metadata=_rng(-100.0, 0.0, "mm"))
+    feet_distance_max_mm: float = field(default=30.0, metadata=_rng(0.0, 100.0, "mm"))
+    arm_angle_min_rad: float = field(default=-0.3, metadata=_rng(-1.0, 0.0, "rad"))
+    arm_angle_max_rad: float = field(default=0.3, metadata=_rng(0.0, 1.0, "rad"))
 
 
 @dataclass(frozen=True)
@@ -129,12 +157,12 @@ class ZenohConfig:
     Attributes:
         prefix: key-expression prefix.
         robot: the robot's name in key expressions.
-        mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
-            named in ``connect``).
         listen: endpoints the daemon listens on (teleop connects here).
         connect: endpoints the daemon connects to.
         lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
             every peer of the daemon must agree.
+        mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
+            named in ``connect``).
         config_file: a standard Zenoh JSON5 file (relative to this config file); when set it
             is the whole session configuration and mode, listen, connect and lowlatency above
             are not used (``mrmc robot --listen`` still replaces its listen endpoints).
@@ -143,10 +171,10 @@ class ZenohConfig:
 
     prefix: str = DEFAULT_PREFIX
     robot: str = DEFAULT_ROBOT
-    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
+    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
     config_file: str = field(default="", metadata={"help": "Zenoh JSON5 configuration file"})
 
 
@@ -184,6 +212,7 @@ class DaemonConfig:
     intake: IntakeConfig = IntakeConfig()
     correction: CorrectionConfig = CorrectionConfig()
     safety: SafetyConfig = SafetyConfig()
+    advice: AdviceConfig = AdviceConfig()
     walk: WalkConfig = WalkConfig()
     zenoh: ZenohConfig = ZenohConfig()
     log: LogConfig = LogConfig()
@@ -192,7 +221,7 @@ class DaemonConfig:
 
 _SECTION_TYPES: dict[str, type] = {
     "loop": LoopConfig, "endpoint": EndpointConfig, "intake": IntakeConfig,
-    "correction": CorrectionConfig, "safety": SafetyConfig, "walk": WalkConfig,
+    "correction": CorrectionConfig, "safety": SafetyConfig, "advice": AdviceConfig, "walk": WalkConfig,
     "zenoh": ZenohConfig, "log": LogConfig,
 }
 

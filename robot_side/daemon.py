@@ -37,6 +37,7 @@ from robot_side.endpoint import (
     SensorFrame,
     SteppedEndpoint,
 )
+from robot_side.emergency_stop import EmergencyStop, StopState
 from robot_side.endpoints import create_endpoint, load_class
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
@@ -46,7 +47,7 @@ from robot_side.smoothing import RunningMean
 from robot_side.stats import percentiles
 from robot_side.transport import Keys, config_file_from, make_config, open_session
 from robot_side.truth_wire import encode_truth, truth_key
-from robot_side.walk.advice import operator_from_command
+from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.cycle import (
     MODEL_SENSOR_NAMES,
     WalkCycle,
@@ -144,6 +145,11 @@ class DaemonSummary:
         timings: per-tick timing record.
         advice: advice operators taken from the teacher while walking (A-OPI), in order, and
             how many advice commands were rejected; each new cycle is saved beside the .rrd.
+        advice_refused: advice refusals by reason (robot_side.walk.advice_gate.ADVICE_REFUSALS).
+        advice_save_failures: revised cycles that could not be saved (logged; the walk goes on).
+        lease: the control lease: grants, refused samples, and every change of holder.
+        stop: the emergency stop: whether it latched, its cause, who sent it, the tick and
+            the robot's monotonic time, and its message counters.
     """
 
     ticks: int
@@ -168,6 +174,10 @@ class DaemonSummary:
     timings: TickTimings = field(repr=False)
     advice: tuple[dict[str, Any], ...] = ()
     advice_rejected: int = 0
+    advice_refused: dict[str, int] = field(default_factory=dict)
+    advice_save_failures: int = 0
+    lease: dict[str, Any] = field(default_factory=dict)
+    stop: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -180,6 +190,8 @@ class DaemonSummary:
             "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
             "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
             "advice": list(self.advice), "advice_rejected": self.advice_rejected,
+            "advice_refused": dict(self.advice_refused), "advice_save_failures": self.advice_save_failures,
+            "lease": dict(self.lease), "stop": dict(self.stop),
             "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
             "tick_work_ms": percentiles(self.timings.tick_work_ms),
             "logging_ms": percentiles(self.timings.logging_ms),
@@ -241,7 +253,13 @@ class RobotDaemon:
             channels=len(self.signal_names), space=wire_space,
             staleness_timeout_ms=config.intake.staleness_timeout_ms,
             require_deadman=config.intake.require_deadman, queue_capacity=config.intake.queue_capacity,
+            lease_release_grace_ms=config.intake.lease_release_grace_ms,
         )
+        self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
+        self.advice_gate = AdviceGate(config.advice)
+        self.advice_save_failures = 0
+        self.lease_events: list[dict[str, Any]] = []
+        self.last_stop: StopState | None = None
         self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
@@ -280,6 +298,8 @@ class RobotDaemon:
                 self.session = self._session_given
             self.intake.subscribe(self.session, self.keys)
             self._entered.append(self.intake.close)
+            self.estop.subscribe(self.session, self.keys)
+            self._entered.append(self.estop.close)
             self._state_pub = self.session.declare_publisher(self.keys.state)
             self._entered.append(self._state_pub.undeclare)
             self.logger = TickLogger(
@@ -328,10 +348,13 @@ class RobotDaemon:
         smoothed = self.smoother.update(raw)
         reading = self.intake.poll()
         self.last_reading = reading
+        stop = self.estop.poll(k)
+        self.last_stop = stop
+        self._note_lease(reading)
         self.teacher_commands.extend(reading.commands)
         for command in reading.commands:
             if command.command == wire.TeacherCommandKind.ADVICE:
-                self._take_advice(command)
+                self._take_advice(command, reading, stop)
         fallen = self.fall.update(frame.torso_angle_rad, k)
         phase = self.playback.phase
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
@@ -343,7 +366,9 @@ class RobotDaemon:
             bound = self.correction_bound
             scaled = np.clip(np.asarray(reading.values, dtype=float) * cc.gain, -bound, bound)
         by_teacher = False
-        if fallen:
+        if fallen or stop.holding:
+            # After a fall, and from the first tick after an emergency stop: the safe posture,
+            # nothing applied (the stop is latched; the heartbeat's wait is not).
             model_action = self._safe_posture.copy()
             command, applied_signals, deltas = model_action, np.zeros(len(self.signal_names)), np.zeros(model_action.shape)
             applied = False
@@ -363,7 +388,7 @@ class RobotDaemon:
         ep.command_joints(command)
         if self._stepped:
             ep.step_tick()
-        if reading.intervening:
+        if reading.intervening and not stop.holding:
             self.intervening_ticks += 1
         if applied and by_teacher:
             self.corrected_ticks += 1
@@ -388,11 +413,14 @@ class RobotDaemon:
                 intervening=reading.intervening, applied=applied, fallen=fallen,
                 counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
                 sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
+                lease_holder=reading.lease_holder, stopped=stop.stopped, stop_holding=stop.holding,
+                stopped_by=stop.stopped_by,
             ))
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening, fallen)
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not stop.holding, fallen,
+                            reading, stop)
         if self._truth_pub is not None:
             # Ground truth goes to teachers only; nothing on the robot side reads it back.
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))
@@ -402,28 +430,56 @@ class RobotDaemon:
             self.playback.advance()
         self.tick_index += 1
 
-    def _take_advice(self, command: wire.TeacherCommand) -> None:
-        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4)."""
-        try:
-            op = operator_from_command(command.action_code, command.params)
-        except ValueError as exc:
+    def _note_lease(self, reading: IntakeReading) -> None:
+        for ev in reading.lease_events:
+            record = {"tick": self.tick_index, "t_mono_ns": ev.t_mono_ns, "holder": ev.holder,
+                      "previous": ev.previous, "cause": ev.cause}
+            self.lease_events.append(record)
+            if ev.holder is not None:
+                log.info("tick %d: sender %08x takes the control lease", self.tick_index, ev.holder)
+            else:
+                log.info("tick %d: sender %08x's lease ended (%s)", self.tick_index, ev.previous, ev.cause)
+
+    def _take_advice(self, command: wire.TeacherCommand, reading: IntakeReading, stop: StopState) -> None:
+        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4),
+        if the advice gate allows it (lease holder, deadman held, rate, bounds)."""
+        now = reading.t_mono_ns
+        op, reason = self.advice_gate.judge(command, lease_holder=reading.lease_holder, deadman=reading.deadman,
+                                            now_ns=now, stopped=stop.holding)
+        if op is None:
             self.advice_rejected += 1
-            log.warning("advice from sender %d rejected: %s", command.sender_id, exc)
+            if self.advice_rejected == 1 or self.advice_rejected % 100 == 0:
+                log.warning("advice from sender %08x refused (%s; %d refused so far)", command.sender_id, reason,
+                            self.advice_rejected)
             return
-        self.cycle = op.apply(self.cycle)
+        cycle = op.apply(self.cycle)
+        if not self.advice_gate.check_cycle(cycle):
+            self.advice_rejected += 1
+            log.warning("advice %s(%s) from sender %08x refused: the revised cycle is non-finite or outside "
+                        "the joint limits", op.name, op.args(), command.sender_id)
+            return
+        self.advice_gate.commit(op, now)
+        self.cycle = cycle
         # The walk goes on from the same phase of the revised cycle.
         self.playback = OpenLoopPlayback(self.cycle, phase=self.playback.phase)
-        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args()}
+        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args(),
+                                  "sender_id": command.sender_id}
         if self.record_path is not None:
             path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
-            self.cycle.save(path)
-            record["cycle"] = str(path)
+            try:
+                self.cycle.save(path)
+                record["cycle"] = str(path)
+            except (OSError, ValueError) as exc:
+                # The walk goes on with the revised cycle; only its file is missing.
+                self.advice_save_failures += 1
+                log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
+                          self.tick_index, path, exc, self.advice_save_failures)
         self.advice.append(record)
         log.info("advice at tick %d: %s(%s)%s", self.tick_index, op.name, op.args(),
                  f", cycle saved to {record['cycle']}" if "cycle" in record else "")
 
     def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
-                       intervening: bool, fallen: bool) -> None:
+                       intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState) -> None:
         if self._state_pub is None:
             return
         state = wire.RobotState(
@@ -431,6 +487,10 @@ class RobotDaemon:
             action_code=0, intervening=intervening, fallen=fallen,
             sensors=tuple(float(v) for v in np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS)),
             action=tuple(float(v) for v in action),
+            holder_id=reading.lease_holder, stopped=stop.stopped, stopped_by=stop.stopped_by,
+            # A latched stop is what every sender needs to hear first.
+            senders=tuple(wire.SenderStatus(e.sender_id, "stopped" if stop.stopped else e.status)
+                          for e in reading.senders),
         )
         self._state_pub.put(wire.encode_state(state))
 
@@ -484,7 +544,21 @@ class RobotDaemon:
             endpoint=self.config.endpoint.url,
             timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
             advice=tuple(self.advice), advice_rejected=self.advice_rejected,
+            advice_refused=dict(self.advice_gate.refused), advice_save_failures=self.advice_save_failures,
+            lease={"grants": self.intake.lease.grants, "refused_samples": self.intake.lease.refused,
+                   "holder": self.intake.lease.holder, "events": list(self.lease_events)},
+            stop=self._stop_summary(),
         )
+
+    def _stop_summary(self) -> dict[str, Any]:
+        s = self.last_stop
+        out: dict[str, Any] = {"stopped": False, "cause": None, "stopped_by": None, "stop_tick": None,
+                               "stop_mono_ns": None, "heartbeat_ms": self.config.safety.estop_heartbeat_ms}
+        if s is not None:
+            out.update(stopped=s.stopped, cause=s.cause, stopped_by=s.stopped_by, stop_tick=s.stop_tick,
+                       stop_mono_ns=s.stop_mono_ns)
+        out.update(self.estop.counters.as_dict())
+        return out
 
 
 def run_daemon(

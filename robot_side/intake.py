@@ -12,6 +12,11 @@ sender (its clock offset plus the shortest delivery), relaxed upward by 100 ppm 
 tracked. Only differences of one sender's own clock are used: its absolute value is never
 compared with the robot's, so the sender may be another process or another machine.
 
+One controller at a time: every valid sample also goes through the control lease
+(:mod:`robot_side.lease`); a sample of a sender who does not hold it is refused with reason
+``not_lease_holder`` (kept in the batch for the log, never the newest). What the intake last
+did with each recent sender is in :attr:`IntakeReading.senders`, for the state broadcast.
+
 "No correction" and "correction = 0" are different facts: :class:`IntakeReading` has
 ``values`` None when no fresh sample exists, and ``correction`` zeros whenever the teacher
 is not intervening.
@@ -28,12 +33,15 @@ from typing import Any
 import numpy as np
 
 from robot_side import wire
+from robot_side.lease import ControlLease, LeaseEvent
 from robot_side.transport import Keys
 
 log = logging.getLogger(__name__)
 
 # Rejections that are not wire errors: a well-formed sample the daemon cannot use.
-EXTRA_REJECT_REASONS = ("space", "channels")
+EXTRA_REJECT_REASONS = ("space", "channels", "not_lease_holder")
+# Senders whose latest status the intake remembers (the state broadcast reports the newest few).
+_SENDER_TABLE_SIZE = 64
 _HALF_SEQ = 1 << 31
 _SEQ_MOD = 1 << 32
 # A backward jump this large is a restarted sender, not a late packet.
@@ -97,6 +105,7 @@ class TeacherBatch:
         sender_id: (n,) sender ids.
         deadman: (n,) deadman held.
         values: (n, C) channel values as received.
+        admitted: (n,) the control lease admitted it (False: ``not_lease_holder``).
     """
 
     t_recv_mono_ns: np.ndarray
@@ -105,6 +114,7 @@ class TeacherBatch:
     sender_id: np.ndarray
     deadman: np.ndarray
     values: np.ndarray
+    admitted: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_recv_mono_ns.shape[0])
@@ -126,8 +136,12 @@ class IntakeReading:
         sequence: the newest valid sample's sequence number, or None.
         sender_id: its sender, or None.
         batch: the valid samples of this tick, for logging.
-        commands: teacher commands decoded this tick.
+        commands: teacher commands decoded this tick (from the lease holder, or anyone while
+            no lease is held).
         counters: totals so far.
+        lease_holder: the sender holding the control lease, or None.
+        lease_events: lease changes during this poll.
+        senders: the latest status of the most recent senders (newest first).
     """
 
     t_mono_ns: int
@@ -143,6 +157,9 @@ class IntakeReading:
     batch: TeacherBatch
     commands: tuple[wire.TeacherCommand, ...]
     counters: IntakeCounters
+    lease_holder: int | None = None
+    lease_events: tuple[LeaseEvent, ...] = ()
+    senders: tuple[wire.SenderStatus, ...] = ()
 
 
 class _Inbox:
@@ -180,6 +197,7 @@ class CorrectionIntake:
         staleness_timeout_ms: float = 100.0,
         require_deadman: bool = True,
         queue_capacity: int = 256,
+        lease_release_grace_ms: float = 500.0,
     ) -> None:
         self.channels = int(channels)
         self.space = space
@@ -207,6 +225,9 @@ class CorrectionIntake:
         self._commands_accepted = 0
         self._commands_rejected: dict[str, int] = {}
         self._zeros = np.zeros(self.channels)
+        self.lease = ControlLease(staleness_timeout_ms=staleness_timeout_ms, release_grace_ms=lease_release_grace_ms,
+                                  require_deadman=require_deadman)
+        self._sender_status: collections.OrderedDict[int, str] = collections.OrderedDict()
 
     # -- wiring -------------------------------------------------------------------------
     def subscribe(self, session: Any, keys: Keys) -> CorrectionIntake:
@@ -250,6 +271,20 @@ class CorrectionIntake:
     @staticmethod
     def _count(table: dict[str, int], reason: str) -> None:
         table[reason] = table.get(reason, 0) + 1
+
+    def note_sender(self, sender_id: int | None, status: str) -> None:
+        """Remember what was done with a sender's latest message (bounded, newest last)."""
+        if sender_id is None:
+            return
+        table = self._sender_status
+        table[sender_id] = status
+        table.move_to_end(sender_id)
+        while len(table) > _SENDER_TABLE_SIZE:
+            table.popitem(last=False)
+
+    def sender_statuses(self) -> tuple[wire.SenderStatus, ...]:
+        recent = list(self._sender_status.items())[-wire.MAX_STATE_SENDERS:]
+        return tuple(wire.SenderStatus(s, st) for s, st in reversed(recent))
 
     def _sequence_ok(self, sample: wire.CorrectionSample) -> bool:
         """Count gaps / reorders for this sender; True if the sample is the sender's newest."""
@@ -322,28 +357,48 @@ class CorrectionIntake:
                 sample = wire.decode_correction(payload)
             except wire.WireError as exc:
                 self._count(self._rejected, exc.reason)
+                self.note_sender(wire.peek_sender_id(payload), exc.reason)
                 continue
             if sample.space != self.space:
                 self._count(self._rejected, "space")
+                self.note_sender(sample.sender_id, "space")
                 continue
             if len(sample.values) != self.channels:
                 self._count(self._rejected, "channels")
+                self.note_sender(sample.sender_id, "channels")
                 continue
             valid.append((t_given, sample))
         t_recv = self._receipt_times(valid, now)
         self._prev_drain_ns = now
-        self._accepted += len(valid)
-        for (_, sample), t_ns in zip(valid, t_recv):
-            if self._sequence_ok(sample):
+        admitted = np.ones(len(valid), dtype=bool)
+        for i, ((_, sample), t_ns) in enumerate(zip(valid, t_recv)):
+            # Sequence accounting first, for every sender: a duplicate or a late sample never
+            # reaches the lease (it must not keep a lease alive).
+            newest = self._sequence_ok(sample)
+            if newest and not self.lease.admit(sample.sender_id, sample.deadman, t_ns):
+                admitted[i] = False
+                self._count(self._rejected, "not_lease_holder")
+                self.note_sender(sample.sender_id, "not_lease_holder")
+                continue
+            self._accepted += 1
+            if newest:
+                self.note_sender(sample.sender_id, "holder" if self.lease.holder == sample.sender_id else "accepted")
                 self._newest = sample
                 self._newest_t_recv_ns = t_ns
+        self.lease.expire(now)
         commands = []
         for _, payload in self._command_inbox.drain(self._command_sub):
             try:
-                commands.append(wire.decode_command(payload))
-                self._commands_accepted += 1
+                command = wire.decode_command(payload)
             except wire.WireError as exc:
                 self._count(self._commands_rejected, exc.reason)
+                continue
+            if self.lease.holder is not None and command.sender_id != self.lease.holder:
+                self._count(self._commands_rejected, "not_lease_holder")
+                self.note_sender(command.sender_id, "not_lease_holder")
+                continue
+            commands.append(command)
+            self._commands_accepted += 1
         newest, t_newest = self._newest, self._newest_t_recv_ns
         age_ns = None if t_newest is None else now - t_newest
         fresh = newest is not None and age_ns is not None and age_ns <= self.staleness_timeout_ns
@@ -362,6 +417,7 @@ class CorrectionIntake:
             sender_id=np.asarray([s.sender_id for s in samples], dtype=np.int64),
             deadman=np.asarray([s.deadman for s in samples], dtype=bool),
             values=np.asarray([s.values for s in samples], dtype=float).reshape(n, self.channels),
+            admitted=admitted,
         )
         return IntakeReading(
             t_mono_ns=now,
@@ -377,4 +433,7 @@ class CorrectionIntake:
             batch=batch,
             commands=tuple(commands),
             counters=self.counters(),
+            lease_holder=self.lease.holder,
+            lease_events=tuple(self.lease.take_events()),
+            senders=self.sender_statuses(),
         )

@@ -21,8 +21,14 @@ Entity paths (all ``Scalars``; series names are logged once, statically, with ``
                                 the autonomous correction policy, not the teacher)
     robot/intake/counters       [accepted, rejected, gaps, reordered, duplicates] (totals)
     robot/intake/sample_age_ms  [age] of the newest sample -- ABSENT until one arrived
-    teacher/samples             (n, C + 1) per tick via one send_columns: the C channel values
-                                as received, then deadman as 0/1; on "teacher_time" and "tick"
+    robot/lease                 [holder_id] the sender holding the control lease, -1 for none
+    robot/stop                  [stopped, holding, stopped_by]: the emergency stop latched (0/1),
+                                the safe posture held this tick for it (0/1: also while waiting
+                                for an E-stop endpoint), the sender that stopped it (-1: none)
+    teacher/samples             (n, C + 3) per tick via one send_columns: the C channel values
+                                as received, then deadman as 0/1, the sample's sender_id, and
+                                admitted as 0/1 (0: refused, not_lease_holder); on
+                                "teacher_time" and "tick"
     robot/session               static: start_mono_ns (the "time" origin), AnyValues
 
 Timelines: "tick" (sequence = tick index) and "time" (duration since the session's first
@@ -59,6 +65,9 @@ log = logging.getLogger(__name__)
 
 TIMING_SERIES = ("period_ms", "period_error_ms", "tick_work_ms", "logging_ms")
 FLAG_SERIES = ("received", "fresh", "deadman", "intervening", "applied", "fallen", "policy")
+LEASE_SERIES = ("holder_id",)
+STOP_SERIES = ("stopped", "holding", "stopped_by")
+TEACHER_EXTRA_SERIES = ("deadman", "sender_id", "admitted")
 COUNTER_SERIES = ("accepted", "rejected", "gaps", "reordered", "duplicates")
 BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 BAND_SERIES = ("smoothed", "model mean", "mean - std", "mean + std")
@@ -97,6 +106,10 @@ class TickFrame:
     counters: tuple[int, int, int, int, int]
     sample_age_ms: float | None
     policy_applied: bool = False
+    lease_holder: int | None = None
+    stopped: bool = False
+    stop_holding: bool = False
+    stopped_by: int | None = None
 
 
 class _Column:
@@ -189,7 +202,9 @@ class TickLogger:
             "robot/flags": FLAG_SERIES,
             "robot/intake/counters": COUNTER_SERIES,
             "robot/intake/sample_age_ms": ("sample_age_ms",),
-            "teacher/samples": (*self.channel_names, "deadman"),
+            "robot/lease": LEASE_SERIES,
+            "robot/stop": STOP_SERIES,
+            "teacher/samples": (*self.channel_names, *TEACHER_EXTRA_SERIES),
         }
         for name in BAND_SENSORS:
             named[f"robot/sensors/band/{name}"] = BAND_SERIES
@@ -238,6 +253,9 @@ class TickLogger:
                                    float(frame.intervening), float(frame.applied), float(frame.fallen),
                                    float(frame.policy_applied)))
         add("robot/intake/counters", k, t, tuple(float(c) for c in frame.counters))
+        add("robot/lease", k, t, (-1.0 if frame.lease_holder is None else float(frame.lease_holder),))
+        add("robot/stop", k, t, (float(frame.stopped), float(frame.stop_holding),
+                                 -1.0 if frame.stopped_by is None else float(frame.stopped_by)))
         if frame.sample_age_ms is not None:
             add("robot/intake/sample_age_ms", k, t, (frame.sample_age_ms,))
         self.frames += 1
@@ -271,12 +289,14 @@ class TickLogger:
         col.clear()
 
     def log_teacher(self, batch: TeacherBatch, tick: int) -> None:
-        """The raw samples of one tick: values then deadman, on the receipt-time timeline."""
+        """The raw samples of one tick: values, deadman, sender_id, admitted, on the receipt-time timeline."""
         n = len(batch)
         if self._rec is None or n == 0 or not self.config.teacher_samples:
             return
         t0 = self._t0_ns if self._t0_ns is not None else int(batch.t_recv_mono_ns[0])
-        samples = np.hstack([batch.values, batch.deadman.astype(float).reshape(n, 1)])
+        admitted = batch.admitted if batch.admitted is not None else np.ones(n, dtype=bool)
+        samples = np.hstack([batch.values, batch.deadman.astype(float).reshape(n, 1),
+                             batch.sender_id.astype(float).reshape(n, 1), admitted.astype(float).reshape(n, 1)])
         self._teacher.append((batch.t_recv_mono_ns - t0, np.full(n, tick, dtype=np.int64), samples))
         self.teacher_samples += n
 

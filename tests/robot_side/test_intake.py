@@ -176,9 +176,12 @@ def test_sequence_gaps_reordering_duplicates_per_sender():
     r = intake.poll()
     c = r.counters
     assert (c.gaps, c.gap_events, c.reordered, c.duplicates) == (3, 2, 1, 1)
-    assert c.accepted == 10 and len(r.batch) == 10
-    # The newest is the last in-order sample (sender 2's 53), never the late 4.
-    assert r.sequence == 53 and r.sender_id == 2
+    # Sender 1 took the lease with its first deadman sample: sender 2's are refused (and logged).
+    assert c.accepted == 7 and c.rejected == {"not_lease_holder": 3} and len(r.batch) == 10
+    assert list(r.batch.admitted) == [True] * 7 + [False] * 3
+    assert r.lease_holder == 1
+    # The newest is the holder's last in-order sample (its 6), never the late 4.
+    assert r.sequence == 6 and r.sender_id == 1
     intake.feed(_enc(7, values=(0.07, 0, 0, 0)))
     assert intake.poll().values == pytest.approx((0.07, 0, 0, 0), abs=1e-6)
     intake.feed(_enc(3))  # late: older than 7
