@@ -34,8 +34,9 @@ def test_frames_round_trip_and_no_correction_stays_absent(tmp_path):
             n = 4
             batch = TeacherBatch(
                 t_recv_mono_ns=t - np.arange(n)[::-1] * 5_000_000, t_send_mono_ns=np.zeros(n, np.int64),
-                sequence=np.arange(n) + 4 * k, sender_id=np.ones(n, np.int64), deadman=np.array([1, 1, 0, 1], bool),
-                values=np.full((n, 4), float(k)),
+                sequence=np.arange(n) + 4 * k, sender_id=np.array([1, 1, 0xFFFFFFFE, 1], np.int64),
+                deadman=np.array([1, 1, 0, 1], bool), values=np.full((n, 4), float(k)),
+                admitted=np.array([1, 1, 0, 1], bool),
             )
             logger.log_teacher(batch, k)
     log = RrdLog.load(path)
@@ -51,9 +52,12 @@ def test_frames_round_trip_and_no_correction_stays_absent(tmp_path):
     assert log.series("robot/sensors/raw").values.shape == (30, 7)
     assert log.series("robot/action/command").values.shape == (30, 26)
     teacher = log.series("teacher/samples", index="teacher_time")
-    assert len(teacher) == 120 and teacher.values.shape == (120, 5)
+    assert len(teacher) == 120 and teacher.values.shape == (120, 7)
     assert np.all(np.diff(teacher.index) >= 0)
     assert teacher.values[:4, 4].tolist() == [1.0, 1.0, 0.0, 1.0]  # the deadman column
+    # Each raw sample keeps its sender (a u32, exact) and whether the lease admitted it.
+    assert teacher.values[:4, 5].tolist() == [1.0, 1.0, float(0xFFFFFFFE), 1.0]
+    assert teacher.values[:4, 6].tolist() == [1.0, 1.0, 0.0, 1.0]
     # The teacher's receipt-time timeline shares the "time" origin: tick 1's samples end at 20 ms.
     assert teacher.index[7] == 20_000_000
     assert log.series("teacher/samples", index="tick").index[:8].tolist() == [0] * 4 + [1] * 4
