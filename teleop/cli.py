@@ -16,20 +16,11 @@ import sys
 import threading
 
 from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import (
-    DEFAULT_PORT,
-    DEFAULT_PREFIX,
-    DEFAULT_ROBOT,
-    Keys,
-    ZenohConfigError,
-    add_zenoh_config_argument,
-    command_line_config,
-    config_file_from,
-    loopback_endpoint,
-)
+from robot_side.transport import Keys, ZenohConfigError
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
 from teleop.devices.scripted.configuration_scripted import SCRIPTS
+from teleop.link_args import add_link_arguments, link_config, link_keys
 from teleop.live_view import VIEWS, make_view
 from teleop.profiles import (
     DEFAULT_PROFILES,
@@ -52,20 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scripted device: what the teacher does (default balance)")
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="samples per second (default 1000)")
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until Ctrl-C)")
-    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
-    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
-                        help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
-                             "where the robot daemon listens)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
-                        help="Zenoh endpoint to listen on (repeatable; default none)")
-    parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
-                        help="Zenoh's default transport instead of the low-latency one (must match the robot's "
-                             "[zenoh] lowlatency)")
-    parser.add_argument("--mode", choices=("peer", "client"), default="peer",
-                        help="Zenoh session mode: peer (connect to the daemon, the default) or client "
-                             "(through a Zenoh router given with --connect)")
-    add_zenoh_config_argument(parser, overrides="--mode and --no-lowlatency")
+    add_link_arguments(parser)
     parser.add_argument("--sender-id", type=int, default=None, help="u32 sender id (default random per process)")
     parser.add_argument("--view", choices=VIEWS, default=None,
                         help="live view (default terminal when stderr is a terminal, else none)")
@@ -126,18 +104,12 @@ def main(args: argparse.Namespace) -> int:
     if not args.rate_hz > 0:
         log.error("--rate-hz must be > 0")
         return 2
-    connect = args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
     try:
-        conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
-                                   default_connect=connect, lowlatency=args.lowlatency, mode=args.mode)
+        conf = link_config(args)
     except ZenohConfigError as exc:
         log.error("teleop: %s", exc)
         return 2
-    if config_file_from(args.zenoh_config) is None:
-        # The teacher may start before the robot daemon: retry the connect often (zenoh's default
-        # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
-        conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")
-    keys = Keys(prefix=args.prefix, robot=args.robot)
+    keys = link_keys(args)
     stop = threading.Event()
     view_kind = args.view or ("terminal" if sys.stderr.isatty() else "none")
     names = SIGNAL_NAMES[profile.space]
@@ -149,8 +121,9 @@ def main(args: argparse.Namespace) -> int:
             stats = publish(conf, keys, device=device, profile=profile, rate_hz=args.rate_hz,
                             seconds=args.seconds, sender_id=args.sender_id, stop=stop, view=view)
     except ZenohConfigError as exc:
+        # The session did not open (no router or daemon for a client, a refused TLS link).
         log.error("teleop: %s", exc)
-        return 2
+        return 3
     except (DeviceError, ValueError) as exc:
         log.error("teleop: %s", exc)
         return 1

@@ -20,6 +20,17 @@ from teleop.publisher import LinkState, PublisherStats
 VIEWS = ("none", "terminal", "window")
 
 
+def robot_says(link: LinkState) -> str:
+    """What the robot reports about this teacher, in words ('' when all is well)."""
+    if link.robot_stopped:
+        return "EMERGENCY STOPPED"
+    if link.held_by_other:
+        return f"robot held by another teacher ({link.holder_id:08x})"
+    if link.robot_status is not None and link.robot_status not in ("accepted", "holder"):
+        return f"robot rejects: {link.robot_status}"
+    return ""
+
+
 def status_line(names: tuple[str, ...], conditioned: Conditioned, link: LinkState,
                 stats: PublisherStats) -> str:
     """The one-line summary both views show."""
@@ -29,6 +40,9 @@ def status_line(names: tuple[str, ...], conditioned: Conditioned, link: LinkStat
         ln = f"link up ({(link.last_state_age_s or 0) * 1e3:.0f} ms)"
         if link.robot_fallen:
             ln += " FALLEN"
+        said = robot_says(link)
+        if said:
+            ln += f" {said}"
     else:
         ln = "link down"
     raw = " ".join(f"{v:+.2f}" for v in conditioned.raw)
@@ -121,6 +135,10 @@ class WindowView:
         s.blit(self._font.render("DEADMAN" if conditioned.deadman else "no deadman", True,
                                  (255, 255, 255)), (14, 12))
         link_text = "link up" if link.up else "link down"
+        said = robot_says(link) if link.up else ""
+        if said:
+            pg.draw.rect(s, (200, 40, 40), (8, self.size[1] - 44, self.size[0] - 16, 20))
+            s.blit(self._font.render(said, True, (255, 255, 255)), (14, self.size[1] - 42))
         if not conditioned.connected:
             link_text += " | DEVICE GONE"
         s.blit(self._font.render(f"{link_text} | sent {stats.sent} late {stats.late}", True,

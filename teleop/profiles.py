@@ -13,6 +13,10 @@ are stored in a config file ... multiple config files"). The shipped ones live i
     required = true                     # no deadman -> the robot applies nothing
     button = 5
 
+    [stop]
+    button = 1                          # emergency STOP (robot_side.emergency_stop): pressing it
+                                        # sends STOP; every shipped profile has one
+
     [signals.C_roll_left]               # one table per signal of the space, all of them
     source = "axis:0"                   # axis:N | orientation:CTRL.roll|pitch | buttons:P,M | hat:N.x|y | zero
     scale = 0.1
@@ -56,7 +60,8 @@ DEFAULT_PROFILES = {
     "walk_teacher": "walk_teacher_joint",
 }
 
-_TOP_KEYS = ("name", "description", "device", "space", "deadman", "signals")
+_TOP_KEYS = ("name", "description", "device", "space", "deadman", "stop", "signals")
+_STOP_KEYS = ("button",)
 _DEADMAN_KEYS = ("required", "button")
 _SIGNAL_KEYS = ("source", "scale", "offset", "deadzone", "invert", "clamp", "lowpass_hz")
 MAX_SCALE_ABS = 100.0
@@ -84,6 +89,7 @@ class Profile:
         deadman: the deadman button rule.
         signals: one SignalConfig per signal, in the space's wire order.
         path: the file it was loaded from.
+        stop_button: the device button that sends an emergency STOP, or None.
     """
 
     name: str
@@ -93,6 +99,7 @@ class Profile:
     deadman: DeadmanConfig
     signals: tuple[SignalConfig, ...]
     path: str
+    stop_button: int | None = None
 
     def conditioner(self) -> Conditioner:
         """A fresh conditioner (its filters start empty)."""
@@ -175,6 +182,14 @@ def parse_profile(data: dict[str, Any], *, file: str, default_name: str) -> Prof
         button=_int(file, "deadman.button", dm.get("button", 0), 0, 31),
     )
 
+    stop = data.get("stop", {})
+    if not isinstance(stop, dict):
+        raise ProfileError(file, "stop", "not a table", f"a table with keys {list(_STOP_KEYS)}")
+    _unknown(file, "stop.", stop, _STOP_KEYS)
+    stop_button = _int(file, "stop.button", stop["button"], 0, 31) if "button" in stop else None
+    if stop_button is not None and deadman.required and stop_button == deadman.button:
+        raise ProfileError(file, "stop.button", f"{stop_button} is the deadman button", "another button")
+
     names = SIGNAL_NAMES[space]
     tables = data.get("signals")
     if not isinstance(tables, dict):
@@ -207,7 +222,7 @@ def parse_profile(data: dict[str, Any], *, file: str, default_name: str) -> Prof
                           MAX_CORRECTION_ABS, lo_open=True),
             lowpass_hz=_number(file, f"{where}.lowpass_hz", t.get("lowpass_hz", 0.0), 0.0, MAX_LOWPASS_HZ),
         ))
-    return Profile(name, description, device, space, deadman, tuple(signals), file)
+    return Profile(name, description, device, space, deadman, tuple(signals), file, stop_button)
 
 
 def load_profile(name_or_file: str | Path) -> Profile:

@@ -26,12 +26,16 @@ from robot_side.transport import Keys, declare_correction_publisher, open_sessio
 from robot_side.walk.advice import advice_command_fields
 from robot_side.wire import (
     CorrectionSample,
+    RobotState,
+    StopCause,
+    StopMessage,
     TeacherCommand,
     TeacherCommandKind,
     WireError,
     decode_state,
     encode_command,
     encode_correction,
+    encode_stop,
 )
 from teleop.conditioning import Conditioned
 from teleop.devices.protocol import (
@@ -47,6 +51,11 @@ log = logging.getLogger(__name__)
 # A robot state broadcast older than this means the link to the robot is down (the daemon
 # broadcasts every 20 ms tick).
 LINK_TIMEOUT_S = 0.25
+# No robot state for this long: say so while running (no daemon, a wrong host or port, another
+# --robot or --prefix, a transport mismatch), and again in the exit summary.
+NO_STATE_WARN_S = 2.0
+# What the robot reports for a sender whose samples it applies or could apply.
+_STATUS_OK = ("accepted", "holder")
 # Sleep-then-spin margin: at 1 kHz a 0.2 ms spin keeps sub-ms pacing without burning half a
 # core (the robot consumes the newest sample every 20 ms; the machines have 2 cores).
 DEFAULT_SPIN_S = 0.0002
@@ -70,6 +79,14 @@ class PublisherStats:
         seconds: wall time of the run, session opening included.
         device_counters: the device's own counters, if it reports any.
         advice_sent: advice operators the teacher gave from the view (A-OPI, sent as commands).
+        stops_sent: emergency STOPs sent (the profile's stop button).
+        held_by_other_ticks: ticks on which the robot's newest state said another teacher
+            holds the control lease ("robot held by another teacher").
+        robot_status: what the robot last reported doing with this teacher's samples
+            (robot_side.wire.SENDER_STATUSES), None if it never mentioned this sender.
+        robot_rejections: robot states that reported a rejection of this teacher, by reason.
+        robot_stopped: the robot reported an emergency stop.
+        link_warnings: what went wrong with the link, in words (also logged while running).
     """
 
     sent: int = 0
@@ -84,6 +101,12 @@ class PublisherStats:
     seconds: float = 0.0
     device_counters: dict[str, int] = field(default_factory=dict)
     advice_sent: int = 0
+    stops_sent: int = 0
+    held_by_other_ticks: int = 0
+    robot_status: str | None = None
+    robot_rejections: dict[str, int] = field(default_factory=dict)
+    robot_stopped: bool = False
+    link_warnings: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -97,6 +120,69 @@ class LinkState:
     last_state_age_s: float | None
     robot_intervening: bool
     robot_fallen: bool
+    held_by_other: bool = False
+    holder_id: int | None = None
+    robot_status: str | None = None
+    robot_stopped: bool = False
+
+
+class RobotLinkWatch:
+    """What the robot's state broadcasts say about this teacher: the lease, rejections, STOP,
+    and silence; warns once per change while running."""
+
+    def __init__(self, sender_id: int, state_key: str, t_start_ns: int) -> None:
+        self.sender_id = sender_id
+        self.state_key = state_key
+        self.t_start_ns = t_start_ns
+        self._silent_warned = False
+        self._last_status: str | None = None
+        self._held_warned = False
+
+    def _warn(self, stats: PublisherStats, text: str) -> None:
+        log.warning("teleop: %s", text)
+        if text not in stats.link_warnings:
+            stats.link_warnings.append(text)
+
+    def warn_never(self, stats: PublisherStats) -> None:
+        self._warn(stats, f"no robot state was received on {self.state_key} during the whole run: the robot "
+                          "daemon never answered (not running, another host/port/--robot, or refused)")
+
+    def on_state(self, state: RobotState, stats: PublisherStats) -> None:
+        self._silent_warned = False
+        if state.stopped and not stats.robot_stopped:
+            stats.robot_stopped = True
+            by = "" if state.stopped_by is None else f" by sender {state.stopped_by:08x}"
+            self._warn(stats, f"the robot is EMERGENCY STOPPED{by}: it applies nothing until restarted")
+        mine = next((e.status for e in state.senders if e.sender_id == self.sender_id), None)
+        if mine is None:
+            return
+        stats.robot_status = mine
+        if mine not in _STATUS_OK:
+            stats.robot_rejections[mine] = stats.robot_rejections.get(mine, 0) + 1
+            if mine != self._last_status and mine not in ("not_lease_holder", "stopped"):
+                self._warn(stats, f"the robot rejects this teacher's samples: {mine}")
+        self._last_status = mine
+
+    def on_tick(self, state: RobotState | None, last_state_ns: int | None, now_ns: int,
+                stats: PublisherStats) -> bool:
+        """Count this tick; True if the robot is held by another teacher."""
+        since = self.t_start_ns if last_state_ns is None else last_state_ns
+        if not self._silent_warned and now_ns - since > NO_STATE_WARN_S * 1e9:
+            self._silent_warned = True
+            what = "no robot state" if last_state_ns is None else "the robot state stopped"
+            self._warn(stats, f"{what} on {self.state_key} for {NO_STATE_WARN_S:.0f} s: is the robot daemon "
+                              "running, on this host and port, with the same --robot, --prefix and transport?")
+        held = bool(state is not None and state.holder_id is not None and state.holder_id != self.sender_id
+                    and last_state_ns is not None and now_ns - last_state_ns < LINK_TIMEOUT_S * 1e9)
+        if held:
+            stats.held_by_other_ticks += 1
+            if not self._held_warned:
+                self._held_warned = True
+                log.warning("teleop: robot held by another teacher (sender %08x): this stream is not applied",
+                            state.holder_id)
+        else:
+            self._held_warned = False
+        return held
 
 
 class LiveView(Protocol):
@@ -151,6 +237,9 @@ def main(
                 # The newest robot state only, read without blocking (RingChannel(1) + try_recv).
                 state_sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
                 advice_pub = session.declare_publisher(keys.command) if isinstance(view, AdviceSource) else None
+                stop_pub = session.declare_publisher(keys.stop) if profile.stop_button is not None else None
+                stop_was_down = False
+                watch = RobotLinkWatch(stats.sender_id, keys.state, time.monotonic_ns())
                 pacer = RatePacer(rate_hz, spin_s=spin_s)
                 seq = 0
                 last_state_ns: int | None = None
@@ -171,6 +260,7 @@ def main(
                             last_state = decode_state(sample.payload.to_bytes())
                             last_state_ns = now_ns
                             stats.states_received += 1
+                            watch.on_state(last_state, stats)
                             if observer is not None:
                                 observer.observe_state(last_state, now_ns)
                         except WireError as exc:
@@ -191,6 +281,16 @@ def main(
                         if missing:
                             log.warning("profile %s: the %s device lacks %s (read as 0)",
                                         profile.name, device.name, ", ".join(missing))
+                    held = watch.on_tick(last_state, last_state_ns, now_ns, stats)
+                    if stop_pub is not None:
+                        b = profile.stop_button
+                        down = bool(reading.connected and b < len(reading.buttons) and reading.buttons[b])
+                        if down and not stop_was_down:
+                            stop_pub.put(encode_stop(StopMessage(stats.stops_sent, time.monotonic_ns(),
+                                                                 stats.sender_id, StopCause.OPERATOR)))
+                            stats.stops_sent += 1
+                            log.warning("teleop: STOP sent (the profile's stop button, %d)", b)
+                        stop_was_down = down
                     cond = conditioner(reading)
                     stats.deadman_ticks += cond.deadman
                     msg = CorrectionSample(seq, time.monotonic_ns(), stats.sender_id, cond.values,
@@ -206,6 +306,10 @@ def main(
                             last_state_age_s=age,
                             robot_intervening=bool(last_state and last_state.intervening),
                             robot_fallen=bool(last_state and last_state.fallen),
+                            held_by_other=held,
+                            holder_id=None if last_state is None else last_state.holder_id,
+                            robot_status=stats.robot_status,
+                            robot_stopped=stats.robot_stopped,
                         )
                         view.update(reading, cond, link, stats)
                         if advice_pub is not None:
@@ -218,6 +322,8 @@ def main(
                                 log.info("advice sent: %s(%s)", op.name, op.args())
                     pacer.wait_next()
                     stats.late, stats.overruns = pacer.late, pacer.overruns
+                if stats.states_received == 0:
+                    watch.warn_never(stats)
                 # Release: the robot stops applying now, not at its staleness timeout.
                 zero = (0.0,) * len(profile.signals)
                 pub.put(encode_correction(CorrectionSample(

@@ -234,8 +234,8 @@ def init_keys(directory: str | Path, *, robot: str, teachers: list[str], observe
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="keys_command", required=True)
-    p = sub.add_parser("init", help="create a CA, robot/teacher certificates and Zenoh TLS + ACL configs")
+    p = parser
+    p.description = "Create a CA, robot/teacher certificates and matching Zenoh TLS + access-control configs."
     p.add_argument("directory", metavar="DIR")
     p.add_argument("--robot", required=True, help="the robot's name (key expressions and its certificate)")
     p.add_argument("--teacher", action="append", required=True, metavar="NAME",

@@ -1,0 +1,57 @@
+"""The teacher-side link options every teacher command shares (``mrmc teleop``, ``mrmc stop``,
+``mrmc estop``): robot and prefix, endpoints, session mode, transport, a Zenoh config file."""
+
+from __future__ import annotations
+
+import argparse
+
+import zenoh
+
+from robot_side.transport import (
+    DEFAULT_PORT,
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    ZENOH_MODES,
+    Keys,
+    add_zenoh_config_argument,
+    command_line_config,
+    config_file_from,
+    loopback_endpoint,
+)
+
+
+def add_link_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
+    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
+                             "where the robot daemon listens)")
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                        help="Zenoh endpoint to listen on (repeatable; default none)")
+    parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
+                        help="Zenoh's default transport instead of the low-latency one (must match the robot's "
+                             "[zenoh] lowlatency)")
+    parser.add_argument("--mode", choices=ZENOH_MODES, default="peer",
+                        help="Zenoh session mode: peer (connect to the daemon, the default) or client "
+                             "(through a Zenoh router given with --connect)")
+    add_zenoh_config_argument(parser, overrides="--mode and --no-lowlatency")
+
+
+def link_keys(args: argparse.Namespace) -> Keys:
+    return Keys(prefix=args.prefix, robot=args.robot)
+
+
+def default_connect(args: argparse.Namespace) -> list[str]:
+    """Where the teacher connects when --connect is not given: the daemon on loopback (none with --listen)."""
+    return args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
+
+
+def link_config(args: argparse.Namespace) -> zenoh.Config:
+    """The session configuration these options describe (ZenohConfigError for a bad file)."""
+    conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
+                               default_connect=default_connect(args), lowlatency=args.lowlatency, mode=args.mode)
+    if config_file_from(args.zenoh_config) is None:
+        # The teacher may start before the robot daemon: retry the connect often (zenoh's default
+        # starts at 1 s), so the stream reaches the robot within ~0.2 s of it listening.
+        conf.insert_json5("connect/retry", "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}")
+    return conf
