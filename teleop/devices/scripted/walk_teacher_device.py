@@ -16,7 +16,12 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from robot_side.transport import DEFAULT_PORT, Keys, command_line_config, loopback_endpoint
+from robot_side.transport import (
+    DEFAULT_PORT,
+    Keys,
+    command_line_config,
+    loopback_endpoint,
+)
 from robot_side.truth_wire import TruthWireError, decode_truth, truth_key
 from teleop.devices.protocol import DeviceReading
 from teleop.teachers.walk_teacher import (
