@@ -87,6 +87,7 @@ class EmergencyStop:
         self._t_ns: int | None = None
         self._last_checkin_ns: int | None = None
         self._last_checkin_sender: int | None = None
+        self._prev_poll_ns: int | None = None
 
     def subscribe(self, session: Any, keys: Keys) -> EmergencyStop:
         import zenoh
@@ -138,7 +139,9 @@ class EmergencyStop:
                 self._reject(exc.reason)
                 continue
             self.counters.checkins += 1
-            self._last_checkin_ns = now
+            # It arrived after the previous poll: dating it then errs towards stopping sooner,
+            # so the robot stops within the heartbeat plus one tick of the last check-in.
+            self._last_checkin_ns = now if self._prev_poll_ns is None else self._prev_poll_ns
             self._last_checkin_sender = msg.sender_id
         for payload in self._drain(self._stop_q, self._stop_sub):
             try:
@@ -149,6 +152,7 @@ class EmergencyStop:
             self.counters.stops_received += 1
             if not self._stopped:
                 self._latch("stop_command", msg.sender_id, tick, now)
+        self._prev_poll_ns = now
         waiting = False
         if self.heartbeat_ns and not self._stopped:
             if self._last_checkin_ns is None:
