@@ -81,7 +81,7 @@ class StopCause(enum.IntEnum):
 # What the robot last did with a sender's messages, reported back in its state broadcast.
 # "holder": its samples apply (it holds the lease); "accepted": valid, no lease held by anyone;
 # the rest are rejection reasons, counted by the daemon under the same name.
-SENDER_STATUSES = ("accepted", "holder", "not_lease_holder", "stopped", *REJECT_REASONS, "space", "channels")
+SENDER_STATUSES = ("accepted", "holder", "not_lease_holder", "stopped", *REJECT_REASONS, "space", "channels", "late")
 
 
 class CorrectionSpace(enum.IntEnum):
