@@ -42,8 +42,13 @@ def test_letting_go_of_the_deadman_ends_the_lease_after_the_grace():
     assert [e.cause for e in lease2.take_events()] == ["taken", "stale"]
 
 
-def _enc(seq, sender, values, deadman=True):
-    return wire.encode_correction(wire.CorrectionSample(seq, 0, sender, values, 0, deadman))
+def _enc(seq, sender, values, deadman=True, t_send_ns=0):
+    return wire.encode_correction(wire.CorrectionSample(seq, t_send_ns, sender, values, 0, deadman))
+
+
+def _feed(intake, seq, sender, values, t_ns):
+    """A sample sent and received at t_ns (one clock: no delivery delay)."""
+    intake.feed(_enc(seq, sender, values, t_send_ns=t_ns), t_recv_mono_ns=t_ns)
 
 
 def test_intake_applies_only_the_holder_and_reports_each_sender():
@@ -54,8 +59,8 @@ def test_intake_applies_only_the_holder_and_reports_each_sender():
     for k in range(20):
         t = k * 20 * MS
         for i in range(5):                       # both teachers stream, interleaved
-            intake.feed(_enc(5 * k + i, 1, a), t_recv_mono_ns=t - (5 - i) * MS)
-            intake.feed(_enc(5 * k + i, 2, b), t_recv_mono_ns=t - (5 - i) * MS)
+            _feed(intake, 5 * k + i, 1, a, t - (5 - i) * MS)
+            _feed(intake, 5 * k + i, 2, b, t - (5 - i) * MS)
         r = intake.poll(t)
         applied.append(r.correction[0])
         assert r.lease_holder == 1
@@ -66,7 +71,7 @@ def test_intake_applies_only_the_holder_and_reports_each_sender():
     c = intake.counters()
     assert c.rejected == {"not_lease_holder": 100} and c.accepted == 100
     # A version-1 peer is refused by reason "version", and told so under its own id.
-    v1 = bytearray(_enc(0, 3, a))
+    v1 = bytearray(_enc(0, 3, a, t_send_ns=t + MS))
     v1[2] = 1
     intake.feed(bytes(v1), t_recv_mono_ns=t + MS)
     r = intake.poll(t + 20 * MS)
@@ -77,7 +82,7 @@ def test_intake_applies_only_the_holder_and_reports_each_sender():
     for k in range(1, 10):
         t = t0 + k * 20 * MS
         for i in range(20):
-            intake.feed(_enc(1000 + 20 * k + i, 2, b), t_recv_mono_ns=t - (19 - i) * MS)
+            _feed(intake, 1000 + 20 * k + i, 2, b, t - (19 - i) * MS)
         r = intake.poll(t)
         if r.lease_holder == 2:
             break
@@ -88,7 +93,7 @@ def test_intake_applies_only_the_holder_and_reports_each_sender():
 
 def test_commands_from_a_non_holder_are_refused():
     intake = CorrectionIntake()
-    intake.feed(_enc(0, 1, (0.0,) * 4), t_recv_mono_ns=0)
+    _feed(intake, 0, 1, (0.0,) * 4, 0)
     cmd = wire.TeacherCommand(0, 0, 2, wire.TeacherCommandKind.ADVICE, 0, 0, 0, (0.9,))
     intake.feed_command(wire.encode_command(cmd))
     r = intake.poll(MS)
