@@ -75,9 +75,30 @@ def summarize(log_: WalkSessionLog, selection: Selection | None = None, *,
         "intervening_ticks": int(log_.intervening.sum()),
         "fallen": bool(log_.fallen.any()) if log_.fallen is not None else None,
     }
+    out["teachers"] = interventions_by_teacher(log_)
     if selection is not None:
         out["selection"] = {k: v for k, v in selection.report.items() if k != "parameters"}
         out["selection_parameters"] = selection.report["parameters"]
+    return out
+
+
+def interventions_by_teacher(log_: WalkSessionLog) -> list[dict[str, Any]] | None:
+    """Interventions split by the teacher that held the control lease (robot_side.lease):
+    ticks, runs and the mean absolute applied correction per teacher id; None for a log
+    without the lease column (older sessions)."""
+    if log_.teacher_id is None:
+        return None
+    out = []
+    held = np.isfinite(log_.teacher_id)
+    for tid in np.unique(log_.teacher_id[held]):
+        mine = log_.intervening & (log_.teacher_id == tid)
+        runs = intervention_runs(mine)
+        out.append({
+            "teacher_id": int(tid), "teacher": f"{int(tid):08x}",
+            "intervening_ticks": int(mine.sum()), "interventions": len(runs),
+            "held_ticks": int((log_.teacher_id == tid).sum()),
+            "mean_abs_applied": float(np.mean(np.abs(log_.applied[mine]))) if mine.any() else 0.0,
+        })
     return out
 
 
@@ -100,6 +121,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"reordered {link['reordered']}, duplicates {link['duplicates']}",
         f"intervention       {100 * summary['intervention_share']:.1f} % of ticks ({summary['intervening_ticks']})",
     ]
+    for t in summary.get("teachers") or []:
+        lines.append(f"  teacher {t['teacher']}   {t['intervening_ticks']} intervening ticks in {t['interventions']} "
+                     f"interventions (held the robot {t['held_ticks']} ticks)")
     if summary.get("fallen") is not None:
         lines.append(f"fallen             {'yes' if summary['fallen'] else 'no'}")
     if "selection" in summary:
@@ -192,6 +216,18 @@ def intervention_runs(intervening: np.ndarray, *, merge_gap_ticks: int = 10) -> 
     return runs
 
 
+def _run_teacher(log_: WalkSessionLog, start: int, end: int) -> str | None:
+    """The lease holder of an intervention run (the most frequent one), as hex, or None."""
+    if log_.teacher_id is None:
+        return None
+    ids = log_.teacher_id[start:end]
+    ids = ids[np.isfinite(ids)]
+    if ids.size == 0:
+        return None
+    values, counts = np.unique(ids, return_counts=True)
+    return f"{int(values[np.argmax(counts)]):08x}"
+
+
 def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cycle: WalkCycle | None = None, *,
                            max_windows: int = 4, pad_ticks: int = 50,
                            sensors: tuple[str, ...] = DEFAULT_SENSORS) -> dict[str, Any]:
@@ -215,6 +251,7 @@ def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cy
             "selected": selection.mask[sl] if selection is not None else np.zeros(hi - lo, dtype=bool),
             "sensors": list(sensors), "smoothed": log_.sensors_smoothed[sl][:, cols],
             "mu": None if mu is None else mu[sl][:, cols], "sigma": None if sd is None else sd[sl][:, cols],
+            "teacher": _run_teacher(log_, a, b),
         })
     return {"signal_names": log_.signal_names, "windows": windows, "n_interventions": len(runs)}
 
@@ -289,7 +326,8 @@ def render_interventions(data: dict[str, Any], path: Path, *, title: str = "") -
         if sel_t.size:
             top.plot(sel_t, np.zeros_like(sel_t), "|", color="tab:green", ms=8, label="selected")
         top.axvspan(t[w["run"][0] - w["rows"][0]], t[w["run"][1] - 1 - w["rows"][0]], color="orange", alpha=0.12)
-        top.set_title(f"t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
+        who = f", teacher {w['teacher']}" if w.get("teacher") else ""
+        top.set_title(f"t = {t[0]:.1f}..{t[-1]:.1f} s{who}", fontsize=9)
         top.grid(alpha=0.3)
         for c, name in enumerate(w["sensors"]):
             if w["mu"] is not None and w["sigma"] is not None:

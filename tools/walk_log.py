@@ -57,7 +57,8 @@ _REQUIRED = ("robot/timing", "robot/walk/phase", "robot/sensors/raw", "robot/sen
              "robot/correction/applied", "robot/flags")
 BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 _BANDS = tuple(f"robot/sensors/band/{name}" for name in BAND_SENSORS)
-_OPTIONAL = ("robot/correction/received", "robot/intake/sample_age_ms", "robot/intake/counters", *_BANDS)
+_OPTIONAL = ("robot/correction/received", "robot/intake/sample_age_ms", "robot/intake/counters", "robot/lease",
+             *_BANDS)
 
 
 class WalkLogError(ValueError):
@@ -89,6 +90,8 @@ class WalkSessionLog:
             sensors it did not log a band for (it logs AccX/Y, AngleX/Y); None: unknown.
         model_std: (n, 7) sigma_s(t) likewise.
         period_error_ms: (n,) measured minus nominal period, as the daemon's pacer logged it.
+        teacher_id: (n,) the sender holding the control lease at each tick (the teacher whose
+            correction could apply), NaN when nobody held it; None: unknown (an older log).
     """
 
     source: str
@@ -110,6 +113,7 @@ class WalkSessionLog:
     model_mean: np.ndarray | None = None
     model_std: np.ndarray | None = None
     period_error_ms: np.ndarray | None = None
+    teacher_id: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = int(np.asarray(self.tick).shape[0])
@@ -130,7 +134,7 @@ class WalkSessionLog:
         for name in ("fresh", "fallen", "policy"):
             if getattr(self, name) is not None:
                 set_(self, name, np.asarray(getattr(self, name), dtype=bool))
-        for name in ("counters", "model_mean", "model_std", "period_error_ms"):
+        for name in ("counters", "model_mean", "model_std", "period_error_ms", "teacher_id"):
             if getattr(self, name) is not None:
                 set_(self, name, np.asarray(getattr(self, name), dtype=float))
         if self.space not in ("joint", "task"):
@@ -139,7 +143,7 @@ class WalkSessionLog:
                   "sensors_raw": (n, len(MODEL_SENSOR_NAMES)), "sensors_smoothed": (n, len(MODEL_SENSOR_NAMES)),
                   "received": (n, 4), "applied": (n, 4), "fresh": (n,), "fallen": (n,), "policy": (n,),
                   "counters": (n, len(COUNTER_NAMES)), "model_mean": (n, len(MODEL_SENSOR_NAMES)),
-                  "model_std": (n, len(MODEL_SENSOR_NAMES)), "period_error_ms": (n,)}
+                  "model_std": (n, len(MODEL_SENSOR_NAMES)), "period_error_ms": (n,), "teacher_id": (n,)}
         for name, shape in shapes.items():
             value = getattr(self, name)
             if value is not None and value.shape != shape:
@@ -273,7 +277,7 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
     widths = {"robot/timing": 4, "robot/walk/phase": 1, "robot/sensors/raw": len(MODEL_SENSOR_NAMES),
               "robot/sensors/smoothed": len(MODEL_SENSOR_NAMES), "robot/correction/applied": 4,
               "robot/flags": len(FLAG_NAMES), "robot/correction/received": 4, "robot/intake/sample_age_ms": 1,
-              "robot/intake/counters": len(COUNTER_NAMES), **{b: 4 for b in _BANDS}}
+              "robot/intake/counters": len(COUNTER_NAMES), "robot/lease": 1, **{b: 4 for b in _BANDS}}
     rows = {e: _rows_at(on_tick.get(e), all_ticks, w) for e, w in widths.items()}
     intact = np.ones(all_ticks.shape[0], dtype=bool)
     for e in _REQUIRED:
@@ -330,6 +334,9 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
         model_mean=model_mean,
         model_std=model_std,
         period_error_ms=pick["robot/timing"][:, 1],
+        # -1 on the wire of the log means "no holder".
+        teacher_id=(np.where(pick["robot/lease"][:, 0] < 0, np.nan, pick["robot/lease"][:, 0])
+                    if on_tick.get("robot/lease") is not None else None),
     )
 
 
