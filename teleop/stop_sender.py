@@ -27,7 +27,7 @@ class StopSender:
     """STOP and check-in publishers on one open session; ``stopped_state`` watches the robot
     confirm it."""
 
-    def __init__(self, session: Any, keys: Keys, *, sender_id: int | None = None) -> None:
+    def __init__(self, session: Any, keys: Keys, *, sender_id: int | None = None, watch_state: bool = True) -> None:
         import zenoh
 
         self.keys = keys
@@ -35,7 +35,8 @@ class StopSender:
         self._stop_pub = session.declare_publisher(keys.stop, congestion_control=zenoh.CongestionControl.BLOCK,
                                                    priority=zenoh.Priority.REAL_TIME, express=True)
         self._checkin_pub = session.declare_publisher(keys.estop, express=True)
-        self._state_sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(4))
+        self._state_sub = (session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(4))
+                           if watch_state else None)
         self.stops_sent = 0
         self.checkins_sent = 0
         self.last_state = None
@@ -51,7 +52,7 @@ class StopSender:
 
     def poll_state(self) -> Any:
         """The newest robot state, if one arrived since the last call (else the previous one)."""
-        while (sample := self._state_sub.try_recv()) is not None:
+        while self._state_sub is not None and (sample := self._state_sub.try_recv()) is not None:
             try:
                 self.last_state = decode_state(sample.payload.to_bytes())
             except WireError:
@@ -60,4 +61,5 @@ class StopSender:
 
     def close(self) -> None:
         for entity in (self._stop_pub, self._checkin_pub, self._state_sub):
-            entity.undeclare()
+            if entity is not None:
+                entity.undeclare()

@@ -6,7 +6,8 @@ It subscribes to ``Keys(...).state``, decodes each decision broadcast
 Clicks: Elaborate (obstacle, low/medium); a radio button (obstacle: a correct command with
 that direction, five enabled at low, nine at medium, none at high; dribble: choose the
 dribble direction); the field (obstacle, high only: the destination point); Shoot / Dribble
-(dribble). Keys: E elaborate, 1-9 radio buttons, S shoot, D dribble, Esc quit.
+(dribble). Keys: E elaborate, 1-9 radio buttons, S shoot, D dribble, SPACE emergency STOP
+(on `<prefix>/<robot>/safety/stop`, whatever the decision state), Esc quit.
 
 Headless with ``SDL_VIDEODRIVER=dummy`` (tests post pygame events or call
 :meth:`ConsoleApp.handle_event`); :meth:`ConsoleApp.save_screenshot` writes a PNG.
@@ -33,6 +34,7 @@ from teleop.console.view import (
 )
 from teleop.console.widgets import Button, ClickTracker
 from teleop.devices import pygame_host
+from teleop.stop_sender import StopSender
 
 log = logging.getLogger(__name__)
 
@@ -49,11 +51,12 @@ class ConsoleCounters:
     states_rejected: dict[str, int] = field(default_factory=dict)
     commands_sent: int = 0
     clicks_ignored: int = 0
+    stops_sent: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return {"frames": self.frames, "states_received": self.states_received,
                 "states_rejected": dict(self.states_rejected), "commands_sent": self.commands_sent,
-                "clicks_ignored": self.clicks_ignored}
+                "clicks_ignored": self.clicks_ignored, "stops_sent": self.stops_sent}
 
 
 class ConsoleApp:
@@ -91,6 +94,7 @@ class ConsoleApp:
         }
         self.radio = L.make_radio_arc(task)
         self._sub = self._pub = None
+        self._stopper: StopSender | None = None
         self._pg = pygame_host.acquire()
         pg = self._pg
         try:
@@ -105,6 +109,7 @@ class ConsoleApp:
 
                 self._sub = session.declare_subscriber(self.keys.state, zenoh.handlers.RingChannel(64))
                 self._pub = session.declare_publisher(self.keys.command)
+                self._stopper = StopSender(session, self.keys, sender_id=self.sender_id, watch_state=False)
         except BaseException:
             pygame_host.release()
             raise
@@ -126,6 +131,12 @@ class ConsoleApp:
                     except Exception as exc:  # noqa: BLE001 - a closed session already undeclared it
                         log.debug("undeclaring a console entity: %s", exc)
             self._sub = self._pub = None
+            if self._stopper is not None:
+                try:
+                    self._stopper.close()
+                except Exception as exc:  # noqa: BLE001 - a closed session already undeclared it
+                    log.debug("undeclaring the console's stop publisher: %s", exc)
+                self._stopper = None
         finally:
             if self._pg is not None:
                 pygame_host.unsubscribe(self._inbox)
@@ -220,6 +231,9 @@ class ConsoleApp:
         if key in (pg.K_ESCAPE, pg.K_q):
             self.running = False
             return None
+        if key == pg.K_SPACE:  # emergency STOP, the same key as in `mrmc estop`
+            self.emergency_stop()
+            return None
         if key == pg.K_e and self.buttons["elaborate"].visible and self.buttons["elaborate"].enabled:
             return self._activate(("button", "elaborate"), None)
         if key in (pg.K_s, pg.K_d) and self.task == sc.TASK_DRIBBLE and self.buttons["shoot"].enabled:
@@ -255,6 +269,15 @@ class ConsoleApp:
         self._cmd_seq = seq
         self.send(cmd)
         return cmd
+
+    def emergency_stop(self) -> None:
+        """Emergency STOP (robot_side.emergency_stop): the robot's safe posture until restarted.
+        Sent whatever the decision state: a STOP never waits for anything."""
+        if self._stopper is not None:
+            self._stopper.stop()
+        self.counters.stops_sent += 1
+        self.vm.last_sent = "EMERGENCY STOP sent"
+        log.warning("console: emergency STOP sent")
 
     def send(self, cmd: wire.TeacherCommand) -> None:
         """Publish a command (kept in ``sent`` and shown as the last one sent)."""

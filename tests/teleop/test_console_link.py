@@ -224,3 +224,25 @@ def test_commands_for_another_decision_are_refused(rig_factory):
     assert [(g.accepted, g.reason) for g in got] == [(False, "stale"), (False, "resolution")]
     corr_paths, elab_path = database_paths(rig.folder, "obstacle")
     assert len(_reread(elab_path)) == 0 and all(len(_reread(p)) == 0 for p in corr_paths)
+
+
+def test_space_sends_an_emergency_stop_the_robot_side_latches(sessions, rig_factory):
+    """The console's STOP key reaches the robot side's emergency stop over real Zenoh."""
+    from robot_side.emergency_stop import EmergencyStop
+
+    robot_session, _ = sessions
+    rig = rig_factory(sc.TASK_OBSTACLE)
+    estop = EmergencyStop().subscribe(robot_session, rig.keys)
+    try:
+        time.sleep(0.3)  # the route for the new subscriber
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_SPACE))
+        rig.app.step()  # no decision shown: a STOP never waits for one
+        deadline = time.monotonic() + 5.0
+        state = estop.poll(1)
+        while not state.stopped and time.monotonic() < deadline:
+            time.sleep(0.01)
+            state = estop.poll(1)
+        assert state.stopped and state.stopped_by == 5 and state.cause == "stop_command"
+        assert rig.app.counters.stops_sent == 1 and rig.app.counters.commands_sent == 0
+    finally:
+        estop.close()
