@@ -11,21 +11,26 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from robot_side.stats import percentiles
-from tools.scripted_session import run_scripted_session
+from tools.scripted_session import (
+    add_zenoh_config_arguments,
+    run_scripted_session,
+    zenoh_configs_from,
+)
 
 log = logging.getLogger("mrmc.bench.loop")
 
 
-def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
+def run(*, seconds: float = 30.0, endpoint_url: str = "sim", zenoh_configs: tuple[str, str] | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url,
-                                       record_path=Path(tmp) / "bench.rrd")
+                                       record_path=Path(tmp) / "bench.rrd", zenoh_configs=zenoh_configs)
     s = session.summary
     t = s.timings
     budget_ms = 1e3 / 50.0
@@ -49,11 +54,17 @@ def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--endpoint", default="sim")
+    add_zenoh_config_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
 def main(args: argparse.Namespace) -> int:
-    result = run(seconds=args.seconds, endpoint_url=args.endpoint)
+    try:
+        configs = zenoh_configs_from(args)
+    except ValueError as exc:
+        print(f"mrmc bench loop: {exc}", file=sys.stderr)
+        return 2
+    result = run(seconds=args.seconds, endpoint_url=args.endpoint, zenoh_configs=configs)
     if args.json:
         print(json.dumps(result))
         return 0

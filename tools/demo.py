@@ -14,19 +14,25 @@ import sys
 import time
 from pathlib import Path
 
-from tools.scripted_session import run_scripted_session
+from tools.scripted_session import (
+    add_zenoh_config_arguments,
+    run_scripted_session,
+    zenoh_configs_from,
+)
 
 log = logging.getLogger("mrmc.demo")
 
 _JSON_KEYS = ("rrd", "ticks", "overruns", "corrected_ticks", "distance_m")
 
 
-def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim") -> dict:
+def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
+             zenoh_configs: tuple[str, str] | None = None) -> dict:
     """Run the demo and return its summary (the ``--json`` keys plus details)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rrd = out_dir / "demo.rrd"
     log.info("running the daemon on %s for %.1f s, recording %s", endpoint_url, seconds, rrd)
-    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd)
+    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd,
+                                   zenoh_configs=zenoh_configs)
     summary = session.summary
     s = summary.to_json()
     return {
@@ -50,6 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="session length (default 20)")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
     parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim: the PyBullet Nao)")
+    add_zenoh_config_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -57,8 +64,13 @@ def main(args: argparse.Namespace) -> int:
     if not args.seconds > 0:
         print("mrmc demo: --seconds must be > 0", file=sys.stderr)
         return 2
+    try:
+        configs = zenoh_configs_from(args)
+    except ValueError as exc:
+        print(f"mrmc demo: {exc}", file=sys.stderr)
+        return 2
     t0 = time.monotonic()
-    result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint)
+    result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint, zenoh_configs=configs)
     if args.json:
         details = {k: v for k, v in result.items() if k not in _JSON_KEYS}
         print(json.dumps({k: result[k] for k in _JSON_KEYS} | {"details": details}))

@@ -62,19 +62,42 @@ def _stop_process(proc: subprocess.Popen, name: str) -> int:
     return proc.returncode
 
 
+def add_zenoh_config_arguments(parser: Any) -> None:
+    """``--zenoh-config`` (the daemon's) and ``--teacher-zenoh-config`` (the teleop's), e.g.
+    ``robot.json5`` and ``<teacher>.json5`` from ``mrmc keys init``: the session then runs over
+    the link they describe (mutual TLS, access control, a router) at their endpoints."""
+    parser.add_argument("--zenoh-config", metavar="ROBOT.json5", default=None,
+                        help="the daemon's Zenoh configuration (default: loopback TCP on a free port)")
+    parser.add_argument("--teacher-zenoh-config", metavar="TEACHER.json5", default=None,
+                        help="the scripted teacher's Zenoh configuration (needed with --zenoh-config)")
+
+
+def zenoh_configs_from(args: Any) -> tuple[str, str] | None:
+    """(robot, teacher) configuration files from the arguments, or None; ValueError if only one."""
+    robot, teacher = args.zenoh_config, args.teacher_zenoh_config
+    if (robot is None) != (teacher is None):
+        raise ValueError("--zenoh-config and --teacher-zenoh-config go together (the daemon's and the teacher's)")
+    return None if robot is None else (robot, teacher)
+
+
 def run_scripted_session(
     *, seconds: float, endpoint_url: str = "sim", record_path: Path | None = None,
-    rate_hz: float = 1000.0, script: str | None = None,
+    rate_hz: float = 1000.0, script: str | None = None, zenoh_configs: tuple[str, str] | None = None,
 ) -> ScriptedSession:
-    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it."""
+    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it
+    (over loopback TCP on a free port, or over the link ``zenoh_configs`` = (robot, teacher)
+    configuration files describe)."""
     from robot_side.daemon import run_daemon
 
     port = free_tcp_port()
     config = loopback_config(endpoint_url=endpoint_url, port=port)
+    link = ["--connect", loopback_endpoint(port)]
+    if zenoh_configs is not None:
+        config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=zenoh_configs[0]))
+        link = ["--zenoh-config", zenoh_configs[1]]
     cmd = [
-        sys.executable, "-m", "tools.cli", "teleop", "--device", "scripted",
-        "--connect", loopback_endpoint(port), "--seconds", str(seconds + 10.0),
-        "--rate-hz", str(rate_hz), "--view", "none", "--json",
+        sys.executable, "-m", "tools.cli", "teleop", "--device", "scripted", *link,
+        "--seconds", str(seconds + 10.0), "--rate-hz", str(rate_hz), "--view", "none", "--json",
     ]
     if script:
         cmd += ["--script", script]
