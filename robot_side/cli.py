@@ -18,24 +18,28 @@ import json
 import logging
 import sys
 
-from robot_side.config import ConfigError, EndpointConfig, load_config
+from robot_side.config import ConfigError, load_config
 from robot_side.endpoint import EndpointError
-from robot_side.endpoints import ENDPOINTS, scheme_of
+from robot_side.endpoints import url_forms
 from robot_side.failure import EXIT_CODES, EXIT_CONFIG
 from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import ZenohConfigError, add_zenoh_config_argument
+from robot_side.transport import (
+    ZenohConfigError,
+    add_zenoh_config_argument,
+    zenoh_endpoint_argument,
+)
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({', '.join(ENDPOINTS)})")
+    parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({url_forms()})")
     parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
     parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
     parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
     parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
-    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on, overrides [zenoh] listen and a Zenoh config file's "
                              "listen/endpoints (repeatable)")
     add_zenoh_config_argument(parser, overrides="[zenoh] config_file")
@@ -48,15 +52,7 @@ def main(args: argparse.Namespace) -> int:
     from robot_side.daemon import RobotDaemon
 
     try:
-        config = load_config(args.config)
-        if args.endpoint:
-            endpoint = dataclasses.replace(config.endpoint, url=args.endpoint)
-            # Options in the config belong to the configured endpoint class; a different one starts clean.
-            if scheme_of(endpoint.url) != scheme_of(config.endpoint.url):
-                endpoint = EndpointConfig(url=args.endpoint)
-            if scheme_of(endpoint.url) not in ENDPOINTS:
-                raise ConfigError(f"--endpoint {args.endpoint!r}: allowed values are {', '.join(ENDPOINTS)}")
-            config = dataclasses.replace(config, endpoint=endpoint)
+        config = load_config(args.config, endpoint_url=args.endpoint or None)
         if args.zenoh_config:
             config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=args.zenoh_config))
         if args.seconds is not None and not args.seconds > 0:
@@ -70,17 +66,18 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         with stop_on_signals("robot daemon") as stop:
-            log.info("robot daemon: endpoint %s, zenoh %s", config.endpoint.url,
-                     f"config {config.zenoh.config_file}" if config.zenoh.config_file
-                     else f"{config.zenoh.mode}, listening on {', '.join(args.listen or config.zenoh.listen)}")
             with daemon:
+                # Only once the session is open: a port already taken is reported instead, in one line.
+                log.info("robot daemon: endpoint %s, zenoh %s", config.endpoint.url,
+                         f"config {config.zenoh.config_file}" if config.zenoh.config_file
+                         else f"{config.zenoh.mode}, listening on {', '.join(args.listen or config.zenoh.listen)}")
                 summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return EXIT_CODES["endpoint_lost"]
     except ZenohConfigError as exc:
-        # A Zenoh configuration that does not load, or a session that does not open.
+        # A Zenoh configuration that does not load, or a session that does not open (a port taken).
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     result = summary.to_json()
@@ -90,6 +87,11 @@ def main(args: argparse.Namespace) -> int:
         "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
         f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
     )
+    if daemon.autonomous is not None:
+        # "corrected ticks" counts the teacher's; say what the policy did, or a policy run reads as idle.
+        log.info("policy %s (%s): autonomous ticks %d of %d (the policy changed the command)",
+                 args.policy, daemon.autonomous.policy.kind, summary.autonomous_ticks, summary.ticks)
+        result["policy"] = str(args.policy)
     if summary.failure is not None:
         log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,
                   summary.failure.detail, summary.exit_code)

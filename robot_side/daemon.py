@@ -7,7 +7,7 @@ One tick (thesis fig. 4.15, with a teacher in the loop):
          or task space, eqs. 4.3-4.8, per [correction] space); with --policy and no teacher,
          + the correction policy's answer through its gate (autonomous M+C)
     -> safety (limits, joint speed; after a fall: hold the crouch) -> command the joints
-    -> step the simulator (SteppedEndpoint) -> log the frame -> broadcast RobotState
+    -> broadcast RobotState -> step the simulator (SteppedEndpoint) -> log the frame
     -> t <- t + 1 mod T (not after a fall) -> wait for the next deadline
 
 :func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
@@ -37,6 +37,7 @@ import numpy as np
 
 from robot_side import wire
 from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
+from robot_side.emergency_stop import EmergencyStop, StopState
 from robot_side.endpoint import (
     EndpointError,
     GroundTruthSource,
@@ -44,13 +45,16 @@ from robot_side.endpoint import (
     SensorFrame,
     SteppedEndpoint,
 )
-from robot_side.emergency_stop import EmergencyStop, StopState
 from robot_side.endpoints import create_endpoint, load_class
 from robot_side.failure import EXIT_OK, Failure
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
 from robot_side.pacing import RatePacer
-from robot_side.safe_posture import RestingEndpoint, SafePostureResult, enter_safe_posture
+from robot_side.safe_posture import (
+    RestingEndpoint,
+    SafePostureResult,
+    enter_safe_posture,
+)
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.smoothing import RunningMean
@@ -337,8 +341,7 @@ class RobotDaemon:
     def __enter__(self) -> RobotDaemon:
         try:
             if self._session_given is None:
-                self.session = open_session(session_config(self.config.zenoh, listen=self._listen),
-                                            what="robot daemon")
+                self.session = open_session(session_config(self.config.zenoh, listen=self._listen), what="")
                 self._entered.append(self.session.close)
             else:
                 self.session = self._session_given
@@ -466,6 +469,10 @@ class RobotDaemon:
             self._rest_for_stop(ep)
         else:
             ep.command_joints(command)
+        # Broadcast what was just commanded before stepping and logging, so a teacher (and the
+        # staleness promise) sees the applied correction as early as it takes effect.
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults and not stop.holding,
+                            fallen, reading, stop)
         if self._stepped:
             ep.step_tick()
         if reading.intervening and not stop.holding:
@@ -499,8 +506,6 @@ class RobotDaemon:
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults and not stop.holding,
-                            fallen, reading, stop)
         if self._truth_pub is not None:
             # Ground truth goes to teachers only; nothing on the robot side reads it back.
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))

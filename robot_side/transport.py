@@ -6,6 +6,7 @@ gossip off, so nothing listens on every interface and nothing scouts the LAN.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from dataclasses import dataclass
@@ -89,11 +90,11 @@ def make_config(*, listen: list[str] | None = None, connect: list[str] | None = 
     is given, multicast scouting and gossip off, and ``lowlatency`` selects Zenoh's low-latency
     unicast transport (QoS off, so priorities are ignored; a shorter transmission path).
     ``mrmc bench transport`` measured it on this 2-core machine at one-way p99 0.21-0.35 ms
-    against 0.30-0.43 ms for the default transport (1 kHz, zero loss either way). Both ends of
-    a link must agree on it: every mrmc process uses this function (``mrmc task`` and the
-    teacher console always with the default), and a peer outside mrmc (a router, ``z_sub``)
-    needs ``transport/unicast/lowlatency: true`` and ``qos/enabled: false`` too, or the
-    daemon's ``[zenoh] lowlatency = false`` and ``mrmc teleop --no-lowlatency``.
+    against 0.30-0.43 ms for the default transport (1 kHz, zero loss either way). Peers need
+    not agree on it: a low-latency peer and one with Zenoh's default transport open a session
+    and exchange every sample, in either role (tests/robot_side/test_transport_mixed.py); the
+    measured latency gain is for two low-latency ends (``mrmc task`` and the teacher console
+    always use the default).
 
     With ``config_file`` (a standard Zenoh JSON5 file), the file is the configuration: its
     mode, endpoints, scouting, transport, TLS, authentication and access control are used as
@@ -137,13 +138,23 @@ def command_line_config(zenoh_config: str | Path | None, *, listen: list[str] | 
 
 
 def open_session(conf: zenoh.Config, *, what: str = "mrmc") -> zenoh.Session:
-    """``zenoh.open`` with a one-line error: a client that reaches no router, a TLS link the
-    other side refuses, a port already taken."""
+    """``zenoh.open`` with a one-line error (ZenohConfigError): a port already taken, a client
+    that reaches no router or daemon, a TLS link the other side refuses."""
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:
-        detail = str(exc).split(" at /", 1)[0].strip()
-        raise ZenohConfigError(f"{what}: cannot open the Zenoh session ({detail})") from None
+        message = zenoh_open_error(exc, conf)
+        raise ZenohConfigError(f"{what}: {message}" if what else message) from None
+
+
+def zenoh_open_error(exc: Exception, conf: zenoh.Config | None = None) -> str:
+    """zenoh's error on opening a session, in one line without its Rust source paths."""
+    detail = str(exc).split(" at /", 1)[0].strip()
+    if "Address already in use" in detail:
+        listen = ", ".join(json.loads(conf.get_json("listen/endpoints"))) if conf is not None else "its endpoint"
+        return (f"cannot listen on {listen}: the address is already in use (is another mrmc robot "
+                f"running? choose another with --listen tcp/127.0.0.1:PORT)")
+    return f"cannot open the Zenoh session ({detail})"
 
 
 def add_zenoh_config_argument(parser: Any, *, overrides: str | None = None) -> None:
@@ -168,3 +179,43 @@ def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publ
         congestion_control=zenoh.CongestionControl.BLOCK,
         priority=zenoh.Priority.REAL_TIME,
     )
+
+
+# Protocols whose address is HOST:PORT, and others whose address is a path or a device.
+_HOST_PORT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+_OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+ENDPOINT_FORM = "PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"
+
+
+def check_zenoh_endpoint(text: str) -> str:
+    """``text`` when it is a Zenoh endpoint (``tcp/127.0.0.1:7447``); else ValueError with the form.
+
+    Zenoh's own parser accepts ``tcp/127.0.0.1`` (no port) and ``foo/bar`` and fails only
+    when the session opens, with a Rust source path; this says what is wrong before anything starts.
+    """
+    address_part = text.split("?", 1)[0].split("#", 1)[0]
+    protocol, slash, address = address_part.partition("/")
+    if not slash:
+        hint = f" (did you mean tcp/{text}?)" if ":" in text else ""
+        raise ValueError(f"{text!r} is not a Zenoh endpoint: expected {ENDPOINT_FORM}{hint}")
+    if protocol in _OTHER_PROTOCOLS:
+        if not address:
+            raise ValueError(f"{text!r}: {protocol} needs an address after '{protocol}/'")
+        return text
+    if protocol not in _HOST_PORT_PROTOCOLS:
+        raise ValueError(f"{text!r}: unknown Zenoh protocol {protocol!r}; expected {ENDPOINT_FORM} "
+                         f"(protocols: {', '.join(_HOST_PORT_PROTOCOLS + _OTHER_PROTOCOLS)})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not host or host == "[]":
+        raise ValueError(f"{text!r} has no {'port' if address and not colon else 'host'}: expected {ENDPOINT_FORM}")
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"{text!r}: port {port!r} is not a number in 0..65535; expected {ENDPOINT_FORM}")
+    return text
+
+
+def zenoh_endpoint_argument(text: str) -> str:
+    """argparse ``type=`` for ``--connect`` / ``--listen``: a bad endpoint is a usage error (rc 2)."""
+    try:
+        return check_zenoh_endpoint(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

@@ -17,16 +17,17 @@ from robot_side.transport import (
     command_line_config,
     config_file_from,
     loopback_endpoint,
+    zenoh_endpoint_argument,
 )
 
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
                              "where the robot daemon listens)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on (repeatable; default none)")
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
                         help="Zenoh's default transport instead of the low-latency one (must match the robot's "

@@ -125,6 +125,8 @@ class LinkState:
     robot_status: str | None = None
     robot_stopped: bool = False
 
+    # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
+    state: RobotState | None = None
 
 class RobotLinkWatch:
     """What the robot's state broadcasts say about this teacher: the lease, rejections, STOP,
@@ -310,6 +312,7 @@ def main(
                             holder_id=None if last_state is None else last_state.holder_id,
                             robot_status=stats.robot_status,
                             robot_stopped=stats.robot_stopped,
+                            state=last_state,
                         )
                         view.update(reading, cond, link, stats)
                         if advice_pub is not None:

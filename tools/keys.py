@@ -236,7 +236,7 @@ def init_keys(directory: str | Path, *, robot: str, teachers: list[str], observe
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     p = parser
     p.description = "Create a CA, robot/teacher certificates and matching Zenoh TLS + access-control configs."
-    p.add_argument("directory", metavar="DIR")
+    p.add_argument("directory", metavar="DIR", help="an empty (or new) folder for the keys and configurations")
     p.add_argument("--robot", required=True, help="the robot's name (key expressions and its certificate)")
     p.add_argument("--teacher", action="append", required=True, metavar="NAME",
                    help="a teacher allowed to correct the robot (repeatable)")

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.nao_body import BODY_JOINT_NAMES
+from robot_side.npz_record import NpzRecordError, read_npz_record
 
 CYCLE_FORMAT = "mrmc.walk_cycle"
 CYCLE_VERSION = 1
@@ -29,6 +30,8 @@ MODEL_SENSOR_NAMES: tuple[str, ...] = (
     "AngleX",
     "AngleY",
 )
+# Their units, in the same order (for plots and tables; SensorFrame's fields carry them in their names).
+MODEL_SENSOR_UNITS: tuple[str, ...] = ("m/s^2", "m/s^2", "m/s^2", "rad/s", "rad/s", "rad", "rad")
 
 
 class CycleFileError(ValueError):
@@ -96,12 +99,12 @@ class WalkCycle:
 
 def load_cycle(path: str | Path) -> WalkCycle:
     path = Path(path)
+    names = ("commands_rad", "sensor_mean", "sensor_std")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            arrays = {k: np.array(data[k]) for k in ("commands_rad", "sensor_mean", "sensor_std")}
-    except (OSError, KeyError, ValueError) as exc:
-        raise CycleFileError(f"{path}: not a walk cycle file ({exc})") from exc
+        meta, stored = read_npz_record(path, required=names)
+    except NpzRecordError as exc:
+        raise CycleFileError(f"{path}: not a walk cycle file: {exc}") from exc
+    arrays = {k: stored[k] for k in names}
     if meta.get("format") != CYCLE_FORMAT:
         raise CycleFileError(f"{path}: format {meta.get('format')!r} is not {CYCLE_FORMAT!r}")
     if meta.get("version") != CYCLE_VERSION:
@@ -119,3 +122,21 @@ def load_cycle(path: str | Path) -> WalkCycle:
 def default_cycle_path() -> Path:
     """The cycle shipped with the package (made by ``mrmc walk capture`` from its seed)."""
     return Path(__file__).with_name("default_cycle.npz")
+
+
+# The folder that holds the robot_side package: paths such as robot_side/walk/default_cycle.npz
+# (as the README writes them) resolve against it when they do not exist from the current folder.
+_PACKAGE_PARENT = Path(__file__).resolve().parents[2]
+
+
+def cycle_path_argument(text: str) -> Path:
+    """A ``--cycle`` value: ``default`` (the shipped cycle), a path, or a package-relative path.
+
+    ``robot_side/walk/default_cycle.npz`` then works from any folder, not only the repository root.
+    """
+    if text == "default":
+        return default_cycle_path()
+    path = Path(text)
+    if not path.exists() and not path.is_absolute() and (_PACKAGE_PARENT / path).exists():
+        return _PACKAGE_PARENT / path
+    return path

@@ -29,6 +29,7 @@ from robot_side.transport import (
     command_line_config,
     loopback_endpoint,
     open_session,
+    zenoh_endpoint_argument,
 )
 from teleop.console import state_codec as sc
 
@@ -38,10 +39,10 @@ log = logging.getLogger("teleop.console")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "The teacher console: see the robot's decision, send correct/elaborate commands."
     parser.add_argument("--task", choices=sc.TASKS, default=sc.TASK_OBSTACLE, help="task domain (default obstacle)")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}; "
                              "none with --demo)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help="Zenoh endpoint to listen on (repeatable; default none)")
     add_zenoh_config_argument(parser)
     parser.add_argument("--robot", default=DEFAULT_ROBOT,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_side.config import EndpointConfig, SafetyConfig, load_config
+from robot_side.config import EndpointConfig, load_config
 from robot_side.daemon import RobotDaemon
 from robot_side.safety import safe_posture
 from robot_side.transport import loopback_endpoint
