@@ -18,14 +18,16 @@ import json
 import logging
 import sys
 
-import zenoh
-
-from robot_side.config import ConfigError, ZenohConfig, load_config
+from robot_side.config import ConfigError, load_config
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import url_forms
-from robot_side.failure import EXIT_CODES
+from robot_side.failure import EXIT_CODES, EXIT_CONFIG
 from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import zenoh_endpoint_argument
+from robot_side.transport import (
+    ZenohConfigError,
+    add_zenoh_config_argument,
+    zenoh_endpoint_argument,
+)
 
 log = logging.getLogger(__name__)
 
@@ -38,19 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
     parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
     parser.add_argument("--listen", action="append", metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                        help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
+                        help="Zenoh endpoint to listen on, overrides [zenoh] listen and a Zenoh config file's "
+                             "listen/endpoints (repeatable)")
+    add_zenoh_config_argument(parser, overrides="[zenoh] config_file")
     parser.add_argument("--policy", metavar="POLICY.npz",
                         help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
     parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
-
-
-def zenoh_open_error(exc: Exception, listen: tuple[str, ...]) -> str:
-    """zenoh's error on opening the session, in one line without its Rust source paths."""
-    detail = str(exc).split(" at /", 1)[0].strip()
-    if "Address already in use" in detail:
-        return (f"cannot listen on {', '.join(listen)}: the address is already in use (is another mrmc robot "
-                f"running? choose another with --listen tcp/127.0.0.1:PORT)")
-    return f"cannot open the Zenoh session ({detail})"
 
 
 def main(args: argparse.Namespace) -> int:
@@ -58,15 +53,13 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         config = load_config(args.config, endpoint_url=args.endpoint or None)
-        if args.listen:
-            config = dataclasses.replace(
-                config, zenoh=ZenohConfig(config.zenoh.prefix, config.zenoh.robot, tuple(args.listen), config.zenoh.connect)
-            )
+        if args.zenoh_config:
+            config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=args.zenoh_config))
         if args.seconds is not None and not args.seconds > 0:
             raise ConfigError(f"--seconds {args.seconds}: must be > 0")
         # Build (not yet enter) the daemon here so a bad config or policy file exits 2 before anything starts.
         daemon = RobotDaemon(config, record_path=args.record, spawn=args.spawn, connect_url=args.connect,
-                             policy_path=args.policy)
+                             policy_path=args.policy, listen=args.listen)
     except (ConfigError, ValueError) as exc:  # PolicyFileError and CycleFileError are ValueErrors
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 2
@@ -75,15 +68,18 @@ def main(args: argparse.Namespace) -> int:
         with stop_on_signals("robot daemon") as stop:
             with daemon:
                 # Only once the session is open: a port already taken is reported instead, in one line.
-                log.info("robot daemon: endpoint %s, listening on %s", config.endpoint.url, ", ".join(config.zenoh.listen))
+                log.info("robot daemon: endpoint %s, zenoh %s", config.endpoint.url,
+                         f"config {config.zenoh.config_file}" if config.zenoh.config_file
+                         else f"{config.zenoh.mode}, listening on {', '.join(args.listen or config.zenoh.listen)}")
                 summary = daemon.run(seconds=args.seconds, stop_event=stop)
     except EndpointError as exc:
         # Raised on enter: the robot is not there or not usable; what was opened is released.
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return EXIT_CODES["endpoint_lost"]
-    except zenoh.ZError as exc:
-        print(f"mrmc robot: {zenoh_open_error(exc, config.zenoh.listen)}", file=sys.stderr)
-        return 2
+    except ZenohConfigError as exc:
+        # A Zenoh configuration that does not load, or a session that does not open (a port taken).
+        print(f"mrmc robot: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
     result = summary.to_json()
     log.info(
         "ticks %d, overruns %d, corrected ticks %d, rejected %d, distance %s m%s",
@@ -99,6 +95,11 @@ def main(args: argparse.Namespace) -> int:
     if summary.failure is not None:
         log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,
                   summary.failure.detail, summary.exit_code)
+    stop = summary.stop
+    if stop.get("stopped"):
+        by = "" if stop["stopped_by"] is None else f", sender {stop['stopped_by']:08x}"
+        log.error("EMERGENCY STOP at tick %d (%s%s): the safe posture was held from then on",
+                  stop["stop_tick"], stop["cause"], by)
     if args.json:
         print(json.dumps(result))
     # Scripts tell a full run from each kind of failure (the summary says which and why).
