@@ -152,7 +152,7 @@ class WindowView:
     """A pygame window: what the teacher sends (raw and conditioned bars) and what the robot
     reports back (tick, walk phase, its sensors against their band, the applied correction)."""
 
-    def __init__(self, names: tuple[str, ...], *, size: tuple[int, int] = (820, 600),
+    def __init__(self, names: tuple[str, ...], *, size: tuple[int, int] = (820, 640),
                  screenshot: str | None = None, on_quit: Callable[[], None] | None = None,
                  full_scale: tuple[float, ...] | None = None, reserved_keys: frozenset[str] = frozenset()) -> None:
         self.names = names
@@ -265,12 +265,14 @@ class WindowView:
     def legend_width(self, line: str) -> int:
         return self._small.size(line)[0]
 
-    def _legend(self) -> None:
+    def _legend(self) -> int:
+        """Draw the legend at the bottom; returns its top."""
         lines = self.legend_lines()
-        y = self.size[1] - 18 * len(lines) - 4
+        top = y = self.size[1] - 18 * len(lines) - 4
         for text in lines:
             self._text(text, (8, y), (160, 160, 170), small=True)
             y += 18
+        return top
 
     def update(self, reading: DeviceReading, conditioned: Conditioned, link: LinkState,
                stats: PublisherStats) -> None:
@@ -291,10 +293,6 @@ class WindowView:
         pg.draw.rect(s, dm_colour, (8, 8, 120, 22))
         self._text("DEADMAN" if conditioned.deadman else "no deadman", (14, 12), (255, 255, 255))
         link_text = (f"link up ({(link.last_state_age_s or 0) * 1e3:.0f} ms)" if link.up else "link down")
-        said = robot_says(link) if link.up else ""
-        if said:
-            pg.draw.rect(s, (200, 40, 40), (8, self.size[1] - 44, self.size[0] - 16, 20))
-            self._text(said, (14, self.size[1] - 42), (255, 255, 255))
         if not conditioned.connected:
             link_text += " | DEVICE GONE"
         self._text(f"{link_text} | sent {stats.sent} late {stats.late}", (140, 12))
@@ -308,7 +306,11 @@ class WindowView:
             self._bar(y, name, v, full, (230, 170, 50))
             y += 22
         self._robot_state(y + 4, link)
-        self._legend()
+        legend_top = self._legend()
+        said = robot_says(link) if link.up else ""
+        if said:  # above the legend, never over it
+            pg.draw.rect(s, (200, 40, 40), (8, legend_top - 24, self.size[0] - 16, 20))
+            self._text(said, (14, legend_top - 22), (255, 255, 255))
         pg.display.flip()
         self.frames += 1
 

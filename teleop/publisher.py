@@ -124,9 +124,9 @@ class LinkState:
     holder_id: int | None = None
     robot_status: str | None = None
     robot_stopped: bool = False
-
     # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
     state: RobotState | None = None
+
 
 class RobotLinkWatch:
     """What the robot's state broadcasts say about this teacher: the lease, rejections, STOP,

@@ -54,7 +54,7 @@ def test_window_view_headless_saves_screenshot(tmp_path):
 
     assert shot.exists()
     img = pygame.image.load(str(shot))
-    assert img.get_size() == (820, 600)
+    assert img.get_size() == (820, 640)
     # The deadman box is drawn green when held.
     assert img.get_at((10, 10))[:3] == (40, 180, 60)
 
@@ -85,7 +85,7 @@ def test_window_view_shows_the_robot_state_and_its_whole_advice_legend(tmp_path)
         view.band.update(_state(k, sensors=(0.1 * (k % 3),) * len(STATE_SENSORS)))
     state = _state(200, sensors=(5.0,) + (0.1,) * (len(STATE_SENSORS) - 1), intervening=True,
                    action=(0.05, 0.0, -0.05, 0.0))
-    view.update(r, c, LinkState(True, 0.01, True, False, state), PublisherStats(sent=9))
+    view.update(r, c, LinkState(True, 0.01, True, False, state=state), PublisherStats(sent=9))
     lines = view.legend_lines()
     assert len(lines) > 1 and all(view.legend_width(line) <= 420 - 16 for line in lines)
     for entry in advice_legend():  # every advice key is shown, none cut off
