@@ -1,6 +1,6 @@
 """``mrmc bench soak``: the daemon for N minutes under a 1 kHz teacher stream, recording.
 
-    mrmc bench soak [--minutes 10] [--endpoint sim] [--sample-s 5] [--out DIR] [--json]
+    mrmc bench soak [--minutes 10] [--endpoint sim] [--sample-s 5] [--out DIR] [--config FILE] [--json]
 
 Two real processes on loopback: ``mrmc robot --record`` and a scripted ``mrmc teleop`` at
 1 kHz. Every ``--sample-s`` the daemon's resident memory (``/proc/PID/status`` VmRSS) and
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tools.fault_rig import StateWatcher, start_daemon, start_teleop
-from tools.progress import Progress
+from tools.progress import progress
 from tools.report import print_report
 from tools.scripted_session import free_tcp_port
 
@@ -75,13 +75,14 @@ def _plot(out: Path, t_s: np.ndarray, rss_mb: np.ndarray, rrd_mb: np.ndarray, wa
     return path
 
 
-def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, out: Path | None = None) -> dict[str, Any]:
+def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, out: Path | None = None,
+        config: Path | None = None) -> dict[str, Any]:
     seconds = minutes * 60.0
     load_start = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         rrd = Path(tmp) / "soak.rrd"
         port = free_tcp_port()
-        daemon = start_daemon(port, endpoint=endpoint, record=rrd)
+        daemon = start_daemon(port, endpoint=endpoint, record=rrd, config=config)
         teleop = None
         samples: list[tuple[float, float, float]] = []
         try:
@@ -91,14 +92,15 @@ def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, 
                     raise RuntimeError("the daemon never ticked")
             teleop = start_teleop(port)
             n_samples = max(1, int(seconds // sample_s))
-            progress = Progress(n_samples, "soak")
+            bar = progress(n_samples, "soak")
             t0 = time.monotonic()
             for i in range(1, n_samples + 1):
                 time.sleep(max(0.0, t0 + i * sample_s - time.monotonic()))
                 if daemon.proc.poll() is not None:
                     break  # it ended itself (a failure): its summary says why
                 samples.append((time.monotonic() - t0, resident_mb(daemon.pid), rrd.stat().st_size / 1e6))
-                progress.step()
+                bar.update()
+            bar.close()
         finally:
             teacher_rc = teleop.stop()[0] if teleop is not None else None
             rc, stdout, err = daemon.stop(signal.SIGINT, timeout_s=60.0)
@@ -137,6 +139,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--endpoint", default="sim", help="the daemon's endpoint (default sim)")
     parser.add_argument("--sample-s", type=float, default=5.0, help="seconds between memory samples")
     parser.add_argument("--out", type=Path, default=None, help="write soak.png here")
+    parser.add_argument("--config", type=Path, default=None, help="a daemon TOML config for the soaked daemon")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -144,7 +147,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.minutes > 0 or not args.sample_s > 0 or args.minutes * 60 < 3 * args.sample_s:
         print("mrmc bench soak: --minutes must cover at least 3 samples of --sample-s", file=sys.stderr)
         return 2
-    r = run(minutes=args.minutes, endpoint=args.endpoint, sample_s=args.sample_s, out=args.out)
+    r = run(minutes=args.minutes, endpoint=args.endpoint, sample_s=args.sample_s, out=args.out, config=args.config)
     fmt = lambda v, f: "n/a" if v is None else format(v, f)  # noqa: E731
     pe = r["period_error_ms"]
     table = (f"soak {r['minutes']:g} min on {r['endpoint']}: {r['ticks']} ticks, overruns {r['overruns']}, "
