@@ -275,6 +275,7 @@ class RobotDaemon:
         # still longer than this must not resume driving a robot the guard has rested.
         self.guard_timeout_ms: float | None = None
         self._guard: Any = None
+        self._reconnects_seen = 0
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
         self._safe_posture = safe_posture()
         self.endpoint: Any = None
@@ -355,6 +356,19 @@ class RobotDaemon:
         # Registered after the endpoint, so released before it: leaving rests the robot, and
         # the guard must not take that quiet for a dead daemon.
         self._entered.append(self._stop_guard)
+
+    def _guard_acted(self) -> bool:
+        """Whether the guard process ended by itself: rc 0, it rested the robot; else it failed."""
+        guard = self._guard
+        if guard is None or guard.poll() is None:
+            return False
+        rc = guard.returncode
+        self._stop_guard()
+        self.guard_timeout_ms = None
+        if rc == 0:
+            return True
+        log.error("the guard exited with %s: the robot is no longer guarded against a hung daemon", rc)
+        return False
 
     def _stop_guard(self) -> None:
         guard, self._guard = self._guard, None
@@ -553,8 +567,17 @@ class RobotDaemon:
                                        self.tick_index)
                 log.error("%s; stopping", self.failure.detail)
                 break
+            if self._guard_acted():
+                self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
+                                       self.tick_index)
+                log.error("%s; stopping", self.failure.detail)
+                break
             gap_ms = self.pacer.last_period_s * 1e3
-            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms:
+            reconnects = int(getattr(self.endpoint, "reconnects", 0))
+            reconnected, self._reconnects_seen = reconnects != self._reconnects_seen, reconnects
+            # A gap the endpoint spent reconnecting is its own business (it re-enters and ramps up
+            # from where the robot stands); any other stall this long means the guard has acted.
+            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms and not reconnected:
                 self.failure = Failure("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
                                        f"{self.guard_timeout_ms:.0f} ms heartbeat timeout)", self.tick_index)
                 log.error("%s; the guard has rested the robot; stopping", self.failure.detail)
