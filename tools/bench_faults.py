@@ -1,7 +1,7 @@
 """``mrmc bench faults``: the robot's behaviour under faults, measured from outside with real processes.
 
-    mrmc bench faults [--scenario teacher-loss|link-stall|fuzz|all] [--runs 5] [--messages 100000]
-                      [--stall-s 2] [--endpoint sim|standin] [--json]
+    mrmc bench faults [--scenario teacher-loss|link-stall|fuzz|recording-kill|all] [--runs 5]
+                      [--messages 100000] [--stall-s 2] [--endpoint sim|standin] [--out DIR] [--json]
 
 * ``teacher-loss``: a scripted ``mrmc teleop`` process holds the deadman and corrects; it is
   SIGKILLed or SIGSTOPped (alternately, ``--runs`` times). Measured on the robot's state
@@ -213,6 +213,9 @@ def link_stall(*, stall_s: float = 2.0, endpoint: str = "standin", before_s: flo
         "resumed_after_ms": None if not resumed else (resumed[0].t_recv_ns - t_resume) / 1e6,
         "daemon_rejected_by_reason": summary.get("rejected_by_reason"),
         "daemon_intake": summary.get("intake"), "daemon_exit_code": rc,
+        # For the plot: when (s from the stall) each applied correction was seen, and its age.
+        "trace": {"seen_s": [(st.t_recv_ns - t_stall) / 1e9 for st, _, _ in traced], "age_ms": ages_ms,
+                  "resume_s": (t_resume - t_stall) / 1e9},
     }
 
 
@@ -400,6 +403,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--messages", type=int, default=100_000, help="fuzz: hostile messages sent")
     parser.add_argument("--stall-s", type=float, default=2.0, help="link-stall: how long the link stalls")
     parser.add_argument("--endpoint", default=None, help="the daemon's endpoint (default: sim; link-stall standin)")
+    parser.add_argument("--out", type=Path, default=None, help="write faults.png here")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -435,6 +439,42 @@ def _tables(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def plot(results: dict[str, Any], out: Path) -> Path:
+    """One figure of what a person would look at: teacher-loss latencies, link-stall ages."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [k for k in ("teacher-loss", "link-stall") if k in results]
+    fig, axes = plt.subplots(1, max(1, len(panels)), figsize=(6 * max(1, len(panels)), 4), squeeze=False)
+    for ax, name in zip(axes[0], panels):
+        r = results[name]
+        if name == "teacher-loss":
+            for i, run in enumerate(r["runs"]):
+                if run["zero_after_ms"] is not None:
+                    ax.bar(i, run["zero_after_ms"], color="C0" if run["signal"] == "SIGKILL" else "C1")
+            ax.axhline(PROMISE_MS, color="red", ls="--", label=f"promise {PROMISE_MS:.0f} ms")
+            ax.set_xticks(range(len(r["runs"])), [run["signal"] for run in r["runs"]], rotation=45)
+            ax.set_ylabel("signal -> zero correction (ms)")
+            ax.set_title("teacher loss")
+        else:
+            tr = r["trace"]
+            ax.axvspan(0.0, tr["resume_s"], color="grey", alpha=0.3, label="link stalled")
+            ax.plot(tr["seen_s"], tr["age_ms"], ".", ms=3, label="applied correction's age when seen")
+            ax.axhline(PROMISE_MS, color="red", ls="--", label=f"promise {PROMISE_MS:.0f} ms")
+            ax.set_xlabel("s from the stall")
+            ax.set_ylabel("age (ms)")
+            ax.set_title(f"link stall: {r['backlog_applied']} of {r['backlog_samples']} backlog samples applied")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "faults.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def main(args: argparse.Namespace) -> int:
     if args.runs < 1 or args.messages < 1 or not args.stall_s > 0:
         print("mrmc bench faults: --runs and --messages must be >= 1, --stall-s > 0", file=sys.stderr)
@@ -453,5 +493,8 @@ def main(args: argparse.Namespace) -> int:
             kwargs["stall_s"] = args.stall_s
         log.info("scenario %s", name)
         results[name] = SCENARIOS[name](**kwargs)
-    print_report(_tables(results), results, as_json=args.json)
+    if args.out is not None and any(k in results for k in ("teacher-loss", "link-stall")):
+        results["plot"] = str(plot(results, args.out))
+    print_report(_tables(results) + (f"\nplot: {results['plot']}" if "plot" in results else ""), results,
+                 as_json=args.json)
     return 0
