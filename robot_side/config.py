@@ -188,8 +188,10 @@ class LogConfig:
         flush_tick_s: the recording's batcher flushes at least this often; longer makes fewer,
             larger chunks (the .rrd footer grows with the number of chunks).
         flush_num_bytes: ... or when this many bytes are pending.
-        write_footer: write the .rrd footer (a chunk manifest kept in RAM until the end; turn
-            off for sessions of many hours).
+        write_footer: write the .rrd footer, a chunk manifest that makes opening a long file
+            faster. Off by default: the manifest is kept in RAM for the whole session (measured
+            +0.3 MB per 1000 chunks; the daemon writes ~40 chunks/s, so tens of MB per hour),
+            and a killed daemon's file has none anyway. Every reader here reads files without.
         teacher_samples: also log the raw 1 kHz teacher samples.
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
             costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
@@ -205,7 +207,7 @@ class LogConfig:
     application_id: str = "mrmc"
     flush_tick_s: float = field(default=1.0, metadata=_rng(0.01, 60.0, "s"))
     flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
-    write_footer: bool = True
+    write_footer: bool = False
     teacher_samples: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
     file_flush_s: float = field(default=0.25, metadata=_rng(0.01, 60.0, "s"))

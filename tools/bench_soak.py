@@ -4,8 +4,8 @@
 
 Two real processes on loopback: ``mrmc robot --record`` and a scripted ``mrmc teleop`` at
 1 kHz. Every ``--sample-s`` the daemon's resident memory (``/proc/PID/status`` VmRSS) and
-the .rrd's size are sampled. Reported: the resident-memory slope (MB/h, a least-squares line
-through the samples after the first fifth of the run, the warm-up), the .rrd's growth
+the .rrd's size are sampled. Reported: the resident-memory slope (MB/h, the Theil-Sen slope
+of the samples after the first fifth of the run, the warm-up), the .rrd's growth
 (MB/min), and from the daemon's own summary its overruns and period error (an overrun
 "beyond 2 periods" is a tick starting more than 40 ms late). With ``--out`` a plot of both
 series is written (``soak.png``). The machine's load average at start and end is reported,
@@ -47,10 +47,16 @@ def resident_mb(pid: int) -> float:
 
 
 def slope_per_hour(t_s: np.ndarray, y: np.ndarray) -> float | None:
-    """Least-squares slope of ``y`` against ``t_s``, per hour (None with fewer than 3 points)."""
+    """Theil-Sen slope (the median of pairwise slopes) of ``y`` against ``t_s``, per hour.
+
+    Robust to the short spikes a shared machine puts into resident memory (a writer thread
+    that falls behind for a moment); None with fewer than 3 points.
+    """
     if len(t_s) < 3 or np.ptp(t_s) <= 0:
         return None
-    return float(np.polyfit(t_s, y, 1)[0] * 3600.0)
+    from scipy.stats import theilslopes
+
+    return float(theilslopes(y, t_s)[0] * 3600.0)
 
 
 def _plot(out: Path, t_s: np.ndarray, rss_mb: np.ndarray, rrd_mb: np.ndarray, warm_s: float) -> Path:
