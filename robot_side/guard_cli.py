@@ -34,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--on-timeout", choices=ON_TIMEOUT, default="rest",
                         help="ALMotion.rest() or stiffness off (the endpoint's on_exit)")
     parser.add_argument("--no-lowlatency", action="store_true", help="for a daemon with [zenoh] lowlatency = false")
+    parser.add_argument("--zenoh-config", metavar="FILE", default=None,
+                        help="the daemon's Zenoh JSON5 file (TLS, access control), connecting to --connect")
     parser.add_argument("--json", action="store_true", help="print what it did as one JSON object on exit")
 
 
@@ -53,7 +55,8 @@ def main(args: argparse.Namespace) -> int:
     with stop_on_signals("guard") as stop:
         result = run_guard(naoqi_url=args.endpoint, connect=list(args.connect), keys=Keys(args.prefix, args.robot),
                            heartbeat_timeout_ms=args.heartbeat_timeout_ms, on_timeout=args.on_timeout,
-                           lowlatency=not args.no_lowlatency, stop_event=stop, ready=ready)
+                           lowlatency=not args.no_lowlatency, stop_event=stop, ready=ready,
+                           zenoh_config_file=args.zenoh_config)
     if result.error:
         log.error("guard: %s", result.error)
     if args.json:

@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from robot_side.endpoint import v2_accelerometer_counts
+from robot_side.npz_record import NpzRecordError, read_npz_record
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
-from tools.log_reader import NotAnRrdError, Series, read_scalar_tables
+from tools.log_reader import NotAnRrdError, ScalarTables, Series, read_scalar_tables
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +36,7 @@ __all__ = [
     "JOINT_SIGNALS",
     "SENSOR_INDEX",
     "TASK_SIGNALS",
+    "WALK_ENTITIES",
     "NotAnRrdError",
     "WalkLogError",
     "WalkSessionLog",
@@ -57,7 +59,8 @@ _REQUIRED = ("robot/timing", "robot/walk/phase", "robot/sensors/raw", "robot/sen
              "robot/correction/applied", "robot/flags")
 BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 _BANDS = tuple(f"robot/sensors/band/{name}" for name in BAND_SENSORS)
-_OPTIONAL = ("robot/correction/received", "robot/intake/sample_age_ms", "robot/intake/counters", *_BANDS)
+_OPTIONAL = ("robot/correction/received", "robot/intake/sample_age_ms", "robot/intake/counters", "robot/lease",
+             *_BANDS)
 
 
 class WalkLogError(ValueError):
@@ -89,6 +92,8 @@ class WalkSessionLog:
             sensors it did not log a band for (it logs AccX/Y, AngleX/Y); None: unknown.
         model_std: (n, 7) sigma_s(t) likewise.
         period_error_ms: (n,) measured minus nominal period, as the daemon's pacer logged it.
+        teacher_id: (n,) the sender holding the control lease at each tick (the teacher whose
+            correction could apply), NaN when nobody held it; None: unknown (an older log).
     """
 
     source: str
@@ -110,6 +115,7 @@ class WalkSessionLog:
     model_mean: np.ndarray | None = None
     model_std: np.ndarray | None = None
     period_error_ms: np.ndarray | None = None
+    teacher_id: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = int(np.asarray(self.tick).shape[0])
@@ -130,7 +136,7 @@ class WalkSessionLog:
         for name in ("fresh", "fallen", "policy"):
             if getattr(self, name) is not None:
                 set_(self, name, np.asarray(getattr(self, name), dtype=bool))
-        for name in ("counters", "model_mean", "model_std", "period_error_ms"):
+        for name in ("counters", "model_mean", "model_std", "period_error_ms", "teacher_id"):
             if getattr(self, name) is not None:
                 set_(self, name, np.asarray(getattr(self, name), dtype=float))
         if self.space not in ("joint", "task"):
@@ -139,7 +145,7 @@ class WalkSessionLog:
                   "sensors_raw": (n, len(MODEL_SENSOR_NAMES)), "sensors_smoothed": (n, len(MODEL_SENSOR_NAMES)),
                   "received": (n, 4), "applied": (n, 4), "fresh": (n,), "fallen": (n,), "policy": (n,),
                   "counters": (n, len(COUNTER_NAMES)), "model_mean": (n, len(MODEL_SENSOR_NAMES)),
-                  "model_std": (n, len(MODEL_SENSOR_NAMES)), "period_error_ms": (n,)}
+                  "model_std": (n, len(MODEL_SENSOR_NAMES)), "period_error_ms": (n,), "teacher_id": (n,)}
         for name, shape in shapes.items():
             value = getattr(self, name)
             if value is not None and value.shape != shape:
@@ -222,11 +228,9 @@ def save_npz(log_: WalkSessionLog, path: str | Path) -> Path:
 def load_npz(path: str | Path) -> WalkSessionLog:
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            arrays = {k: np.array(data[k]) for k in data.files if k != "meta"}
-    except (OSError, KeyError, ValueError) as exc:
-        raise WalkLogError(f"{path}: not a walk session log ({exc})") from exc
+        meta, arrays = read_npz_record(path)
+    except NpzRecordError as exc:
+        raise WalkLogError(f"{path}: not a walk session log: {exc}") from exc
     if meta.get("format") != NPZ_FORMAT or meta.get("version") != NPZ_VERSION:
         raise WalkLogError(f"{path}: format {meta.get('format')!r} v{meta.get('version')} is not "
                            f"{NPZ_FORMAT!r} v{NPZ_VERSION}")
@@ -235,7 +239,7 @@ def load_npz(path: str | Path) -> WalkSessionLog:
     return WalkSessionLog(source=meta["source"], space=meta["space"], **arrays)
 
 
-def _rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+def rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     """(present (n,), values (n, width) NaN where absent) of a series at the given ticks."""
     out = np.full((ticks.shape[0], width), np.nan)
     present = np.zeros(ticks.shape[0], dtype=bool)
@@ -254,8 +258,15 @@ def _rows_at(series, ticks: np.ndarray, width: int) -> tuple[np.ndarray, np.ndar
     return present, out
 
 
-def read_walk_log(path: str | Path) -> WalkSessionLog:
+# Every entity read_walk_log reads.
+WALK_ENTITIES = frozenset(_REQUIRED) | frozenset(_OPTIONAL)
+
+
+def read_walk_log(path: str | Path, *, tables: ScalarTables | None = None) -> WalkSessionLog:
     """The per-tick arrays of a daemon's .rrd; every intact frame of a damaged one (with a warning).
+
+    ``tables``: the file's tables already read (with at least :data:`WALK_ENTITIES`), for a
+    caller that needs more entities of the same file than the walk log holds.
 
     Raises:
         NotAnRrdError: not an .rrd file.
@@ -263,7 +274,8 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
         FileNotFoundError: no such file.
     """
     path = Path(path)
-    tables = read_scalar_tables(path, entities=set(_REQUIRED) | set(_OPTIONAL))
+    if tables is None:
+        tables = read_scalar_tables(path, entities=set(WALK_ENTITIES))
     on_tick = {e: per.get("tick") for e, per in tables.series.items()}
     on_time = tables.series.get("robot/timing", {}).get("time")
     missing = [e for e in _REQUIRED if on_tick.get(e) is None]
@@ -273,8 +285,8 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
     widths = {"robot/timing": 4, "robot/walk/phase": 1, "robot/sensors/raw": len(MODEL_SENSOR_NAMES),
               "robot/sensors/smoothed": len(MODEL_SENSOR_NAMES), "robot/correction/applied": 4,
               "robot/flags": len(FLAG_NAMES), "robot/correction/received": 4, "robot/intake/sample_age_ms": 1,
-              "robot/intake/counters": len(COUNTER_NAMES), **{b: 4 for b in _BANDS}}
-    rows = {e: _rows_at(on_tick.get(e), all_ticks, w) for e, w in widths.items()}
+              "robot/intake/counters": len(COUNTER_NAMES), "robot/lease": 1, **{b: 4 for b in _BANDS}}
+    rows = {e: rows_at(on_tick.get(e), all_ticks, w) for e, w in widths.items()}
     intact = np.ones(all_ticks.shape[0], dtype=bool)
     for e in _REQUIRED:
         intact &= rows[e][0]  # a row exists (its values may be NaN: the first tick has no period)
@@ -296,7 +308,7 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
     if on_time is not None and timing_ticks is not None and len(on_time) == len(timing_ticks):
         # The same rows on both timelines; both grow with the tick, so sorted orders agree.
         ns = Series(timing_ticks, on_time.index.astype(float).reshape(-1, 1))
-        time_s = _rows_at(ns, ticks, 1)[1][:, 0] / 1e9
+        time_s = rows_at(ns, ticks, 1)[1][:, 0] / 1e9
     period_ms = pick["robot/timing"][:, 0]
     if np.isnan(time_s).any():
         # Fall back to the measured periods (a lost time column must not lose the frames).
@@ -330,6 +342,9 @@ def read_walk_log(path: str | Path) -> WalkSessionLog:
         model_mean=model_mean,
         model_std=model_std,
         period_error_ms=pick["robot/timing"][:, 1],
+        # -1 on the wire of the log means "no holder".
+        teacher_id=(np.where(pick["robot/lease"][:, 0] < 0, np.nan, pick["robot/lease"][:, 0])
+                    if on_tick.get("robot/lease") is not None else None),
     )
 
 
