@@ -40,6 +40,7 @@ from statistics import median
 from typing import Any
 
 from robot_side.stats import percentiles
+from robot_side.wire import WIRE_VERSION
 from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
 from tools.fault_rig import StateWatcher, intervening_for, start_daemon, start_teleop, zero_after
 from tools.progress import progress
@@ -133,7 +134,7 @@ def _seq_of(action: tuple[float, ...]) -> int:
 
 def _correction_bytes(seq: int, t_ns: int, sender: int, values: tuple[float, ...], deadman: bool) -> bytes:
     # The README's layout, written out: header, then the correction's fixed part and values.
-    return (_HEADER.pack(b"MR", 1, 1, seq & 0xFFFFFFFF, t_ns)
+    return (_HEADER.pack(b"MR", WIRE_VERSION, 1, seq & 0xFFFFFFFF, t_ns)
             + _CORRECTION.pack(sender, 0, int(deadman), 0, len(values)) + struct.pack(f"<{len(values)}f", *values))
 
 
@@ -221,6 +222,7 @@ def link_stall(*, stall_s: float = 2.0, endpoint: str = "standin", before_s: flo
 
 # -- fuzz ---------------------------------------------------------------------------------
 _NOT_ONE = tuple(v for v in range(256) if v != 1)
+_OTHER_VERSIONS = tuple(v for v in range(256) if v != WIRE_VERSION)
 MUTATIONS = ("random", "truncated", "extended", "magic", "version", "kind", "count", "deadman", "space",
              "non_finite", "range")
 
@@ -229,7 +231,7 @@ def hostile_message(rng: random.Random, kind: str) -> bytes:
     """A correction message that the README's rules reject, made so by construction (``kind``)."""
     n = rng.randint(1, 16)
     values = [rng.uniform(-2.0, 2.0) for _ in range(n)]
-    deadman, space, magic, version, mkind = 1, 0, b"MR", 1, 1
+    deadman, space, magic, version, mkind = 1, 0, b"MR", WIRE_VERSION, 1
     if kind == "random":
         blob = rng.randbytes(rng.randint(0, 64))
         return blob if blob[:2] != b"MR" else b"XR" + blob[2:]
@@ -237,7 +239,7 @@ def hostile_message(rng: random.Random, kind: str) -> bytes:
         magic = rng.randbytes(2)
         magic = magic if magic != b"MR" else b"MX"
     elif kind == "version":
-        version = rng.choice(_NOT_ONE)
+        version = rng.choice(_OTHER_VERSIONS)
     elif kind == "kind":
         mkind = rng.choice(_NOT_ONE)
     elif kind == "deadman":

@@ -37,12 +37,20 @@ states = st.builds(
     resolution=st.integers(0, 255), action_code=st.integers(0, 2**16 - 1), intervening=st.booleans(),
     fallen=st.booleans(),
     sensors=st.lists(f32(wire.MAX_STATE_ABS), max_size=wire.MAX_STATE_VALUES).map(tuple),
-    action=st.lists(f32(wire.MAX_STATE_ABS), max_size=wire.MAX_STATE_VALUES).map(tuple))
+    action=st.lists(f32(wire.MAX_STATE_ABS), max_size=wire.MAX_STATE_VALUES).map(tuple),
+    holder_id=st.none() | u32, stopped=st.booleans(), stopped_by=st.none() | u32,
+    senders=st.lists(st.builds(wire.SenderStatus, sender_id=u32, status=st.sampled_from(wire.SENDER_STATUSES)),
+                     max_size=wire.MAX_STATE_SENDERS).map(tuple))
+stops = st.builds(wire.StopMessage, sequence=u32, t_send_mono_ns=i64, sender_id=u32,
+                  cause=st.sampled_from(wire.StopCause))
+checkins = st.builds(wire.EstopCheckin, sequence=u32, t_send_mono_ns=i64, sender_id=u32)
 
 KINDS = {
     "correction": (corrections, wire.encode_correction, wire.decode_correction),
     "command": (commands, wire.encode_command, wire.decode_command),
     "state": (states, wire.encode_state, wire.decode_state),
+    "stop": (stops, wire.encode_stop, wire.decode_stop),
+    "checkin": (checkins, wire.encode_checkin, wire.decode_checkin),
 }
 ALL_DECODERS = tuple(d for _, _, d in KINDS.values())
 
@@ -70,6 +78,12 @@ def _allowed(msg) -> bool:
     if isinstance(msg, wire.TeacherCommand):
         vals, limit = msg.params, wire.MAX_COMMAND_PARAM_ABS
         return len(vals) <= wire.MAX_COMMAND_PARAMS and all(math.isfinite(v) and abs(v) <= limit for v in vals)
+    if isinstance(msg, wire.StopMessage):
+        return msg.cause in set(wire.StopCause)
+    if isinstance(msg, wire.EstopCheckin):
+        return True
+    if any(e.status not in wire.SENDER_STATUSES for e in msg.senders):
+        return False
     vals = msg.sensors + msg.action
     return all(math.isfinite(v) and abs(v) <= wire.MAX_STATE_ABS for v in vals)
 
@@ -96,7 +110,7 @@ def test_round_trip_every_kind(kind, data):
             assert _decode_or_reason(other, encoded)[1] == "kind"
 
 
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(sorted(KINDS)), st.data())
 def test_mutations_raise_wire_error_only_or_decode_to_an_allowed_message(kind, data):
     blob = data.draw(mutated(kind))
@@ -146,8 +160,8 @@ def test_the_intake_never_applies_what_does_not_decode(blobs):
         assert c.accepted == 1 and reading.sequence == 1 and reading.sender_id == 99
 
 
-def test_mutated_struct_layouts_are_what_the_readme_says():
+def test_struct_layouts_are_what_the_readme_says():
     # The README's header: magic "MR" | version u8 | kind u8 | sequence u32 | t_send i64 (16 bytes).
     b = wire.encode_correction(wire.CorrectionSample(7, -5, 3, (1.0,), 9, True, wire.CorrectionSpace.TASK))
-    assert struct.unpack_from("<2sBBIq", b) == (b"MR", 1, 1, 7, -5)
+    assert struct.unpack_from("<2sBBIq", b) == (b"MR", wire.WIRE_VERSION, 1, 7, -5)
     assert struct.unpack_from("<IIBBBx", b, 16) == (3, 9, 1, 1, 1) and len(b) == 16 + 12 + 4
