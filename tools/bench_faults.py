@@ -81,7 +81,9 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
                 if teleop is None:
                     teleop = start_teleop(port)
                 if not watcher.wait(lambda st: intervening_for(st, 10), timeout_s=30.0):
-                    raise RuntimeError("the scripted teacher never intervened")
+                    rc, _, err = teleop.stop()
+                    teleop = None
+                    raise RuntimeError(f"the scripted teacher never intervened (teleop rc {rc}): {err[-1500:]}")
                 t_sig = time.monotonic_ns()
                 teleop.send(sig)
                 time.sleep(0.5)
