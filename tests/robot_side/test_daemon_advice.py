@@ -145,6 +145,10 @@ def test_a_thousand_advice_commands_in_a_second_stay_bounded(tmp_path, daemon_co
         holder.close()
         gate = daemon.advice_gate
         end_amp = hip_roll_amplitude_rad(daemon.cycle)
+    print(f"advice flood: {sent['n']} commands in {sent['flood_s']:.2f} s; applied {len(summary.advice)}; "
+          f"refused {summary.advice_refused}; intake refused {summary.intake['commands_rejected']}; "
+          f"overruns {summary.overruns}; tick work p99 {summary.to_json()['tick_work_ms']['p99']:.2f} ms; "
+          f"totals swing x{gate.swing_scale:.3f} feet {gate.feet_distance_mm:+.1f} mm arms {gate.arm_angle_rad:+.2f} rad")
     assert sent["flood_s"] < 1.5
     applied = len(summary.advice)
     refused = summary.advice_refused

@@ -109,7 +109,8 @@ def test_two_teleops_one_lease_and_takeover_after_sigkill(tmp_path):
                 out["t_kill_ns"] = time.monotonic_ns()
                 ta.kill()  # SIGKILL: no release sample, the stream just stops
                 ta.wait()
-                _until(lambda: lease.holder == B, 5, "teleop B to take over")
+                _until(lambda: lease.holder == B, 5,
+                       f"teleop B to take over (B alive: {tb.poll() is None}; intake {daemon.intake.counters()})")
                 time.sleep(0.5)
                 out["b"] = _finish(tb)
             finally:
@@ -140,12 +141,17 @@ def test_two_teleops_one_lease_and_takeover_after_sigkill(tmp_path):
     # stall past the staleness timeout first, and that ends its lease just the same.)
     print(f"A held the lease until SIGKILL: {out['a_held_at_kill']}; B samples refused meanwhile: {b_before.sum()}")
     assert b_before.sum() > 0 and not admitted[b_before].any()
-    # Takeover: on the first tick after A's stream went stale (staleness 100 ms + B's next sample).
-    staleness_ns = daemon.config.intake.staleness_timeout_ms * 1e6
-    assert tick_ns[first_b - 1] <= a_last_ns + staleness_ns + 2e6
+    # Takeover: on the first tick that polls B's first sample received after A's stream went stale
+    # (the lease's staleness is the intake's: 100 ms less two periods, see RobotDaemon).
+    stale_ns = daemon.intake.lease.staleness_timeout_ns
+    b_times = samples.index[sender == float(B)]
+    t_b = b_times[b_times > a_last_ns + stale_ns].min()
+    # (arrival times are estimates from the sender's clock: the tick that drained it may be the next)
+    assert int(np.argmax(tick_ns >= t_b)) <= first_b <= int(np.argmax(tick_ns >= t_b)) + 1
     takeover_ms = (tick_ns[first_b] - a_last_ns) / 1e6
-    print(f"takeover {takeover_ms:.1f} ms after A's last sample (staleness 100 ms + one tick {PERIOD_MS} ms)")
-    assert takeover_ms <= 100.0 + PERIOD_MS + 2.0 + float(log.series("robot/timing").values[first_b, 1])
+    print(f"takeover {takeover_ms:.1f} ms after A's last sample (lease staleness {stale_ns / 1e6:.0f} ms, "
+          f"B's next sample {(t_b - a_last_ns - stale_ns) / 1e6:.1f} ms later, one tick {PERIOD_MS} ms)")
+    assert takeover_ms <= daemon.config.intake.staleness_timeout_ms + PERIOD_MS or t_b - a_last_ns > 110e6
     # B saw the robot held by another teacher, then held it.
     b = out["b"]
     assert b["held_by_other_ticks"] > 500 and b["robot_status"] == "holder"
