@@ -147,8 +147,8 @@ def _tls(directory: Path, name: str, *, listen: bool) -> dict:
 
 
 def _base(mode: str) -> dict:
-    # The same transport settings as mrmc's own default (robot_side.transport.make_config):
-    # peers of a link must agree on the low-latency transport.
+    # The same transport settings as mrmc's own default (robot_side.transport.make_config),
+    # the low-latency transport, which measured the lowest latency with both ends using it.
     return {
         "mode": mode,
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},

@@ -4,12 +4,11 @@
 
 A lab that already runs a router (``zenohd``) needs none of this: point the daemon and the
 teachers at it as clients (``[zenoh] mode = "client"``, ``connect = ["tcp/ROUTER:7447"]``;
-``mrmc teleop --mode client --connect tcp/ROUTER:7447``). The router must use the same
-transport as the clients: like every mrmc session it defaults to the low-latency transport
-(``--no-lowlatency`` for clients that run without it); a zenohd needs
-``transport/unicast/lowlatency: true`` and ``transport/unicast/qos/enabled: false`` in its
-configuration for mrmc's defaults. Peer-mode sessions behind a router receive nothing from
-each other (measured here): the mode must be client.
+``mrmc teleop --mode client --connect tcp/ROUTER:7447``). Like every mrmc session this
+router uses the low-latency transport unless ``--no-lowlatency`` (mixed low-latency and
+default links exchange every sample, see ``robot_side.transport.make_config``). Peer-mode
+sessions behind a router receive nothing from each other (measured here): the mode must be
+client.
 """
 
 from __future__ import annotations
