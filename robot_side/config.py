@@ -452,4 +452,7 @@ def load_config(path: str | Path | None = None, *, endpoint_url: str | None = No
     if zenoh_file and not Path(zenoh_file).is_absolute():
         config = dataclasses.replace(config, zenoh=dataclasses.replace(
             config.zenoh, config_file=str((path.parent / zenoh_file).resolve())))
+    if config.zenoh.config_file and not Path(config.zenoh.config_file).is_file():
+        raise ConfigError(f"{path}: [zenoh] config_file = {zenoh_file!r}: no such file "
+                          f"({config.zenoh.config_file}; a Zenoh JSON5 configuration, e.g. from mrmc keys init)")
     return config

@@ -94,3 +94,29 @@ def test_m_beyond_the_cycle_length_rejected(tmp_path):
     config = load_config(_write(tmp_path, '[walk]\ncycle = "standing"\n[correction]\napply_every_m_ticks = 60\n'))
     with pytest.raises(ConfigError, match=r"apply_every_m_ticks = 60: allowed range is 1 \.\. 52"):
         RobotDaemon(config)
+
+
+def test_zenoh_mode_and_config_file_are_validated(tmp_path):
+    import zenoh as _zenoh
+
+    from robot_side.daemon import session_config
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[zenoh]\nmode = "router"\n')
+    with pytest.raises(ConfigError, match=r"\[zenoh\] mode = 'router': allowed values are peer, client"):
+        load_config(bad)
+    missing = tmp_path / "missing.toml"
+    missing.write_text('[zenoh]\nconfig_file = "nowhere.json5"\n')
+    with pytest.raises(ConfigError, match=r"\[zenoh\] config_file = 'nowhere.json5': no such file"):
+        load_config(missing)
+    # A relative config_file resolves against the TOML file; the file then is the session's config.
+    (tmp_path / "z.json5").write_text('{mode: "client", connect: {endpoints: ["tcp/127.0.0.1:1"]}}')
+    good = tmp_path / "good.toml"
+    good.write_text('[zenoh]\nconfig_file = "z.json5"\n')
+    cfg = load_config(good)
+    assert cfg.zenoh.config_file == str((tmp_path / "z.json5").resolve())
+    conf = session_config(cfg.zenoh)
+    assert isinstance(conf, _zenoh.Config)
+    assert conf.get_json("mode") == '"client"' and conf.get_json("connect/endpoints") == '["tcp/127.0.0.1:1"]'
+    # mrmc robot --listen still replaces the file's listen endpoints.
+    assert session_config(cfg.zenoh, listen=["tcp/127.0.0.1:9"]).get_json("listen/endpoints") == '["tcp/127.0.0.1:9"]'

@@ -55,3 +55,31 @@ def test_daemon_config_carries_the_transport_mode(tmp_path):
     cfg.write_text('[zenoh]\nlowlatency = "yes"\n')
     with pytest.raises(Exception, match="lowlatency"):
         load_config(cfg)
+
+
+def test_zenoh_config_file_precedence_and_errors(tmp_path, monkeypatch):
+    import pytest as _pytest
+
+    from robot_side.transport import ZenohConfigError, command_line_config, config_file_from, make_config
+
+    env_file = tmp_path / "env.json5"
+    env_file.write_text('{mode: "client"}')
+    flag_file = tmp_path / "flag.json5"
+    flag_file.write_text('{mode: "peer", listen: {endpoints: ["tcp/127.0.0.1:5"]}}')
+    monkeypatch.delenv("ZENOH_CONFIG", raising=False)
+    assert config_file_from(None) is None
+    monkeypatch.setenv("ZENOH_CONFIG", str(env_file))
+    assert config_file_from(None) == env_file                       # $ZENOH_CONFIG
+    assert config_file_from(None, "cfg.json5").name == "cfg.json5"  # [zenoh] config_file beats it
+    assert config_file_from(flag_file, "cfg.json5") == flag_file     # --zenoh-config beats both
+    assert command_line_config(None, listen=None, connect=None).get_json("mode") == '"client"'
+    conf = command_line_config(str(flag_file), listen=None, connect=["tcp/127.0.0.1:6"])
+    # The file's settings stand; an explicit --connect replaces its connect endpoints.
+    assert conf.get_json("listen/endpoints") == '["tcp/127.0.0.1:5"]'
+    assert conf.get_json("connect/endpoints") == '["tcp/127.0.0.1:6"]'
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{bogus: 1}")
+    with _pytest.raises(ZenohConfigError, match=r"bad.json5: not a usable Zenoh configuration \(.*bogus"):
+        make_config(config_file=bad)
+    with _pytest.raises(ValueError, match="allowed values are peer, client"):
+        make_config(mode="router")
