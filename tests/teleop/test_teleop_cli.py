@@ -71,3 +71,17 @@ def test_missing_wiimote_fails_clearly():
                           capture_output=True, text=True, env=run_env(), cwd=ROOT, timeout=30)
     assert proc.returncode == 1
     assert "Nintendo Wii Remote" in proc.stderr
+
+
+def test_teleop_without_a_daemon_warns_while_running_and_in_its_summary(tcp_port):
+    """No daemon at the endpoint: not a silent exit 0 with states_received=0."""
+    done = subprocess.run(
+        [*MRMC, "teleop", "--device", "scripted", "--script", "idle", "--connect", loopback_endpoint(tcp_port),
+         "--seconds", "3", "--json"],
+        capture_output=True, text=True, env=run_env(), cwd=ROOT, timeout=60)
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["states_received"] == 0 and result["sent"] > 500
+    warnings = result["link_warnings"]
+    assert any("no robot state on mrmc/nao/state for 2 s" in w for w in warnings)
+    assert any("during the whole run" in w for w in warnings)
+    assert "is the robot daemon running" in done.stderr  # said while running, on stderr

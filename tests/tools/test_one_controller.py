@@ -233,3 +233,27 @@ def test_killing_the_estop_endpoint_stops_the_robot_within_heartbeat_plus_a_tick
     delay_ms = (stop["stop_mono_ns"] - out["t_kill_ns"]) / 1e6
     print(f"heartbeat stop {delay_ms:.1f} ms after SIGKILL (heartbeat {heartbeat_ms} ms + one tick {PERIOD_MS} ms)")
     assert 0 < delay_ms <= heartbeat_ms + PERIOD_MS
+
+
+def test_teleop_shows_why_the_robot_rejects_its_samples(tmp_path):
+    """A joint-space teacher at a task-space robot: the state broadcast says `space` for that
+    sender, and `mrmc teleop` reports it (while running and in its summary)."""
+    port = free_tcp_port()
+    base = _config(port)
+    config = dataclasses.replace(base, correction=dataclasses.replace(base.correction, space="task"))
+    with RobotDaemon(config) as daemon:
+        def script(out):
+            ta = _teleop(port, _profile(tmp_path, "a", 0.05), A)
+            try:
+                _until(lambda: daemon.intake.counters().rejected.get("space", 0) > 200, 30, "rejected samples")
+                time.sleep(0.5)
+                out["a"] = _finish(ta)
+            finally:
+                if ta.poll() is None:
+                    ta.kill()
+
+        summary, out = _run_with(daemon, script)
+    a = out["a"]
+    assert summary.corrected_ticks == 0 and a["robot_status"] == "space"
+    assert a["robot_rejections"]["space"] > 10
+    assert any("rejects this teacher's samples: space" in w for w in a["link_warnings"])
