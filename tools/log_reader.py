@@ -7,9 +7,15 @@ sorted by the chosen index.
     ticks, flags = log.series("robot/flags")            # (n,), (n, 7)
     log.index_values("robot/flags")                      # the tick numbers
 
-Damaged files. ``RrdReader`` gives up on the first damaged or truncated message (and on a
-truncated file it yields nothing at all), so :func:`read_chunks` first walks the file's
-framing itself -- a 12-byte file header ("RRF2", version, encoding options), then messages of
+Damaged files. Rerun's own readers were measured on damaged copies of a 20 s demo session
+(``mrmc bench reader out/demo.rrd``, rerun-sdk 0.41; ticks of ``robot/flags`` recovered of
+1000): ``RrdReader`` reads the intact file, yields nothing from a file truncated at 35 % or
+70 % and stops at the first damaged message (192 ticks from the flipped-bytes copy); Rerun's
+catalog reader (``rerun.server.Server`` + ``dataset.reader``, needs datafusion) recovers a
+truncated file (342 / 717 ticks, the same rows as this reader) but fails outright on a
+damaged payload (0 ticks). So an intact file is read by ``RrdReader`` as it is, and for a
+damaged one this module keeps its own framing walker, which recovers both cases (875
+``robot/flags`` rows, 459 intact walk frames, from the flipped copy): :func:`read_chunks` walks the file's framing itself -- a 12-byte file header ("RRF2", version, encoding options), then messages of
 ``kind (u64 LE), length (u64 LE), payload``, ended by an End message and a 32-byte file
 footer -- keeps every complete message, and hands a rebuilt file of those to ``RrdReader``.
 A message whose payload does not decode is found by bisection and dropped. What was lost is

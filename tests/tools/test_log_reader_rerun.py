@@ -1,0 +1,52 @@
+"""tools.log_reader against the pinned rerun-sdk (0.41): what Rerun's own readers recover from damaged
+copies of a real session, and that this project's reader recovers more (why its framing walker stays)."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+import rerun
+
+from tools.bench_reader import (
+    damaged_copies,
+    ticks_catalog,
+    ticks_mrmc,
+    ticks_mrmc_rows,
+    ticks_rrd_reader,
+)
+
+
+@pytest.fixture(scope="module")
+def copies(tmp_path_factory, taught_session):
+    d = tmp_path_factory.mktemp("reader")
+    rrd = d / "session.rrd"
+    taught_session(rrd, bursts_s=(0.6,), values=lambda seq: (0.02, -0.01, 0.0, 0.01))
+    return damaged_copies(rrd, d, (0.7,))
+
+
+def test_the_pinned_rerun_version():
+    assert rerun.__version__.startswith("0.41."), rerun.__version__
+
+
+def test_rrd_reader_suffices_for_an_intact_file_only(copies):
+    assert ticks_rrd_reader(copies["intact"]) == (100, None)
+    assert ticks_mrmc(copies["intact"]) == (100, None)
+    ticks, error = ticks_rrd_reader(copies["cut_0.7"])
+    assert ticks == 0 and error  # a truncated file yields nothing
+    mine, _ = ticks_mrmc(copies["cut_0.7"])
+    assert 50 <= mine < 100  # ~70 % of the frames survive the cut
+    ticks, error = ticks_rrd_reader(copies["flipped"])
+    assert error and ticks < 100
+    mine, _ = ticks_mrmc(copies["flipped"])
+    assert ticks < mine < 100
+
+
+@pytest.mark.skipif(importlib.util.find_spec("datafusion") is None,
+                    reason="Rerun's catalog reader needs datafusion (pip install datafusion)")
+def test_the_catalog_reader_recovers_a_truncation_but_not_a_damaged_payload(copies):
+    assert ticks_catalog(copies["intact"]) == (100, None)
+    ticks, error = ticks_catalog(copies["cut_0.7"])
+    assert error is None and ticks == ticks_mrmc_rows(copies["cut_0.7"])[0] < 100  # the same rows as ours
+    ticks, error = ticks_catalog(copies["flipped"])
+    assert ticks == 0 and error
