@@ -19,6 +19,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("teleop",): ("teleop.cli", "stream a teacher's corrections from a device over Zenoh"),
     ("console",): ("teleop.console.cli", "the teacher console for the task domains (thesis fig. 6.7)"),
     ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
+    ("guard",): ("robot_side.guard_cli", "rest a Nao when the daemon's heartbeat stops"),
     ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
     ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
     ("walk", "advise"): ("robot_side.walk.advice_cli", "apply advice operators (A-OPI) to a walk cycle"),
@@ -34,6 +35,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
     ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
     ("bench", "reader"): ("tools.bench_reader", "what Rerun's readers and mrmc's recover from damaged .rrd copies"),
+    ("bench", "soak"): ("tools.bench_soak", "the daemon for N minutes: resident-memory slope, .rrd growth"),
+    ("bench", "faults"): ("tools.bench_faults", "teacher loss, a stalled link, hostile bytes: measured from outside"),
     ("experiment", "dribble"): ("tools.experiment_dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
     ("experiment", "walk"): ("tools.experiment_walk", "reproduce thesis figure 4.17 in simulation"),
@@ -50,12 +53,12 @@ def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, object | No
     chosen = None
     for path, (module_name, help_text) in COMMANDS.items():
         if len(path) == 1:
-            sub = top.add_parser(path[0], help=help_text)
+            sub = top.add_parser(path[0], help=help_text, description=help_text)
         else:
             if path[0] not in groups:
                 group = top.add_parser(path[0], help=f"{path[0]} commands")
                 groups[path[0]] = group.add_subparsers(dest=f"{path[0]}_command", metavar="SUBCOMMAND")
-            sub = groups[path[0]].add_parser(path[1], help=help_text)
+            sub = groups[path[0]].add_parser(path[1], help=help_text, description=help_text)
         # Import only the module the command line names.
         if tuple(words[: len(path)]) == path:
             module = importlib.import_module(module_name)
