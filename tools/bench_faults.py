@@ -42,7 +42,7 @@ from typing import Any
 from robot_side.stats import percentiles
 from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
 from tools.fault_rig import StateWatcher, intervening_for, start_daemon, start_teleop, zero_after
-from tools.progress import Progress
+from tools.progress import progress as progress_bar
 from tools.report import print_report
 from tools.scripted_session import free_tcp_port
 from tools.tcp_relay import TcpRelay
@@ -71,7 +71,7 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
     daemon = start_daemon(port, endpoint=endpoint)
     results: list[dict[str, Any]] = []
     teleop = None
-    progress = Progress(runs, "teacher loss")
+    progress = progress_bar(runs, "teacher loss")
     try:
         with StateWatcher(port) as watcher:
             _wait_ticking(watcher, daemon)
@@ -103,8 +103,9 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
                     teleop.stop()
                     teleop = None
                 results.append(run)
-                progress.step()
+                progress.update()
     finally:
+        progress.close()
         if teleop is not None:
             teleop.stop()
         rc, out, err = daemon.stop()
@@ -264,7 +265,7 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
     port = free_tcp_port()
     daemon = start_daemon(port, endpoint=endpoint)
     by_kind = dict.fromkeys(MUTATIONS, 0)
-    progress = Progress(messages, "fuzz")
+    progress = progress_bar(messages, "fuzz")
     try:
         with StateWatcher(port) as watcher:
             _wait_ticking(watcher, daemon)
@@ -283,12 +284,13 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
                         by_kind[kind] += 1
                         sent += 1
                     if batch:
-                        progress.step(batch)
+                        progress.update(batch)
                     time.sleep(0.001)
                 send_s = time.monotonic() - t0
                 time.sleep(0.5)
             states = list(watcher.states)
     finally:
+        progress.close()
         rc, out, err = daemon.stop()
     summary = daemon.json_summary(out) or {}
     intake = summary.get("intake", {})

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tools.fault_rig import StateWatcher, start_daemon, start_teleop
-from tools.progress import Progress
+from tools.progress import progress as progress_bar
 from tools.report import print_report
 from tools.scripted_session import free_tcp_port
 
@@ -83,6 +83,7 @@ def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, 
         port = free_tcp_port()
         daemon = start_daemon(port, endpoint=endpoint, record=rrd)
         teleop = None
+        progress = None
         samples: list[tuple[float, float, float]] = []
         try:
             with StateWatcher(port) as watcher:
@@ -91,15 +92,17 @@ def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, 
                     raise RuntimeError("the daemon never ticked")
             teleop = start_teleop(port)
             n_samples = max(1, int(seconds // sample_s))
-            progress = Progress(n_samples, "soak")
+            progress = progress_bar(n_samples, "soak")
             t0 = time.monotonic()
             for i in range(1, n_samples + 1):
                 time.sleep(max(0.0, t0 + i * sample_s - time.monotonic()))
                 if daemon.proc.poll() is not None:
                     break  # it ended itself (a failure): its summary says why
                 samples.append((time.monotonic() - t0, resident_mb(daemon.pid), rrd.stat().st_size / 1e6))
-                progress.step()
+                progress.update()
         finally:
+            if progress is not None:
+                progress.close()
             teacher_rc = teleop.stop()[0] if teleop is not None else None
             rc, stdout, err = daemon.stop(signal.SIGINT, timeout_s=60.0)
         summary = daemon.json_summary(stdout) or {}
