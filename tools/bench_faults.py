@@ -40,8 +40,19 @@ from statistics import median
 from typing import Any
 
 from robot_side.stats import percentiles
-from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
-from tools.fault_rig import StateWatcher, intervening_for, start_daemon, start_teleop, zero_after
+from robot_side.transport import (
+    Keys,
+    declare_correction_publisher,
+    loopback_endpoint,
+    make_config,
+)
+from tools.fault_rig import (
+    StateWatcher,
+    intervening_for,
+    start_daemon,
+    start_teleop,
+    zero_after,
+)
 from tools.progress import progress as progress_bar
 from tools.report import print_report
 from tools.scripted_session import free_tcp_port

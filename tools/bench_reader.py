@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import struct
 import sys
 import tempfile
 import time
@@ -30,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tools.log_reader import message_spans
 
 log = logging.getLogger(__name__)
 
@@ -45,14 +46,7 @@ def damaged_copies(path: Path, folder: Path, cuts: tuple[float, ...]) -> dict[st
         p = folder / f"cut_{c:g}.rrd"
         p.write_bytes(data[: int(len(data) * c)])
         out[f"cut_{c:g}"] = p
-    pos, arrow = 12, []
-    while pos + 16 <= len(data):  # 12-byte file header; messages of u64 kind, u64 length, payload
-        kind, length = struct.unpack_from("<QQ", data, pos)
-        if kind == 0:
-            break
-        if kind == 2:
-            arrow.append((pos + 16, pos + 16 + length))
-        pos += 16 + length
+    arrow = [(start, end) for kind, start, end in message_spans(data) if kind == 2]
     flipped = bytearray(data)
     for start, end in arrow[len(arrow) // 4: 3 * len(arrow) // 4: 4]:
         mid = (start + end) // 2

@@ -111,6 +111,11 @@ def _scan_messages(data: bytes, recovery: Recovery) -> list[tuple[int, int, int]
     return messages
 
 
+def message_spans(data: bytes) -> list[tuple[int, int, int]]:
+    """(kind, payload start, payload end) of every complete message of an .rrd's bytes (kind 2: Arrow data)."""
+    return _scan_messages(data, Recovery(Path("<bytes>")))
+
+
 def _wanted(chunk: Any, entities: set[str] | None) -> bool:
     return entities is None or chunk.is_static or chunk.entity_path.lstrip("/") in entities
 

@@ -2,13 +2,12 @@
 
 import dataclasses
 import logging
-import struct
 
 import numpy as np
 import pytest
 
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
-from tools.log_reader import NotAnRrdError, RrdLog
+from tools.log_reader import NotAnRrdError, RrdLog, message_spans
 from tools.walk_log import (
     WalkLogError,
     WalkSessionLog,
@@ -90,16 +89,8 @@ def test_truncated_file_yields_the_intact_frames_with_a_warning(session_rrd, tmp
 
 
 def _arrow_messages(data):
-    """(start, end) of the Arrow payloads, walking the .rrd framing (12-byte header, u64 kind, u64 len)."""
-    pos, out = 12, []
-    while pos + 16 <= len(data):
-        kind, length = struct.unpack_from("<QQ", data, pos)
-        if kind == 0:
-            break
-        if kind == 2:
-            out.append((pos + 16, pos + 16 + length))
-        pos += 16 + length
-    return out
+    """(start, end) of the Arrow payloads (message kind 2) of an intact .rrd."""
+    return [(start, end) for kind, start, end in message_spans(data) if kind == 2]
 
 
 def test_flipped_bytes_lose_only_the_damaged_messages(session_rrd, tmp_path, caplog):
