@@ -34,3 +34,18 @@ def test_demo_20_s_records_1000_tick_frames_with_corrections(tmp_path):
     assert same.size == 0
     # The simulated Nao walked forward on its model.
     assert result["distance_m"] is not None and result["distance_m"] > 0.5
+    # Exported as a LeRobot dataset: 1000 frames (+-2 %), loaded by Hugging Face datasets, the
+    # correction columns equal to the .rrd's to float32 precision, some of them non-zero.
+    import datasets
+
+    assert subprocess.run([sys.executable, "-m", "tools.cli", "export", result["rrd"], "--format", "lerobot",
+                           "-o", str(tmp_path / "lerobot")], capture_output=True, timeout=120).returncode == 0
+    ds = datasets.Dataset.from_parquet(str(tmp_path / "lerobot/data/chunk-000/file-000.parquet"))
+    frames = ds.with_format("numpy")[:]
+    assert abs(len(ds) - 1000) <= 20
+    at = np.searchsorted(frames["tick"], applied.index)
+    assert np.array_equal(np.stack(frames["correction.applied"])[at], applied.values.astype(np.float32))
+    received = log.series("robot/correction/received")
+    got = np.stack(frames["correction.received"])
+    assert np.array_equal(got[np.searchsorted(frames["tick"], received.index)], received.values.astype(np.float32))
+    assert np.count_nonzero(np.nan_to_num(got)) > 0
