@@ -129,13 +129,20 @@ ADVICE_CANDIDATES: tuple[tuple[str, tuple[float, ...]], ...] = (
 _CACHE: dict[str, Any] = {}
 
 
+def _cached(kind: str, path: str, load: Any) -> Any:
+    # Keyed by the file's size and mtime too: a cluster worker outlives one run, and the next
+    # run rewrites the same paths (advice candidates, policies) under the same --out.
+    st = Path(path).stat()
+    key = f"{kind}:{path}:{st.st_size}:{st.st_mtime_ns}"
+    if key not in _CACHE:
+        _CACHE[key] = load(path)
+    return _CACHE[key]
+
+
 def _cycle(path: str):
     from robot_side.walk.cycle import load_cycle
 
-    key = "cycle:" + path
-    if key not in _CACHE:
-        _CACHE[key] = load_cycle(path)
-    return _CACHE[key]
+    return _cached("cycle", path, load_cycle)
 
 
 def _policy(path: str | None):
@@ -143,10 +150,7 @@ def _policy(path: str | None):
         return None
     from robot_side.mc.correction import load_policy
 
-    key = "policy:" + path
-    if key not in _CACHE:
-        _CACHE[key] = load_policy(path)
-    return _CACHE[key]
+    return _cached("policy", path, load_policy)
 
 
 def _hand_tuned():
