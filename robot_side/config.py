@@ -16,8 +16,19 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from robot_side.endpoints import ENDPOINTS, create_endpoint, endpoint_options, scheme_of, url_forms
-from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT, check_zenoh_endpoint
+from robot_side.endpoints import (
+    ENDPOINTS,
+    create_endpoint,
+    endpoint_options,
+    scheme_of,
+    url_forms,
+)
+from robot_side.transport import (
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    ZENOH_MODES,
+    check_zenoh_endpoint,
+)
 
 
 class ConfigError(ValueError):
@@ -71,6 +82,9 @@ class IntakeConfig:
         require_deadman: a correction counts only while the teacher holds the deadman.
         queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
             the oldest are dropped beyond it, and the drop shows up as sequence gaps.
+        lease_release_grace_ms: the control lease (one teacher at a time, robot_side.lease)
+            ends when its holder has let go of the deadman this long (or its stream is stale
+            past the staleness timeout); then another teacher may take it.
         max_drain_per_tick: messages decoded per tick at most (the newest); the rest are
             dropped unread and counted (``overflow``), so a flood cannot stretch a tick.
         max_senders: senders whose sequence and clock the intake tracks; the one heard from
@@ -82,6 +96,7 @@ class IntakeConfig:
     staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
     require_deadman: bool = True
     queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
+    lease_release_grace_ms: float = field(default=500.0, metadata=_rng(0.0, 60000.0, "ms"))
     max_drain_per_tick: int = field(default=256, metadata=_rng(1, 100000, "messages"))
     max_senders: int = field(default=16, metadata=_rng(1, 4096, "senders"))
     clock_resync_ms: float = field(default=1000.0, metadata=_rng(10.0, 600000.0, "ms"))
@@ -122,6 +137,9 @@ class SafetyConfig:
             values) that end the run in the safe posture (exit code 4).
         max_overruns_in_row: ticks in a row more than a whole period late that end the run
             in the safe posture (exit code 6).
+        estop_heartbeat_ms: 0 = off; else the robot holds its safe posture until an E-stop
+            endpoint (``mrmc estop``) checks in, and stops (latched) when none has checked in
+            for this long (robot_side.emergency_stop).
     """
 
     max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
@@ -129,6 +147,27 @@ class SafetyConfig:
     fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
     max_sensor_faults_in_row: int = field(default=5, metadata=_rng(1, 1000, "frames"))
     max_overruns_in_row: int = field(default=5, metadata=_rng(1, 1000, "ticks"))
+    estop_heartbeat_ms: float = field(default=0.0, metadata=_rng(0.0, 60000.0, "ms, 0 = off"))
+
+
+@dataclass(frozen=True)
+class AdviceConfig:
+    """Live advice operators (robot_side.walk.advice_gate): rate and cumulative bounds.
+
+    Attributes:
+        min_interval_ms: at most one advice applied per this interval.
+        swing_scale_min / swing_scale_max: the product of all ScaleSwing factors stays inside.
+        feet_distance_min_mm / feet_distance_max_mm: the sum of ChangeFeetDistance stays inside.
+        arm_angle_min_rad / arm_angle_max_rad: the sum of ChangeArms stays inside.
+    """
+
+    min_interval_ms: float = field(default=200.0, metadata=_rng(0.0, 60000.0, "ms"))
+    swing_scale_min: float = field(default=0.5, metadata=_rng(0.0, 1.0, "factor"))
+    swing_scale_max: float = field(default=1.5, metadata=_rng(1.0, 2.0, "factor"))
+    feet_distance_min_mm: float = field(default=-30.0, metadata=_rng(-100.0, 0.0, "mm"))
+    feet_distance_max_mm: float = field(default=30.0, metadata=_rng(0.0, 100.0, "mm"))
+    arm_angle_min_rad: float = field(default=-0.3, metadata=_rng(-1.0, 0.0, "rad"))
+    arm_angle_max_rad: float = field(default=0.3, metadata=_rng(0.0, 1.0, "rad"))
 
 
 @dataclass(frozen=True)
@@ -155,6 +194,12 @@ class ZenohConfig:
         connect: endpoints the daemon connects to.
         lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
             every peer of the daemon must agree.
+        mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
+            named in ``connect``).
+        config_file: a standard Zenoh JSON5 file (relative to this config file); when set it
+            is the whole session configuration and mode, listen, connect and lowlatency above
+            are not used (``mrmc robot --listen`` still replaces its listen endpoints).
+            ``mrmc robot --zenoh-config`` overrides it; without either, ``$ZENOH_CONFIG``.
     """
 
     prefix: str = DEFAULT_PREFIX
@@ -162,6 +207,8 @@ class ZenohConfig:
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
+    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
+    config_file: str = field(default="", metadata={"help": "Zenoh JSON5 configuration file"})
 
 
 @dataclass(frozen=True)
@@ -222,6 +269,7 @@ class DaemonConfig:
     intake: IntakeConfig = IntakeConfig()
     correction: CorrectionConfig = CorrectionConfig()
     safety: SafetyConfig = SafetyConfig()
+    advice: AdviceConfig = AdviceConfig()
     walk: WalkConfig = WalkConfig()
     zenoh: ZenohConfig = ZenohConfig()
     log: LogConfig = LogConfig()
@@ -231,7 +279,7 @@ class DaemonConfig:
 
 _SECTION_TYPES: dict[str, type] = {
     "loop": LoopConfig, "endpoint": EndpointConfig, "intake": IntakeConfig,
-    "correction": CorrectionConfig, "safety": SafetyConfig, "walk": WalkConfig,
+    "correction": CorrectionConfig, "safety": SafetyConfig, "advice": AdviceConfig, "walk": WalkConfig,
     "zenoh": ZenohConfig, "log": LogConfig, "guard": GuardConfig,
 }
 
@@ -265,7 +313,8 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
         if not math.isfinite(value):
             raise ConfigError(f"{where} = {value!r}: must be finite")
     elif isinstance(default, str):
-        if not isinstance(value, str) or not value:
+        # A key whose default is "" may stay empty (an optional path); others may not.
+        if not isinstance(value, str) or (not value and default != ""):
             raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
     lo, hi = f.metadata.get("range", (None, None))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
@@ -399,4 +448,8 @@ def load_config(path: str | Path | None = None, *, endpoint_url: str | None = No
     cycle = config.walk.cycle
     if cycle not in ("default", "standing") and not Path(cycle).is_absolute():
         config = dataclasses.replace(config, walk=WalkConfig(cycle=str((path.parent / cycle).resolve())))
+    zenoh_file = config.zenoh.config_file
+    if zenoh_file and not Path(zenoh_file).is_absolute():
+        config = dataclasses.replace(config, zenoh=dataclasses.replace(
+            config.zenoh, config_file=str((path.parent / zenoh_file).resolve())))
     return config

@@ -81,9 +81,30 @@ def summarize(log_: WalkSessionLog, selection: Selection | None = None, *,
         "intervening_ticks": int(log_.intervening.sum()),
         "fallen": bool(log_.fallen.any()) if log_.fallen is not None else None,
     }
+    out["teachers"] = interventions_by_teacher(log_)
     if selection is not None:
         out["selection"] = {k: v for k, v in selection.report.items() if k != "parameters"}
         out["selection_parameters"] = selection.report["parameters"]
+    return out
+
+
+def interventions_by_teacher(log_: WalkSessionLog) -> list[dict[str, Any]] | None:
+    """Interventions split by the teacher that held the control lease (robot_side.lease):
+    ticks, runs and the mean absolute applied correction per teacher id; None for a log
+    without the lease column (older sessions)."""
+    if log_.teacher_id is None:
+        return None
+    out = []
+    held = np.isfinite(log_.teacher_id)
+    for tid in np.unique(log_.teacher_id[held]):
+        mine = log_.intervening & (log_.teacher_id == tid)
+        runs = intervention_runs(mine)
+        out.append({
+            "teacher_id": int(tid), "teacher": f"{int(tid):08x}",
+            "intervening_ticks": int(mine.sum()), "interventions": len(runs),
+            "held_ticks": int((log_.teacher_id == tid).sum()),
+            "mean_abs_applied": float(np.mean(np.abs(log_.applied[mine]))) if mine.any() else 0.0,
+        })
     return out
 
 
@@ -106,6 +127,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"reordered {link['reordered']}, duplicates {link['duplicates']}",
         f"intervention       {100 * summary['intervention_share']:.1f} % of ticks ({summary['intervening_ticks']})",
     ]
+    for t in summary.get("teachers") or []:
+        lines.append(f"  teacher {t['teacher']}   {t['intervening_ticks']} intervening ticks in {t['interventions']} "
+                     f"interventions (held the robot {t['held_ticks']} ticks)")
     if summary.get("fallen") is not None:
         lines.append(f"fallen             {'yes' if summary['fallen'] else 'no'}")
     if "selection" in summary:
@@ -198,6 +222,18 @@ def intervention_runs(intervening: np.ndarray, *, merge_gap_ticks: int = 10) -> 
     return runs
 
 
+def _run_teacher(log_: WalkSessionLog, start: int, end: int) -> str | None:
+    """The lease holder of an intervention run (the most frequent one), as hex, or None."""
+    if log_.teacher_id is None:
+        return None
+    ids = log_.teacher_id[start:end]
+    ids = ids[np.isfinite(ids)]
+    if ids.size == 0:
+        return None
+    values, counts = np.unique(ids, return_counts=True)
+    return f"{int(values[np.argmax(counts)]):08x}"
+
+
 def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cycle: WalkCycle | None = None, *,
                            max_windows: int | None = None, pad_ticks: int = 50,
                            window_ticks: int = INTERVENTION_WINDOW_TICKS,
@@ -230,6 +266,7 @@ def intervention_plot_data(log_: WalkSessionLog, selection: Selection | None, cy
                 "selected": selection.mask[sl] if selection is not None else np.zeros(hi - lo, dtype=bool),
                 "sensors": list(sensors), "smoothed": log_.sensors_smoothed[sl][:, cols],
                 "mu": None if mu is None else mu[sl][:, cols], "sigma": None if sd is None else sd[sl][:, cols],
+                "teacher": _run_teacher(log_, a, b),
             })
     if max_windows is not None:
         windows = windows[:max_windows]
@@ -354,8 +391,9 @@ def _render_intervention_page(plt, data: dict[str, Any], page: list[dict[str, An
             ax.axvspan(t[w["run"][0] - w["rows"][0]], t[w["run"][1] - 1 - w["rows"][0]], color="orange", alpha=0.12)
             ax.grid(alpha=0.3)
         part, parts = w["part"]
+        who = f", teacher {w['teacher']}" if w.get("teacher") else ""
         top.set_title(f"intervention {w['intervention']}" + (f", part {part}/{parts}" if parts > 1 else "")
-                      + f": t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
+                      + f"{who}: t = {t[0]:.1f}..{t[-1]:.1f} s", fontsize=9)
         top.set_ylabel(f"correction ({unit})")
         for ch, name in enumerate(w["sensors"]):
             if w["mu"] is not None and w["sigma"] is not None:
