@@ -92,6 +92,7 @@ def run_guard(
     arm_timeout_s: float = 60.0,
     stop_event: threading.Event | None = None,
     ready: Any = None,
+    zenoh_config_file: str | None = None,
 ) -> GuardResult:
     """Watch ``keys.state`` (via ``connect``) and rest the Nao at ``naoqi_url`` when it goes silent.
 
@@ -105,6 +106,8 @@ def run_guard(
         arm_timeout_s: give up (error) if no heartbeat is seen within this long.
         stop_event: set it to end the guard without acting (the daemon stops it so).
         ready: called once the NAOqi and Zenoh sessions are open.
+        zenoh_config_file: the daemon's Zenoh JSON5 file (TLS, access control), if it has one;
+            the guard then connects with it (to ``connect``, listening nowhere).
     """
     import zenoh
 
@@ -125,7 +128,9 @@ def run_guard(
     beat = _Heartbeat()
     timeout_ns = int(heartbeat_timeout_ms * 1e6)
     try:
-        with zenoh.open(make_config(connect=connect, lowlatency=lowlatency)) as session:
+        conf = (make_config(config_file=zenoh_config_file, listen=[], connect=connect) if zenoh_config_file
+                else make_config(connect=connect, lowlatency=lowlatency))
+        with zenoh.open(conf) as session:
             sub = session.declare_subscriber(keys.state, beat)
             if ready is not None:
                 ready()
@@ -165,22 +170,25 @@ def _local_endpoint(endpoint: str) -> str:
     return f"{proto}/{host}:{port}"
 
 
-def guard_command(config: Any) -> list[str]:
-    """The ``mrmc guard`` command line that watches a daemon built from ``config`` (a DaemonConfig)."""
+def guard_command(config: Any, *, listen: list[str] | None = None) -> list[str]:
+    """The ``mrmc guard`` command line that watches a daemon built from ``config`` (a DaemonConfig)
+    listening on ``listen`` (``mrmc robot --listen``; default ``[zenoh] listen``)."""
     on_exit = str(dict(config.endpoint.options).get("on_exit", "rest"))
     cmd = [sys.executable, "-m", "tools.cli", "guard", "--endpoint", config.endpoint.url,
            "--prefix", config.zenoh.prefix, "--robot", config.zenoh.robot,
            "--heartbeat-timeout-ms", str(config.guard.heartbeat_timeout_ms), "--on-timeout", on_exit]
-    for ep in config.zenoh.listen:
+    for ep in (listen if listen is not None else config.zenoh.listen):
         cmd += ["--connect", _local_endpoint(ep)]
     if not config.zenoh.lowlatency:
         cmd.append("--no-lowlatency")
+    if getattr(config.zenoh, "config_file", ""):
+        cmd += ["--zenoh-config", str(config.zenoh.config_file)]
     return cmd
 
 
-def start_guard_process(config: Any, *, timeout_s: float = 30.0) -> subprocess.Popen:
+def start_guard_process(config: Any, *, listen: list[str] | None = None, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start ``mrmc guard`` for a daemon built from ``config``; returns once it is ready."""
-    cmd = guard_command(config)
+    cmd = guard_command(config, listen=listen)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=None, text=True, env=dict(os.environ),
                             start_new_session=True)
     deadline = time.monotonic() + timeout_s
