@@ -516,14 +516,24 @@ class RobotDaemon:
         self.tick_index += 1
 
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
+        """Rest the robot once for an emergency stop. NAOqi's rest() takes a second or more, so it
+        runs beside the loop: the loop keeps broadcasting the stopped state (the guard's
+        heartbeat) and commands nothing; the release waits for the rest to finish."""
         if self._rested_for_stop:
             return
         self._rested_for_stop = True
-        try:
-            ep.rest()
-            log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
-        except Exception as exc:  # noqa: BLE001 - the stop holds either way; say why the rest failed
-            log.error("emergency stop: the endpoint's rest() failed: %s", exc)
+
+        def rest() -> None:
+            try:
+                ep.rest()
+                log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
+            except Exception as exc:  # noqa: BLE001 - the stop holds either way; say why the rest failed
+                log.error("emergency stop: the endpoint's rest() failed: %s", exc)
+
+        thread = threading.Thread(target=rest, name="stop-rest", daemon=True)
+        thread.start()
+        # Released before the endpoint (closers run last in, first out).
+        self._entered.append(lambda: thread.join(timeout=30.0))
 
     def _note_lease(self, reading: IntakeReading) -> None:
         for ev in reading.lease_events:
