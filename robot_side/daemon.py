@@ -313,6 +313,7 @@ class RobotDaemon:
         # still longer than this must not resume driving a robot the guard has rested.
         self.guard_timeout_ms: float | None = None
         self._guard: Any = None
+        self._reconnects_seen = 0
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
         self._safe_posture = safe_posture()
         self.endpoint: Any = None
@@ -385,11 +386,24 @@ class RobotDaemon:
             return
         from robot_side.guard import start_guard_process
 
-        self._guard = start_guard_process(self.config)
+        self._guard = start_guard_process(self.config, listen=self._listen)
         self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
         # Registered after the endpoint, so released before it: leaving rests the robot, and
         # the guard must not take that quiet for a dead daemon.
         self._entered.append(self._stop_guard)
+
+    def _guard_acted(self) -> bool:
+        """Whether the guard process ended by itself: rc 0, it rested the robot; else it failed."""
+        guard = self._guard
+        if guard is None or guard.poll() is None:
+            return False
+        rc = guard.returncode
+        self._stop_guard()
+        self.guard_timeout_ms = None
+        if rc == 0:
+            return True
+        log.error("the guard exited with %s: the robot is no longer guarded against a hung daemon", rc)
+        return False
 
     def _stop_guard(self) -> None:
         guard, self._guard = self._guard, None
@@ -516,24 +530,21 @@ class RobotDaemon:
         self.tick_index += 1
 
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
-        """Rest the robot once for an emergency stop. NAOqi's rest() takes a second or more, so it
-        runs beside the loop: the loop keeps broadcasting the stopped state (the guard's
-        heartbeat) and commands nothing; the release waits for the rest to finish."""
+        """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
+        or more: one overrun; the guard is stopped first, its watch being over)."""
         if self._rested_for_stop:
             return
         self._rested_for_stop = True
-
-        def rest() -> None:
-            try:
-                ep.rest()
-                log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
-            except Exception as exc:  # noqa: BLE001 - the stop holds either way; say why the rest failed
-                log.error("emergency stop: the endpoint's rest() failed: %s", exc)
-
-        thread = threading.Thread(target=rest, name="stop-rest", daemon=True)
-        thread.start()
-        # Released before the endpoint (closers run last in, first out).
-        self._entered.append(lambda: thread.join(timeout=30.0))
+        # The robot is rested on purpose and stays so: the guard's watch is over (rest() also
+        # blocks the loop longer than its heartbeat timeout).
+        self._stop_guard()
+        self.guard_timeout_ms = None
+        result = enter_safe_posture(ep, previous_command=self._previous_command, limiter=self.limiter,
+                                    period_s=self.period_s)
+        if result.reached:
+            log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
+        else:
+            log.error("emergency stop: the endpoint's rest() failed: %s", result.error)
 
     def _note_lease(self, reading: IntakeReading) -> None:
         for ev in reading.lease_events:
@@ -651,8 +662,17 @@ class RobotDaemon:
                                        self.tick_index)
                 log.error("%s; stopping", self.failure.detail)
                 break
+            if self._guard_acted():
+                self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
+                                       self.tick_index)
+                log.error("%s; stopping", self.failure.detail)
+                break
             gap_ms = self.pacer.last_period_s * 1e3
-            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms:
+            reconnects = int(getattr(self.endpoint, "reconnects", 0))
+            reconnected, self._reconnects_seen = reconnects != self._reconnects_seen, reconnects
+            # A gap the endpoint spent reconnecting is its own business (it re-enters and ramps up
+            # from where the robot stands); any other stall this long means the guard has acted.
+            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms and not reconnected:
                 self.failure = Failure("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
                                        f"{self.guard_timeout_ms:.0f} ms heartbeat timeout)", self.tick_index)
                 log.error("%s; the guard has rested the robot; stopping", self.failure.detail)

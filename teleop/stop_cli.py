@@ -1,7 +1,7 @@
 """``mrmc stop``: emergency STOP. The robot commands its safe posture on its next tick and
 applies nothing (no correction, no advice, no policy) until its daemon is restarted.
 
-    mrmc stop [--zenoh-config FILE | --connect ENDPOINT] [--robot NAME] [--wait-s 2] [--json]
+    mrmc stop [--zenoh-config FILE | --connect ENDPOINT] [--robot NAME] [--wait-s 5] [--json]
 
 It sends the STOP, then waits up to ``--wait-s`` for the robot's state broadcast to confirm
 it; exit 0 when confirmed, 1 when no confirmation came (the STOP may still have arrived:
@@ -26,7 +26,8 @@ log = logging.getLogger("teleop.stop")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "Emergency STOP: the robot goes to its safe posture and stays there until restarted."
     add_link_arguments(parser)
-    parser.add_argument("--wait-s", type=float, default=2.0, help="wait this long for the robot to confirm (default 2)")
+    parser.add_argument("--wait-s", type=float, default=5.0,
+                        help="wait this long for the robot to confirm (default 5; a NAOqi rest() takes seconds)")
     parser.add_argument("--sender-id", type=int, default=None, help="u32 sender id (default random)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
 

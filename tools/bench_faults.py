@@ -1,7 +1,7 @@
 """``mrmc bench faults``: the robot's behaviour under faults, measured from outside with real processes.
 
-    mrmc bench faults [--scenario teacher-loss|link-stall|fuzz|all] [--runs 5] [--messages 100000]
-                      [--stall-s 2] [--endpoint sim|standin] [--json]
+    mrmc bench faults [--scenario teacher-loss|link-stall|fuzz|recording-kill|all] [--runs 5]
+                      [--messages 100000] [--stall-s 2] [--endpoint sim|standin] [--out DIR] [--json]
 
 * ``teacher-loss``: a scripted ``mrmc teleop`` process holds the deadman and corrects; it is
   SIGKILLed or SIGSTOPped (alternately, ``--runs`` times). Measured on the robot's state
@@ -40,20 +40,10 @@ from statistics import median
 from typing import Any
 
 from robot_side.stats import percentiles
-from robot_side.transport import (
-    Keys,
-    declare_correction_publisher,
-    loopback_endpoint,
-    make_config,
-)
-from tools.fault_rig import (
-    StateWatcher,
-    intervening_for,
-    start_daemon,
-    start_teleop,
-    zero_after,
-)
-from tools.progress import Progress
+from robot_side.wire import WIRE_VERSION
+from robot_side.transport import Keys, declare_correction_publisher, loopback_endpoint, make_config
+from tools.fault_rig import StateWatcher, intervening_for, start_daemon, start_teleop, zero_after
+from tools.progress import progress
 from tools.report import print_report
 from tools.scripted_session import free_tcp_port
 from tools.tcp_relay import TcpRelay
@@ -82,7 +72,7 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
     daemon = start_daemon(port, endpoint=endpoint)
     results: list[dict[str, Any]] = []
     teleop = None
-    progress = Progress(runs, "teacher loss")
+    bar = progress(runs, "teacher loss")
     try:
         with StateWatcher(port) as watcher:
             _wait_ticking(watcher, daemon)
@@ -91,7 +81,9 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
                 if teleop is None:
                     teleop = start_teleop(port)
                 if not watcher.wait(lambda st: intervening_for(st, 10), timeout_s=30.0):
-                    raise RuntimeError("the scripted teacher never intervened")
+                    rc, _, err = teleop.stop()
+                    teleop = None
+                    raise RuntimeError(f"the scripted teacher never intervened (teleop rc {rc}): {err[-1500:]}")
                 t_sig = time.monotonic_ns()
                 teleop.send(sig)
                 time.sleep(0.5)
@@ -114,8 +106,9 @@ def teacher_loss(*, runs: int = 5, endpoint: str = "sim") -> dict[str, Any]:
                     teleop.stop()
                     teleop = None
                 results.append(run)
-                progress.step()
+                bar.update()
     finally:
+        bar.close()
         if teleop is not None:
             teleop.stop()
         rc, out, err = daemon.stop()
@@ -143,7 +136,7 @@ def _seq_of(action: tuple[float, ...]) -> int:
 
 def _correction_bytes(seq: int, t_ns: int, sender: int, values: tuple[float, ...], deadman: bool) -> bytes:
     # The README's layout, written out: header, then the correction's fixed part and values.
-    return (_HEADER.pack(b"MR", 1, 1, seq & 0xFFFFFFFF, t_ns)
+    return (_HEADER.pack(b"MR", WIRE_VERSION, 1, seq & 0xFFFFFFFF, t_ns)
             + _CORRECTION.pack(sender, 0, int(deadman), 0, len(values)) + struct.pack(f"<{len(values)}f", *values))
 
 
@@ -223,11 +216,15 @@ def link_stall(*, stall_s: float = 2.0, endpoint: str = "standin", before_s: flo
         "resumed_after_ms": None if not resumed else (resumed[0].t_recv_ns - t_resume) / 1e6,
         "daemon_rejected_by_reason": summary.get("rejected_by_reason"),
         "daemon_intake": summary.get("intake"), "daemon_exit_code": rc,
+        # For the plot: when (s from the stall) each applied correction was seen, and its age.
+        "trace": {"seen_s": [(st.t_recv_ns - t_stall) / 1e9 for st, _, _ in traced], "age_ms": ages_ms,
+                  "resume_s": (t_resume - t_stall) / 1e9},
     }
 
 
 # -- fuzz ---------------------------------------------------------------------------------
 _NOT_ONE = tuple(v for v in range(256) if v != 1)
+_OTHER_VERSIONS = tuple(v for v in range(256) if v != WIRE_VERSION)
 MUTATIONS = ("random", "truncated", "extended", "magic", "version", "kind", "count", "deadman", "space",
              "non_finite", "range")
 
@@ -236,7 +233,7 @@ def hostile_message(rng: random.Random, kind: str) -> bytes:
     """A correction message that the README's rules reject, made so by construction (``kind``)."""
     n = rng.randint(1, 16)
     values = [rng.uniform(-2.0, 2.0) for _ in range(n)]
-    deadman, space, magic, version, mkind = 1, 0, b"MR", 1, 1
+    deadman, space, magic, version, mkind = 1, 0, b"MR", WIRE_VERSION, 1
     if kind == "random":
         blob = rng.randbytes(rng.randint(0, 64))
         return blob if blob[:2] != b"MR" else b"XR" + blob[2:]
@@ -244,7 +241,7 @@ def hostile_message(rng: random.Random, kind: str) -> bytes:
         magic = rng.randbytes(2)
         magic = magic if magic != b"MR" else b"MX"
     elif kind == "version":
-        version = rng.choice(_NOT_ONE)
+        version = rng.choice(_OTHER_VERSIONS)
     elif kind == "kind":
         mkind = rng.choice(_NOT_ONE)
     elif kind == "deadman":
@@ -275,7 +272,7 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
     port = free_tcp_port()
     daemon = start_daemon(port, endpoint=endpoint)
     by_kind = dict.fromkeys(MUTATIONS, 0)
-    progress = Progress(messages, "fuzz")
+    bar = progress(messages, "fuzz")
     try:
         with StateWatcher(port) as watcher:
             _wait_ticking(watcher, daemon)
@@ -294,12 +291,13 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
                         by_kind[kind] += 1
                         sent += 1
                     if batch:
-                        progress.step(batch)
+                        bar.update(batch)
                     time.sleep(0.001)
                 send_s = time.monotonic() - t0
                 time.sleep(0.5)
             states = list(watcher.states)
     finally:
+        bar.close()
         rc, out, err = daemon.stop()
     summary = daemon.json_summary(out) or {}
     intake = summary.get("intake", {})
@@ -409,6 +407,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--messages", type=int, default=100_000, help="fuzz: hostile messages sent")
     parser.add_argument("--stall-s", type=float, default=2.0, help="link-stall: how long the link stalls")
     parser.add_argument("--endpoint", default=None, help="the daemon's endpoint (default: sim; link-stall standin)")
+    parser.add_argument("--out", type=Path, default=None, help="write faults.png here")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -444,6 +443,42 @@ def _tables(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def plot(results: dict[str, Any], out: Path) -> Path:
+    """One figure of what a person would look at: teacher-loss latencies, link-stall ages."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [k for k in ("teacher-loss", "link-stall") if k in results]
+    fig, axes = plt.subplots(1, max(1, len(panels)), figsize=(6 * max(1, len(panels)), 4), squeeze=False)
+    for ax, name in zip(axes[0], panels):
+        r = results[name]
+        if name == "teacher-loss":
+            for i, run in enumerate(r["runs"]):
+                if run["zero_after_ms"] is not None:
+                    ax.bar(i, run["zero_after_ms"], color="C0" if run["signal"] == "SIGKILL" else "C1")
+            ax.axhline(PROMISE_MS, color="red", ls="--", label=f"promise {PROMISE_MS:.0f} ms")
+            ax.set_xticks(range(len(r["runs"])), [run["signal"] for run in r["runs"]], rotation=45)
+            ax.set_ylabel("signal -> zero correction (ms)")
+            ax.set_title("teacher loss")
+        else:
+            tr = r["trace"]
+            ax.axvspan(0.0, tr["resume_s"], color="grey", alpha=0.3, label="link stalled")
+            ax.plot(tr["seen_s"], tr["age_ms"], ".", ms=3, label="applied correction's age when seen")
+            ax.axhline(PROMISE_MS, color="red", ls="--", label=f"promise {PROMISE_MS:.0f} ms")
+            ax.set_xlabel("s from the stall")
+            ax.set_ylabel("age (ms)")
+            ax.set_title(f"link stall: {r['backlog_applied']} of {r['backlog_samples']} backlog samples applied")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "faults.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def main(args: argparse.Namespace) -> int:
     if args.runs < 1 or args.messages < 1 or not args.stall_s > 0:
         print("mrmc bench faults: --runs and --messages must be >= 1, --stall-s > 0", file=sys.stderr)
@@ -462,5 +497,8 @@ def main(args: argparse.Namespace) -> int:
             kwargs["stall_s"] = args.stall_s
         log.info("scenario %s", name)
         results[name] = SCENARIOS[name](**kwargs)
-    print_report(_tables(results), results, as_json=args.json)
+    if args.out is not None and any(k in results for k in ("teacher-loss", "link-stall")):
+        results["plot"] = str(plot(results, args.out))
+    print_report(_tables(results) + (f"\nplot: {results['plot']}" if "plot" in results else ""), results,
+                 as_json=args.json)
     return 0
