@@ -120,13 +120,13 @@ class LinkState:
     last_state_age_s: float | None
     robot_intervening: bool
     robot_fallen: bool
+    # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
+    state: RobotState | None = None
+    # The lease and what the robot says of this teacher's samples (robot_side.lease, wire v2).
     held_by_other: bool = False
     holder_id: int | None = None
     robot_status: str | None = None
     robot_stopped: bool = False
-
-    # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
-    state: RobotState | None = None
 
 class RobotLinkWatch:
     """What the robot's state broadcasts say about this teacher: the lease, rejections, STOP,
