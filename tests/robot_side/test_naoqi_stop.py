@@ -27,15 +27,17 @@ def _mrmc(*args: str) -> subprocess.Popen:
 
 
 @pytest.mark.skipif(importlib.util.find_spec("qi") is None, reason="qi (mrmc[naoqi]) is not installed")
-def test_stop_rests_a_naoqi_robot_and_commands_nothing_after(wait_for_robot_states):
+def test_stop_rests_a_naoqi_robot_and_commands_nothing_after(tmp_path, wait_for_robot_states):
     from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
 
     port, zport = _free_port(), _free_port()
     server = start_server_process(port)
     try:
         endpoint = f"tcp/127.0.0.1:{zport}"
-        daemon = _mrmc("robot", "--endpoint", f"naoqi://127.0.0.1:{port}", "--listen", endpoint,
-                       "--seconds", "6", "--json")
+        # This test is about the STOP, not the link: tolerate the missed reads of a loaded machine.
+        cfg = tmp_path / "naoqi.toml"
+        cfg.write_text(f'[endpoint]\nurl = "naoqi://127.0.0.1:{port}"\n[endpoint.options]\nmissed_ticks_allowed = 50\n')
+        daemon = _mrmc("robot", "--config", str(cfg), "--listen", endpoint, "--seconds", "6", "--json")
         assert wait_for_robot_states(daemon, endpoint, 50) >= 50, daemon.stderr.read() if daemon.poll() else ""
         stop = _mrmc("stop", "--connect", endpoint, "--sender-id", "77", "--json")
         stop_out, _ = stop.communicate(timeout=30)
@@ -46,7 +48,6 @@ def test_stop_rests_a_naoqi_robot_and_commands_nothing_after(wait_for_robot_stat
         out, err = daemon.communicate(timeout=40)
     finally:
         stop_server_process(server)
-    print(stop_out, out[:3000], err[-3000:])
     assert stop.returncode == 0 and json.loads(stop_out)["confirmed"]
     summary = json.loads(out)
     assert summary["stop"]["stopped"] and summary["stop"]["stopped_by"] == 77
