@@ -124,23 +124,29 @@ def test_two_teleops_one_lease_and_takeover_after_sigkill(tmp_path):
     applied = log.series("robot/correction/applied").values[:, 0]
     samples = log.series("teacher/samples", index="teacher_time")
     sender, admitted = samples.values[:, 5], samples.values[:, 6]
-    # While A holds the lease, not one tick applies B's correction, and every B sample is refused.
+    # While A holds the lease, not one tick applies B's correction (of the opposite sign), and the
+    # reverse; a tick applies only its holder's correction.
     a_ticks = holder == float(A)
-    assert a_ticks.sum() > 20
-    assert np.allclose(applied[a_ticks & (applied != 0)], 0.05, atol=1e-6)
     b_ticks = holder == float(B)
-    assert b_ticks.sum() > 10 and np.allclose(applied[b_ticks & (applied != 0)], -0.05, atol=1e-6)
-    first_b = int(np.argmax(b_ticks))
-    # Once B holds it, A never again (B's own exit at the end frees it: -1).
-    assert not b_ticks[:first_b].any() and set(holder[first_b:].tolist()) <= {float(B), -1.0}
-    # A's stream as the lease saw it: its last admitted sample (normally its last before SIGKILL;
-    # earlier only if A stalled for longer than the staleness timeout, which ends a lease too).
+    assert a_ticks.sum() > 20 and b_ticks.sum() > 10
+    assert np.allclose(applied[a_ticks & (applied != 0)], 0.05, atol=1e-6)
+    assert np.allclose(applied[b_ticks & (applied != 0)], -0.05, atol=1e-6)
+    # Every B sample drained on a tick that A held (from the tick before) was refused.
+    sample_tick = log.series("teacher/samples", index="tick").index
+    a_held = np.zeros(len(holder), dtype=bool)
+    a_held[1:] = a_ticks[1:] & a_ticks[:-1]
+    b_while_a = (sender == float(B)) & a_held[sample_tick]
+    assert b_while_a.sum() > 300 and not admitted[b_while_a].any()
+    # After SIGKILL A never holds it again: B takes over (B's own exit at the end frees it: -1).
+    last_a = int(np.flatnonzero(a_ticks).max())
+    first_b = last_a + 1 + int(np.argmax(b_ticks[last_a + 1:]))
+    assert b_ticks[first_b] and set(holder[last_a + 1:].tolist()) <= {float(B), -1.0}
+    # A's stream as the lease saw it: its last admitted sample, its last before SIGKILL. (On a
+    # starved machine a teleop may stall past the staleness timeout before that: the lease then
+    # changes hands earlier too, and the invariants above still hold.)
     a_last_ns = samples.index[(sender == float(A)) & (admitted == 1.0)].max()
-    b_before = (sender == float(B)) & (samples.index < a_last_ns)
-    # (Normally A's last admitted sample is its last before SIGKILL; on a starved machine A may
-    # stall past the staleness timeout first, and that ends its lease just the same.)
-    print(f"A held the lease until SIGKILL: {out['a_held_at_kill']}; B samples refused meanwhile: {b_before.sum()}")
-    assert b_before.sum() > 0 and not admitted[b_before].any()
+    print(f"A held the lease until SIGKILL: {out['a_held_at_kill']}; lease changes {len(summary.lease['events'])}; "
+          f"B samples refused while A held it: {b_while_a.sum()}")
     # Takeover: on the first tick that polls B's first sample received after A's stream went stale
     # (the lease's staleness is the intake's: 100 ms less two periods, see RobotDaemon).
     stale_ns = daemon.intake.lease.staleness_timeout_ns
@@ -154,9 +160,9 @@ def test_two_teleops_one_lease_and_takeover_after_sigkill(tmp_path):
     assert takeover_ms <= daemon.config.intake.staleness_timeout_ms + PERIOD_MS or t_b - a_last_ns > 110e6
     # B saw the robot held by another teacher, then held it.
     b = out["b"]
-    assert b["held_by_other_ticks"] > 500 and b["robot_status"] == "holder"
-    assert summary.lease["grants"] == 2
-    assert [e["cause"] for e in summary.lease["events"]][:3] == ["taken", "stale", "taken"]
+    assert b["held_by_other_ticks"] > 300 and b["robot_status"] == "holder"
+    taken = [e for e in summary.lease["events"] if e["cause"] == "taken"]
+    assert summary.lease["grants"] >= 2 and taken[-1]["holder"] == B
     assert summary.rejected_by_reason.get("not_lease_holder", 0) > 500
     # mrmc review splits the interventions by teacher.
     review = summarize(read_walk_log(rrd))

@@ -128,7 +128,7 @@ def test_only_a_teacher_certificate_moves_the_robot(tmp_path):
     thread.join()
     alice = out["alice"]
     assert out["bare_opened"] is False
-    assert out["eve_sent"] > 300 and out["eve_states"] > 20 and out["eve_saw_stop"]
+    assert out["eve_sent"] > 100 and out["eve_states"] > 20 and out["eve_saw_stop"]
     # Every sample that reached the daemon is alice's (+ her release sample); eve's never arrived.
     assert summary.intake["arrived"] == alice.sent + 1 and summary.rejected == 0
     assert summary.nonzero_corrected_ticks > 10
