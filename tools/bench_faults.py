@@ -402,7 +402,8 @@ SCENARIOS = {"teacher-loss": teacher_loss, "link-stall": link_stall, "fuzz": fuz
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", choices=(*SCENARIOS, "all"), default="all")
+    parser.add_argument("--scenario", choices=(*SCENARIOS, "all"), default="all",
+                        help="which fault to stage (default all, one after the other)")
     parser.add_argument("--runs", type=int, default=5, help="teacher-loss: signals sent (alternately KILL, STOP)")
     parser.add_argument("--messages", type=int, default=100_000, help="fuzz: hostile messages sent")
     parser.add_argument("--stall-s", type=float, default=2.0, help="link-stall: how long the link stalls")

@@ -50,6 +50,8 @@ def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
         "link_latency_ms": s.get("sample_age_ms"),
         "period_error_ms": s["period_error_ms"],
         "teacher": {"exit_code": session.teacher_exit_code, **session.teacher},
+        # The daemon ended early (failing safe): why, and the exit code mrmc robot would give.
+        "failure": s["failure"],
     }
 
 
@@ -78,7 +80,7 @@ def main(args: argparse.Namespace) -> int:
                           zenoh_configs=configs)
     result["interrupted"] = stop.is_set()
     # 130 (128 + SIGINT), as a shell reports an interrupted command; the summary is printed either way.
-    rc = 130 if stop.is_set() else 0
+    rc = 130 if stop.is_set() else (result["failure"]["exit_code"] if result["failure"] else 0)
     if args.json:
         details = {k: v for k, v in result.items() if k not in _JSON_KEYS}
         print(json.dumps({k: result[k] for k in _JSON_KEYS} | {"details": details}))
@@ -94,6 +96,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"distance walked  {'n/a' if dist is None else f'{dist:.2f} m'}{'  (fell)' if result['fallen'] else ''}")
     print(f"recording        {result['rrd']}")
     print(f"open it with     rerun {result['rrd']}")
+    if result["failure"]:
+        f = result["failure"]
+        print(f"stopped early    {f['kind']} at tick {f['tick']}: {f['detail']} (exit code {f['exit_code']})")
     if stop.is_set():
         print(f"interrupted      by Ctrl-C, {time.monotonic() - t0:.1f} s into a {args.seconds:g} s session")
     return rc

@@ -1,5 +1,6 @@
 """Correction intake over real Zenoh on loopback: rejection by reason, staleness, sequence accounting."""
 
+import dataclasses
 import math
 import struct
 import threading
@@ -100,13 +101,14 @@ def test_stream_stopped_with_deadman_held_goes_stale_within_timeout(robot_sessio
     try:
         _, pub = _connected_publisher(robot_session, connect_teacher, intake)
         stop = threading.Event()
-        last_put = [0]
+        last_sent = [0]
 
         def stream():
             seq = 100
             while not stop.is_set():
-                pub.put(_enc(seq))
-                last_put[0] = time.monotonic_ns()
+                t_send = time.monotonic_ns()
+                pub.put(wire.encode_correction(dataclasses.replace(_sample(seq), t_send_mono_ns=t_send)))
+                last_sent[0] = t_send
                 seq += 1
                 time.sleep(0.001)
 
@@ -118,7 +120,7 @@ def test_stream_stopped_with_deadman_held_goes_stale_within_timeout(robot_sessio
         assert reading.received and len(reading.batch) > 20
         stop.set()
         thread.join()
-        t_stop = last_put[0]
+        t_stop = last_sent[0]  # ages run from the sender's clock: from when the last sample was sent
         went_stale_ns = None
         while time.monotonic_ns() - t_stop < 400e6:
             reading = intake.poll()
