@@ -530,6 +530,8 @@ class RobotDaemon:
         self.tick_index += 1
 
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
+        """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
+        or more: one overrun; the guard is stopped first, its watch being over)."""
         if self._rested_for_stop:
             return
         self._rested_for_stop = True

@@ -137,20 +137,28 @@ class PhaseBand:
         return sum(1 for entry in self._stats.values() if entry[0][0] >= self.min_samples)
 
 
-def advice_legend() -> list[str]:
-    """The advice keys, one entry each (the window wraps them to its width)."""
-    return [f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items()]
+def advice_legend(reserved_keys: frozenset[str] = frozenset()) -> list[str]:
+    """The advice keys, one entry each (the window wraps them to its width); keys the device
+    steers with are listed as off."""
+    entries = [f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items()
+               if k not in reserved_keys]
+    taken = sorted(set(ADVICE_KEYS) & set(reserved_keys))
+    if taken:
+        entries.append(f"(off: {', '.join(taken)} steer the keyboard device)")
+    return entries
 
 
 class WindowView:
     """A pygame window: what the teacher sends (raw and conditioned bars) and what the robot
     reports back (tick, walk phase, its sensors against their band, the applied correction)."""
 
-    def __init__(self, names: tuple[str, ...], *, size: tuple[int, int] = (820, 600),
+    def __init__(self, names: tuple[str, ...], *, size: tuple[int, int] = (820, 640),
                  screenshot: str | None = None, on_quit: Callable[[], None] | None = None,
-                 full_scale: tuple[float, ...] | None = None) -> None:
+                 full_scale: tuple[float, ...] | None = None, reserved_keys: frozenset[str] = frozenset()) -> None:
         self.names = names
         self.size = size
+        # Keys the input device steers with (UsesKeys): never also advice.
+        self.reserved_keys = frozenset(reserved_keys)
         self.screenshot = screenshot
         self.on_quit = on_quit
         self.full_scale = full_scale or (0.2,) * len(names)
@@ -244,7 +252,7 @@ class WindowView:
         """The advice keys, wrapped over as many lines as the window's width needs (nothing cut off)."""
         width = self.size[0] - 16
         lines, line = [], "advice keys:"
-        for entry in advice_legend():
+        for entry in advice_legend(self.reserved_keys):
             candidate = f"{line}   {entry}"
             if self._small.size(candidate)[0] > width and line != "advice keys:":
                 lines.append(line)
@@ -257,12 +265,14 @@ class WindowView:
     def legend_width(self, line: str) -> int:
         return self._small.size(line)[0]
 
-    def _legend(self) -> None:
+    def _legend(self) -> int:
+        """Draw the legend at the bottom; returns its top."""
         lines = self.legend_lines()
-        y = self.size[1] - 18 * len(lines) - 4
+        top = y = self.size[1] - 18 * len(lines) - 4
         for text in lines:
             self._text(text, (8, y), (160, 160, 170), small=True)
             y += 18
+        return top
 
     def update(self, reading: DeviceReading, conditioned: Conditioned, link: LinkState,
                stats: PublisherStats) -> None:
@@ -273,7 +283,8 @@ class WindowView:
             if self.on_quit is not None:
                 self.on_quit()
         while self._keys:
-            op = advice_for_key(self._keys.popleft().unicode or "")
+            key = self._keys.popleft().unicode or ""
+            op = None if key in self.reserved_keys else advice_for_key(key)
             if op is not None:
                 self._advice.append(op)
         s = self._surface
@@ -282,10 +293,6 @@ class WindowView:
         pg.draw.rect(s, dm_colour, (8, 8, 120, 22))
         self._text("DEADMAN" if conditioned.deadman else "no deadman", (14, 12), (255, 255, 255))
         link_text = (f"link up ({(link.last_state_age_s or 0) * 1e3:.0f} ms)" if link.up else "link down")
-        said = robot_says(link) if link.up else ""
-        if said:
-            pg.draw.rect(s, (200, 40, 40), (8, self.size[1] - 44, self.size[0] - 16, 20))
-            self._text(said, (14, self.size[1] - 42), (255, 255, 255))
         if not conditioned.connected:
             link_text += " | DEVICE GONE"
         self._text(f"{link_text} | sent {stats.sent} late {stats.late}", (140, 12))
@@ -299,7 +306,11 @@ class WindowView:
             self._bar(y, name, v, full, (230, 170, 50))
             y += 22
         self._robot_state(y + 4, link)
-        self._legend()
+        legend_top = self._legend()
+        said = robot_says(link) if link.up else ""
+        if said:  # above the legend, never over it
+            pg.draw.rect(s, (200, 40, 40), (8, legend_top - 24, self.size[0] - 16, 20))
+            self._text(said, (14, legend_top - 22), (255, 255, 255))
         pg.display.flip()
         self.frames += 1
 
@@ -319,12 +330,13 @@ class WindowView:
 
 def make_view(kind: str, names: tuple[str, ...], *, screenshot: str | None = None,
               on_quit: Callable[[], None] | None = None,
-              full_scale: tuple[float, ...] | None = None):
-    """A view by name (``VIEWS``), or None for "none"."""
+              full_scale: tuple[float, ...] | None = None, reserved_keys: frozenset[str] = frozenset()):
+    """A view by name (``VIEWS``), or None for "none"; ``reserved_keys``: the device's own keys."""
     if kind == "none":
         return None
     if kind == "terminal":
         return TerminalView(names)
     if kind == "window":
-        return WindowView(names, screenshot=screenshot, on_quit=on_quit, full_scale=full_scale)
+        return WindowView(names, screenshot=screenshot, on_quit=on_quit, full_scale=full_scale,
+                          reserved_keys=reserved_keys)
     raise ValueError(f"--view {kind!r}; allowed: {list(VIEWS)}")
