@@ -300,6 +300,8 @@ def fuzz(*, messages: int = 100_000, rate_hz: float = 5000.0, endpoint: str = "s
         bar.close()
         rc, out, err = daemon.stop()
     summary = daemon.json_summary(out) or {}
+    if not summary:
+        log.error("the daemon printed no summary (rc %s): %s", rc, err[-2000:])
     intake = summary.get("intake", {})
     period_error = summary.get("period_error_ms", {})
     period_ms = 20.0

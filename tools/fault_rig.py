@@ -104,7 +104,7 @@ class MrmcProcess:
     def send(self, sig: int) -> None:
         os.kill(self.proc.pid, sig)
 
-    def stop(self, sig: int = signal.SIGINT, *, timeout_s: float = 20.0) -> tuple[int, str, str]:
+    def stop(self, sig: int = signal.SIGINT, *, timeout_s: float = 60.0) -> tuple[int, str, str]:
         """Signal it (SIGCONT first, in case it was stopped), wait; (rc, stdout, stderr)."""
         if self.proc.poll() is None:
             try:
