@@ -128,6 +128,7 @@ class LinkState:
     robot_status: str | None = None
     robot_stopped: bool = False
 
+
 class RobotLinkWatch:
     """What the robot's state broadcasts say about this teacher: the lease, rejections, STOP,
     and silence; warns once per change while running."""
