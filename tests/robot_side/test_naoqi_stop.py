@@ -28,7 +28,11 @@ def _mrmc(*args: str) -> subprocess.Popen:
 
 @pytest.mark.skipif(importlib.util.find_spec("qi") is None, reason="qi (mrmc[naoqi]) is not installed")
 def test_stop_rests_a_naoqi_robot_and_commands_nothing_after(tmp_path, wait_for_robot_states):
-    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
+    from sim_bridge.naoqi_server import (
+        connect_session,
+        start_server_process,
+        stop_server_process,
+    )
 
     port, zport = _free_port(), _free_port()
     server = start_server_process(port)

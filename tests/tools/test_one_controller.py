@@ -20,8 +20,8 @@ from robot_side.safety import safe_posture
 from robot_side.transport import loopback_endpoint
 from tools.log_reader import RrdLog
 from tools.review import format_summary, summarize
-from tools.walk_log import read_walk_log
 from tools.scripted_session import free_tcp_port
+from tools.walk_log import read_walk_log
 
 REPO = Path(__file__).resolve().parents[2]
 A, B = 0xA0A0, 0xB0B0

@@ -19,7 +19,13 @@ import zenoh
 from robot_side.config import EndpointConfig, load_config
 from robot_side.daemon import run_daemon
 from robot_side.logger import FLAG_SERIES
-from robot_side.transport import Keys, ZenohConfigError, loopback_endpoint, make_config, open_session
+from robot_side.transport import (
+    Keys,
+    ZenohConfigError,
+    loopback_endpoint,
+    make_config,
+    open_session,
+)
 from robot_side.wire import decode_state
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 from teleop.devices.scripted.scripted import ScriptedTeacher
