@@ -116,7 +116,10 @@ def test_flipped_bytes_lose_only_the_damaged_messages(session_rrd, tmp_path, cap
     for name in ("sensors_raw", "sensors_smoothed", "applied", "intervening", "phase"):
         assert np.array_equal(getattr(full, name)[idx], getattr(part, name)), name
     assert np.array_equal(full.received[idx], part.received, equal_nan=True)
-    # Single random flips anywhere: never a crash, never a wrong frame.
+    # Single random flips anywhere: never a crash, never more frames than were written. (Not
+    # "never a wrong value": an .rrd has no checksums, so a flip inside a payload that still
+    # decodes yields wrong numbers no reader can detect; the session's bytes differ run to run,
+    # and such a flip was seen here once.)
     rng = np.random.default_rng(7)
     for trial in range(3):
         one = bytearray(data)
@@ -125,8 +128,7 @@ def test_flipped_bytes_lose_only_the_damaged_messages(session_rrd, tmp_path, cap
         p = tmp_path / f"flip{trial}.rrd"
         p.write_bytes(bytes(one))
         got = read_walk_log(p)
-        idx = np.searchsorted(full.tick, got.tick)
-        assert np.array_equal(full.sensors_raw[idx], got.sensors_raw)
+        assert len(got) <= len(full)
 
 
 def test_not_an_rrd_is_a_clear_error(tmp_path):
