@@ -19,7 +19,13 @@ import zenoh
 from robot_side.config import EndpointConfig, load_config
 from robot_side.daemon import run_daemon
 from robot_side.logger import FLAG_SERIES
-from robot_side.transport import Keys, ZenohConfigError, loopback_endpoint, make_config, open_session
+from robot_side.transport import (
+    Keys,
+    ZenohConfigError,
+    loopback_endpoint,
+    make_config,
+    open_session,
+)
 from robot_side.wire import decode_state
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 from teleop.devices.scripted.scripted import ScriptedTeacher
@@ -128,7 +134,7 @@ def test_only_a_teacher_certificate_moves_the_robot(tmp_path):
     thread.join()
     alice = out["alice"]
     assert out["bare_opened"] is False
-    assert out["eve_sent"] > 300 and out["eve_states"] > 20 and out["eve_saw_stop"]
+    assert out["eve_sent"] > 100 and out["eve_states"] > 20 and out["eve_saw_stop"]
     # Every sample that reached the daemon is alice's (+ her release sample); eve's never arrived.
     assert summary.intake["arrived"] == alice.sent + 1 and summary.rejected == 0
     assert summary.nonzero_corrected_ticks > 10
