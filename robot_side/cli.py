@@ -1,7 +1,7 @@
 """``mrmc robot``: the robot-side 50 Hz daemon.
 
     mrmc robot --endpoint standin|sim [--config FILE] [--seconds T] [--record OUT.rrd]
-               [--spawn] [--connect URL] [--listen ENDPOINT] [--json]
+               [--spawn] [--rerun-url URL] [--serve-web] [--listen ENDPOINT] [--json]
 
 SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
 recording are released before it exits. With ``--json`` the session summary is the one
@@ -20,6 +20,7 @@ from robot_side.config import ConfigError, EndpointConfig, ZenohConfig, load_con
 from robot_side.endpoint import EndpointError
 from robot_side.endpoints import ENDPOINTS, scheme_of
 from robot_side.stop_signals import stop_on_signals
+from robot_side.viewer import add_viewer_arguments, viewer_options
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
     parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
-    parser.add_argument("--spawn", action="store_true", help="also stream to a newly spawned Rerun viewer")
-    parser.add_argument("--connect", metavar="URL", help="also stream to a Rerun viewer (rerun+http://HOST:PORT/proxy)")
+    add_viewer_arguments(parser, deprecated_connect=True)
     parser.add_argument("--listen", action="append", metavar="ENDPOINT",
                         help="Zenoh endpoint to listen on, overrides [zenoh] listen (repeatable)")
     parser.add_argument("--policy", metavar="POLICY.npz",
@@ -58,8 +58,7 @@ def main(args: argparse.Namespace) -> int:
         if args.seconds is not None and not args.seconds > 0:
             raise ConfigError(f"--seconds {args.seconds}: must be > 0")
         # Build (not yet enter) the daemon here so a bad config or policy file exits 2 before anything starts.
-        daemon = RobotDaemon(config, record_path=args.record, spawn=args.spawn, connect_url=args.connect,
-                             policy_path=args.policy)
+        daemon = RobotDaemon(config, record_path=args.record, viewer=viewer_options(args), policy_path=args.policy)
     except (ConfigError, ValueError) as exc:  # PolicyFileError and CycleFileError are ValueErrors
         print(f"mrmc robot: {exc}", file=sys.stderr)
         return 2

@@ -46,6 +46,7 @@ from robot_side.smoothing import RunningMean
 from robot_side.stats import percentiles
 from robot_side.transport import Keys, make_config
 from robot_side.truth_wire import encode_truth, truth_key
+from robot_side.viewer import ViewerOptions
 from robot_side.walk.advice import operator_from_command
 from robot_side.walk.cycle import (
     MODEL_SENSOR_NAMES,
@@ -184,8 +185,7 @@ class RobotDaemon:
         config: DaemonConfig,
         *,
         record_path: str | Path | None = None,
-        spawn: bool = False,
-        connect_url: str | None = None,
+        viewer: ViewerOptions = ViewerOptions(),
         endpoint: RobotEndpoint | None = None,
         session: Any = None,
         policy_path: str | Path | None = None,
@@ -195,8 +195,7 @@ class RobotDaemon:
                               f"allowed values are {', '.join(CORRECTION_SPACES)}")
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
-        self._spawn = spawn
-        self._connect_url = connect_url
+        self._viewer = viewer
         self._endpoint_given = endpoint
         self._session_given = session
         self.cycle = resolve_cycle(config)
@@ -274,8 +273,8 @@ class RobotDaemon:
             self._state_pub = self.session.declare_publisher(self.keys.state)
             self._entered.append(self._state_pub.undeclare)
             self.logger = TickLogger(
-                self.config.log, record_path=self.record_path, spawn=self._spawn,
-                connect_url=self._connect_url, channel_names=self.signal_names,
+                self.config.log, record_path=self.record_path, viewer=self._viewer,
+                channel_names=self.signal_names, correction_space=self.config.correction.space,
             )
             self._entered.append(self.logger.close)
             ep = self._endpoint_given or create_endpoint(self.config.endpoint.url, dict(self.config.endpoint.options))
@@ -365,6 +364,8 @@ class RobotDaemon:
         first = self.pacer.ticks == 0
         period_ms = float("nan") if first else self.pacer.last_period_s * 1e3
         period_error_ms = float("nan") if first else self.pacer.last_period_error_s * 1e3
+        # Ground truth is read once a tick, for teachers in other processes and the 3D view only.
+        truth = self.endpoint.ground_truth() if self._truth_pub is not None else None
         if self.logger is not None and self.logger.enabled:
             c = reading.counters
             self.logger.log_frame(TickFrame(
@@ -379,14 +380,16 @@ class RobotDaemon:
                 intervening=reading.intervening, applied=applied, fallen=fallen,
                 counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
                 sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
+                base_position_m=None if truth is None else truth.base_position_m,
+                base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
             ))
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
         self._publish_state(k, phase, smoothed, applied_signals, reading.intervening, fallen)
-        if self._truth_pub is not None:
-            # Ground truth goes to teachers only; nothing on the robot side reads it back.
-            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))
+        if self._truth_pub is not None and truth is not None:
+            # Ground truth goes to teachers (and the log) only; nothing on the robot side reads it back.
+            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
         if not fallen:
@@ -484,8 +487,7 @@ def run_daemon(
     seconds: float | None = None,
     record_path: str | Path | None = None,
     stop_event: threading.Event | None = None,
-    spawn: bool = False,
-    connect_url: str | None = None,
+    viewer: ViewerOptions = ViewerOptions(),
     endpoint: RobotEndpoint | None = None,
     session: Any = None,
     policy_path: str | Path | None = None,
@@ -497,8 +499,7 @@ def run_daemon(
         seconds: run ``round(seconds * rate_hz)`` ticks; None runs until ``stop_event``.
         record_path: write the session's .rrd here (None: no recording unless a viewer).
         stop_event: set it (from another thread or a signal handler) to stop after the tick.
-        spawn: also stream to a newly spawned Rerun viewer.
-        connect_url: also stream to a viewer at this gRPC URL (rerun+http://host:port/proxy).
+        viewer: live viewers to stream to besides the file (robot_side.viewer.ViewerOptions).
         endpoint: an endpoint object to use instead of ``config.endpoint`` (not yet entered).
         session: an open Zenoh session to use instead of opening one from ``config.zenoh``
             (the caller keeps ownership and closes it).
@@ -506,7 +507,7 @@ def run_daemon(
             correcting whenever no teacher intervenes.
     """
     with RobotDaemon(
-        config, record_path=record_path, spawn=spawn, connect_url=connect_url, endpoint=endpoint,
+        config, record_path=record_path, viewer=viewer, endpoint=endpoint,
         session=session, policy_path=policy_path,
     ) as daemon:
         summary = daemon.run(seconds=seconds, stop_event=stop_event)

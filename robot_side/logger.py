@@ -24,6 +24,8 @@ Entity paths (all ``Scalars``; series names are logged once, statically, with ``
     teacher/samples             (n, C + 1) per tick via one send_columns: the C channel values
                                 as received, then deadman as 0/1; on "teacher_time" and "tick"
     robot/session               static: start_mono_ns (the "time" origin), AnyValues
+    robot/body/...              the Nao in 3D: URDF, joint transforms, base pose, support foot,
+                                correction arrows (robot_side.body_log; ``body=False`` leaves it out)
 
 Timelines: "tick" (sequence = tick index) and "time" (duration since the session's first
 tick on the monotonic clock); the teacher samples use "teacher_time" (receipt time, same
@@ -35,8 +37,9 @@ count, so rows are buffered per entity and each entity is sent as one column chu
 tick still has its own row on the "tick" timeline; a live viewer sees the data
 ``batch_ticks`` periods late. ``close()`` sends what is left.
 
-A recording is only created when it has a sink (a file, a spawned or a connected viewer):
-a sink-less ``RecordingStream`` buffers in RAM without bound.
+A recording is only created when it has a sink (a file, a spawned or a connected viewer, a
+served web viewer: robot_side.viewer): a sink-less ``RecordingStream`` buffers in RAM without
+bound.
 """
 
 from __future__ import annotations
@@ -49,9 +52,11 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.body_log import BodyLog
 from robot_side.config import LogConfig
 from robot_side.intake import TeacherBatch
 from robot_side.nao_body import BODY_JOINT_NAMES
+from robot_side.viewer import ViewerOptions, live_sinks
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
 from robot_side.walk.joint_space import SIGNAL_NAMES
 
@@ -64,6 +69,7 @@ BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 BAND_SERIES = ("smoothed", "model mean", "mean - std", "mean + std")
 _FLUSH_TIMEOUT_S = 3.0
 _BAND_INDEX = tuple(MODEL_SENSOR_NAMES.index(s) for s in BAND_SENSORS)
+_ANGLE_INDEX = [MODEL_SENSOR_NAMES.index("AngleX"), MODEL_SENSOR_NAMES.index("AngleY")]
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,11 @@ class TickFrame:
     counters: tuple[int, int, int, int, int]
     sample_age_ms: float | None
     policy_applied: bool = False
+    # For the 3D body (robot_side.body_log): the torso's world pose where the endpoint knows it
+    # (simulation ground truth; None: from the torso angles) and the FSRs (support foot).
+    base_position_m: np.ndarray | None = None
+    base_rpy_rad: np.ndarray | None = None
+    fsr_kg: np.ndarray | None = None
 
 
 class _Column:
@@ -125,15 +136,16 @@ class TickLogger:
         config: LogConfig,
         *,
         record_path: str | Path | None = None,
-        spawn: bool = False,
-        connect_url: str | None = None,
+        viewer: ViewerOptions = ViewerOptions(),
         channel_names: tuple[str, ...] = SIGNAL_NAMES,
         recording_name: str | None = None,
+        body: bool = True,
+        correction_space: str = "joint",
     ) -> None:
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
         self.channel_names = channel_names
-        self.enabled = bool(record_path is not None or spawn or connect_url)
+        self.enabled = bool(record_path is not None or viewer.any)
         self._t0_ns: int | None = None
         self.frames = 0
         self.teacher_samples = 0
@@ -142,6 +154,7 @@ class TickLogger:
         self._columns: dict[str, _Column] = {}
         self._teacher: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._teacher_turn = 0
+        self._body: BodyLog | None = None
         if not self.enabled:
             return
         import rerun as rr
@@ -160,16 +173,20 @@ class TickLogger:
         if self.record_path is not None:
             self.record_path.parent.mkdir(parents=True, exist_ok=True)
             sinks.append(rr.FileSink(str(self.record_path), write_footer=config.write_footer))
-        if spawn:
-            # Start a viewer without connecting the global recording, then add it as a sink.
-            rr.spawn(connect=False, port=9876)
-            sinks.append(rr.GrpcSink("rerun+http://127.0.0.1:9876/proxy"))
-        if connect_url:
-            sinks.append(rr.GrpcSink(connect_url))
+        sinks.extend(live_sinks(rr, self._rec, viewer))
+        if not sinks:
+            # Every viewer asked for was unavailable (no display for --spawn) and no file: log nothing.
+            self.enabled = False
+            self._rec = None
+            return
         self._rec.set_sinks(*sinks, default_blueprint=blueprint)
         if recording_name:
             self._rec.send_recording_name(recording_name)
         self._log_static()
+        if body:
+            self._body = BodyLog(rr, self._rec, correction_space=correction_space)
+            # The body's two sends take the last two turns (the ~20 entities take 1, 2, ...).
+            self._body_turns = ((self._batch_ticks - 2) % self._batch_ticks, (self._batch_ticks - 1) % self._batch_ticks)
 
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
@@ -240,6 +257,11 @@ class TickLogger:
         add("robot/intake/counters", k, t, tuple(float(c) for c in frame.counters))
         if frame.sample_age_ms is not None:
             add("robot/intake/sample_age_ms", k, t, (frame.sample_age_ms,))
+        if self._body is not None:
+            self._body.add(tick=k, t_ns=t, measured_joints=frame.measured_joints,
+                           base_position_m=frame.base_position_m, base_rpy_rad=frame.base_rpy_rad,
+                           torso_angle_rad=frame.sensors_raw[_ANGLE_INDEX], fsr_kg=frame.fsr_kg,
+                           applied_correction=frame.applied_correction)
         self.frames += 1
         self._tick_done(k)
 
@@ -256,6 +278,12 @@ class TickLogger:
                 self._send(col)
         if self._teacher and turn == self._teacher_turn:
             self._send_teacher()
+        body = self._body
+        if body is not None and len(body):
+            if turn == self._body_turns[0]:
+                body.send_joints()
+            if turn == self._body_turns[1]:
+                body.send_rest()
 
     def _send(self, col: _Column) -> None:
         rr = self._rr
@@ -307,12 +335,17 @@ class TickLogger:
                     self._send(col)
             if self._teacher:
                 self._send_teacher()
+            if self._body is not None:
+                self._body.send()
             # Bounded: an unreachable viewer would otherwise block the exit forever.
             rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
         except RuntimeError as exc:
             log.error("rerun recording not fully flushed within %.0f s: %s", _FLUSH_TIMEOUT_S, exc)
         finally:
             self._rec = None
+            if self._body is not None:
+                self._body.close()
+                self._body = None
             # Disconnecting finishes the file sink (footer) so the .rrd is complete on return.
             rec.disconnect()
         log.debug("rerun recording closed in %.1f ms", (time.perf_counter() - t0) * 1e3)

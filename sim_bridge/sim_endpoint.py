@@ -70,8 +70,8 @@ from robot_side.nao_body import (
     JOINT_INDEX,
     clamp_to_limits,
 )
-from sim_bridge.nao_model import params
-from sim_bridge.nao_model.urdf import write_urdf
+from robot_side.nao_model import params
+from robot_side.nao_model.urdf import write_urdf
 from sim_bridge.uncertainty import UncertaintyConfig, draw_episode, resolve_uncertainty
 from sim_bridge.world import Floor, build_floor
 

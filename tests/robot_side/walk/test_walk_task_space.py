@@ -57,7 +57,7 @@ def test_naoqi_signs():
 
 
 def test_fk_matches_the_urdf_in_pybullet(tmp_path):
-    from sim_bridge.nao_model.urdf import write_urdf
+    from robot_side.nao_model.urdf import write_urdf
 
     cid = p.connect(p.DIRECT)
     try:

@@ -1,4 +1,4 @@
-"""Generate the mesh-free Nao URDF from :mod:`sim_bridge.nao_model.params`.
+"""Generate the mesh-free Nao URDF from :mod:`robot_side.nao_model.params`.
 
 The URDF is a string built here; :func:`write_urdf` puts it in a temporary directory for
 PyBullet (which loads from a path) and nothing else on disk is needed: every geometry is a
@@ -12,7 +12,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from robot_side.nao_body import BODY_JOINTS
-from sim_bridge.nao_model.params import LINKS, SHAPES, Shape
+from robot_side.nao_model.params import LINKS, SHAPES, Shape
 
 ROBOT_NAME = "nao_h25_v5_mrmc"
 _JOINT_SPECS = {j.name: j for j in BODY_JOINTS}

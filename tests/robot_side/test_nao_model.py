@@ -13,8 +13,8 @@ from robot_side.nao_body import (
     JOINT_INDEX,
     TOTAL_MASS_KG,
 )
-from sim_bridge.nao_model import params
-from sim_bridge.nao_model.urdf import nao_urdf, write_urdf
+from robot_side.nao_model import params
+from robot_side.nao_model.urdf import nao_urdf, write_urdf
 from sim_bridge.sim_endpoint import SimNaoEndpoint
 
 MODEL_JOINTS = [n for n in BODY_JOINT_NAMES if n not in params.HAND_JOINTS]
