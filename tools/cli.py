@@ -32,6 +32,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
     ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
     ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
+    ("bench", "viewer"): ("tools.bench_viewer", "a live Rerun viewer: tick frames received and wall-time cost"),
     ("experiment", "dribble"): ("tools.experiment_dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
     ("experiment", "walk"): ("tools.experiment_walk", "reproduce thesis figure 4.17 in simulation"),

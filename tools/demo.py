@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+from robot_side.viewer import ViewerOptionError, ViewerOptions, add_viewer_arguments, viewer_options
 from tools.scripted_session import run_scripted_session
 
 log = logging.getLogger("mrmc.demo")
@@ -21,12 +22,13 @@ log = logging.getLogger("mrmc.demo")
 _JSON_KEYS = ("rrd", "ticks", "overruns", "corrected_ticks", "distance_m")
 
 
-def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim") -> dict:
+def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
+             viewer: ViewerOptions = ViewerOptions()) -> dict:
     """Run the demo and return its summary (the ``--json`` keys plus details)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rrd = out_dir / "demo.rrd"
     log.info("running the daemon on %s for %.1f s, recording %s", endpoint_url, seconds, rrd)
-    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd)
+    session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd, viewer=viewer)
     summary = session.summary
     s = summary.to_json()
     return {
@@ -51,14 +53,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
     parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim: the PyBullet Nao)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_viewer_arguments(parser)
 
 
 def main(args: argparse.Namespace) -> int:
     if not args.seconds > 0:
         print("mrmc demo: --seconds must be > 0", file=sys.stderr)
         return 2
+    try:
+        viewer = viewer_options(args)
+    except ViewerOptionError as exc:
+        print(f"mrmc demo: {exc}", file=sys.stderr)
+        return 2
     t0 = time.monotonic()
-    result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint)
+    result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint, viewer=viewer)
     if args.json:
         details = {k: v for k, v in result.items() if k not in _JSON_KEYS}
         print(json.dumps({k: result[k] for k in _JSON_KEYS} | {"details": details}))

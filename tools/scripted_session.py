@@ -19,8 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robot_side.config import DaemonConfig, EndpointConfig, ZenohConfig, load_config
+from robot_side.config import DaemonConfig, EndpointConfig, LogConfig, ZenohConfig, load_config
 from robot_side.transport import loopback_endpoint
+from robot_side.viewer import ViewerOptions
 
 log = logging.getLogger("mrmc.session")
 
@@ -64,13 +65,20 @@ def _stop_process(proc: subprocess.Popen, name: str) -> int:
 
 def run_scripted_session(
     *, seconds: float, endpoint_url: str = "sim", record_path: Path | None = None,
-    rate_hz: float = 1000.0, script: str | None = None,
+    rate_hz: float = 1000.0, script: str | None = None, viewer: ViewerOptions = ViewerOptions(),
+    log_config: LogConfig | None = None,
 ) -> ScriptedSession:
-    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it."""
+    """Run the daemon for ``seconds`` while ``mrmc teleop --device scripted`` streams to it.
+
+    ``viewer``: live viewers besides ``record_path``; ``log_config``: the daemon's ``[log]``
+    (default: the shipped config's).
+    """
     from robot_side.daemon import run_daemon
 
     port = free_tcp_port()
     config = loopback_config(endpoint_url=endpoint_url, port=port)
+    if log_config is not None:
+        config = dataclasses.replace(config, log=log_config)
     cmd = [
         sys.executable, "-m", "tools.cli", "teleop", "--device", "scripted",
         "--connect", loopback_endpoint(port), "--seconds", str(seconds + 10.0),
@@ -82,7 +90,7 @@ def run_scripted_session(
         log.info("starting the scripted teacher: %s", " ".join(cmd[2:]))
         teacher = subprocess.Popen(cmd, stdout=out, stderr=sys.stderr, env=dict(os.environ))
         try:
-            summary = run_daemon(config, seconds=seconds, record_path=record_path)
+            summary = run_daemon(config, seconds=seconds, record_path=record_path, viewer=viewer)
         finally:
             rc = _stop_process(teacher, "mrmc teleop")
         out.seek(0)

@@ -1,0 +1,125 @@
+"""Live viewing: the daemon's own recording reaches a real Rerun receiver (`rerun --port P --save F`)
+through --spawn (an already running viewer on the port is reused), --rerun-url, the deprecated
+--connect; no display means one warning line; --serve-web serves the web viewer."""
+
+import threading
+import time
+import urllib.request
+
+import pytest
+
+from robot_side.config import load_config
+from robot_side.transport import loopback_endpoint
+from robot_side.viewer import ViewerOptionError, ViewerOptions
+from tests.conftest import free_tcp_port
+from tools.bench_viewer import received_ticks, start_receiver, stop_receiver
+from tools.cli import main
+
+
+@pytest.fixture
+def receiver(tmp_path):
+    port = free_tcp_port()
+    saved = tmp_path / "received.rrd"
+    proc = start_receiver(port, saved)
+    yield port, saved, proc
+    stop_receiver(proc)
+
+
+def _standin_cfg(tmp_path):
+    cfg = tmp_path / "standin.toml"
+    cfg.write_text('[walk]\ncycle = "standing"\n[endpoint]\nurl = "standin"\n')
+    return str(cfg)
+
+
+def test_spawn_streams_the_daemons_own_recording_to_the_viewer_on_its_port(tmp_path, receiver, monkeypatch, capsys):
+    # A display is claimed, and a viewer already listens on the port: rerun reuses it, so this
+    # is the path a teacher's desktop takes, with the real receiver standing in for the window.
+    port, saved, proc = receiver
+    monkeypatch.setenv("DISPLAY", ":0")
+    import dataclasses
+
+    from robot_side.config import ZenohConfig
+    from robot_side.daemon import run_daemon
+
+    cfg = load_config(_standin_cfg(tmp_path))
+    cfg = dataclasses.replace(cfg, zenoh=ZenohConfig(cfg.zenoh.prefix, cfg.zenoh.robot,
+                                                     (loopback_endpoint(free_tcp_port()),), ()))
+    summary = run_daemon(cfg, seconds=1.0, viewer=ViewerOptions(spawn=True, spawn_port=port))
+    stop_receiver(proc)
+    assert "disabled" not in capsys.readouterr().err
+    assert summary.ticks == 50
+    assert received_ticks(saved) == summary.ticks
+
+
+@pytest.mark.parametrize("option", ["--rerun-url", "--connect"])
+def test_rerun_url_and_the_deprecated_connect_reach_the_receiver(tmp_path, receiver, caplog, option):
+    port, saved, proc = receiver
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    rc = main(["robot", "--config", _standin_cfg(tmp_path), "--seconds", "0.5", option, url,
+               "--listen", loopback_endpoint(free_tcp_port())])
+    stop_receiver(proc)
+    assert rc == 0
+    deprecated = [r.getMessage() for r in caplog.records if "deprecated" in r.getMessage()]
+    if option == "--connect":
+        assert len(deprecated) == 1 and "use --rerun-url" in deprecated[0]
+    else:
+        assert not deprecated
+    assert received_ticks(saved) == 25
+
+
+def test_spawn_without_a_display_is_one_warning_and_the_run_goes_on(tmp_path, monkeypatch, caplog):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rrd = tmp_path / "s.rrd"
+    t0 = time.monotonic()
+    rc = main(["robot", "--config", _standin_cfg(tmp_path), "--seconds", "1", "--spawn", "--record", str(rrd),
+               "--listen", loopback_endpoint(free_tcp_port())])
+    wall_s = time.monotonic() - t0
+    assert rc == 0
+    lines = [r.getMessage() for r in caplog.records if "--spawn" in r.getMessage()]
+    assert len(lines) == 1 and "no display" in lines[0]
+    assert received_ticks(rrd) == 50
+    # Nothing waits for a viewer that is not there (the old path took ~14 s more for a 3 s run).
+    assert wall_s < 8.0
+
+
+def test_a_bad_viewer_url_is_a_one_line_error_exit_2(tmp_path, capsys):
+    rc = main(["robot", "--config", _standin_cfg(tmp_path), "--seconds", "1", "--rerun-url", "tcp/127.0.0.1:9876"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and "rerun+http://HOST:9876/proxy" in err[0]
+    with pytest.raises(ViewerOptionError):
+        ViewerOptions(serve_web=True, web_port=0)
+
+
+def test_serve_web_serves_the_web_viewer_and_the_recording_while_the_daemon_runs(tmp_path):
+    import dataclasses
+    import socket
+
+    from robot_side.config import ZenohConfig
+    from robot_side.daemon import run_daemon
+
+    web_port, grpc_port = free_tcp_port(), free_tcp_port()
+    cfg = load_config(_standin_cfg(tmp_path))
+    cfg = dataclasses.replace(cfg, zenoh=ZenohConfig(cfg.zenoh.prefix, cfg.zenoh.robot,
+                                                     (loopback_endpoint(free_tcp_port()),), ()))
+    stop = threading.Event()
+    result = {}
+    worker = threading.Thread(target=lambda: result.setdefault("summary", run_daemon(
+        cfg, stop_event=stop, viewer=ViewerOptions(serve_web=True, web_port=web_port, grpc_port=grpc_port))))
+    worker.start()
+    try:
+        deadline = time.monotonic() + 20
+        page = b""
+        while time.monotonic() < deadline and not page:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2).read()
+            except OSError:
+                time.sleep(0.2)
+        with socket.create_connection(("127.0.0.1", grpc_port), timeout=2):
+            pass
+    finally:
+        stop.set()
+        worker.join(timeout=30)
+    assert b"Rerun" in page
+    assert result["summary"].ticks > 0
