@@ -38,6 +38,7 @@ import numpy as np
 
 from robot_side.endpoint import FSR_NAMES
 from robot_side.nao_body import FOOT_HEIGHT_M, HIP_OFFSET_Y_M, HIP_OFFSET_Z_M, JOINT_INDEX, THIGH_LENGTH_M, TIBIA_LENGTH_M
+from robot_side.nao_model.kinematics import quaternion_from_rpy, quaternion_xyzw
 from robot_side.nao_model.params import ROOT_LINK, SOLE_LENGTH_M, SOLE_LINKS, SOLE_WIDTH_M
 from robot_side.nao_model.urdf import ROBOT_NAME, write_urdf
 
@@ -68,34 +69,6 @@ def support_foot(fsr_kg: np.ndarray | None) -> int:
     if max(left, right) < SUPPORT_MIN_KG or not np.isfinite(left + right):
         return 0
     return 1 if left >= right else -1
-
-
-def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
-    """A unit quaternion (x, y, z, w) from a rotation matrix (Shepperd's method)."""
-    m = rotation
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q)
-
-
-def quaternion_from_rpy(rpy: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) of URDF/PyBullet roll-pitch-yaw (Rz Ry Rx)."""
-    r, p, y = (0.5 * float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
 
 
 class BodyLog:

@@ -27,6 +27,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("task",): ("robot_side.tasks.live_cli", "run a task domain live: decisions to the teacher console over Zenoh"),
     ("review",): ("tools.review_cli", "offline review of a session .rrd: summary and plots"),
     ("fit",): ("tools.fit_cli", "fit a correction policy from session logs"),
+    ("body", "check"): ("tools.body_check", "check a recording's 3D Nao against the project's forward kinematics"),
     ("bench", "transport"): ("tools.bench_transport", "Zenoh vs raw UDP latency and loss"),
     ("bench", "loop"): ("tools.bench_loop", "the daemon's tick timing under a 1 kHz stream"),
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),

@@ -65,3 +65,45 @@ def rotation_from_torso_angles(roll_rad: float, pitch_rad: float) -> np.ndarray:
     """The torso's world rotation from NAOqi's AngleX (roll) and AngleY (pitch), yaw unknown (0)."""
     return rotation_rpy((roll_rad, pitch_rad, 0.0))
 
+
+def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """A unit quaternion (x, y, z, w) from a rotation matrix (Shepperd's method)."""
+    m = rotation
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q)
+
+
+def quaternion_from_rpy(rpy: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) of URDF/PyBullet roll-pitch-yaw (Rz Ry Rx)."""
+    r, p, y = (0.5 * float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def rotation_from_quaternion(xyzw: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a quaternion (x, y, z, w); normalised first."""
+    x, y, z, w = np.asarray(xyzw, dtype=float) / np.linalg.norm(xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def pose_matrix(rotation: np.ndarray, translation: np.ndarray | tuple[float, ...]) -> np.ndarray:
+    """A (4, 4) homogeneous transform."""
+    return _pose(rotation, translation)

@@ -3,6 +3,7 @@ live session, and neither --rerun-url nor --spawn without a display slows the ru
 
 from tools.bench_viewer import run
 
+
 def test_live_receiver_gets_the_frames_and_costs_under_a_second():
     result = run(seconds=2.0, repeats=1)
     r = result["runs"][0]
