@@ -13,9 +13,9 @@ timelines, same column batching):
                                    truth where the endpoint has it (simulation); otherwise the
                                    torso angles (AngleX, AngleY; yaw unknown, 0) with the lower
                                    sole on the floor (z = 0)
-    robot/body/support             per tick, a box on the support sole (the foot with more FSR
-                                   load; grey when neither foot carries 0.2 kg); its frame is
-                                   that sole's ("l_sole" / "r_sole")
+    robot/body/support             a (static) box on the support sole: the foot with more FSR
+                                   load; its frame, per tick, is that sole's ("l_sole" /
+                                   "r_sole"), kept while neither foot carries 0.2 kg
     robot/body/support_foot        Scalars: +1 left, -1 right, 0 neither
     robot/body/correction          per tick, the applied correction drawn where it acts, in the
                                    torso frame: joint space, an arrow at each hip pointing where
@@ -51,12 +51,11 @@ URDF_ROOT_PATH = ROBOT_NAME
 
 # A support foot carries at least this much of the robot's weight on its four FSRs.
 SUPPORT_MIN_KG = 0.2
-# Arrows are this many times the displacement they stand for (a 0.05 rad correction moves
-# the ankle ~1 cm: 5 cm drawn).
-CORRECTION_ARROW_GAIN = 5.0
+# Arrows are this many times the displacement they stand for (a 0.01 rad correction moves
+# the ankle 2 mm: 4 cm drawn; a 1 cm foot offset: 20 cm).
+CORRECTION_ARROW_GAIN = 20.0
 _LEG_LENGTH_M = THIGH_LENGTH_M + TIBIA_LENGTH_M
 _HIPS_M = np.array([[0.0, HIP_OFFSET_Y_M, -HIP_OFFSET_Z_M], [0.0, -HIP_OFFSET_Y_M, -HIP_OFFSET_Z_M]])
-_SUPPORT_COLOURS = {1: (40, 200, 80, 200), -1: (40, 200, 80, 200), 0: (150, 150, 150, 80)}
 _N_FSR = len(FSR_NAMES)
 
 
@@ -71,8 +70,45 @@ def support_foot(fsr_kg: np.ndarray | None) -> int:
     return 1 if left >= right else -1
 
 
+class _Arrow:
+    """An Arrow array handed to ``rr.ComponentColumn`` as it is (no per-row Python conversion)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: Any) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> Any:
+        return self.array
+
+
+class _Rows:
+    """One entity's rows waiting for its turn: ticks, times, and one value per tick."""
+
+    __slots__ = ("rows", "t_ns", "ticks")
+
+    def __init__(self) -> None:
+        self.ticks: list[int] = []
+        self.t_ns: list[int] = []
+        self.rows: list[Any] = []
+
+    def add(self, tick: int, t_ns: int, row: Any) -> None:
+        self.ticks.append(tick)
+        self.t_ns.append(t_ns)
+        self.rows.append(row)
+
+    def clear(self) -> None:
+        self.ticks.clear()
+        self.t_ns.clear()
+        self.rows.clear()
+
+
 class BodyLog:
-    """Buffers one tick's body pose per call to :meth:`add`; :meth:`send` sends the buffer columnar.
+    """Buffers one tick's body pose per :meth:`add`; each entity is sent columnar on its own turn.
+
+    ``sends`` lists the five sends (joint transforms, base, support frame, support-foot
+    scalar, correction arrows); :class:`~robot_side.logger.TickLogger` gives each a turn of its
+    round-robin so that no tick pays for more than one (each costs 0.2-0.5 ms).
 
     Args:
         rr: the ``rerun`` module. rec: the session's RecordingStream.
@@ -92,122 +128,137 @@ class BodyLog:
         self.tree = rr.urdf.UrdfTree.from_file_path(self.urdf_path)
         self.joint_names: tuple[str, ...] = tuple(j.name for j in self.tree.joints() if j.joint_type == "revolute")
         self._joint_index = np.array([JOINT_INDEX[n] for n in self.joint_names])
-        self._names_row = list(self.joint_names)
+        self._names_cache: dict[int, Any] = {}
         rec.log(CORRECTION_PATH, rr.CoordinateFrame(ROOT_LINK), static=True)
         rec.log(SUPPORT_FOOT_PATH, rr.SeriesLines(names=["support foot (+1 left, -1 right)"]), static=True)
-        self._ticks: list[int] = []
-        self._t_ns: list[int] = []
-        # The joints are sent on their own turn, so they keep their own tick lists.
-        self._joints: list[np.ndarray] = []
-        self._joint_ticks: list[int] = []
-        self._joint_t_ns: list[int] = []
-        self._base_xyz: list[np.ndarray] = []
-        self._base_quat: list[np.ndarray] = []
-        self._support: list[int] = []
-        self._arrow_origins: list[np.ndarray] = []
-        self._arrow_vectors: list[np.ndarray] = []
-        self._last_support_frame = SOLE_LINKS[0]
-        self._support_frames: list[str] = []
+        # The support marker's box is static; only the frame it sits in changes per tick.
+        rec.log(SUPPORT_PATH, rr.Boxes3D(half_sizes=[[SOLE_LENGTH_M / 2, SOLE_WIDTH_M / 2, 0.002]],
+                                         centers=[[0.02, 0.0, 0.002]], colors=[(40, 200, 80, 200)]), static=True)
+        self._joints, self._base, self._support, self._support_foot, self._arrows = (_Rows() for _ in range(5))
+        self._support_frame = SOLE_LINKS[0]
+        self.sends = (self.send_joints, self.send_base, self.send_support, self.send_support_foot,
+                      self.send_correction)
 
     def close(self) -> None:
         self._dir.cleanup()
 
     def __len__(self) -> int:
-        return max(len(self._ticks), len(self._joints))
+        return max(len(b.ticks) for b in (self._joints, self._base, self._support, self._support_foot, self._arrows))
 
     def add(self, *, tick: int, t_ns: int, measured_joints: np.ndarray, base_position_m: np.ndarray | None,
             base_rpy_rad: np.ndarray | None, torso_angle_rad: np.ndarray, fsr_kg: np.ndarray | None,
             applied_correction: np.ndarray) -> None:
         q = np.asarray(measured_joints, dtype=float)
-        self._ticks.append(tick)
-        self._t_ns.append(t_ns)
-        self._joints.append(q[self._joint_index])
-        self._joint_ticks.append(tick)
-        self._joint_t_ns.append(t_ns)
+        self._joints.add(tick, t_ns, q[self._joint_index])
         if base_position_m is not None and base_rpy_rad is not None:
-            self._base_xyz.append(np.asarray(base_position_m, dtype=float))
-            self._base_quat.append(quaternion_from_rpy(base_rpy_rad))
+            self._base.add(tick, t_ns, (base_position_m, quaternion_from_rpy(base_rpy_rad)))
         else:
-            xyz, quat = _pose_from_torso_angles(q, torso_angle_rad)
-            self._base_xyz.append(xyz)
-            self._base_quat.append(quat)
+            self._base.add(tick, t_ns, _pose_from_torso_angles(q, torso_angle_rad))
         s = support_foot(fsr_kg)
-        self._support.append(s)
+        self._support_foot.add(tick, t_ns, float(s))
         if s:
-            self._last_support_frame = SOLE_LINKS[0] if s > 0 else SOLE_LINKS[1]
-        self._support_frames.append(self._last_support_frame)
-        c = np.asarray(applied_correction, dtype=float)
+            self._support_frame = SOLE_LINKS[0] if s > 0 else SOLE_LINKS[1]
+        self._support.add(tick, t_ns, self._support_frame)
+        c = applied_correction
         if self.correction_space == "joint":
             # [C_roll_left, C_pitch_left, C_roll_right, C_pitch_right]: the ankle moves -pitch in x, roll in y.
-            origins = _HIPS_M
-            vectors = np.array([[-c[1], c[0], 0.0], [-c[3], c[2], 0.0]]) * _LEG_LENGTH_M
+            k = _LEG_LENGTH_M * CORRECTION_ARROW_GAIN
+            self._arrows.add(tick, t_ns, (_HIPS_M, ((-c[1] * k, c[0] * k, 0.0), (-c[3] * k, c[2] * k, 0.0))))
         else:
             from robot_side.walk.task_space import feet_positions
 
             left, right = feet_positions(q)
-            origins = _HIPS_M + np.vstack([left, right])
-            vectors = np.array([[c[0], c[1], 0.0], [c[2], c[3], 0.0]])
-        self._arrow_origins.append(origins)
-        self._arrow_vectors.append(vectors * CORRECTION_ARROW_GAIN)
+            k = CORRECTION_ARROW_GAIN
+            self._arrows.add(tick, t_ns, (_HIPS_M + np.vstack([left, right]),
+                                          ((c[0] * k, c[1] * k, 0.0), (c[2] * k, c[3] * k, 0.0))))
 
     def send(self) -> None:
-        """Send what :meth:`add` buffered: joint transforms, base, support foot, correction."""
-        self.send_joints()
-        self.send_rest()
+        """Send everything buffered (at the end of a session)."""
+        for send in self.sends:
+            send()
 
-    def _indexes(self, ticks: list[int], t_ns: list[int], repeat: int = 1) -> list[Any]:
+    # -- the sends --------------------------------------------------------------------------
+    def _indexes(self, rows: _Rows, repeat: int = 1) -> list[Any]:
         rr = self._rr
-        k = np.asarray(ticks, dtype=np.int64)
-        t = np.asarray(t_ns, dtype=np.int64)
+        k = np.asarray(rows.ticks, dtype=np.int64)
+        t = np.asarray(rows.t_ns, dtype=np.int64)
         if repeat > 1:
             k, t = np.repeat(k, repeat), np.repeat(t, repeat)
         return [rr.TimeColumn("tick", sequence=k), rr.TimeColumn("time", duration=t.astype("timedelta64[ns]"))]
 
-    def send_joints(self) -> None:
-        """The buffered joint transforms (one Rust call for all rows, one column chunk)."""
-        rr, pa = self._rr, self._pa
-        n = len(self._joints)
-        if n == 0:
-            return
-        names = pa.array([self._names_row] * n, type=pa.list_(pa.utf8()))
-        values = pa.array([row.tolist() for row in self._joints], type=pa.list_(pa.float64()))
-        flat = self.tree.compute_joint_transform_batches(names, values).flatten()
-        k = len(self.joint_names)
-        self._rec.send_columns(
-            JOINT_TRANSFORMS_PATH, indexes=self._indexes(self._joint_ticks, self._joint_t_ns, repeat=k),
-            columns=rr.Transform3D.columns(
-                translation=flat.field("translation").flatten().to_numpy().reshape(-1, 3),
-                quaternion=flat.field("quaternion").flatten().to_numpy().reshape(-1, 4),
-                parent_frame=flat.field("parent_frame"), child_frame=flat.field("child_frame"),
-            ),
-        )
-        self._joints.clear()
-        self._joint_ticks.clear()
-        self._joint_t_ns.clear()
+    def _vectors(self, values: np.ndarray, width: int) -> Any:
+        pa = self._pa
+        return pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(values, dtype=np.float32).ravel()), width)
 
-    def send_rest(self) -> None:
-        """The buffered base pose, support foot and correction arrows; then the buffer is empty."""
-        rr = self._rr
-        n = len(self._ticks)
+    def _send(self, path: str, rows: _Rows, columns: list[Any], repeat: int = 1) -> None:
+        self._rec.send_columns(path, indexes=self._indexes(rows, repeat), columns=columns)
+        rows.clear()
+
+    def send_joints(self) -> None:
+        """The joint transforms: one Rust call computes every row, its Arrow output is sent as it is."""
+        rows = self._joints
+        n = len(rows.ticks)
         if n == 0:
             return
-        idx = self._indexes(self._ticks, self._t_ns)
-        self._rec.send_columns(BASE_PATH, indexes=idx, columns=rr.Transform3D.columns(
-            translation=np.asarray(self._base_xyz), quaternion=np.asarray(self._base_quat),
-            child_frame=[ROOT_LINK] * n))
-        half = np.array([SOLE_LENGTH_M / 2, SOLE_WIDTH_M / 2, 0.002])
-        self._rec.send_columns(SUPPORT_PATH, indexes=idx, columns=[
-            *rr.CoordinateFrame.columns(frame=self._support_frames),
-            *rr.Boxes3D.columns(half_sizes=np.tile(half, (n, 1)), centers=np.tile([0.02, 0.0, 0.002], (n, 1)),
-                                colors=[_SUPPORT_COLOURS[s] for s in self._support]),
+        rr, pa = self._rr, self._pa
+        names = self._names_cache.get(n)
+        if names is None:
+            names = self._names_cache[n] = pa.array([list(self.joint_names)] * n, type=pa.list_(pa.utf8()))
+        k = len(self.joint_names)
+        values = pa.ListArray.from_arrays(pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)),
+                                          pa.array(np.concatenate(rows.rows)))
+        flat = self.tree.compute_joint_transform_batches(names, values).flatten()
+        t3 = rr.Transform3D
+        self._send(JOINT_TRANSFORMS_PATH, rows, [
+            rr.ComponentColumn(t3.descriptor_translation(), _Arrow(flat.field("translation"))),
+            rr.ComponentColumn(t3.descriptor_quaternion(), _Arrow(flat.field("quaternion"))),
+            rr.ComponentColumn(t3.descriptor_parent_frame(), _Arrow(flat.field("parent_frame"))),
+            rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(flat.field("child_frame"))),
+        ], repeat=k)
+
+    def send_base(self) -> None:
+        rows = self._base
+        n = len(rows.ticks)
+        if n == 0:
+            return
+        rr, pa = self._rr, self._pa
+        t3 = rr.Transform3D
+        self._send(BASE_PATH, rows, [
+            rr.ComponentColumn(t3.descriptor_translation(), _Arrow(self._vectors([r[0] for r in rows.rows], 3))),
+            rr.ComponentColumn(t3.descriptor_quaternion(), _Arrow(self._vectors([r[1] for r in rows.rows], 4))),
+            rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(pa.array([ROOT_LINK] * n, type=pa.utf8()))),
         ])
-        self._rec.send_columns(SUPPORT_FOOT_PATH, indexes=idx,
-                               columns=rr.Scalars.columns(scalars=np.asarray(self._support, dtype=float)))
-        self._rec.send_columns(CORRECTION_PATH, indexes=idx, columns=rr.Arrows3D.columns(
-            origins=np.vstack(self._arrow_origins), vectors=np.vstack(self._arrow_vectors)).partition([2] * n))
-        for buf in (self._ticks, self._t_ns, self._base_xyz, self._base_quat, self._support, self._support_frames,
-                    self._arrow_origins, self._arrow_vectors):
-            buf.clear()
+
+    def send_support(self) -> None:
+        rows = self._support
+        if not rows.ticks:
+            return
+        rr, pa = self._rr, self._pa
+        self._send(SUPPORT_PATH, rows, [rr.ComponentColumn(rr.CoordinateFrame.descriptor_frame(),
+                                                           _Arrow(pa.array(rows.rows, type=pa.utf8())))])
+
+    def send_support_foot(self) -> None:
+        rows = self._support_foot
+        if not rows.ticks:
+            return
+        rr, pa = self._rr, self._pa
+        self._send(SUPPORT_FOOT_PATH, rows, [rr.ComponentColumn(
+            rr.Scalars.descriptor_scalars(), _Arrow(pa.array(np.asarray(rows.rows, dtype=np.float64))))])
+
+    def send_correction(self) -> None:
+        rows = self._arrows
+        n = len(rows.ticks)
+        if n == 0:
+            return
+        rr = self._rr
+        offsets = np.arange(0, 2 * n + 1, 2, dtype=np.int32)
+        origins = np.concatenate([r[0] for r in rows.rows])
+        vectors = np.asarray([r[1] for r in rows.rows]).reshape(-1, 3)
+        a3 = rr.Arrows3D
+        self._send(CORRECTION_PATH, rows, [
+            rr.ComponentColumn(a3.descriptor_origins(), _Arrow(self._vectors(origins, 3)), offsets=offsets),
+            rr.ComponentColumn(a3.descriptor_vectors(), _Arrow(self._vectors(vectors, 3)), offsets=offsets),
+        ])
 
 
 def _pose_from_torso_angles(q: np.ndarray, torso_angle_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -222,4 +273,4 @@ def _pose_from_torso_angles(q: np.ndarray, torso_angle_rad: np.ndarray) -> tuple
     rot = rotation_from_torso_angles(float(torso_angle_rad[0]), float(torso_angle_rad[1]))
     left, right = feet_positions(q)
     soles = (_HIPS_M + np.vstack([left, right]) - np.array([0.0, 0.0, FOOT_HEIGHT_M])) @ rot.T
-    return np.array([0.0, 0.0, -float(np.min(soles[:, 2]))]), quaternion_xyzw(rot)
+    return (0.0, 0.0, -float(np.min(soles[:, 2]))), quaternion_xyzw(rot)

@@ -154,6 +154,7 @@ class LogConfig:
         write_footer: write the .rrd footer (a chunk manifest kept in RAM until the end; turn
             off for sessions of many hours).
         teacher_samples: also log the raw 1 kHz teacher samples.
+        body: also log the Nao in 3D (URDF, joint transforms, base pose: robot_side.body_log).
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
             costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
             one is sent per tick). A live viewer sees data this many periods late.
@@ -164,6 +165,7 @@ class LogConfig:
     flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
     write_footer: bool = True
     teacher_samples: bool = True
+    body: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
 
 

@@ -25,7 +25,7 @@ Entity paths (all ``Scalars``; series names are logged once, statically, with ``
                                 as received, then deadman as 0/1; on "teacher_time" and "tick"
     robot/session               static: start_mono_ns (the "time" origin), AnyValues
     robot/body/...              the Nao in 3D: URDF, joint transforms, base pose, support foot,
-                                correction arrows (robot_side.body_log; ``body=False`` leaves it out)
+                                correction arrows (robot_side.body_log; ``[log] body = false`` leaves it out)
 
 Timelines: "tick" (sequence = tick index) and "time" (duration since the session's first
 tick on the monotonic clock); the teacher samples use "teacher_time" (receipt time, same
@@ -139,7 +139,6 @@ class TickLogger:
         viewer: ViewerOptions = ViewerOptions(),
         channel_names: tuple[str, ...] = SIGNAL_NAMES,
         recording_name: str | None = None,
-        body: bool = True,
         correction_space: str = "joint",
     ) -> None:
         self.config = config
@@ -183,10 +182,12 @@ class TickLogger:
         if recording_name:
             self._rec.send_recording_name(recording_name)
         self._log_static()
-        if body:
+        if config.body:
             self._body = BodyLog(rr, self._rec, correction_space=correction_space)
-            # The body's two sends take the last two turns (the ~20 entities take 1, 2, ...).
-            self._body_turns = ((self._batch_ticks - 2) % self._batch_ticks, (self._batch_ticks - 1) % self._batch_ticks)
+            # The body's sends take the last turns (the ~20 entities take 1, 2, ...).
+            n = len(self._body.sends)
+            self._body_turns = {(self._batch_ticks - n + i) % self._batch_ticks: send
+                                for i, send in enumerate(self._body.sends)}
 
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
@@ -278,12 +279,10 @@ class TickLogger:
                 self._send(col)
         if self._teacher and turn == self._teacher_turn:
             self._send_teacher()
-        body = self._body
-        if body is not None and len(body):
-            if turn == self._body_turns[0]:
-                body.send_joints()
-            if turn == self._body_turns[1]:
-                body.send_rest()
+        if self._body is not None:
+            send = self._body_turns.get(turn)
+            if send is not None:
+                send()
 
     def _send(self, col: _Column) -> None:
         rr = self._rr

@@ -72,6 +72,7 @@ from robot_side.nao_body import (
 )
 from robot_side.nao_model import params
 from robot_side.nao_model.urdf import write_urdf
+from robot_side.viewer import has_display
 from sim_bridge.uncertainty import UncertaintyConfig, draw_episode, resolve_uncertainty
 from sim_bridge.world import Floor, build_floor
 
@@ -117,7 +118,8 @@ def _rot(quat: tuple[float, ...]) -> np.ndarray:
 
 
 class SimNaoEndpoint:
-    """A simulated Nao H25 V5 (PyBullet, DIRECT); RobotEndpoint + SteppedEndpoint + GroundTruthSource."""
+    """A simulated Nao H25 V5 (PyBullet: DIRECT, or its GUI window with ``gui=True``, which needs a
+    display); RobotEndpoint + SteppedEndpoint + GroundTruthSource."""
 
     joint_names: tuple[str, ...] = BODY_JOINT_NAMES
     period_s: float = CONTROL_PERIOD_S
@@ -179,6 +181,9 @@ class SimNaoEndpoint:
     def __enter__(self) -> SimNaoEndpoint:
         if self.client_id >= 0:
             raise EndpointError("SimNaoEndpoint is already entered")
+        if self.gui and not has_display():
+            raise EndpointError("[endpoint.options] gui = true: PyBullet's GUI needs a display and there is none "
+                                "here (DISPLAY and WAYLAND_DISPLAY unset); leave gui out to run headless")
         self.client_id = p.connect(p.GUI if self.gui else p.DIRECT)
         if self.client_id < 0:
             raise EndpointError("PyBullet refused a new physics client")

@@ -9,6 +9,7 @@ logging to a file, state broadcast — with a scripted ``mrmc teleop`` process s
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import tempfile
@@ -16,16 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_side.config import load_config
 from robot_side.stats import percentiles
 from tools.scripted_session import run_scripted_session
 
 log = logging.getLogger("mrmc.bench.loop")
 
 
-def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
+def run(*, seconds: float = 30.0, endpoint_url: str = "sim", body: bool = True) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url,
-                                       record_path=Path(tmp) / "bench.rrd")
+                                       record_path=Path(tmp) / "bench.rrd",
+                                       log_config=dataclasses.replace(load_config().log, body=body))
     s = session.summary
     t = s.timings
     budget_ms = 1e3 / 50.0
@@ -43,16 +46,51 @@ def run(*, seconds: float = 30.0, endpoint_url: str = "sim") -> dict:
         "teacher_sent": session.teacher.get("sent"),
         "samples_accepted": s.intake.get("accepted"),
         "endpoint": endpoint_url,
+        "body": body,
     }
 
 
+def compare_body(*, seconds: float, endpoint_url: str = "sim", repeats: int = 3) -> dict:
+    """Alternate runs with and without the 3D body logging; medians of the logging p50/p99."""
+    runs: dict[str, list[dict]] = {"with_body": [], "without_body": []}
+    for _ in range(repeats):
+        runs["with_body"].append(run(seconds=seconds, endpoint_url=endpoint_url, body=True))
+        runs["without_body"].append(run(seconds=seconds, endpoint_url=endpoint_url, body=False))
+
+    def med(name: str, q: str) -> float:
+        return float(np.median([r["logging_ms"][q] for r in runs[name]]))
+
+    out = {name: {"logging_ms_p50_median": med(name, "p50"), "logging_ms_p99_median": med(name, "p99"),
+                  "overruns": [r["overruns"] for r in rs]} for name, rs in runs.items()}
+    out["repeats"] = repeats
+    out["seconds"] = seconds
+    out["logging_share_of_budget_p99_with_body"] = out["with_body"]["logging_ms_p99_median"] / (1e3 / 50.0)
+    out["p99_ratio_with_to_without_body"] = (out["with_body"]["logging_ms_p99_median"]
+                                             / max(1e-9, out["without_body"]["logging_ms_p99_median"]))
+    return out
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=30.0)
-    parser.add_argument("--endpoint", default="sim")
+    parser.add_argument("--seconds", type=float, default=30.0, help="session length (default 30)")
+    parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim)")
+    parser.add_argument("--compare-body", action="store_true",
+                        help="alternate runs with and without the 3D body logging ([log] body) and compare")
+    parser.add_argument("--repeats", type=int, default=3, help="--compare-body: runs of each kind (default 3)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.compare_body:
+        c = compare_body(seconds=args.seconds, endpoint_url=args.endpoint, repeats=args.repeats)
+        if args.json:
+            print(json.dumps(c))
+            return 0
+        for name in ("with_body", "without_body"):
+            print(f"{name:<13} logging ms (median of {c['repeats']})  p50 {c[name]['logging_ms_p50_median']:.3f}"
+                  f"  p99 {c[name]['logging_ms_p99_median']:.3f}  overruns {c[name]['overruns']}")
+        print(f"with the body: p99 {c['logging_share_of_budget_p99_with_body']:.1%} of the 20 ms tick, "
+              f"{c['p99_ratio_with_to_without_body']:.2f} x the p99 without it")
+        return 0
     result = run(seconds=args.seconds, endpoint_url=args.endpoint)
     if args.json:
         print(json.dumps(result))

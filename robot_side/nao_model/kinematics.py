@@ -86,12 +86,12 @@ def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def quaternion_from_rpy(rpy: np.ndarray) -> np.ndarray:
+def quaternion_from_rpy(rpy: np.ndarray) -> tuple[float, float, float, float]:
     """(x, y, z, w) of URDF/PyBullet roll-pitch-yaw (Rz Ry Rx)."""
     r, p, y = (0.5 * float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def rotation_from_quaternion(xyzw: np.ndarray) -> np.ndarray:

@@ -349,3 +349,39 @@ class PublishingDecider(_Publishing):
         self.counters.published += 1
         _drain_autonomous(self.link, self.counters)
         return decision
+
+
+# -- the field in Rerun ---------------------------------------------------------------------
+def _action_text(d: sc.DecisionState) -> str:
+    """A decision's chosen action in words (the console's vocabulary)."""
+    if d.task == sc.TASK_DRIBBLE:
+        kick = "shoot" if d.action_code == sc.ACTION_SHOOT else "dribble"
+        return kick if d.direction_rad is None else f"{kick} towards {np.degrees(d.direction_rad):+.0f} deg"
+    if d.action_code == sc.ACTION_POINT:
+        return "walk to the point"
+    return f"slot {d.action_code}" + ("" if d.direction_rad is None else f" ({np.degrees(d.direction_rad):+.0f} deg)")
+
+
+class RecordingLink:
+    """A :class:`TaskRobotLink` whose every published decision is also drawn on the field in
+    Rerun (:class:`robot_side.tasks.field_log.FieldLog`), with the world's truth when
+    ``world`` is set (the caller sets it per trial). Everything else is the link's."""
+
+    def __init__(self, link: TaskRobotLink, field_log: Any, world: Any = None) -> None:
+        self._link = link
+        self.field_log = field_log
+        self.world = world
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._link, name)
+
+    def publish(self, decision: sc.DecisionState) -> Any:
+        out = self._link.publish(decision)
+        world = self.world
+        self.field_log.log_decision(
+            decision_seq=decision.decision_seq, perception=decision.perception,
+            truth=world.truth() if world is not None else None, resolution=decision.resolution_name,
+            action=_action_text(decision), source=decision.source, destination_xy_m=decision.destination_xy_m,
+            direction_rad=decision.direction_rad, similarity=decision.similarity,
+            time_s=getattr(world, "time_s", None) if world is not None else None)
+        return out

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.tasks.field_log import FieldLog
 from robot_side.transport import (
     DEFAULT_PORT,
     DEFAULT_PREFIX,
@@ -33,6 +34,7 @@ from robot_side.transport import (
     loopback_endpoint,
     make_config,
 )
+from robot_side.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +80,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-s", type=float, default=DEFAULT_WAIT_S,
                         help=f"train: how long each decision waits for the teacher (default {DEFAULT_WAIT_S})")
     parser.add_argument("--speak", action="store_true", help="announce each decision by speech (espeak-ng)")
+    parser.add_argument("--record", metavar="OUT.rrd",
+                        help="draw every decision on the field in a Rerun recording here (poses, obstacles, ball, "
+                             "free-space slots, the chosen action and who chose it)")
+    add_viewer_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
 
 
@@ -98,9 +104,11 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
                  config: str | None = None, uncertainty: str = "low", seed: int = 0, db_dir: str | Path,
                  wait_s: float = DEFAULT_WAIT_S, session_id: str = "live", speak: bool = False,
                  max_decisions: int | None = None,
-                 on_trial: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Obstacle-avoidance trials with every decision on the console; returns the summary."""
-    from robot_side.tasks.live import ConsoleTeacher, PublishingController
+                 on_trial: Callable[[dict[str, Any]], None] | None = None,
+                 field_log: Any = None) -> dict[str, Any]:
+    """Obstacle-avoidance trials with every decision on the console (and, with ``field_log``, on
+    the field in Rerun); returns the summary."""
+    from robot_side.tasks.live import ConsoleTeacher, PublishingController, RecordingLink
     from robot_side.tasks.obstacle.arbitrator import MODES as METHODS
     from robot_side.tasks.obstacle.arbitrator import (
         TRAINED_BY,
@@ -132,6 +140,8 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         # databases=None: train_decision stores each demonstration once, in ``dbs``.
         link = stack.enter_context(TaskRobotLink(session, keys, task="obstacle", databases=None,
                                                  session_id=session_id, speech=speak))
+        if field_log is not None:
+            link = RecordingLink(link, field_log)
         teacher = ConsoleTeacher(link, wait_s=wait_s) if mode == "train" else None
         results = []
         publisher = None
@@ -139,6 +149,8 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         for i in range(trials):
             pose = start_pose(rng)
             with FieldWorld(seed=seed + i, uncertainty=uncertainty, obstacles=obstacles, robot_pose=pose) as world:
+                if isinstance(link, RecordingLink):
+                    link.world = world
                 if teacher is not None:
                     if i:
                         teacher.new_episode()
@@ -170,12 +182,14 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
                 config: str | None = None, uncertainty: str = "low", seed: int = 0, db_dir: str | Path,
                 wait_s: float = DEFAULT_WAIT_S, session_id: str = "live", speak: bool = False,
                 timeout_s: float | None = None,
-                on_trial: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Dribbling episodes (table 5.1's cases) with every decision on the console."""
+                on_trial: Callable[[dict[str, Any]], None] | None = None,
+                field_log: Any = None) -> dict[str, Any]:
+    """Dribbling episodes (table 5.1's cases) with every decision on the console (and, with
+    ``field_log``, on the field in Rerun)."""
     from robot_side.tasks.dribble.behaviour import DEFAULT_TIMEOUT_S, run_episode
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
-    from robot_side.tasks.live import ConsoleDribbleTeacher, PublishingDecider
+    from robot_side.tasks.live import ConsoleDribbleTeacher, PublishingDecider, RecordingLink
     from sim_bridge.field.world import FieldWorld
     from teleop.console.robot_link import TaskRobotLink
     from tools.experiment_dribble import CASES
@@ -201,11 +215,15 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
         decider = DribbleMC(corrections=corr if method == "mc" else None)
         link = stack.enter_context(TaskRobotLink(session, keys, task="dribble", databases=None,
                                                  session_id=session_id, speech=speak))
+        if field_log is not None:
+            link = RecordingLink(link, field_log)
         teacher = publisher = None
         results = []
         for i in range(trials):
             with FieldWorld(seed=seed + i, uncertainty=uncertainty, obstacles=case.obstacles,
                             robot_pose=case.robot_pose, ball_xy_m=case.ball_xy_m) as world:
+                if isinstance(link, RecordingLink):
+                    link.world = world
                 if mode == "train":
                     if teacher is None:
                         teacher = ConsoleDribbleTeacher(link, world, wait_s=wait_s)
@@ -267,20 +285,29 @@ def main(args: argparse.Namespace) -> int:
         "uncertainty": args.uncertainty, "seed": args.seed, "db_dir": db_dir, "wait_s": args.wait_s,
         "session_id": session_id, "speak": args.speak, "on_trial": on_trial}
     try:
+        viewer = viewer_options(args)
+    except ViewerOptionError as exc:
+        print(f"mrmc task: {exc}", file=sys.stderr)
+        return 2
+    try:
         session = zenoh.open(make_config(listen=listen, connect=connect))
     except Exception as exc:  # noqa: BLE001 - one line, not a traceback, for a busy port
         print(f"mrmc task: cannot open Zenoh session (listen {listen}, connect {connect}): {exc}", file=sys.stderr)
         return 3
+    field_log = FieldLog(record_path=args.record, viewer=viewer)
     try:
         if args.task == "obstacle":
-            summary = run_obstacle(session, keys, max_decisions=args.max_decisions, **common)
+            summary = run_obstacle(session, keys, max_decisions=args.max_decisions, field_log=field_log, **common)
         else:
-            summary = run_dribble(session, keys, timeout_s=args.timeout_s, **common)
+            summary = run_dribble(session, keys, timeout_s=args.timeout_s, field_log=field_log, **common)
     except ValueError as exc:
         print(f"mrmc task: {exc}", file=sys.stderr)
         return 2
     finally:
+        field_log.close()
         session.close()
+    if args.record:
+        summary["rrd"] = args.record
     summary["endpoints"] = {"listen": listen, "connect": connect}
     if args.json:
         print(json.dumps(summary))
