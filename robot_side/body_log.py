@@ -149,17 +149,21 @@ class BodyLog:
             base_rpy_rad: np.ndarray | None, torso_angle_rad: np.ndarray, fsr_kg: np.ndarray | None,
             applied_correction: np.ndarray) -> None:
         q = np.asarray(measured_joints, dtype=float)
-        self._joints.add(tick, t_ns, q[self._joint_index])
-        if base_position_m is not None and base_rpy_rad is not None:
-            self._base.add(tick, t_ns, (base_position_m, quaternion_from_rpy(base_rpy_rad)))
-        else:
-            self._base.add(tick, t_ns, _pose_from_torso_angles(q, torso_angle_rad))
+        if np.all(np.isfinite(q)):
+            # A faulty frame (NaN joints) leaves the body where the last valid one put it.
+            self._joints.add(tick, t_ns, q[self._joint_index])
+            if base_position_m is not None and base_rpy_rad is not None:
+                self._base.add(tick, t_ns, (base_position_m, quaternion_from_rpy(base_rpy_rad)))
+            elif np.all(np.isfinite(torso_angle_rad)):
+                self._base.add(tick, t_ns, _pose_from_torso_angles(q, torso_angle_rad))
         s = support_foot(fsr_kg)
         self._support_foot.add(tick, t_ns, float(s))
         if s:
             self._support_frame = SOLE_LINKS[0] if s > 0 else SOLE_LINKS[1]
         self._support.add(tick, t_ns, self._support_frame)
         c = applied_correction
+        if not np.all(np.isfinite(q)):
+            return
         if self.correction_space == "joint":
             # [C_roll_left, C_pitch_left, C_roll_right, C_pitch_right]: the ankle moves -pitch in x, roll in y.
             k = _LEG_LENGTH_M * CORRECTION_ARROW_GAIN
