@@ -11,7 +11,9 @@ stands in for a teacher's viewer. Each repeat runs the same ``mrmc robot --endpo
   lines it prints are counted.
 
 It reports each run's wall time (process start to exit), the medians, the differences to
-the baseline, and the share of tick frames the receiver got.
+the baseline, and the share of tick frames the receiver got. The runs allow any number of
+overruns in a row (``[safety] max_overruns_in_row = 1000``): this measures delivery to the
+viewer, and a loaded machine must not end a run early (the daemon's default stops at 5).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from tools.progress import Progress
+from tools.progress import progress
 from tools.scripted_session import free_tcp_port
 
 log = logging.getLogger("mrmc.bench.viewer")
@@ -67,7 +69,10 @@ def stop_receiver(proc: subprocess.Popen) -> None:
 
 
 def _run_robot(seconds: float, record: Path, extra: list[str], env: dict[str, str]) -> dict[str, Any]:
-    cmd = [sys.executable, "-m", "tools.cli", "robot", "--endpoint", "sim", "--seconds", str(seconds),
+    config = record.with_suffix(".toml")
+    config.write_text("[safety]\nmax_overruns_in_row = 1000\n")
+    cmd = [sys.executable, "-m", "tools.cli", "robot", "--endpoint", "sim", "--config", str(config),
+           "--seconds", str(seconds),
            "--record", str(record), "--listen", f"tcp/127.0.0.1:{free_tcp_port()}", "--json", *extra]
     t0 = time.monotonic()
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=seconds + 120)
@@ -91,10 +96,10 @@ def run(*, seconds: float = 5.0, repeats: int = 3) -> dict[str, Any]:
     runs: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="mrmc-bench-viewer-") as tmp:
         tmpdir = Path(tmp)
-        progress = Progress(3 * repeats, "bench viewer")
+        bar = progress(3 * repeats, "bench viewer")
         for r in range(repeats):
             base = _run_robot(seconds, tmpdir / f"file{r}.rrd", [], env)
-            progress.step()
+            bar.update()
             port = free_tcp_port()
             saved = tmpdir / f"received{r}.rrd"
             receiver = start_receiver(port, saved)
@@ -103,16 +108,17 @@ def run(*, seconds: float = 5.0, repeats: int = 3) -> dict[str, Any]:
                                   env)
             finally:
                 stop_receiver(receiver)
-            progress.step()
+            bar.update()
             got = received_ticks(saved)
             spawn = _run_robot(seconds, tmpdir / f"spawn{r}.rrd", ["--spawn"], no_display)
-            progress.step()
+            bar.update()
             spawn_lines = [ln for ln in spawn["stderr"].splitlines() if "--spawn" in ln]
             runs.append({
                 "file_wall_s": base["wall_s"], "live_wall_s": live["wall_s"], "spawn_wall_s": spawn["wall_s"],
                 "ticks": live["ticks"], "received_ticks": got, "received_share": got / max(1, live["ticks"]),
                 "spawn_warning_lines": len(spawn_lines), "spawn_warning": spawn_lines[0] if spawn_lines else None,
             })
+        bar.close()
 
     def med(key: str) -> float:
         return float(np.median([r[key] for r in runs]))

@@ -8,6 +8,7 @@ import logging
 import sys
 from pathlib import Path
 
+from robot_side.viewer import has_display
 from robot_side.walk.cycle import CycleFileError, load_cycle
 from tools.log_reader import NotAnRrdError
 from tools.review import format_summary, open_viewer, review_session
@@ -49,7 +50,10 @@ def main(args: argparse.Namespace) -> int:
         log.error("%s", exc)
         return 2
     viewer = None
-    if args.viewer:
+    if args.viewer and not has_display():
+        log.warning("--viewer: no display here (DISPLAY and WAYLAND_DISPLAY unset); open it where there is one: "
+                    "rerun %s", args.session)
+    elif args.viewer:
         out_dir = review.plots[0].parent if review.plots else args.session.parent
         viewer = open_viewer(args.session, out_dir)
         log.info("viewer: %s", " ".join(viewer))

@@ -27,6 +27,8 @@ def _session(tmp_path, endpoint_url, seconds=1.0):
     from robot_side.daemon import run_daemon
 
     cfg = load_config()
+    # What is checked is the recording: a loaded machine's overruns must not end the run early.
+    cfg = dataclasses.replace(cfg, safety=dataclasses.replace(cfg.safety, max_overruns_in_row=1000))
     cfg = dataclasses.replace(cfg, endpoint=EndpointConfig(url=endpoint_url), zenoh=ZenohConfig(
         cfg.zenoh.prefix, cfg.zenoh.robot, (loopback_endpoint(free_tcp_port()),), ()))
     path = tmp_path / f"{endpoint_url}.rrd"

@@ -27,7 +27,8 @@ def receiver(tmp_path):
 
 def _standin_cfg(tmp_path):
     cfg = tmp_path / "standin.toml"
-    cfg.write_text('[walk]\ncycle = "standing"\n[endpoint]\nurl = "standin"\n')
+    # Frames are counted: a loaded machine's overruns must not end the run early.
+    cfg.write_text('[walk]\ncycle = "standing"\n[endpoint]\nurl = "standin"\n[safety]\nmax_overruns_in_row = 1000\n')
     return str(cfg)
 
 

@@ -44,3 +44,15 @@ def test_the_3d_view_shows_the_nao(tmp_path):
     orange = (r > 180) & (g > 80) & (g < 170) & (b < 90)     # the V5's orange tibias and ear discs
     light = (r > 170) & (g > 170) & (b > 170)                # its white shell
     assert orange.mean() > 3e-4 and light.mean() > 5e-3, (orange.mean(), light.mean())
+
+
+def test_review_viewer_without_a_display_says_so_in_one_line(tmp_path, monkeypatch, caplog):
+    from tests.robot_side.test_body_log import _session
+    from tools import cli
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rrd, _ = _session(tmp_path, "standin", seconds=0.5)
+    assert cli.main(["review", str(rrd), "--out", str(tmp_path / "plots"), "--viewer"]) == 0
+    lines = [r.getMessage() for r in caplog.records if "--viewer" in r.getMessage()]
+    assert len(lines) == 1 and "no display" in lines[0] and str(rrd) in lines[0]
