@@ -356,7 +356,8 @@ def write_walk_rrd(log_: WalkSessionLog, path: str | Path, *, recording_name: st
     counters = np.zeros((n, 5)) if log_.counters is None else np.nan_to_num(log_.counters)
     t_ns = np.rint((log_.time_s - (log_.time_s[0] if n else 0.0)) * 1e9).astype(np.int64)
     names = JOINT_SIGNALS if log_.space == "joint" else TASK_SIGNALS
-    with TickLogger(LogConfig(), record_path=path, channel_names=names, recording_name=recording_name) as logger:
+    # No 3D body: the log holds no measured joints, and a body of zeros would be made up.
+    with TickLogger(LogConfig(body=False), record_path=path, channel_names=names, recording_name=recording_name) as logger:
         for i in range(n):
             received = log_.received[i] if has[i] else None
             age = log_.sample_age_ms[i]
