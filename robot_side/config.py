@@ -16,8 +16,19 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from robot_side.endpoints import ENDPOINTS, scheme_of
-from robot_side.transport import DEFAULT_PREFIX, DEFAULT_ROBOT
+from robot_side.endpoints import (
+    ENDPOINTS,
+    create_endpoint,
+    endpoint_options,
+    scheme_of,
+    url_forms,
+)
+from robot_side.transport import (
+    DEFAULT_PREFIX,
+    DEFAULT_ROBOT,
+    ZENOH_MODES,
+    check_zenoh_endpoint,
+)
 
 
 class ConfigError(ValueError):
@@ -71,6 +82,9 @@ class IntakeConfig:
         require_deadman: a correction counts only while the teacher holds the deadman.
         queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
             the oldest are dropped beyond it, and the drop shows up as sequence gaps.
+        lease_release_grace_ms: the control lease (one teacher at a time, robot_side.lease)
+            ends when its holder has let go of the deadman this long (or its stream is stale
+            past the staleness timeout); then another teacher may take it.
         max_drain_per_tick: messages decoded per tick at most (the newest); the rest are
             dropped unread and counted (``overflow``), so a flood cannot stretch a tick.
         max_senders: senders whose sequence and clock the intake tracks; the one heard from
@@ -82,6 +96,7 @@ class IntakeConfig:
     staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
     require_deadman: bool = True
     queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
+    lease_release_grace_ms: float = field(default=500.0, metadata=_rng(0.0, 60000.0, "ms"))
     max_drain_per_tick: int = field(default=256, metadata=_rng(1, 100000, "messages"))
     max_senders: int = field(default=16, metadata=_rng(1, 4096, "senders"))
     clock_resync_ms: float = field(default=1000.0, metadata=_rng(10.0, 600000.0, "ms"))
@@ -122,6 +137,9 @@ class SafetyConfig:
             values) that end the run in the safe posture (exit code 4).
         max_overruns_in_row: ticks in a row more than a whole period late that end the run
             in the safe posture (exit code 6).
+        estop_heartbeat_ms: 0 = off; else the robot holds its safe posture until an E-stop
+            endpoint (``mrmc estop``) checks in, and stops (latched) when none has checked in
+            for this long (robot_side.emergency_stop).
     """
 
     max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
@@ -129,6 +147,27 @@ class SafetyConfig:
     fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
     max_sensor_faults_in_row: int = field(default=5, metadata=_rng(1, 1000, "frames"))
     max_overruns_in_row: int = field(default=5, metadata=_rng(1, 1000, "ticks"))
+    estop_heartbeat_ms: float = field(default=0.0, metadata=_rng(0.0, 60000.0, "ms, 0 = off"))
+
+
+@dataclass(frozen=True)
+class AdviceConfig:
+    """Live advice operators (robot_side.walk.advice_gate): rate and cumulative bounds.
+
+    Attributes:
+        min_interval_ms: at most one advice applied per this interval.
+        swing_scale_min / swing_scale_max: the product of all ScaleSwing factors stays inside.
+        feet_distance_min_mm / feet_distance_max_mm: the sum of ChangeFeetDistance stays inside.
+        arm_angle_min_rad / arm_angle_max_rad: the sum of ChangeArms stays inside.
+    """
+
+    min_interval_ms: float = field(default=200.0, metadata=_rng(0.0, 60000.0, "ms"))
+    swing_scale_min: float = field(default=0.5, metadata=_rng(0.0, 1.0, "factor"))
+    swing_scale_max: float = field(default=1.5, metadata=_rng(1.0, 2.0, "factor"))
+    feet_distance_min_mm: float = field(default=-30.0, metadata=_rng(-100.0, 0.0, "mm"))
+    feet_distance_max_mm: float = field(default=30.0, metadata=_rng(0.0, 100.0, "mm"))
+    arm_angle_min_rad: float = field(default=-0.3, metadata=_rng(-1.0, 0.0, "rad"))
+    arm_angle_max_rad: float = field(default=0.3, metadata=_rng(0.0, 1.0, "rad"))
 
 
 @dataclass(frozen=True)
@@ -155,6 +194,12 @@ class ZenohConfig:
         connect: endpoints the daemon connects to.
         lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
             every peer of the daemon must agree.
+        mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
+            named in ``connect``).
+        config_file: a standard Zenoh JSON5 file (relative to this config file); when set it
+            is the whole session configuration and mode, listen, connect and lowlatency above
+            are not used (``mrmc robot --listen`` still replaces its listen endpoints).
+            ``mrmc robot --zenoh-config`` overrides it; without either, ``$ZENOH_CONFIG``.
     """
 
     prefix: str = DEFAULT_PREFIX
@@ -162,6 +207,8 @@ class ZenohConfig:
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
+    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
+    config_file: str = field(default="", metadata={"help": "Zenoh JSON5 configuration file"})
 
 
 @dataclass(frozen=True)
@@ -188,8 +235,10 @@ class LogConfig:
         flush_tick_s: the recording's batcher flushes at least this often; longer makes fewer,
             larger chunks (the .rrd footer grows with the number of chunks).
         flush_num_bytes: ... or when this many bytes are pending.
-        write_footer: write the .rrd footer (a chunk manifest kept in RAM until the end; turn
-            off for sessions of many hours).
+        write_footer: write the .rrd footer, a chunk manifest that makes opening a long file
+            faster. Off by default: the manifest is kept in RAM for the whole session (measured
+            +0.3 MB per 1000 chunks; the daemon writes ~40 chunks/s, so tens of MB per hour),
+            and a killed daemon's file has none anyway. Every reader here reads files without.
         teacher_samples: also log the raw 1 kHz teacher samples.
         body: also log the Nao in 3D (URDF, joint transforms, base pose: robot_side.body_log).
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
@@ -206,7 +255,7 @@ class LogConfig:
     application_id: str = "mrmc"
     flush_tick_s: float = field(default=1.0, metadata=_rng(0.01, 60.0, "s"))
     flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
-    write_footer: bool = True
+    write_footer: bool = False
     teacher_samples: bool = True
     body: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
@@ -224,6 +273,7 @@ class DaemonConfig:
     intake: IntakeConfig = IntakeConfig()
     correction: CorrectionConfig = CorrectionConfig()
     safety: SafetyConfig = SafetyConfig()
+    advice: AdviceConfig = AdviceConfig()
     walk: WalkConfig = WalkConfig()
     zenoh: ZenohConfig = ZenohConfig()
     log: LogConfig = LogConfig()
@@ -233,7 +283,7 @@ class DaemonConfig:
 
 _SECTION_TYPES: dict[str, type] = {
     "loop": LoopConfig, "endpoint": EndpointConfig, "intake": IntakeConfig,
-    "correction": CorrectionConfig, "safety": SafetyConfig, "walk": WalkConfig,
+    "correction": CorrectionConfig, "safety": SafetyConfig, "advice": AdviceConfig, "walk": WalkConfig,
     "zenoh": ZenohConfig, "log": LogConfig, "guard": GuardConfig,
 }
 
@@ -267,7 +317,8 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
         if not math.isfinite(value):
             raise ConfigError(f"{where} = {value!r}: must be finite")
     elif isinstance(default, str):
-        if not isinstance(value, str) or not value:
+        # A key whose default is "" may stay empty (an optional path); others may not.
+        if not isinstance(value, str) or (not value and default != ""):
             raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
     lo, hi = f.metadata.get("range", (None, None))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
@@ -276,7 +327,8 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
     if choices is not None:
         probe = scheme_of(value) if f.name == "url" else value
         if probe not in choices:
-            raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(choices)}")
+            allowed = url_forms() if f.name == "url" else ", ".join(choices)
+            raise ConfigError(f"{where} = {value!r}: allowed values are {allowed}")
     return value
 
 
@@ -309,7 +361,44 @@ def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig
     return result
 
 
+def check_endpoint(endpoint: EndpointConfig, *, url_where: str, options_where: str) -> None:
+    """The URL and options checked against the endpoint class's own parameters and checks.
+
+    The class is imported (lazily, from ``robot_side.endpoints.ENDPOINTS``) and built, not
+    entered: its constructor validates its arguments and opens nothing, so a typo such as
+    ``stifness`` or ``mode = "dcmm"`` is a config error here rather than a traceback later.
+    """
+    scheme = scheme_of(endpoint.url)
+    if scheme not in ENDPOINTS:
+        raise ConfigError(f"{url_where} = {endpoint.url!r}: allowed values are {url_forms()}")
+    if not endpoint.options and "://" not in endpoint.url:
+        return  # nothing the class could refuse; do not import it (the sim imports PyBullet)
+    allowed = endpoint_options(scheme)
+    unknown = sorted(set(endpoint.options) - set(allowed))
+    if unknown:
+        elsewhere = [other for other in ENDPOINTS if other != scheme and unknown[0] in endpoint_options(other)]
+        hint = f" ({unknown[0]!r} is an option of {' and '.join(elsewhere)})" if elsewhere else ""
+        raise ConfigError(f"{options_where} unknown key {unknown[0]!r} for endpoint {scheme!r}{hint}; "
+                          f"allowed keys: {', '.join(allowed)}")
+    try:
+        create_endpoint(endpoint.url)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{url_where}: {exc}") from None
+    try:
+        create_endpoint(endpoint.url, dict(endpoint.options))
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{options_where} {exc}") from None
+
+
 def _check_cross(config: DaemonConfig) -> None:
+    check_endpoint(config.endpoint, url_where=f"{config.source}: [endpoint] url",
+                   options_where=f"{config.source}: [endpoint.options]")
+    for key in ("listen", "connect"):
+        for value in getattr(config.zenoh, key):
+            try:
+                check_zenoh_endpoint(value)
+            except ValueError as exc:
+                raise ConfigError(f"{config.source}: [zenoh] {key}: {exc}") from None
     period_ms = 1000.0 / config.loop.rate_hz
     if config.intake.staleness_timeout_ms <= 3 * period_ms:
         # Two periods are the tick quantisation of the promise (see IntakeConfig); a third leaves
@@ -337,15 +426,37 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
 
 
-def load_config(path: str | Path | None = None) -> DaemonConfig:
-    """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file."""
+def load_config(path: str | Path | None = None, *, endpoint_url: str | None = None) -> DaemonConfig:
+    """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file.
+
+    ``endpoint_url`` (``mrmc robot --endpoint``) replaces ``[endpoint] url`` before the endpoint
+    is checked. Options the file gives together with a url of another scheme belong to that
+    endpoint and are dropped; options given without a url are checked against ``endpoint_url``'s.
+    """
     default_path = default_config_path()
     config = config_from_dict(_read_toml(default_path), source=str(default_path))
+    data: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        data = _read_toml(path)
+    if endpoint_url is not None:
+        check_endpoint(EndpointConfig(url=endpoint_url), url_where="--endpoint", options_where="--endpoint")
+        table = data.get("endpoint")
+        table = dict(table) if isinstance(table, dict) else {}
+        if "url" in table and scheme_of(str(table["url"])) != scheme_of(endpoint_url):
+            table.pop("options", None)
+        data = {**data, "endpoint": {**table, "url": endpoint_url}}
     if path is None:
-        return config
-    path = Path(path)
-    config = config_from_dict(_read_toml(path), source=str(path), base=config)
+        return config_from_dict(data, source="--endpoint", base=config) if data else config
+    config = config_from_dict(data, source=str(path), base=config)
     cycle = config.walk.cycle
     if cycle not in ("default", "standing") and not Path(cycle).is_absolute():
         config = dataclasses.replace(config, walk=WalkConfig(cycle=str((path.parent / cycle).resolve())))
+    zenoh_file = config.zenoh.config_file
+    if zenoh_file and not Path(zenoh_file).is_absolute():
+        config = dataclasses.replace(config, zenoh=dataclasses.replace(
+            config.zenoh, config_file=str((path.parent / zenoh_file).resolve())))
+    if config.zenoh.config_file and not Path(config.zenoh.config_file).is_file():
+        raise ConfigError(f"{path}: [zenoh] config_file = {zenoh_file!r}: no such file "
+                          f"({config.zenoh.config_file}; a Zenoh JSON5 configuration, e.g. from mrmc keys init)")
     return config

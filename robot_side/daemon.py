@@ -7,7 +7,7 @@ One tick (thesis fig. 4.15, with a teacher in the loop):
          or task space, eqs. 4.3-4.8, per [correction] space); with --policy and no teacher,
          + the correction policy's answer through its gate (autonomous M+C)
     -> safety (limits, joint speed; after a fall: hold the crouch) -> command the joints
-    -> step the simulator (SteppedEndpoint) -> log the frame -> broadcast RobotState
+    -> broadcast RobotState -> step the simulator (SteppedEndpoint) -> log the frame
     -> t <- t + 1 mod T (not after a fall) -> wait for the next deadline
 
 :func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from robot_side import wire
-from robot_side.config import ConfigError, DaemonConfig
+from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
+from robot_side.emergency_stop import EmergencyStop, StopState
 from robot_side.endpoint import (
     EndpointError,
     GroundTruthSource,
@@ -49,15 +50,19 @@ from robot_side.failure import EXIT_OK, Failure
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
 from robot_side.pacing import RatePacer
-from robot_side.safe_posture import SafePostureResult, enter_safe_posture
+from robot_side.safe_posture import (
+    RestingEndpoint,
+    SafePostureResult,
+    enter_safe_posture,
+)
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.smoothing import RunningMean
 from robot_side.stats import TimingRing, percentiles
-from robot_side.transport import Keys, make_config
+from robot_side.transport import Keys, config_file_from, make_config, open_session
 from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.viewer import ViewerOptions
-from robot_side.walk.advice import operator_from_command
+from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.cycle import (
     MODEL_SENSOR_NAMES,
     WalkCycle,
@@ -105,6 +110,17 @@ def resolve_cycle(config: DaemonConfig) -> WalkCycle:
     return load_cycle(Path(name))
 
 
+def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
+    """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
+    set, else mrmc's own from ``[zenoh]``; ``listen`` (``mrmc robot --listen``) replaces the
+    listen endpoints either way."""
+    file = config_file_from(None, zc.config_file or None)
+    if file is not None:
+        return make_config(config_file=file, listen=listen)
+    return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
+                       lowlatency=zc.lowlatency, mode=zc.mode)
+
+
 @dataclass(frozen=True)
 class TickTimings:
     """Per-tick timing a benchmark reads (ms), for the newest ``[loop] timing_window_ticks``
@@ -145,6 +161,11 @@ class DaemonSummary:
         timings: per-tick timing record.
         advice: advice operators taken from the teacher while walking (A-OPI), in order, and
             how many advice commands were rejected; each new cycle is saved beside the .rrd.
+        advice_refused: advice refusals by reason (robot_side.walk.advice_gate.ADVICE_REFUSALS).
+        advice_save_failures: revised cycles that could not be saved (logged; the walk goes on).
+        lease: the control lease: grants, refused samples, and every change of holder.
+        stop: the emergency stop: whether it latched, its cause, who sent it, the tick and
+            the robot's monotonic time, and its message counters.
         failure: why the run ended early (``robot_side.failure``), None for a full run.
         safe_posture: what the failure path did to the robot (None without a failure).
         sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
@@ -173,6 +194,10 @@ class DaemonSummary:
     timings: TickTimings = field(repr=False)
     advice: tuple[dict[str, Any], ...] = ()
     advice_rejected: int = 0
+    advice_refused: dict[str, int] = field(default_factory=dict)
+    advice_save_failures: int = 0
+    lease: dict[str, Any] = field(default_factory=dict)
+    stop: dict[str, Any] = field(default_factory=dict)
     failure: Failure | None = None
     safe_posture: SafePostureResult | None = None
     sensor_faults: dict[str, int] = field(default_factory=dict)
@@ -195,6 +220,8 @@ class DaemonSummary:
             "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
             "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
             "advice": list(self.advice), "advice_rejected": self.advice_rejected,
+            "advice_refused": dict(self.advice_refused), "advice_save_failures": self.advice_save_failures,
+            "lease": dict(self.lease), "stop": dict(self.stop),
             "failure": None if self.failure is None else self.failure.to_json(),
             "safe_posture": None if self.safe_posture is None else self.safe_posture.to_json(),
             "sensor_faults": dict(self.sensor_faults), "sensor_faulty_frames": self.sensor_faulty_frames,
@@ -218,6 +245,7 @@ class RobotDaemon:
         endpoint: RobotEndpoint | None = None,
         session: Any = None,
         policy_path: str | Path | None = None,
+        listen: list[str] | None = None,
     ) -> None:
         if config.correction.space not in CORRECTION_SPACES:
             raise ConfigError(f"{config.source}: [correction] space = {config.correction.space!r}: "
@@ -227,6 +255,7 @@ class RobotDaemon:
         self._viewer = viewer
         self._endpoint_given = endpoint
         self._session_given = session
+        self._listen = listen
         self.cycle = resolve_cycle(config)
         # Autonomous M+C (thesis figs. 4.15/4.16): a correction policy the daemon asks when no
         # teacher is intervening; a teacher who intervenes overrides it.
@@ -263,17 +292,27 @@ class RobotDaemon:
             require_deadman=ic.require_deadman, queue_capacity=ic.queue_capacity,
             max_drain_per_tick=ic.max_drain_per_tick, max_senders=ic.max_senders,
             clock_resync_ms=ic.clock_resync_ms,
+            lease_release_grace_ms=ic.lease_release_grace_ms,
         )
+        self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
+        self.advice_gate = AdviceGate(config.advice)
+        self.advice_save_failures = 0
+        self.lease_events: list[dict[str, Any]] = []
+        self.last_stop: StopState | None = None
         self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
         self.sensor_faults = SensorFaultMonitor(config.safety.max_sensor_faults_in_row)
         self.failure: Failure | None = None
         self.safe_posture_result: SafePostureResult | None = None
+        # An emergency stop on an endpoint with its own rest (NAOqi rest(): crouch, stiffness
+        # off) rests it once; nothing is commanded after that.
+        self._rested_for_stop = False
         # Set while a guard watches this daemon's heartbeat (robot_side.guard): a loop that stood
         # still longer than this must not resume driving a robot the guard has rested.
         self.guard_timeout_ms: float | None = None
         self._guard: Any = None
+        self._reconnects_seen = 0
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
         self._safe_posture = safe_posture()
         self.endpoint: Any = None
@@ -302,17 +341,14 @@ class RobotDaemon:
     def __enter__(self) -> RobotDaemon:
         try:
             if self._session_given is None:
-                import zenoh
-
-                self.session = zenoh.open(
-                    make_config(listen=list(self.config.zenoh.listen), connect=list(self.config.zenoh.connect),
-                                lowlatency=self.config.zenoh.lowlatency)
-                )
+                self.session = open_session(session_config(self.config.zenoh, listen=self._listen), what="")
                 self._entered.append(self.session.close)
             else:
                 self.session = self._session_given
             self.intake.subscribe(self.session, self.keys)
             self._entered.append(self.intake.close)
+            self.estop.subscribe(self.session, self.keys)
+            self._entered.append(self.estop.close)
             self._state_pub = self.session.declare_publisher(self.keys.state)
             self._entered.append(self._state_pub.undeclare)
             self.logger = TickLogger(
@@ -349,11 +385,24 @@ class RobotDaemon:
             return
         from robot_side.guard import start_guard_process
 
-        self._guard = start_guard_process(self.config)
+        self._guard = start_guard_process(self.config, listen=self._listen)
         self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
         # Registered after the endpoint, so released before it: leaving rests the robot, and
         # the guard must not take that quiet for a dead daemon.
         self._entered.append(self._stop_guard)
+
+    def _guard_acted(self) -> bool:
+        """Whether the guard process ended by itself: rc 0, it rested the robot; else it failed."""
+        guard = self._guard
+        if guard is None or guard.poll() is None:
+            return False
+        rc = guard.returncode
+        self._stop_guard()
+        self.guard_timeout_ms = None
+        if rc == 0:
+            return True
+        log.error("the guard exited with %s: the robot is no longer guarded against a hung daemon", rc)
+        return False
 
     def _stop_guard(self) -> None:
         guard, self._guard = self._guard, None
@@ -390,10 +439,13 @@ class RobotDaemon:
                     else np.full(len(MODEL_SENSOR_NAMES), np.nan))
         reading = self.intake.poll()
         self.last_reading = reading
+        stop = self.estop.poll(k)
+        self.last_stop = stop
+        self._note_lease(reading)
         self.teacher_commands.extend(reading.commands)
         for command in reading.commands:
             if command.command == wire.TeacherCommandKind.ADVICE:
-                self._take_advice(command)
+                self._take_advice(command, reading, stop)
         fallen = self.fall.update(frame.torso_angle_rad, k)
         phase = self.playback.phase
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
@@ -407,7 +459,9 @@ class RobotDaemon:
             bound = self.correction_bound
             scaled = np.clip(np.asarray(reading.values, dtype=float) * cc.gain, -bound, bound)
         by_teacher = False
-        if fallen:
+        if fallen or stop.holding:
+            # After a fall, and from the first tick after an emergency stop: the safe posture,
+            # nothing applied (the stop is latched; the heartbeat's wait is not).
             model_action = self._safe_posture.copy()
             command, applied_signals, deltas = model_action, np.zeros(len(self.signal_names)), np.zeros(model_action.shape)
             applied = False
@@ -424,10 +478,17 @@ class RobotDaemon:
                 applied = by_teacher = signals is not None and self.correction.due(k)
         command = self.limiter.limit(command, self._previous_command)
         self._previous_command = command
-        ep.command_joints(command)
+        if stop.stopped and isinstance(ep, RestingEndpoint):
+            self._rest_for_stop(ep)
+        else:
+            ep.command_joints(command)
+        # Broadcast what was just commanded before stepping and logging, so a teacher (and the
+        # staleness promise) sees the applied correction as early as it takes effect.
+        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults and not stop.holding,
+                            fallen, reading, stop)
         if self._stepped:
             ep.step_tick()
-        if reading.intervening:
+        if reading.intervening and not stop.holding:
             self.intervening_ticks += 1
         if applied and by_teacher:
             self.corrected_ticks += 1
@@ -454,49 +515,95 @@ class RobotDaemon:
                 intervening=reading.intervening, applied=applied, fallen=fallen,
                 counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
                 sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
+                lease_holder=reading.lease_holder, stopped=stop.stopped, stop_holding=stop.holding,
+                stopped_by=stop.stopped_by,
                 base_position_m=None if truth is None else truth.base_position_m,
                 base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
             ))
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults, fallen)
         if self._truth_pub is not None and truth is not None:
             # Ground truth goes to teachers (and the log) only; nothing on the robot side reads it back.
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
-        if not fallen:
+        if not (fallen or stop.holding):
             self.playback.advance()
         self.tick_index += 1
+
+    def _rest_for_stop(self, ep: RestingEndpoint) -> None:
+        """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
+        or more: one overrun; the guard is stopped first, its watch being over)."""
+        if self._rested_for_stop:
+            return
+        self._rested_for_stop = True
+        # The robot is rested on purpose and stays so: the guard's watch is over (rest() also
+        # blocks the loop longer than its heartbeat timeout).
+        self._stop_guard()
+        self.guard_timeout_ms = None
+        result = enter_safe_posture(ep, previous_command=self._previous_command, limiter=self.limiter,
+                                    period_s=self.period_s)
+        if result.reached:
+            log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
+        else:
+            log.error("emergency stop: the endpoint's rest() failed: %s", result.error)
+
+    def _note_lease(self, reading: IntakeReading) -> None:
+        for ev in reading.lease_events:
+            record = {"tick": self.tick_index, "t_mono_ns": ev.t_mono_ns, "holder": ev.holder,
+                      "previous": ev.previous, "cause": ev.cause}
+            self.lease_events.append(record)
+            if ev.holder is not None:
+                log.info("tick %d: sender %08x takes the control lease", self.tick_index, ev.holder)
+            else:
+                log.info("tick %d: sender %08x's lease ended (%s)", self.tick_index, ev.previous, ev.cause)
 
     def _skip_faulty_first_tick(self) -> None:
         # No valid frame yet: nothing is known about where the robot stands, so nothing is sent.
         log.warning("tick %d: faulty sensor frame before any valid one; no command sent", self.tick_index)
         self.tick_index += 1
 
-    def _take_advice(self, command: wire.TeacherCommand) -> None:
-        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4)."""
-        try:
-            op = operator_from_command(command.action_code, command.params)
-        except ValueError as exc:
+    def _take_advice(self, command: wire.TeacherCommand, reading: IntakeReading, stop: StopState) -> None:
+        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4),
+        if the advice gate allows it (lease holder, deadman held, rate, bounds)."""
+        now = reading.t_mono_ns
+        op, reason = self.advice_gate.judge(command, lease_holder=reading.lease_holder, deadman=reading.deadman,
+                                            now_ns=now, stopped=stop.holding)
+        if op is None:
             self.advice_rejected += 1
-            log.warning("advice from sender %d rejected: %s", command.sender_id, exc)
+            if self.advice_rejected == 1 or self.advice_rejected % 100 == 0:
+                log.warning("advice from sender %08x refused (%s; %d refused so far)", command.sender_id, reason,
+                            self.advice_rejected)
             return
-        self.cycle = op.apply(self.cycle)
+        cycle = op.apply(self.cycle)
+        if not self.advice_gate.check_cycle(cycle):
+            self.advice_rejected += 1
+            log.warning("advice %s(%s) from sender %08x refused: the revised cycle is non-finite or outside "
+                        "the joint limits", op.name, op.args(), command.sender_id)
+            return
+        self.advice_gate.commit(op, now)
+        self.cycle = cycle
         # The walk goes on from the same phase of the revised cycle.
         self.playback = OpenLoopPlayback(self.cycle, phase=self.playback.phase)
-        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args()}
+        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args(),
+                                  "sender_id": command.sender_id}
         if self.record_path is not None:
             path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
-            self.cycle.save(path)
-            record["cycle"] = str(path)
+            try:
+                self.cycle.save(path)
+                record["cycle"] = str(path)
+            except (OSError, ValueError) as exc:
+                # The walk goes on with the revised cycle; only its file is missing.
+                self.advice_save_failures += 1
+                log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
+                          self.tick_index, path, exc, self.advice_save_failures)
         self.advice.append(record)
         log.info("advice at tick %d: %s(%s)%s", self.tick_index, op.name, op.args(),
                  f", cycle saved to {record['cycle']}" if "cycle" in record else "")
 
     def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
-                       intervening: bool, fallen: bool) -> None:
+                       intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState) -> None:
         if self._state_pub is None:
             return
         # Smoothed sensors are finite (faulty frames never reach the smoother) but for ticks
@@ -507,6 +614,10 @@ class RobotDaemon:
             action_code=0, intervening=intervening, fallen=fallen,
             sensors=tuple(float(v) for v in sensors),
             action=tuple(float(v) for v in action),
+            holder_id=reading.lease_holder, stopped=stop.stopped, stopped_by=stop.stopped_by,
+            # A latched stop is what every sender needs to hear first.
+            senders=tuple(wire.SenderStatus(e.sender_id, "stopped" if stop.stopped else e.status)
+                          for e in reading.senders),
         )
         self._state_pub.put(wire.encode_state(state))
 
@@ -554,8 +665,17 @@ class RobotDaemon:
                                        self.tick_index)
                 log.error("%s; stopping", self.failure.detail)
                 break
+            if self._guard_acted():
+                self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
+                                       self.tick_index)
+                log.error("%s; stopping", self.failure.detail)
+                break
             gap_ms = self.pacer.last_period_s * 1e3
-            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms:
+            reconnects = int(getattr(self.endpoint, "reconnects", 0))
+            reconnected, self._reconnects_seen = reconnects != self._reconnects_seen, reconnects
+            # A gap the endpoint spent reconnecting is its own business (it re-enters and ramps up
+            # from where the robot stands); any other stall this long means the guard has acted.
+            if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms and not reconnected:
                 self.failure = Failure("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
                                        f"{self.guard_timeout_ms:.0f} ms heartbeat timeout)", self.tick_index)
                 log.error("%s; the guard has rested the robot; stopping", self.failure.detail)
@@ -593,10 +713,24 @@ class RobotDaemon:
             endpoint=self.config.endpoint.url,
             timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
             advice=tuple(self.advice), advice_rejected=self.advice_rejected,
+            advice_refused=dict(self.advice_gate.refused), advice_save_failures=self.advice_save_failures,
+            lease={"grants": self.intake.lease.grants, "refused_samples": self.intake.lease.refused,
+                   "holder": self.intake.lease.holder, "events": list(self.lease_events)},
+            stop=self._stop_summary(),
             failure=self.failure, safe_posture=self.safe_posture_result,
             sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
             recording_stopped=None if self.logger is None else self.logger.stopped_reason,
         )
+
+    def _stop_summary(self) -> dict[str, Any]:
+        s = self.last_stop
+        out: dict[str, Any] = {"stopped": False, "cause": None, "stopped_by": None, "stop_tick": None,
+                               "stop_mono_ns": None, "heartbeat_ms": self.config.safety.estop_heartbeat_ms}
+        if s is not None:
+            out.update(stopped=s.stopped, cause=s.cause, stopped_by=s.stopped_by, stop_tick=s.stop_tick,
+                       stop_mono_ns=s.stop_mono_ns)
+        out.update(self.estop.counters.as_dict())
+        return out
 
 
 def run_daemon(

@@ -16,6 +16,12 @@ Bounded work and memory: at most ``max_drain_per_tick`` messages are decoded per
 newest; the older ones are dropped unread and counted as ``overflow``), and at most
 ``max_senders`` senders are tracked (the least recently heard is forgotten, counted).
 
+One controller at a time: every valid sample also goes through the control lease
+(:mod:`robot_side.lease`); a sample of a sender who does not hold it is refused with reason
+``not_lease_holder`` (kept in the batch for the log, never the newest), and so is a command.
+What the intake last did with each recent sender is in :attr:`IntakeReading.senders`, for
+the state broadcast.
+
 "No correction" and "correction = 0" are different facts: :class:`IntakeReading` has
 ``values`` None when no fresh sample exists, and ``correction`` zeros whenever the teacher
 is not intervening.
@@ -32,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from robot_side import wire
+from robot_side.lease import ControlLease, LeaseEvent
 from robot_side.sender_clock import SenderClock
 from robot_side.transport import Keys
 
@@ -39,7 +46,7 @@ log = logging.getLogger(__name__)
 
 # Rejections that are not wire errors: a well-formed sample the daemon cannot use, or one
 # that arrived too late to be used (see the module docstring).
-EXTRA_REJECT_REASONS = ("space", "channels", "late")
+EXTRA_REJECT_REASONS = ("space", "channels", "late", "not_lease_holder")
 _HALF_SEQ = 1 << 31
 _SEQ_MOD = 1 << 32
 # A backward jump this large is a restarted sender, not a late packet.
@@ -115,6 +122,7 @@ class TeacherBatch:
         sender_id: (n,) sender ids.
         deadman: (n,) deadman held.
         values: (n, C) channel values as received.
+        admitted: (n,) the control lease admitted it (False: ``not_lease_holder``).
     """
 
     t_recv_mono_ns: np.ndarray
@@ -123,6 +131,7 @@ class TeacherBatch:
     sender_id: np.ndarray
     deadman: np.ndarray
     values: np.ndarray
+    admitted: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_recv_mono_ns.shape[0])
@@ -146,6 +155,9 @@ class IntakeReading:
         batch: the valid samples of this tick, for logging.
         commands: teacher commands decoded this tick.
         counters: totals so far.
+        lease_holder: the sender holding the control lease, or None.
+        lease_events: lease changes during this poll.
+        senders: the latest status of the most recent senders (newest first).
     """
 
     t_mono_ns: int
@@ -161,6 +173,9 @@ class IntakeReading:
     batch: TeacherBatch
     commands: tuple[wire.TeacherCommand, ...]
     counters: IntakeCounters
+    lease_holder: int | None = None
+    lease_events: tuple[LeaseEvent, ...] = ()
+    senders: tuple[wire.SenderStatus, ...] = ()
 
 
 class _Inbox:
@@ -208,6 +223,7 @@ class CorrectionIntake:
         max_drain_per_tick: int = 256,
         max_senders: int = 16,
         clock_resync_ms: float = 1000.0,
+        lease_release_grace_ms: float = 500.0,
     ) -> None:
         self.channels = int(channels)
         self.space = space
@@ -229,6 +245,10 @@ class CorrectionIntake:
         self._senders_evicted = 0
         self._clock_resyncs_forgotten = 0
         self._overflow = 0
+        self.lease = ControlLease(staleness_timeout_ms=staleness_timeout_ms, release_grace_ms=lease_release_grace_ms,
+                                  require_deadman=require_deadman)
+        # What was last done with each sender's messages (bounded like the sender table, LRU).
+        self._sender_status: collections.OrderedDict[int, str] = collections.OrderedDict()
         self._newest: wire.CorrectionSample | None = None
         self._newest_t_recv_ns: int | None = None
         self._arrived = 0
@@ -285,6 +305,20 @@ class CorrectionIntake:
     @staticmethod
     def _count(table: dict[str, int], reason: str) -> None:
         table[reason] = table.get(reason, 0) + 1
+
+    def note_sender(self, sender_id: int | None, status: str) -> None:
+        """Remember what was done with a sender's latest message (bounded, newest last)."""
+        if sender_id is None:
+            return
+        table = self._sender_status
+        table[sender_id] = status
+        table.move_to_end(sender_id)
+        while len(table) > max(self.max_senders, wire.MAX_STATE_SENDERS):
+            table.popitem(last=False)
+
+    def sender_statuses(self) -> tuple[wire.SenderStatus, ...]:
+        recent = list(self._sender_status.items())[-wire.MAX_STATE_SENDERS:]
+        return tuple(wire.SenderStatus(s, st) for s, st in reversed(recent))
 
     def _sender(self, sample: wire.CorrectionSample) -> _Sender:
         """The sender's table entry, created (and the least recently heard evicted) as needed."""
@@ -369,38 +403,60 @@ class CorrectionIntake:
                 sample = wire.decode_correction(payload)
             except wire.WireError as exc:
                 self._count(self._rejected, exc.reason)
+                self.note_sender(wire.peek_sender_id(payload), exc.reason)
                 continue
             if sample.space != self.space:
                 self._count(self._rejected, "space")
+                self.note_sender(sample.sender_id, "space")
                 continue
             if len(sample.values) != self.channels:
                 self._count(self._rejected, "channels")
+                self.note_sender(sample.sender_id, "channels")
                 continue
             valid.append((t_given, sample))
         on_time: list[tuple[int | None, wire.CorrectionSample]] = []
         t_recv: list[int] = []
+        admitted: list[bool] = []
         for (t_given, sample), (entry, arrival, age) in zip(valid, self._arrivals(valid, now)):
             if age > self.late_after_ns:
                 self._count(self._rejected, "late")
+                self.note_sender(sample.sender_id, "late")
                 # Its sequence still counts: a later on-time sample is not a "gap".
                 self._sequence_ok(entry, sample)
                 continue
             on_time.append((t_given, sample))
             t_recv.append(arrival)
-            if self._sequence_ok(entry, sample):
+            # Sequence accounting first, for every sender: a duplicate or a reordered sample
+            # never reaches the lease (it must not keep a lease alive).
+            in_order = self._sequence_ok(entry, sample)
+            if in_order and not self.lease.admit(sample.sender_id, sample.deadman, arrival):
+                admitted.append(False)
+                self._count(self._rejected, "not_lease_holder")
+                self.note_sender(sample.sender_id, "not_lease_holder")
+                continue
+            admitted.append(True)
+            self._accepted += 1
+            if in_order:
+                self.note_sender(sample.sender_id, "holder" if self.lease.holder == sample.sender_id else "accepted")
                 self._newest = sample
                 self._newest_t_recv_ns = arrival
         valid = on_time
-        self._accepted += len(valid)
+        self.lease.expire(now)
         commands = []
         cmd_raw, cmd_dropped = self._command_inbox.drain(self._command_sub, self.max_drain_per_tick)
         self._overflow += cmd_dropped
         for _, payload in cmd_raw:
             try:
-                commands.append(wire.decode_command(payload))
-                self._commands_accepted += 1
+                command = wire.decode_command(payload)
             except wire.WireError as exc:
                 self._count(self._commands_rejected, exc.reason)
+                continue
+            if self.lease.holder is not None and command.sender_id != self.lease.holder:
+                self._count(self._commands_rejected, "not_lease_holder")
+                self.note_sender(command.sender_id, "not_lease_holder")
+                continue
+            commands.append(command)
+            self._commands_accepted += 1
         newest, t_newest = self._newest, self._newest_t_recv_ns
         age_ns = None if t_newest is None else now - t_newest
         fresh = newest is not None and age_ns is not None and age_ns <= self.staleness_timeout_ns
@@ -419,6 +475,7 @@ class CorrectionIntake:
             sender_id=np.asarray([s.sender_id for s in samples], dtype=np.int64),
             deadman=np.asarray([s.deadman for s in samples], dtype=bool),
             values=np.asarray([s.values for s in samples], dtype=float).reshape(n, self.channels),
+            admitted=np.asarray(admitted, dtype=bool),
         )
         return IntakeReading(
             t_mono_ns=now,
@@ -434,4 +491,7 @@ class CorrectionIntake:
             batch=batch,
             commands=tuple(commands),
             counters=self.counters(),
+            lease_holder=self.lease.holder,
+            lease_events=tuple(self.lease.take_events()),
+            senders=self.sender_statuses(),
         )

@@ -121,7 +121,8 @@ def add_viewer_arguments(parser: argparse.ArgumentParser, *, deprecated_connect:
                        help=f"--serve-web: the recording's gRPC port (default {DEFAULT_VIEWER_PORT})")
     if deprecated_connect:
         # The old spelling of --rerun-url on `mrmc robot`; `--connect` is Zenoh's word elsewhere.
-        group.add_argument("--connect", dest="deprecated_rerun_url", metavar="URL", help=argparse.SUPPRESS)
+        group.add_argument("--connect", dest="deprecated_rerun_url", metavar="URL",
+                           help="deprecated spelling of --rerun-url (in mrmc teleop --connect is a Zenoh endpoint)")
 
 
 def viewer_options(args: argparse.Namespace) -> ViewerOptions:

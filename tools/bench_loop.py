@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import sys
 import tempfile
 from pathlib import Path
 
@@ -19,15 +20,20 @@ import numpy as np
 
 from robot_side.config import load_config
 from robot_side.stats import percentiles
-from tools.scripted_session import run_scripted_session
+from tools.scripted_session import (
+    add_zenoh_config_arguments,
+    run_scripted_session,
+    zenoh_configs_from,
+)
 
 log = logging.getLogger("mrmc.bench.loop")
 
 
-def run(*, seconds: float = 30.0, endpoint_url: str = "sim", body: bool = True) -> dict:
+def run(*, seconds: float = 30.0, endpoint_url: str = "sim", zenoh_configs: tuple[str, str] | None = None,
+        body: bool = True) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url,
-                                       record_path=Path(tmp) / "bench.rrd",
+                                       record_path=Path(tmp) / "bench.rrd", zenoh_configs=zenoh_configs,
                                        log_config=dataclasses.replace(load_config().log, body=body))
     s = session.summary
     t = s.timings
@@ -71,8 +77,9 @@ def compare_body(*, seconds: float, endpoint_url: str = "sim", repeats: int = 3)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=30.0, help="session length (default 30)")
-    parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim)")
+    parser.add_argument("--seconds", type=float, default=30.0, help="length of the measured session (default 30)")
+    parser.add_argument("--endpoint", default="sim", help="robot endpoint URL (default sim: the PyBullet Nao)")
+    add_zenoh_config_arguments(parser)
     parser.add_argument("--compare-body", action="store_true",
                         help="alternate runs with and without the 3D body logging ([log] body) and compare")
     parser.add_argument("--repeats", type=int, default=3, help="--compare-body: runs of each kind (default 3)")
@@ -91,7 +98,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"with the body: p99 {c['logging_share_of_budget_p99_with_body']:.1%} of the 20 ms tick, "
               f"{c['p99_ratio_with_to_without_body']:.2f} x the p99 without it")
         return 0
-    result = run(seconds=args.seconds, endpoint_url=args.endpoint)
+    try:
+        configs = zenoh_configs_from(args)
+    except ValueError as exc:
+        print(f"mrmc bench loop: {exc}", file=sys.stderr)
+        return 2
+    result = run(seconds=args.seconds, endpoint_url=args.endpoint, zenoh_configs=configs)
     if args.json:
         print(json.dumps(result))
         return 0

@@ -147,7 +147,7 @@ def check(path: str | Path) -> dict[str, Any]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.description = __doc__.splitlines()[0].strip("`: ")
+    parser.description = "Is the 3D Nao in a recording the robot its measured joints describe?"
     parser.add_argument("session", type=Path, help="a session .rrd (mrmc robot --record, mrmc demo)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 

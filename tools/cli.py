@@ -19,6 +19,10 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("teleop",): ("teleop.cli", "stream a teacher's corrections from a device over Zenoh"),
     ("console",): ("teleop.console.cli", "the teacher console for the task domains (thesis fig. 6.7)"),
     ("robot",): ("robot_side.cli", "the robot-side 50 Hz daemon"),
+    ("stop",): ("teleop.stop_cli", "emergency STOP: the robot goes to its safe posture and stays there"),
+    ("estop",): ("teleop.estop_cli", "an E-stop endpoint: checks in with the robot; space = STOP"),
+    ("router",): ("tools.zenoh_router", "a Zenoh router (zenoh's own library) for client-mode deployments"),
+    ("keys", "init"): ("tools.keys", "a CA, robot and teacher certificates, Zenoh mutual-TLS + ACL configs"),
     ("guard",): ("robot_side.guard_cli", "rest a Nao when the daemon's heartbeat stops"),
     ("walk", "capture"): ("sim_bridge.walk_capture_cli", "capture an open-loop walk cycle from the engine"),
     ("walk", "run"): ("sim_bridge.episodes_cli", "walk episodes: distance before falling"),
@@ -29,12 +33,15 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("review",): ("tools.review_cli", "offline review of a session .rrd: summary and plots"),
     ("fit",): ("tools.fit_cli", "fit a correction policy from session logs"),
     ("body", "check"): ("tools.body_check", "check a recording's 3D Nao against the project's forward kinematics"),
+    ("export",): ("tools.export", "sessions as a LeRobot dataset (v3.0) or plain Parquet tables"),
     ("bench", "transport"): ("tools.bench_transport", "Zenoh vs raw UDP latency and loss"),
     ("bench", "loop"): ("tools.bench_loop", "the daemon's tick timing under a 1 kHz stream"),
     ("bench", "sim"): ("tools.bench_sim", "real-time factor of the simulated Nao"),
     ("bench", "policy"): ("tools.bench_policy", "per-query cost of the correction policies"),
     ("bench", "naoqi"): ("tools.bench_naoqi", "NAOqi endpoint per-tick I/O cost"),
     ("bench", "viewer"): ("tools.bench_viewer", "a live Rerun viewer: tick frames received and wall-time cost"),
+    ("bench", "reader"): ("tools.bench_reader", "what Rerun's readers and mrmc's recover from damaged .rrd copies"),
+    ("bench", "soak"): ("tools.bench_soak", "the daemon for N minutes: resident-memory slope, .rrd growth"),
     ("bench", "faults"): ("tools.bench_faults", "teacher loss, a stalled link, hostile bytes: measured from outside"),
     ("experiment", "dribble"): ("tools.experiment_dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiment_obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),
@@ -52,12 +59,12 @@ def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, object | No
     chosen = None
     for path, (module_name, help_text) in COMMANDS.items():
         if len(path) == 1:
-            sub = top.add_parser(path[0], help=help_text)
+            sub = top.add_parser(path[0], help=help_text, description=help_text)
         else:
             if path[0] not in groups:
                 group = top.add_parser(path[0], help=f"{path[0]} commands")
                 groups[path[0]] = group.add_subparsers(dest=f"{path[0]}_command", metavar="SUBCOMMAND")
-            sub = groups[path[0]].add_parser(path[1], help=help_text)
+            sub = groups[path[0]].add_parser(path[1], help=help_text, description=help_text)
         # Import only the module the command line names.
         if tuple(words[: len(path)]) == path:
             module = importlib.import_module(module_name)

@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=5,
                         help="trials per configuration and obstacle kind (fixed / distorted); thesis: 5")
     parser.add_argument("--uncertainty", default="all", help="an uncertainty level of thesis 7.3, or 'all'")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     parser.add_argument("--out", type=Path, default=Path("experiment_obstacle_out"),
                         help="folder for databases, results.json and plots")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -468,6 +468,7 @@ def plot(result: dict[str, Any], out: Path) -> list[str]:
                           100 * (result["success_ci95"][g[1 + k]][1] - result["success"][g[1 + k]])] for g in groups]).T
         ax2.bar(gx + (k - 0.5) * 0.38, vals, 0.38, yerr=errs, capsize=3, label=label, color=color)
     ax2.set_xticks(gx, [g[0] for g in groups])
+    ax2.set_xlabel("resolution (Multi: MRTE vs MRM+C)")
     ax2.set_ylim(0, 105)
     ax2.set_ylabel("success rate (%), all levels")
     ax2.legend(fontsize=8)
@@ -483,6 +484,7 @@ def plot(result: dict[str, Any], out: Path) -> list[str]:
         vals = np.array([result["actions"][m][k] for m in modes])
         ax.bar(modes, vals, bottom=bottom, label=k)
         bottom += vals
+    ax.set_xlabel("method")
     ax.set_ylabel("actions per successful run")
     ax.set_title("Table 7.1 / figure 7.5: executed actions by resolution and source")
     ax.legend(fontsize=8)

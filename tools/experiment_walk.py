@@ -129,13 +129,20 @@ ADVICE_CANDIDATES: tuple[tuple[str, tuple[float, ...]], ...] = (
 _CACHE: dict[str, Any] = {}
 
 
+def _cached(kind: str, path: str, load: Any) -> Any:
+    # Keyed by the file's size and mtime too: a cluster worker outlives one run, and the next
+    # run rewrites the same paths (advice candidates, policies) under the same --out.
+    st = Path(path).stat()
+    key = f"{kind}:{path}:{st.st_size}:{st.st_mtime_ns}"
+    if key not in _CACHE:
+        _CACHE[key] = load(path)
+    return _CACHE[key]
+
+
 def _cycle(path: str):
     from robot_side.walk.cycle import load_cycle
 
-    key = "cycle:" + path
-    if key not in _CACHE:
-        _CACHE[key] = load_cycle(path)
-    return _CACHE[key]
+    return _cached("cycle", path, load_cycle)
 
 
 def _policy(path: str | None):
@@ -143,10 +150,7 @@ def _policy(path: str | None):
         return None
     from robot_side.mc.correction import load_policy
 
-    key = "policy:" + path
-    if key not in _CACHE:
-        _CACHE[key] = load_policy(path)
-    return _CACHE[key]
+    return _cached("policy", path, load_policy)
 
 
 def _hand_tuned():
@@ -439,6 +443,11 @@ def table_text(cases: dict[str, dict[str, Any]], tests: dict[str, Any],
     return "\n".join(lines)
 
 
+def box_plot_rows(cases: dict[str, dict[str, Any]]) -> list[str]:
+    """The cases fig. 4.17's box plot draws, bottom to top: only those that ran ((a) on top, as in the thesis)."""
+    return [c for c in reversed(CASES) if cases[c].get("ran", True)]
+
+
 def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Path:
     """Horizontal boxes per case, like fig. 4.17: mean line, whiskers to min and max, IQR boxes."""
     import matplotlib
@@ -446,9 +455,9 @@ def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    order = list(reversed(CASES))  # (a) on top, as in the thesis
+    order = box_plot_rows(cases)
     data = [np.asarray(cases[c]["distances_m"], dtype=float) * 100.0 for c in order]
-    fig, ax = plt.subplots(figsize=(10, 4.6))
+    fig, ax = plt.subplots(figsize=(10, 1.6 + 0.6 * len(order)))
     ax.boxplot(data, orientation="horizontal", whis=(0, 100), showmeans=True, meanline=True,
                medianprops={"linestyle": ":", "color": "grey"},
                meanprops={"linestyle": "-", "color": "black", "linewidth": 2})

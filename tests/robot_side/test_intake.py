@@ -1,5 +1,6 @@
 """Correction intake over real Zenoh on loopback: rejection by reason, staleness, sequence accounting."""
 
+import dataclasses
 import math
 import struct
 import threading
@@ -100,13 +101,14 @@ def test_stream_stopped_with_deadman_held_goes_stale_within_timeout(robot_sessio
     try:
         _, pub = _connected_publisher(robot_session, connect_teacher, intake)
         stop = threading.Event()
-        last_put = [0]
+        last_sent = [0]
 
         def stream():
             seq = 100
             while not stop.is_set():
-                pub.put(_enc(seq))
-                last_put[0] = time.monotonic_ns()
+                t_send = time.monotonic_ns()
+                pub.put(wire.encode_correction(dataclasses.replace(_sample(seq), t_send_mono_ns=t_send)))
+                last_sent[0] = t_send
                 seq += 1
                 time.sleep(0.001)
 
@@ -118,7 +120,7 @@ def test_stream_stopped_with_deadman_held_goes_stale_within_timeout(robot_sessio
         assert reading.received and len(reading.batch) > 20
         stop.set()
         thread.join()
-        t_stop = last_put[0]
+        t_stop = last_sent[0]  # ages run from the sender's clock: from when the last sample was sent
         went_stale_ns = None
         while time.monotonic_ns() - t_stop < 400e6:
             reading = intake.poll()
@@ -176,9 +178,12 @@ def test_sequence_gaps_reordering_duplicates_per_sender():
     r = intake.poll()
     c = r.counters
     assert (c.gaps, c.gap_events, c.reordered, c.duplicates) == (3, 2, 1, 1)
-    assert c.accepted == 10 and len(r.batch) == 10
-    # The newest is the last in-order sample (sender 2's 53), never the late 4.
-    assert r.sequence == 53 and r.sender_id == 2
+    # Sender 1 took the lease with its first deadman sample: sender 2's are refused (and logged).
+    assert c.accepted == 7 and c.rejected == {"not_lease_holder": 3} and len(r.batch) == 10
+    assert list(r.batch.admitted) == [True] * 7 + [False] * 3
+    assert r.lease_holder == 1
+    # The newest is the holder's last in-order sample (its 6), never the late 4.
+    assert r.sequence == 6 and r.sender_id == 1
     intake.feed(_enc(7, values=(0.07, 0, 0, 0)))
     assert intake.poll().values == pytest.approx((0.07, 0, 0, 0), abs=1e-6)
     intake.feed(_enc(3))  # late: older than 7

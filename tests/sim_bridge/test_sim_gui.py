@@ -15,7 +15,8 @@ from tools.cli import main
 
 def _gui_config(tmp_path):
     cfg = tmp_path / "gui.toml"
-    cfg.write_text('[endpoint]\nurl = "sim"\n[endpoint.options]\ngui = true\n')
+    # Software OpenGL under Xvfb draws slowly: overruns must not end the run this checks opens the window.
+    cfg.write_text('[endpoint]\nurl = "sim"\n[endpoint.options]\ngui = true\n[safety]\nmax_overruns_in_row = 1000\n')
     return str(cfg)
 
 
