@@ -45,13 +45,15 @@ def _teach(port: int, stop: threading.Event, bursts_s: Sequence[float],
 
 
 def record_taught_session(rrd: Path, *, bursts_s: Sequence[float],
-                          values: Callable[[int], tuple[float, ...]], sender_id: int = 3):
-    """Run the daemon 2 s on the stand-in with a teacher thread; return its summary."""
+                          values: Callable[[int], tuple[float, ...]], sender_id: int = 3, body: bool = True):
+    """Run the daemon 2 s on the stand-in with a teacher thread; return its summary
+    (``body=False``: without the 3D body, [log] body)."""
     port = free_tcp_port()
     base = load_config()
     config = dataclasses.replace(
         base, zenoh=ZenohConfig("mrmc", "testbot", (), (loopback_endpoint(port),)),
-        walk=WalkConfig(cycle="standing"), endpoint=EndpointConfig(url="standin"))
+        walk=WalkConfig(cycle="standing"), endpoint=EndpointConfig(url="standin"),
+        log=dataclasses.replace(base.log, body=body))
     stop = threading.Event()
     thread = threading.Thread(target=_teach, args=(port, stop, bursts_s, values, sender_id))
     thread.start()
