@@ -25,7 +25,7 @@ V = (0.03, -0.02, 0.01, 0.0)  # the last channel 0: zero is a value, not "no cor
 def session_rrd(tmp_path_factory, taught_session):
     rrd = tmp_path_factory.mktemp("walk_log") / "session.rrd"
     # V with the deadman held for 0.6 s, then silence. Without the 3D body: its static URDF
-    # (~170 kB) would fill the first third of this 2 s file, where the truncation test cuts.
+    # (~155 kB) would fill the first third of this 2 s file, where the truncation test cuts.
     summary = taught_session(rrd, bursts_s=(0.6,), values=lambda seq: V, body=False)
     return rrd, summary
 
