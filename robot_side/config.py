@@ -240,6 +240,7 @@ class LogConfig:
             +0.3 MB per 1000 chunks; the daemon writes ~40 chunks/s, so tens of MB per hour),
             and a killed daemon's file has none anyway. Every reader here reads files without.
         teacher_samples: also log the raw 1 kHz teacher samples.
+        body: also log the Nao in 3D (URDF, joint transforms, base pose: robot_side.body_log).
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
             costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
             one is sent per tick). A live viewer sees data this many periods late.
@@ -256,6 +257,7 @@ class LogConfig:
     flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
     write_footer: bool = False
     teacher_samples: bool = True
+    body: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
     file_flush_s: float = field(default=0.25, metadata=_rng(0.01, 60.0, "s"))
     min_free_disk_mb: float = field(default=100.0, metadata=_rng(0.0, 1e7, "MB"))

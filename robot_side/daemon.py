@@ -61,6 +61,7 @@ from robot_side.smoothing import RunningMean
 from robot_side.stats import TimingRing, percentiles
 from robot_side.transport import Keys, config_file_from, make_config, open_session
 from robot_side.truth_wire import encode_truth, truth_key
+from robot_side.viewer import ViewerOptions
 from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.cycle import (
     MODEL_SENSOR_NAMES,
@@ -240,8 +241,7 @@ class RobotDaemon:
         config: DaemonConfig,
         *,
         record_path: str | Path | None = None,
-        spawn: bool = False,
-        connect_url: str | None = None,
+        viewer: ViewerOptions = ViewerOptions(),
         endpoint: RobotEndpoint | None = None,
         session: Any = None,
         policy_path: str | Path | None = None,
@@ -252,8 +252,7 @@ class RobotDaemon:
                               f"allowed values are {', '.join(CORRECTION_SPACES)}")
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
-        self._spawn = spawn
-        self._connect_url = connect_url
+        self._viewer = viewer
         self._endpoint_given = endpoint
         self._session_given = session
         self._listen = listen
@@ -353,8 +352,8 @@ class RobotDaemon:
             self._state_pub = self.session.declare_publisher(self.keys.state)
             self._entered.append(self._state_pub.undeclare)
             self.logger = TickLogger(
-                self.config.log, record_path=self.record_path, spawn=self._spawn,
-                connect_url=self._connect_url, channel_names=self.signal_names,
+                self.config.log, record_path=self.record_path, viewer=self._viewer,
+                channel_names=self.signal_names, correction_space=self.config.correction.space,
             )
             self._entered.append(self.logger.close)
             ep = self._endpoint_given or create_endpoint(self.config.endpoint.url, dict(self.config.endpoint.options))
@@ -500,6 +499,8 @@ class RobotDaemon:
         first = self.pacer.ticks == 0
         period_ms = float("nan") if first else self.pacer.last_period_s * 1e3
         period_error_ms = float("nan") if first else self.pacer.last_period_error_s * 1e3
+        # Ground truth is read once a tick, for teachers in other processes and the 3D view only.
+        truth = self.endpoint.ground_truth() if self._truth_pub is not None else None
         if self.logger is not None and self.logger.enabled:
             c = reading.counters
             self.logger.log_frame(TickFrame(
@@ -516,13 +517,15 @@ class RobotDaemon:
                 sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
                 lease_holder=reading.lease_holder, stopped=stop.stopped, stop_holding=stop.holding,
                 stopped_by=stop.stopped_by,
+                base_position_m=None if truth is None else truth.base_position_m,
+                base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
             ))
             self.logger.log_teacher(reading.batch, k)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        if self._truth_pub is not None:
-            # Ground truth goes to teachers only; nothing on the robot side reads it back.
-            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), self.endpoint.ground_truth()))
+        if self._truth_pub is not None and truth is not None:
+            # Ground truth goes to teachers (and the log) only; nothing on the robot side reads it back.
+            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
         if not (fallen or stop.holding):
@@ -736,8 +739,7 @@ def run_daemon(
     seconds: float | None = None,
     record_path: str | Path | None = None,
     stop_event: threading.Event | None = None,
-    spawn: bool = False,
-    connect_url: str | None = None,
+    viewer: ViewerOptions = ViewerOptions(),
     endpoint: RobotEndpoint | None = None,
     session: Any = None,
     policy_path: str | Path | None = None,
@@ -749,8 +751,7 @@ def run_daemon(
         seconds: run ``round(seconds * rate_hz)`` ticks; None runs until ``stop_event``.
         record_path: write the session's .rrd here (None: no recording unless a viewer).
         stop_event: set it (from another thread or a signal handler) to stop after the tick.
-        spawn: also stream to a newly spawned Rerun viewer.
-        connect_url: also stream to a viewer at this gRPC URL (rerun+http://host:port/proxy).
+        viewer: live viewers to stream to besides the file (robot_side.viewer.ViewerOptions).
         endpoint: an endpoint object to use instead of ``config.endpoint`` (not yet entered).
         session: an open Zenoh session to use instead of opening one from ``config.zenoh``
             (the caller keeps ownership and closes it).
@@ -758,7 +759,7 @@ def run_daemon(
             correcting whenever no teacher intervenes.
     """
     with RobotDaemon(
-        config, record_path=record_path, spawn=spawn, connect_url=connect_url, endpoint=endpoint,
+        config, record_path=record_path, viewer=viewer, endpoint=endpoint,
         session=session, policy_path=policy_path,
     ) as daemon:
         summary = daemon.run(seconds=seconds, stop_event=stop_event)

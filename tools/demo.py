@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from robot_side.stop_signals import stop_on_signals
+from robot_side.viewer import ViewerOptions, add_viewer_arguments, viewer_options
 from tools.scripted_session import (
     add_zenoh_config_arguments,
     run_scripted_session,
@@ -28,13 +29,14 @@ _JSON_KEYS = ("rrd", "ticks", "overruns", "corrected_ticks", "distance_m")
 
 
 def run_demo(*, seconds: float, out_dir: Path, endpoint_url: str = "sim",
-             stop_event: threading.Event | None = None, zenoh_configs: tuple[str, str] | None = None) -> dict:
+             stop_event: threading.Event | None = None, zenoh_configs: tuple[str, str] | None = None,
+             viewer: ViewerOptions = ViewerOptions()) -> dict:
     """Run the demo (until ``seconds`` or ``stop_event``) and return its summary (the ``--json`` keys plus details)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rrd = out_dir / "demo.rrd"
     log.info("running the daemon on %s for %.1f s, recording %s", endpoint_url, seconds, rrd)
     session = run_scripted_session(seconds=seconds, endpoint_url=endpoint_url, record_path=rrd, stop_event=stop_event,
-                                   zenoh_configs=zenoh_configs)
+                                   zenoh_configs=zenoh_configs, viewer=viewer)
     summary = session.summary
     s = summary.to_json()
     return {
@@ -62,6 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--endpoint", default="sim", help="robot endpoint (default sim: the PyBullet Nao)")
     add_zenoh_config_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_viewer_arguments(parser)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -70,14 +73,15 @@ def main(args: argparse.Namespace) -> int:
         return 2
     try:
         configs = zenoh_configs_from(args)
-    except ValueError as exc:
+        viewer = viewer_options(args)
+    except ValueError as exc:  # ViewerOptionError is one
         print(f"mrmc demo: {exc}", file=sys.stderr)
         return 2
     t0 = time.monotonic()
     # Ctrl-C ends the session after the current tick; the summary of what ran is still printed.
     with stop_on_signals("mrmc demo") as stop:
         result = run_demo(seconds=args.seconds, out_dir=args.out, endpoint_url=args.endpoint, stop_event=stop,
-                          zenoh_configs=configs)
+                          zenoh_configs=configs, viewer=viewer)
     result["interrupted"] = stop.is_set()
     # The daemon's own code when it stopped early (robot_side.failure); else 130 (128 + SIGINT), as a
     # shell reports an interrupted command. The summary is printed either way.

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robot_side.config import DaemonConfig, EndpointConfig, ZenohConfig, load_config
+from robot_side.config import DaemonConfig, EndpointConfig, LogConfig, ZenohConfig, load_config
 from robot_side.transport import loopback_endpoint
+from robot_side.viewer import ViewerOptions
 
 log = logging.getLogger("mrmc.session")
 
@@ -84,15 +85,22 @@ def zenoh_configs_from(args: Any) -> tuple[str, str] | None:
 def run_scripted_session(
     *, seconds: float, endpoint_url: str = "sim", record_path: Path | None = None,
     rate_hz: float = 1000.0, script: str | None = None, stop_event: threading.Event | None = None,
-    zenoh_configs: tuple[str, str] | None = None,
+    zenoh_configs: tuple[str, str] | None = None, viewer: ViewerOptions = ViewerOptions(),
+    log_config: LogConfig | None = None,
 ) -> ScriptedSession:
     """Run the daemon for ``seconds`` (or until ``stop_event``) while ``mrmc teleop --device scripted``
     streams to it (over loopback TCP on a free port, or over the link ``zenoh_configs`` =
-    (robot, teacher) configuration files describe)."""
+    (robot, teacher) configuration files describe).
+
+    ``viewer``: live viewers besides ``record_path``; ``log_config``: the daemon's ``[log]``
+    (default: the shipped config's).
+    """
     from robot_side.daemon import run_daemon
 
     port = free_tcp_port()
     config = loopback_config(endpoint_url=endpoint_url, port=port)
+    if log_config is not None:
+        config = dataclasses.replace(config, log=log_config)
     link = ["--connect", loopback_endpoint(port)]
     if zenoh_configs is not None:
         config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=zenoh_configs[0]))
@@ -107,7 +115,8 @@ def run_scripted_session(
         log.info("starting the scripted teacher: %s", " ".join(cmd[2:]))
         teacher = subprocess.Popen(cmd, stdout=out, stderr=sys.stderr, env=dict(os.environ))
         try:
-            summary = run_daemon(config, seconds=seconds, record_path=record_path, stop_event=stop_event)
+            summary = run_daemon(config, seconds=seconds, record_path=record_path, stop_event=stop_event,
+                                 viewer=viewer)
         finally:
             rc = _stop_process(teacher, "mrmc teleop")
         out.seek(0)
