@@ -8,7 +8,11 @@ A sample's age comes from its sender's clock (``robot_side.sender_clock``): per 
 clock offset is estimated as the smallest ``t_drain - t_send`` seen, and a sample's arrival
 as ``t_send + offset`` (the log's "teacher_time" timeline). A sample whose age on arrival
 exceeds ``late_after_ms`` was held up on its way (a stalled link delivering its backlog) and
-is rejected as ``late``: never applied, never the newest. The newest sample counts as fresh
+is rejected as ``late``: never applied, never the newest. Its wait in the robot's own queue
+does not count against it: a sample seen at this poll arrived after the previous poll (each
+poll empties the queue), so only its age at the previous poll is surely the link's (a slow
+tick makes the queued samples old, not late; they are logged, and the newest of them is
+applied only while fresh). The newest sample counts as fresh
 while its age is within ``staleness_timeout_ms``. Only differences of one sender's own clock
 are used, so the sender may be another process or another machine.
 
@@ -229,6 +233,7 @@ class CorrectionIntake:
         self.space = space
         self.staleness_timeout_ns = int(staleness_timeout_ms * 1e6)
         self.late_after_ns = int((staleness_timeout_ms if late_after_ms is None else late_after_ms) * 1e6)
+        self._last_poll_ns: int | None = None
         self.require_deadman = bool(require_deadman)
         self.queue_capacity = int(queue_capacity)
         if max_drain_per_tick < 1 or max_senders < 1:
@@ -359,7 +364,7 @@ class CorrectionIntake:
         return diff >= _HALF_SEQ and _SEQ_MOD - diff > _RESTART_JUMP
 
     def _arrivals(self, samples: list[tuple[int | None, wire.CorrectionSample]],
-                  now: int) -> list[tuple[_Sender, int, int]]:
+                  now: int, since: int) -> list[tuple[_Sender, int, int]]:
         """(sender entry, estimated arrival, age on arrival) of each sample; see the module docstring."""
         entries = [self._sender(sample) for _, sample in samples]
         # Keyed by the entry itself: a flood of sender ids may evict one within the batch.
@@ -376,8 +381,13 @@ class CorrectionIntake:
         for (t_given, sample), entry in zip(samples, entries):
             seen = now if t_given is None else t_given
             estimate = entry.clock.arrival_ns(sample.t_send_mono_ns, seen)
-            # A given receipt time is kept as it is; its delay is still judged from the clock.
-            out.append((entry, estimate if t_given is None else t_given, seen - estimate))
+            if t_given is None:
+                # Seen now, but arrived after the previous poll (``since``): its age then is the
+                # link's delay beyond the fastest delivery, its wait since then our own tick's.
+                out.append((entry, estimate, max(0, since - estimate)))
+            else:
+                # A given receipt time is kept as it is; its delay is still judged from the clock.
+                out.append((entry, t_given, seen - estimate))
         return out
 
     def counters(self) -> IntakeCounters:
@@ -417,7 +427,9 @@ class CorrectionIntake:
         on_time: list[tuple[int | None, wire.CorrectionSample]] = []
         t_recv: list[int] = []
         admitted: list[bool] = []
-        for (t_given, sample), (entry, arrival, age) in zip(valid, self._arrivals(valid, now)):
+        since = now if self._last_poll_ns is None else self._last_poll_ns
+        self._last_poll_ns = now
+        for (t_given, sample), (entry, arrival, age) in zip(valid, self._arrivals(valid, now, since)):
             if age > self.late_after_ns:
                 self._count(self._rejected, "late")
                 self.note_sender(sample.sender_id, "late")

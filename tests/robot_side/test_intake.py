@@ -253,6 +253,27 @@ def test_estimated_receipt_times_follow_the_senders_clock():
     assert len(r.batch) == 0 and r.counters.rejected == {"late": 1} and r.sequence == 5
 
 
+def test_a_slow_tick_makes_queued_samples_old_not_late():
+    """Samples that reached the robot on time but waited out a slow tick in its own queue are
+    kept (logged), not rejected as late; the newest is applied only while fresh."""
+    intake = CorrectionIntake()  # staleness 100 ms
+    t_send0 = 7_000_000_000
+    intake.feed(wire.encode_correction(CorrectionSample(0, t_send0, 1, GOOD, 0, True)))
+    intake.poll(1_000_000_000)  # offset learnt: sent at t_send0 = seen at 1.000 s
+    # The next tick comes 250 ms late; 1 kHz samples kept arriving meanwhile.
+    for i in range(1, 251):
+        intake.feed(wire.encode_correction(CorrectionSample(i, t_send0 + i * 1_000_000, 1, GOOD, 0, True)))
+    r = intake.poll(1_250_000_000)
+    assert r.counters.rejected == {} and len(r.batch) == 250
+    assert r.intervening and r.sequence == 250
+    # A burst the link held back (sent before the previous poll, by more than the timeout) is late.
+    for i in range(251, 261):
+        intake.feed(wire.encode_correction(CorrectionSample(i, t_send0 + (i - 251) * 1_000_000 + 100_000_000,
+                                                            1, GOOD, 0, True)))
+    r = intake.poll(1_270_000_000)
+    assert r.counters.rejected == {"late": 10} and len(r.batch) == 0
+
+
 def test_teacher_commands_decoded_and_counted(robot_session, connect_teacher):
     intake = CorrectionIntake().subscribe(robot_session, KEYS)
     try:

@@ -263,7 +263,12 @@ def test_daemon_walks_the_simulated_nao_over_naoqi_with_corrections(tmp_path):
     summary = json.loads(out)  # exactly one JSON object on stdout (libqi's console log is off)
     assert set(summary) == _summary_keys()
     assert summary["endpoint"] == f"naoqi://127.0.0.1:{port}"
-    assert 495 <= summary["ticks"] <= 500 and summary["rejected"] == 0
+    assert 495 <= summary["ticks"] <= 500
+    # Nothing malformed; the only refusals allowed are samples the link held past the staleness
+    # timeout (``late``, issue 14), a few on this 2-core machine with the simulator's server beside it.
+    intake = summary["intake"]
+    assert set(intake["rejected_by_reason"]) <= {"late"}
+    assert summary["rejected"] <= 0.05 * intake["arrived"]
     assert summary["corrected_ticks"] > 0 and summary["nonzero_corrected_ticks"] > 0
     assert summary["overruns"] <= 5 and not summary["fallen"]
     assert summary["distance_m"] is None  # a real robot has no ground truth; the server's says:

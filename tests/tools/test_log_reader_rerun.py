@@ -21,7 +21,9 @@ from tools.bench_reader import (
 def copies(tmp_path_factory, taught_session):
     d = tmp_path_factory.mktemp("reader")
     rrd = d / "session.rrd"
-    taught_session(rrd, bursts_s=(0.6,), values=lambda seq: (0.02, -0.01, 0.0, 0.01))
+    # Without the 3D body: its static URDF (~155 kB) would fill the start of this short file,
+    # where the 70 % cut is meant to fall among tick rows.
+    taught_session(rrd, bursts_s=(0.6,), values=lambda seq: (0.02, -0.01, 0.0, 0.01), body=False)
     return damaged_copies(rrd, d, (0.7,))
 
 
