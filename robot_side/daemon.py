@@ -29,6 +29,7 @@ import logging
 import threading
 import time
 import traceback
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -297,6 +298,9 @@ class RobotDaemon:
         self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
         self.advice_gate = AdviceGate(config.advice)
         self.advice_save_failures = 0
+        # Writing a file is no work for the 50 Hz tick: one thread saves each revised cycle, in order.
+        self._cycle_saver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mrmc-cycle-save")
+        self._pending_saves: list[Future[None]] = []
         self.lease_events: list[dict[str, Any]] = []
         self.last_stop: StopState | None = None
         self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
@@ -375,6 +379,7 @@ class RobotDaemon:
 
     def __exit__(self, *exc: object) -> None:
         self._release()
+        self._cycle_saver.shutdown(wait=True)
 
     def _start_guard(self) -> None:
         """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
@@ -590,17 +595,22 @@ class RobotDaemon:
                                   "sender_id": command.sender_id}
         if self.record_path is not None:
             path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
-            try:
-                self.cycle.save(path)
-                record["cycle"] = str(path)
-            except (OSError, ValueError) as exc:
-                # The walk goes on with the revised cycle; only its file is missing.
-                self.advice_save_failures += 1
-                log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
-                          self.tick_index, path, exc, self.advice_save_failures)
+            self._pending_saves.append(self._cycle_saver.submit(self._save_cycle, cycle, path, record))
         self.advice.append(record)
-        log.info("advice at tick %d: %s(%s)%s", self.tick_index, op.name, op.args(),
-                 f", cycle saved to {record['cycle']}" if "cycle" in record else "")
+        log.info("advice at tick %d: %s(%s)", self.tick_index, op.name, op.args())
+
+    def _save_cycle(self, cycle: WalkCycle, path: Path, record: dict[str, Any]) -> None:
+        """The saver thread's job: the revised cycle beside the .rrd; ``record["cycle"]`` once saved."""
+        try:
+            cycle.save(path)
+        except (OSError, ValueError) as exc:
+            # The walk goes on with the revised cycle; only its file is missing.
+            self.advice_save_failures += 1  # written by this thread only
+            log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
+                      record["tick"], path, exc, self.advice_save_failures)
+            return
+        record["cycle"] = str(path)
+        log.info("advice at tick %d: cycle saved to %s", record["tick"], path)
 
     def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
                        intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState) -> None:
@@ -693,6 +703,9 @@ class RobotDaemon:
                     self.safe_posture_result.to_json())
 
     def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
+        for pending in self._pending_saves:
+            pending.result()  # every revised cycle saved (or its failure counted) before it is reported
+        self._pending_saves.clear()
         counters = self.intake.counters()
         distance = None
         if self.endpoint is not None and isinstance(self.endpoint, GroundTruthSource):
