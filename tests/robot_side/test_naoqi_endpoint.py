@@ -245,8 +245,12 @@ def test_daemon_walks_the_simulated_nao_over_naoqi_with_corrections(tmp_path):
     teacher = daemon = None
     try:
         rrd = tmp_path / "naoqi.rrd"
+        # Without the 3D body: its logging cost (issue 16, `mrmc bench loop --compare-body`) beside the
+        # simulator's server on two cores took this run past its overrun bound in CI (22 > 5).
+        cfg = tmp_path / "nobody.toml"
+        cfg.write_text("[log]\nbody = false\n")
         daemon = _start(["robot", "--endpoint", f"naoqi://127.0.0.1:{port}", "--listen", f"tcp/127.0.0.1:{zport}",
-                         "--seconds", "10", "--record", str(rrd), "--json"])
+                         "--config", str(cfg), "--seconds", "10", "--record", str(rrd), "--json"])
         teacher = _start(["teleop", "--device", "scripted", "--connect", f"tcp/127.0.0.1:{zport}",
                           "--seconds", "30", "--view", "none"])
         out, err = daemon.communicate(timeout=40)
