@@ -278,9 +278,13 @@ def test_daemon_walks_the_simulated_nao_over_naoqi_with_corrections(tmp_path):
     # Released on stop with rest(): crouched (torso lower than standing, ~0.31 m), upright, limp.
     assert not truth["fallen"] and truth["base_position_m"][2] < 0.27
     assert np.allclose(stiffness_after, 0.0)
-    # One batched read and one command per tick (plus the enter's hold and reads).
+    # One batched read per tick and one command per tick (plus the enter's hold and reads), except
+    # the ticks whose read went unanswered within the period: those repeat the last frame and send
+    # nothing (one warning each), and there may be only a few.
+    unsent = err.count("not sending this tick")
+    assert unsent <= 0.02 * summary["ticks"], err[-3000:]
     assert summary["ticks"] <= calls["ALMemory.getListData"] <= summary["ticks"] + 3
-    assert summary["ticks"] <= calls["ALMotion.setAngles"] <= summary["ticks"] + 3
+    assert summary["ticks"] - unsent <= calls["ALMotion.setAngles"] <= summary["ticks"] - unsent + 3
     log = RrdLog.load(rrd)
     assert len(log.series("robot/flags")) == summary["ticks"]
 
