@@ -21,8 +21,8 @@ from robot_side.walk.playback import OpenLoopPlayback, blend_in
 
 log = logging.getLogger(__name__)
 
-# The uncertainty levels an episode may name (sim_bridge.uncertainty defines them).
-UNCERTAINTY_LEVELS = ("none", "default")
+# The uncertainty levels an episode may name (sim_bridge.walk_uncertainty defines them).
+from sim_bridge.walk_uncertainty import UNCERTAINTY_LEVEL_NAMES as UNCERTAINTY_LEVELS  # noqa: E402
 
 
 @runtime_checkable
@@ -72,7 +72,7 @@ def run_episode(
 ) -> EpisodeResult:
     """Run ``controller`` on a fresh simulated Nao until it falls or ``max_seconds`` pass.
 
-    ``uncertainty`` is a level name or anything ``sim_bridge.uncertainty.resolve_uncertainty``
+    ``uncertainty`` is a level name or anything ``sim_bridge.walk_uncertainty.resolve_uncertainty``
     takes (a config, or a table such as ``{"level": "default", "push_impulse_ns": 0.8}``).
     """
     from sim_bridge.sim_endpoint import SimNaoEndpoint

@@ -21,7 +21,7 @@ log = logging.getLogger(__name__)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, default=9559, help="TCP port to serve NAOqi on (default 9559, as a Nao)")
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default loopback)")
-    parser.add_argument("--uncertainty", choices=("none", "default"), default="none",
+    parser.add_argument("--uncertainty", choices=("none", "default", "servo", "pushes"), default="none",
                         help="the simulator's uncertainty model (default none, as --endpoint sim)")
     parser.add_argument("--seed", type=int, default=0, help="episode seed")
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until SIGINT)")

@@ -48,6 +48,7 @@ Sensors (``read_sensors``), in NAOqi units and signs, computed once at the end o
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import tempfile
 import time
@@ -73,8 +74,15 @@ from robot_side.nao_body import (
 from robot_side.nao_model import params
 from robot_side.nao_model.urdf import write_urdf
 from robot_side.viewer import has_display
-from sim_bridge.uncertainty import UncertaintyConfig, draw_episode, resolve_uncertainty
-from sim_bridge.world import Floor, build_floor
+from sim_bridge.actuation import ServoActuation
+from sim_bridge.walk_uncertainty import (
+    UncertaintyConfig,
+    draw_episode,
+    draw_robot,
+    draw_servo_episode,
+    resolve_uncertainty,
+)
+from sim_bridge.walk_floor import Floor, build_floor
 
 CONTROL_PERIOD_S = 0.02
 DEFAULT_PHYSICS_HZ = 250
@@ -83,10 +91,8 @@ DEFAULT_SOLVER_ITERATIONS = 20
 JOINT_TIME_CONSTANT_S = 0.03
 # Servo compliance: the sag of a joint holding its full rated effort (P-controller error).
 DEFAULT_COMPLIANCE_RAD = 0.08
-# Per-tick low-pass on the sag (time constant ~0.2 s): faster, the load feedback through the
-# contacts rings (at 0.5 a standing Nao shuffles round on its feet); the fast lag is the
-# motor's own first-order response.
-SAG_FILTER = 0.1
+# The robot's mass, for the carpet's critical damping (kg; the model's is 5.3).
+CARPET_DAMPING_MASS_KG = 5.0
 # The HipYawPitch linkage is rigid next to the motors: its constraint may push far harder (N m).
 HIP_YAW_PITCH_LINK_MAX_FORCE = 100.0
 SETTLE_S = 0.5
@@ -111,6 +117,17 @@ def stand_init_posture() -> np.ndarray:
     for name, value in q.items():
         out[JOINT_INDEX[name]] = value
     return out
+
+
+def shift_torso_com(urdf_path: Path, shift_xy_m: tuple[float, float]) -> None:
+    """Move the torso's centre of mass by (dx, dy) in the written model (a mass-distribution error)."""
+    text = urdf_path.read_text()
+    head = f'<link name="{params.ROOT_LINK}">'
+    start = text.index(head)
+    match = re.compile(r'<origin xyz="([^"]+)"').search(text, start)
+    x, y, z = (float(v) for v in match.group(1).split())
+    moved = f'<origin xyz="{x + shift_xy_m[0]:.9g} {y + shift_xy_m[1]:.9g} {z:.9g}"'
+    urdf_path.write_text(text[:match.start()] + moved + text[match.end():])
 
 
 def _rot(quat: tuple[float, ...]) -> np.ndarray:
@@ -190,6 +207,9 @@ class SimNaoEndpoint:
         try:
             self._urdf_dir = Path(tempfile.mkdtemp(prefix="mrmc-nao-"))
             self._urdf_path = write_urdf(self._urdf_dir)
+            self.robot = draw_robot(self.uncertainty, BODY_JOINT_NAMES)
+            if self.robot.torso_com_shift_m != (0.0, 0.0):
+                shift_torso_com(self._urdf_path, self.robot.torso_com_shift_m)
             self._build_episode(self.seed)
         except BaseException:
             self._disconnect()
@@ -238,11 +258,17 @@ class SimNaoEndpoint:
         self._push_rng = np.random.default_rng([seed, 3])
         n_model = len(BODY_JOINT_NAMES)
         self.episode = draw_episode(u, episode_rng, n_model)
+        self.servo_episode = draw_servo_episode(u, np.random.default_rng([seed, 4]))
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
             slope_rp_rad=self.episode.floor_slope_rp_rad,
         )
+        k = self.servo_episode.carpet_stiffness_npm
+        if k > 0.0:
+            # The carpet gives: a spring-damper contact instead of Bullet's rigid one.
+            damping = u.carpet_damping_ratio * 2.0 * math.sqrt(k * CARPET_DAMPING_MASS_KG)
+            p.changeDynamics(self.floor.body_id, -1, contactStiffness=k, contactDamping=damping, physicsClientId=cid)
         self.robot_id = p.loadURDF(
             str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
             flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid,
@@ -261,8 +287,12 @@ class SimNaoEndpoint:
         for foot in params.FOOT_LINKS:
             p.changeDynamics(self.robot_id, self.link_index[foot], lateralFriction=1.0, physicsClientId=cid)
         spec = {j.name: j for j in BODY_JOINTS}
-        self._max_force = np.array([spec[BODY_JOINT_NAMES[b]].max_effort_nm for b in self._body_of_pb])
-        self._max_force = self._max_force * self.episode.motor_strength[self._body_of_pb]
+        rated = np.array([spec[BODY_JOINT_NAMES[b]].max_effort_nm for b in self._body_of_pb])
+        self.servos = ServoActuation(
+            u, rated_effort_nm=rated, motor_strength=self.episode.motor_strength, body_of_pb=self._body_of_pb,
+            pb_joint_names=[BODY_JOINT_NAMES[b] for b in self._body_of_pb], hip_yaw_pitch_pair=self._hyp_pair,
+            compliance_rad_at_max_effort=self.compliance_rad_at_max_effort, period_s=CONTROL_PERIOD_S,
+            robot=self.robot, episode=self.servo_episode)
         self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
         self._couple_hip_yaw_pitch()
@@ -277,7 +307,7 @@ class SimNaoEndpoint:
             self.command_joints(self.initial_joint_positions_rad)
             self._apply_motors()
             self._substeps(apply_pushes=False)
-            self._update_sag(np.array([s[3] for s in p.getJointStates(
+            self.servos.update(np.array([s[3] for s in p.getJointStates(
                 self.robot_id, self._pb_joints, physicsClientId=cid)]))
         self.sim_time_s = 0.0
         self.tick = 0
@@ -295,8 +325,6 @@ class SimNaoEndpoint:
                                   (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=cid)
         p.changeConstraint(gear, gearRatio=-1.0, maxForce=HIP_YAW_PITCH_LINK_MAX_FORCE, erp=0.5,
                            physicsClientId=cid)
-        self._drive_force = self._max_force.copy()
-        self._drive_force[self._hyp_pair[1]] = 0.0
 
     def _index_model(self) -> None:
         cid, rid = self.client_id, self.robot_id
@@ -342,8 +370,7 @@ class SimNaoEndpoint:
                                                     (0.0, 0.0, drop + bump + 1e-4), torso_quat)
         self._set_torso_pose(position, torso_quat)
         self._command = np.array(q_body, dtype=float)
-        self._gear = np.array(q_body, dtype=float)
-        self._sag = np.zeros(len(self._pb_joints))
+        self.servos.reset(self._command)
         self.command_joints(q_body)
 
     def _set_torso_pose(self, position_m: tuple[float, ...], quat: tuple[float, ...]) -> None:
@@ -373,36 +400,19 @@ class SimNaoEndpoint:
             raise ValueError("command holds non-finite values")
         command = clamp_to_limits(targets)
         self._command = command
-        b = self.uncertainty.joint_backlash_rad
-        if b > 0.0:
-            # Gear play: the output moves only once the command has crossed the dead band.
-            half = 0.5 * b
-            d = command - self._gear
-            self._gear = np.where(d > half, command - half, np.where(d < -half, command + half, self._gear))
-        else:
-            self._gear = command
+        self.servos.command(command)
         # The motors take the new targets at the start of the next physics step (step_tick).
 
     def _apply_motors(self) -> None:
-        # The servo's target: the (backlashed) command, minus the sag its load causes.
-        drive = self._gear[self._body_of_pb] + self._sag
+        drive = self.servos.drive_targets_rad()
+        caps = self.servos.effort_caps_nm()
         cid, rid = self.client_id, self.robot_id
         for k, j in enumerate(self._pb_joints):
             p.setJointMotorControl2(
                 rid, j, p.POSITION_CONTROL, targetPosition=float(drive[k]),
-                targetVelocity=0.0, force=float(self._drive_force[k]), positionGain=self._position_gain,
+                targetVelocity=0.0, force=float(caps[k]), positionGain=self._position_gain,
                 velocityGain=1.0, maxVelocity=float(self._max_velocity[k]), physicsClientId=cid,
             )
-
-    def _update_sag(self, torques: np.ndarray) -> None:
-        if self.compliance_rad_at_max_effort <= 0.0:
-            return
-        # A Nao servo is a P controller: holding torque tau costs an error tau / Kp, with Kp
-        # such that the joint's full (episode-scaled) effort costs compliance_rad_at_max_effort.
-        target = -torques / self._max_force * self.compliance_rad_at_max_effort
-        # One motor drives both HipYawPitch joints: one sag for both.
-        target[self._hyp_pair] = target[self._hyp_pair].mean()
-        self._sag += SAG_FILTER * (target - self._sag)
 
     def step_tick(self) -> None:
         """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""
@@ -546,13 +556,16 @@ class SimNaoEndpoint:
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
         q = self._command.copy()
         q[self._body_of_pb] = [s[0] for s in states]
-        self._update_sag(np.array([s[3] for s in states]))
+        self.servos.update(np.array([s[3] for s in states]))
         if u.accelerometer_noise_std_mps2:
             acc = acc + rng.normal(0.0, u.accelerometer_noise_std_mps2, 3)
         if u.gyroscope_noise_std_radps:
             gyr = gyr + rng.normal(0.0, u.gyroscope_noise_std_radps, 3)
         if u.torso_angle_noise_std_rad:
             ang = ang + rng.normal(0.0, u.torso_angle_noise_std_rad, 2)
+        # The encoder is calibrated with its servo: it reads the held position minus the
+        # actuation offset (as if the servo held its command), plus its own sensing error.
+        q[self._body_of_pb] -= self.servos.offset_rad
         q = q + self.episode.joint_sensing_offset_rad
         if u.joint_sensing_noise_std_rad:
             q = q + rng.normal(0.0, u.joint_sensing_noise_std_rad, q.shape)

@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--at-seconds", type=float, default=0.0, help="simulated time before the picture")
     parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
                         help="walk cycle file (openloop; default: the shipped one)")
-    parser.add_argument("--uncertainty", choices=("none", "default"), default="none",
+    parser.add_argument("--uncertainty", choices=("none", "default", "servo", "pushes"), default="none",
                         help="uncertainty level of the simulated world (default none)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     parser.add_argument("--width", type=int, default=800, help="image width, pixels (default 800)")

@@ -19,7 +19,7 @@ import numpy as np
 from robot_side.endpoint import GroundTruth, SensorFrame
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
 from sim_bridge.episodes import run_episode
-from sim_bridge.uncertainty import resolve_uncertainty
+from sim_bridge.walk_uncertainty import resolve_uncertainty
 from sim_bridge.walk_engine.engine import EngineParams, ZmpWalkEngine
 
 log = logging.getLogger(__name__)

@@ -202,7 +202,7 @@ def _parse_variant(text: str) -> tuple[str, dict[str, Any]]:
 
 
 def _parse_uncertainty(text: str) -> Any:
-    from sim_bridge.uncertainty import resolve_uncertainty
+    from sim_bridge.walk_uncertainty import resolve_uncertainty
 
     value: Any = text
     if text.lstrip().startswith("{"):

@@ -1,9 +1,15 @@
-"""``mrmc experiment walk``: thesis figure 4.17 in simulation (five cases, distance before falling).
+"""``mrmc experiment walk``: thesis figure 4.17 in simulation (the cases, distance before falling).
 
+    mrmc experiment walk --preregistration tools/preregistration/fig417_servo.toml --out runs/fig417 --workers 2
     mrmc experiment walk --runs 20 --seed 0 --out runs/fig417 --train-minutes 10 --workers 2 --json
 
-The cases (thesis 4.5), each run on the same held-out evaluation seeds with the default
-uncertainty (pushes, noise, carpet, motor spread) until the robot falls or ``--max-seconds``:
+With ``--preregistration`` the whole design (world, robots, seeds, teaching, advice, LWR, K,
+runs, cap, tests) comes from the file, and the report names the file's commit and says
+"pre-registered", or "exploratory" when the file read is not the committed one.
+
+The cases (thesis 4.5), each run per robot on the same held-out evaluation seeds in the world
+given (``--uncertainty``, default the servo world; ``pushes`` is the previous push world) until
+the robot falls or ``--max-seconds``:
 
 - (a) open loop: the shipped walk cycle played back;
 - (b) joint space, hand-tuned linear coupling C = A X + B on the torso angles, every N = 26 ticks
@@ -18,7 +24,14 @@ uncertainty (pushes, noise, carpet, motor spread) until the robot falls or ``--m
 - (e) the advice-improved cycle + task space + LWR per phase over <t, AccX, AccY> + the anomaly
   gate (K = 3), fitted from scripted-teacher task-space sessions on the advice-improved cycle.
   The gate's band mu_s(t) +- K sigma_s(t) is re-estimated for the advice-improved cycle from its
-  own training walks, on the smoothed sensors, with median / MAD (see :func:`advice_search`).
+  own training walks, on the smoothed sensors, with median / MAD (see :func:`advice_search`);
+- (f) beyond the thesis: (e) fitted from the same task-space sessions with each correction paired
+  with the state it answered, the teacher's reaction delay estimated per session by
+  cross-correlation (:mod:`tools.teacher_delay`; thesis chapter 8 names the reaction as a limit).
+
+Every robot (``--robots``: robot seeds, one physical robot each) gets its own advice search,
+teaching and policies; its results go to ``OUT/robot_R/``, the pooled table and box plot
+(pairs keyed by robot and seed) to ``OUT``.
 
 Besides the requested one-sided Mann-Whitney U tests, ``tests_paired`` holds one-sided Wilcoxon
 signed-rank tests paired by seed (every case walks the same seeds: same pushes, same floor).
@@ -29,7 +42,9 @@ and ``S+30000..`` (task): disjoint. Demonstrations are chosen with ``tools.selec
 
 Outputs in ``--out``: ``fig4_17.png`` (horizontal box plot like the thesis's), ``results.json``,
 the policies and the advice-improved cycle. The table (mean, median, max, fall fraction, runs at
-the cap) and one-sided Mann-Whitney U tests go to stderr (stdout without ``--json``).
+the cap) and one-sided Mann-Whitney U tests go to stderr (stdout without ``--json``). Capped runs
+count at the distance they reached (right-censored: a conservative count for the case that
+walked farther); the table says how many there were.
 """
 
 from __future__ import annotations
@@ -39,30 +54,29 @@ import json
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sim_bridge.walk_uncertainty import UNCERTAINTY_LEVEL_NAMES, UncertaintyConfig, resolve_uncertainty
 from tools import significance
 from tools.jobs import Interrupted, JobRunner, add_runner_arguments, run_command
 from tools.report import print_report
+from tools.walk_jobs import EpisodeJob, TeachingJob, run_episode_job, run_teaching_job
+from tools.walk_plots import CASE_LABELS, box_plot, box_plot_rows  # noqa: F401  (re-exported)
 
 log = logging.getLogger("experiment.walk")
 
-CASES: tuple[str, ...] = ("a", "b", "c", "d", "e")
-CASE_LABELS: dict[str, str] = {
-    "a": "(a) OL",
-    "b": "(b) OL+JS+SS+HT+FC",
-    "c": "(c) OL+JS+SS+NF+FC",
-    "d": "(d) OL+AO",
-    "e": "(e) OL+AO+TS+MS+LWR+AC",
-}
+CASES: tuple[str, ...] = tuple(CASE_LABELS)
+THESIS_CASES: tuple[str, ...] = ("a", "b", "c", "d", "e")
+# The labels live with the plots (tools.walk_plots); the same dict.
 # One-sided Mann-Whitney U (first walks farther than second): each case vs (a), and the
 # comparisons the thesis discusses.
 TEST_PAIRS: tuple[tuple[str, str], ...] = (
     ("b", "a"), ("c", "a"), ("d", "a"), ("e", "a"), ("c", "b"), ("d", "c"), ("e", "d"), ("e", "b"), ("e", "c"),
+    ("f", "a"), ("f", "e"),
 )
 ALPHA = significance.ALPHA
 EVERY_N_TICKS = 26
@@ -93,7 +107,16 @@ class ExperimentConfig:
         advice_seconds: cap of an advice-search episode.
         hold: fixed-interval cases hold the N-th tick's correction until the next N-th tick.
         lwr_bandwidth: kernel width of case (e)'s locally weighted regression.
-        cases: the cases to run (all five for the figure; fewer for quick checks).
+        cases: the cases to run (all six for the figure; fewer for quick checks).
+        world: the simulated world (an ``UncertaintyConfig``; its robot seed is replaced by each
+            of ``robot_seeds``).
+        robot_seeds: the physical robots, each with its own search, teaching and evaluation.
+        every_n_ticks: N of cases (b) and (c).
+        k_sigma: K of the anomaly gate of (e) and (f).
+        delay_max_lag_s: the longest reaction delay case (f)'s estimate considers.
+        teacher: WalkTeacherConfig overrides (none: the unchanged scripted teacher).
+        advice_candidates: the advice tried, per operator, in order.
+        preregistration: where the design came from (``Provenance.as_dict()``), or None.
     """
 
     runs: int = 20
@@ -113,6 +136,17 @@ class ExperimentConfig:
     # -0.04 +- 0.19 m, but the full run with 0.25 (evaluation seeds 1000-1029) still had (e) below
     # (d), so the default stays the thesis's.
     lwr_bandwidth: float = 1.0
+    world: UncertaintyConfig = field(default_factory=lambda: resolve_uncertainty("servo"))
+    robot_seeds: tuple[int, ...] = (0,)
+    every_n_ticks: int = 26
+    k_sigma: float = 3.0
+    delay_max_lag_s: float = 1.0
+    teacher: dict[str, Any] = field(default_factory=dict)
+    advice_candidates: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    preregistration: dict[str, Any] | None = None
+
+    def candidates(self) -> tuple[tuple[str, tuple[float, ...]], ...]:
+        return self.advice_candidates or ADVICE_CANDIDATES
 
 
 # Candidate advice per operator, tried in this order (one A-OPI iteration per operator).
@@ -121,97 +155,6 @@ ADVICE_CANDIDATES: tuple[tuple[str, tuple[float, ...]], ...] = (
     ("ChangeFeetDistance", (10.0, -10.0)),
     ("ChangeArms", (0.15, 0.3)),
 )
-
-
-# ---------------------------------------------------------------------------------------------
-# Worker side: one episode per job; cycles and policies are loaded once per process.
-
-_CACHE: dict[str, Any] = {}
-
-
-def _cached(kind: str, path: str, load: Any) -> Any:
-    # Keyed by the file's size and mtime too: a cluster worker outlives one run, and the next
-    # run rewrites the same paths (advice candidates, policies) under the same --out.
-    st = Path(path).stat()
-    key = f"{kind}:{path}:{st.st_size}:{st.st_mtime_ns}"
-    if key not in _CACHE:
-        _CACHE[key] = load(path)
-    return _CACHE[key]
-
-
-def _cycle(path: str):
-    from robot_side.walk.cycle import load_cycle
-
-    return _cached("cycle", path, load_cycle)
-
-
-def _policy(path: str | None):
-    if path is None:
-        return None
-    from robot_side.mc.correction import load_policy
-
-    return _cached("policy", path, load_policy)
-
-
-def _hand_tuned():
-    from robot_side.walk.policies import hand_tuned_linear
-
-    return hand_tuned_linear()
-
-
-def eval_job(job: dict[str, Any]) -> dict[str, Any]:
-    """One evaluation (or advice-search) episode: ``job`` names the cycle, policy and gate."""
-    from robot_side.walk.controller import MCWalkController
-    from sim_bridge.episodes import engine_stand_pose_rad, run_episode
-
-    cycle = _cycle(job["cycle"])
-    policy = _hand_tuned() if job.get("policy") == "hand_tuned" else _policy(job.get("policy"))
-    posture = engine_stand_pose_rad()
-    options: dict[str, Any] = {}
-    if policy is not None:
-        options["gate"] = job["gate"]
-        if job["gate"] == "every_nth":
-            options.update(every_n_ticks=EVERY_N_TICKS, hold=bool(job.get("hold", True)))
-        elif job["gate"] == "anomaly":
-            # The advice-improved cycle's band is estimated on the smoothed sensors already.
-            options.update(k_sigma=K_SIGMA, band=job.get("band", "raw"))
-    ctl = MCWalkController(cycle, policy, start_posture_rad=posture, blend_ticks=BLEND_TICKS, **options)
-    record = job.get("record_sensors", False)
-    rows: list[tuple[int, np.ndarray]] = []
-    applied = [0]
-
-    def observer(tick: int, frame: Any, command: np.ndarray, truth: Any) -> None:
-        step = ctl.last_step
-        if step is not None and step.applied:
-            applied[0] += 1
-        if record and step is not None and step.phase >= 0:
-            # The smoothed sensors: what the anomaly gate and the selection rule compare.
-            rows.append((step.phase, np.array(step.sensors, dtype=float)))
-
-    t0 = time.perf_counter()
-    res = run_episode(ctl, seed=int(job["seed"]), uncertainty="default", max_seconds=float(job["max_seconds"]),
-                      initial_posture_rad=posture, observer=observer)
-    out = {"key": job["key"], "seed": res.seed, "distance_m": res.distance_m, "fell": res.fell,
-           "time_s": res.time_s, "capped": (not res.fell) and res.time_s >= float(job["max_seconds"]) - 1e-6,
-           "applied_ticks": applied[0], "wall_s": time.perf_counter() - t0}
-    if record:
-        # Drop the last 2 s before a fall: the sensor model is of walking without balance loss.
-        keep = len(rows) - (100 if res.fell else 0)
-        rows = rows[: max(0, keep)]
-        out["phases"] = np.array([r[0] for r in rows], dtype=np.int64)
-        out["sensors"] = np.array([r[1] for r in rows], dtype=float).reshape(-1, 7)
-    return out
-
-
-def teach_job(job: dict[str, Any]) -> dict[str, Any]:
-    """One in-process teaching session with the scripted teacher."""
-    from teleop.teachers.teaching_episode import run_teaching_session
-    from teleop.teachers.walk_teacher import WalkTeacherConfig
-
-    cycle = _cycle(job["cycle"])
-    cfg = replace(WalkTeacherConfig(), space=job["space"], **job.get("teacher", {}))
-    res = run_teaching_session(cycle, seed=int(job["seed"]), config=cfg, max_seconds=float(job["max_seconds"]))
-    return {"key": job["key"], "summary": res.summary(), "log": res.log}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -225,7 +168,8 @@ def _advice_op(name: str, value: float):
             "ChangeArms": lambda v: ChangeArms(v)}[name](value)
 
 
-def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, out: Path) -> tuple[Path, dict[str, Any]]:
+def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, out: Path,
+                  world: UncertaintyConfig) -> tuple[Path, dict[str, Any]]:
     """The A-OPI loop (fig. 4.4) played by a teacher who watches training walks.
 
     Each iteration tries the candidates of one operator on the current best cycle and keeps the
@@ -243,16 +187,17 @@ def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, ou
     history: list[dict[str, Any]] = []
 
     def evaluate(path: Path, label: str, record: bool = False) -> list[dict[str, Any]]:
-        jobs = [{"key": f"{label}:{s}", "cycle": str(path), "policy": None, "seed": s,
-                 "max_seconds": cfg.advice_seconds, "record_sensors": record} for s in seeds]
-        return runner.map(eval_job, jobs, f"advice {label}"[:14])
+        cycle = load_cycle(path)
+        jobs = [EpisodeJob(key=f"{label}:{s}", seed=s, cycle=cycle, world=world, max_seconds=cfg.advice_seconds,
+                           blend_ticks=BLEND_TICKS, record_sensors=record) for s in seeds]
+        return runner.map(run_episode_job, jobs, f"advice {label}"[:14])
 
     base = evaluate(best_path, "base", record=True)
     best_mean = float(np.mean([r["distance_m"] for r in base]))
     best_results = base
     history.append({"advice": [], "mean_m": best_mean})
     n = 0
-    for name, values in ADVICE_CANDIDATES:
+    for name, values in cfg.candidates():
         current_best = None
         for v in values:
             n += 1
@@ -299,11 +244,10 @@ def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, ou
 
 
 def teaching(runner: JobRunner, cycle_path: Path, space: str, first_seed: int, cfg: ExperimentConfig,
-             teacher: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-    """Scripted-teacher sessions totalling ``train_minutes`` of simulated time; the selected points."""
+             world: UncertaintyConfig) -> tuple[Any, dict[str, Any], list[Any]]:
+    """Scripted-teacher sessions totalling ``train_minutes`` of simulated time: the selected
+    points, a summary, and the sessions' logs."""
     from robot_side.walk.cycle import load_cycle
-    from tools.selection import select
-    from tools.walk_log import concat
 
     cycle = load_cycle(cycle_path)
     budget_s = cfg.train_minutes * 60.0
@@ -315,22 +259,17 @@ def teaching(runner: JobRunner, cycle_path: Path, space: str, first_seed: int, c
     while total_s < budget_s - 1e-9:
         remaining = budget_s - total_s
         n = max(1, min(TEACH_WAVE, int(math.ceil(remaining / max(cfg.session_seconds, 1e-9) * 2))))
-        jobs = [{"key": f"teach-{space}:{seed + i}", "cycle": str(cycle_path), "space": space, "seed": seed + i,
-                 "max_seconds": min(cfg.session_seconds, remaining), "teacher": teacher or {}} for i in range(n)]
+        jobs = [TeachingJob(key=f"teach-{space}:{seed + i}", seed=seed + i, cycle=cycle, world=world, space=space,
+                            max_seconds=min(cfg.session_seconds, remaining), teacher=dict(cfg.teacher))
+                for i in range(n)]
         seed += n
-        for r in runner.map(teach_job, jobs, f"teach {space}"):
+        for r in runner.map(run_teaching_job, jobs, f"teach {space}"):
             if total_s >= budget_s - 1e-9:
                 break
             sessions.append(r["summary"])
             logs.append(r["log"])
             total_s += r["summary"]["time_s"]
-    selected = []
-    reports = []
-    for lg in logs:
-        sel = select(lg, cycle)
-        selected.append(lg.slice(sel.mask))
-        reports.append(sel.report)
-    demo = concat(selected) if selected else None
+    demo, reports = selected_demonstrations(logs, cycle)
     keys = ("total", "intervening", "candidates")
     info = {
         "space": space,
@@ -345,7 +284,44 @@ def teaching(runner: JobRunner, cycle_path: Path, space: str, first_seed: int, c
     }
     info.update({k: int(sum(r.get(k, 0) for r in reports)) for k in reports[0] if k not in keys
                  and isinstance(reports[0][k], (int, np.integer))} if reports else {})
-    return demo, info
+    return demo, info, logs
+
+
+def selected_demonstrations(logs: list[Any], cycle: Any) -> tuple[Any, list[dict[str, Any]]]:
+    """The selection rule's picks of every session, stacked (None if there are no sessions)."""
+    from tools.selection import select
+    from tools.walk_log import concat
+
+    selected, reports = [], []
+    for lg in logs:
+        sel = select(lg, cycle)
+        selected.append(lg.slice(sel.mask))
+        reports.append(sel.report)
+    return (concat(selected) if selected else None), reports
+
+
+def delay_paired_demonstrations(logs: list[Any], cycle: Any, max_lag_s: float) -> tuple[Any, dict[str, Any]]:
+    """Case (f): each session's reaction delay estimated, its corrections paired with the state
+    they answered, then selected as for (e)."""
+    from tools.teacher_delay import DelayEstimateError, delay_compensated, estimate_reaction_delay
+
+    paired, lags = [], []
+    for lg in logs:
+        try:
+            est = estimate_reaction_delay(lg, cycle=cycle, max_lag_s=max_lag_s)
+        except DelayEstimateError as exc:
+            log.info("case (f): %s; paired without a shift", exc)
+            paired.append(lg)
+            lags.append(None)
+            continue
+        shifted = delay_compensated(lg, est.lag_ticks)
+        # A correction paired with a tick of the start blend (no phase yet) answers no cycle state.
+        paired.append(shifted.slice(shifted.phase >= 0))
+        lags.append(est.lag_s)
+    demo, _ = selected_demonstrations(paired, cycle)
+    known = [x for x in lags if x is not None]
+    return demo, {"lag_s_per_session": lags, "lag_s_median": float(np.median(known)) if known else None,
+                  "selected": 0 if demo is None else len(demo)}
 
 
 # Which accelerometer axis each joint-space signal is fitted on (indices into <AccX, AccY>). The
@@ -367,25 +343,27 @@ def fit_nf_case_c(acc_counts: np.ndarray, corrections_rad: np.ndarray):
 
 
 def fit_policies(demo_joint: Any, demo_task: Any, cycle_len: int, out: Path, *,
-                 lwr_bandwidth: float = 1.0) -> dict[str, str | None]:
-    """Case (c)'s normal fits and case (e)'s LWR from the selected demonstrations; saved files."""
+                 lwr_bandwidth: float = 1.0, demo_delay: Any = None) -> dict[str, str | None]:
+    """Case (c)'s normal fits, case (e)'s LWR and case (f)'s (the delay-paired demonstrations)
+    from the selected demonstrations; saved files."""
     from robot_side.mc.correction import save_policy
     from robot_side.walk.policies import NF_STATE, fit_lwr, walk_state_matrix
 
-    paths: dict[str, str | None] = {"c": None, "e": None}
+    paths: dict[str, str | None] = {"c": None, "e": None, "f": None}
     if demo_joint is not None and len(demo_joint) > 0:
         counts = walk_state_matrix(NF_STATE, demo_joint.phase, demo_joint.sensors_smoothed)
         nf = fit_nf_case_c(counts, demo_joint.received)
         p = out / "policy_c_nf.npz"
         save_policy(nf, p, {"source": "experiment walk: scripted teacher, joint space", "points": len(demo_joint)})
         paths["c"] = str(p)
-    if demo_task is not None and len(demo_task) > 0:
-        counts = walk_state_matrix(NF_STATE, demo_task.phase, demo_task.sensors_smoothed)
-        lwr = fit_lwr(demo_task.phase, counts, demo_task.received, cycle_length=cycle_len, bandwidth=lwr_bandwidth)
-        p = out / "policy_e_lwr.npz"
-        save_policy(lwr, p, {"source": "experiment walk: scripted teacher, task space", "points": len(demo_task),
-                             "bandwidth": lwr_bandwidth})
-        paths["e"] = str(p)
+    for case, demo, what in (("e", demo_task, "task space"), ("f", demo_delay, "task space, delay-paired")):
+        if demo is not None and len(demo) > 0:
+            counts = walk_state_matrix(NF_STATE, demo.phase, demo.sensors_smoothed)
+            lwr = fit_lwr(demo.phase, counts, demo.received, cycle_length=cycle_len, bandwidth=lwr_bandwidth)
+            p = out / f"policy_{case}_lwr.npz"
+            save_policy(lwr, p, {"source": f"experiment walk: scripted teacher, {what}", "points": len(demo),
+                                 "bandwidth": lwr_bandwidth})
+            paths[case] = str(p)
     return paths
 
 
@@ -413,14 +391,14 @@ def mann_whitney_tests(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 def paired_tests(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """One-sided Wilcoxon signed-rank tests paired by seed (every case runs the same seeds, so
-    the same pushes and floor): H1, the first case walks farther on the same seed."""
+    the same floor and draws; pooled over robots, by robot and seed), with the 95 % interval of
+    the mean paired difference: H1, the first case walks farther on the same seed."""
     tests: dict[str, Any] = {}
     for x, y in TEST_PAIRS:
-        by_seed_y = dict(zip(cases[y].get("seeds", []), cases[y]["distances_m"]))
-        d = [dx - by_seed_y[s] for s, dx in zip(cases[x].get("seeds", []), cases[x]["distances_m"]) if s in by_seed_y]
-        if len(d) < 2:
-            continue
-        tests[f"{x}>{y}"] = {**significance.wilcoxon_greater(d), "mean_difference_m": float(np.mean(d))}
+        res = significance.paired_greater(dict(zip(cases[x].get("seeds", []), cases[x]["distances_m"])),
+                                          dict(zip(cases[y].get("seeds", []), cases[y]["distances_m"])))
+        if res is not None:
+            tests[f"{x}>{y}"] = res
     return tests
 
 
@@ -429,6 +407,8 @@ def table_text(cases: dict[str, dict[str, Any]], tests: dict[str, Any],
     lines = [f"{'case':<26} {'n':>3} {'mean m':>7} {'median':>7} {'max m':>7} {'falls':>6} {'capped':>6}"]
     for c in CASES:
         s = cases[c]
+        if not s.get("ran", True):
+            continue
         lines.append(f"{CASE_LABELS[c]:<26} {len(s['distances_m']):>3d} {s['mean_m']:>7.2f} {s['median_m']:>7.2f}"
                      f" {s['max_m']:>7.2f} {s['fall_fraction']:>6.0%} {s['capped_runs']:>6d}")
     lines.append("")
@@ -438,37 +418,11 @@ def table_text(cases: dict[str, dict[str, Any]], tests: dict[str, Any],
     if paired:
         lines.append("paired by seed, one-sided Wilcoxon signed-rank (same pushes and floor per seed)")
         for k, t in paired.items():
-            lines.append(f"  {k:<6} mean diff {t['mean_difference_m']:+6.2f} m  p = {t['p']:.4f}  "
+            lo, hi = t["ci95_m"]
+            lines.append(f"  {k:<6} mean diff {t['mean_difference_m']:+6.2f} m  95% [{lo:+.2f}, {hi:+.2f}]  "
+                         f"n = {t['n_pairs']:>3d}  p = {t['p']:.4f}  "
                          f"{'significant' if t['significant'] else 'not significant'}")
     return "\n".join(lines)
-
-
-def box_plot_rows(cases: dict[str, dict[str, Any]]) -> list[str]:
-    """The cases fig. 4.17's box plot draws, bottom to top: only those that ran ((a) on top, as in the thesis)."""
-    return [c for c in reversed(CASES) if cases[c].get("ran", True)]
-
-
-def box_plot(cases: dict[str, dict[str, Any]], path: Path, *, title: str) -> Path:
-    """Horizontal boxes per case, like fig. 4.17: mean line, whiskers to min and max, IQR boxes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    order = box_plot_rows(cases)
-    data = [np.asarray(cases[c]["distances_m"], dtype=float) * 100.0 for c in order]
-    fig, ax = plt.subplots(figsize=(10, 1.6 + 0.6 * len(order)))
-    ax.boxplot(data, orientation="horizontal", whis=(0, 100), showmeans=True, meanline=True,
-               medianprops={"linestyle": ":", "color": "grey"},
-               meanprops={"linestyle": "-", "color": "black", "linewidth": 2})
-    ax.set_yticks(range(1, len(order) + 1), [CASE_LABELS[c] for c in order])
-    ax.set_xlabel("distance traveled before falling (cm)   [thick: mean, dotted: median, whiskers: min-max]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
 
 
 def _runner(cfg: ExperimentConfig) -> JobRunner:
@@ -477,9 +431,14 @@ def _runner(cfg: ExperimentConfig) -> JobRunner:
 
 
 def summarise(results: list[dict[str, Any]], run: set[str]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """(case statistics, Mann-Whitney tests, paired tests) of the evaluation runs in ``results``."""
-    cases = {c: case_stats([r for r in results if r["key"].startswith(c + ":")]) for c in CASES}
+    """(case statistics, Mann-Whitney tests, paired tests) of the evaluation runs in ``results``.
+
+    A result's pairing key is its ``seed`` (one robot) or, pooled, ``pair`` (robot and seed)."""
+    cases = {}
     for c in CASES:
+        rows = [r for r in results if r["key"].split(":")[-2] == c]
+        cases[c] = case_stats(rows)
+        cases[c]["seeds"] = [r.get("pair", r["seed"]) for r in rows]
         cases[c]["ran"] = c in run
     return cases, mann_whitney_tests(cases), paired_tests(cases)
 
@@ -489,70 +448,126 @@ _RUN_FIELDS = ("key", "seed", "distance_m", "fell", "time_s", "capped")
 
 def partial_report(stop: Interrupted, cfg: ExperimentConfig) -> tuple[str, dict[str, Any]]:
     """The table of the evaluation runs finished before Ctrl-C (no plot: the exit must be quick)."""
-    evaluation = stop.results("evaluation")
+    evaluation = [_paired_key(r) for r in stop.results() if "distance_m" in r and r["key"].startswith("robot")]
     cases, tests, paired = summarise(evaluation, set(cfg.cases))
     return table_text(cases, tests, paired), {"cases": cases, "tests": tests, "tests_paired": paired,
                                               "runs_finished": [{k: r[k] for k in _RUN_FIELDS} for r in stop.results()
                                                                 if "distance_m" in r],
-                                              "config": asdict(cfg)}
+                                              "config": _config_dict(cfg)}
+
+
+def _paired_key(r: dict[str, Any]) -> dict[str, Any]:
+    # "robot<R>:<case>:<seed>": pooled pairs are (robot, seed).
+    robot = int(r["key"].split(":")[0][len("robot"):])
+    return {**r, "pair": f"{robot}:{r['seed']}"}
+
+
+def _config_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    d["world"] = cfg.world.to_dict()
+    return d
+
+
+def run_robot(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> dict[str, Any]:
+    """Every case on one robot: its advice search, teaching, policies and evaluation runs."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from robot_side.walk.policies import hand_tuned_linear
+    from robot_side.mc.correction import load_policy
+
+    out.mkdir(parents=True, exist_ok=True)
+    world = replace(cfg.world, robot_seed=int(robot_seed))
+    shipped = default_cycle_path()
+    run = set(cfg.cases)
+    shipped_cycle = load_cycle(shipped)
+    improved_path, advice_info = shipped, {"chosen": [], "training_seeds": []}
+    if run & {"d", "e", "f"}:
+        # (d) A-OPI on training seeds.
+        improved_path, advice_info = advice_search(runner, shipped, cfg, out, world)
+    # Teaching sessions: joint space on the shipped cycle, task space on the improved one.
+    demo_joint = demo_task = demo_delay = None
+    teach_joint = teach_task = delay_info = None
+    if "c" in run:
+        demo_joint, teach_joint, _ = teaching(runner, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED, cfg, world)
+    if run & {"e", "f"}:
+        demo_task, teach_task, task_logs = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg,
+                                                    world)
+        if "f" in run:
+            demo_delay, delay_info = delay_paired_demonstrations(task_logs, load_cycle(improved_path),
+                                                                 cfg.delay_max_lag_s)
+    policies = fit_policies(demo_joint, demo_task, shipped_cycle.length, out, lwr_bandwidth=cfg.lwr_bandwidth,
+                            demo_delay=demo_delay)
+    improved = load_cycle(improved_path)
+
+    def policy(case: str) -> Any:
+        return load_policy(policies[case]) if policies.get(case) else None
+
+    specs = {
+        "a": (shipped_cycle, None, None),
+        "b": (shipped_cycle, hand_tuned_linear(), "every_nth"),
+        "c": (shipped_cycle, policy("c"), "every_nth"),
+        "d": (improved, None, None),
+        "e": (improved, policy("e"), "anomaly"),
+        "f": (improved, policy("f"), "anomaly"),
+    }
+    seeds = [cfg.seed + i for i in range(cfg.runs)]
+    jobs = [EpisodeJob(key=f"robot{robot_seed}:{c}:{s}", seed=s, cycle=specs[c][0], world=world,
+                       max_seconds=cfg.max_seconds, policy=specs[c][1], gate=specs[c][2] if specs[c][1] else None,
+                       every_n_ticks=cfg.every_n_ticks, hold=cfg.hold, k_sigma=cfg.k_sigma, blend_ticks=BLEND_TICKS)
+            for s in seeds for c in CASES if c in run]
+    results = runner.map(run_episode_job, jobs, f"robot {robot_seed}")
+    cases, tests, paired = summarise(results, run)
+    png = box_plot(cases, out / "fig4_17.png", title=_title(cfg, f"robot {robot_seed}"))
+    result = {"robot_seed": int(robot_seed), "cases": cases, "tests": tests, "tests_paired": paired,
+              "advice": advice_info, "training": {"joint": teach_joint, "task": teach_task, "delay": delay_info},
+              "policies": policies, "cycles": {"shipped": str(shipped), "advice_improved": str(improved_path)},
+              "evaluation_seeds": seeds, "plot": str(png), "runs": [_paired_key(r) for r in results]}
+    (out / "results.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _title(cfg: ExperimentConfig, who: str) -> str:
+    status = (cfg.preregistration or {}).get("status", "not pre-registered")
+    commit = (cfg.preregistration or {}).get("commit")
+    return (f"fig. 4.17 in simulation, {who}: {cfg.runs} runs per case, cap {cfg.max_seconds:g} s, "
+            f"{status}" + (f" ({commit[:10]})" if commit else ""))
 
 
 def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> dict[str, Any]:
-    """The five cases; ``runner`` (default: one made from ``cfg``, opened and closed here) runs the episodes."""
+    """Every case on every robot, then the pooled table; ``runner`` (default: one made from
+    ``cfg``, opened and closed here) runs the episodes."""
     if runner is None:
         with _runner(cfg) as own:
             return run_experiment(cfg, own)
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
-
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    shipped = default_cycle_path()
     t_start = time.monotonic()
+    robots = [run_robot(runner, cfg, r, out / f"robot_{r}") for r in cfg.robot_seeds]
     run = set(cfg.cases)
-    shipped_len = load_cycle(shipped).length
-    improved_path, advice_info = shipped, {"chosen": [], "training_seeds": []}
-    if run & {"d", "e"}:
-        # (d) A-OPI on training seeds.
-        improved_path, advice_info = advice_search(runner, shipped, cfg, out)
-    # Teaching sessions: joint space on the shipped cycle, task space on the improved one.
-    demo_joint = demo_task = None
-    teach_joint = teach_task = None
-    if "c" in run:
-        demo_joint, teach_joint = teaching(runner, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED, cfg)
-    if "e" in run:
-        demo_task, teach_task = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg)
-    policies = fit_policies(demo_joint, demo_task, shipped_len, out, lwr_bandwidth=cfg.lwr_bandwidth)
-    specs = {
-        "a": {"cycle": str(shipped), "policy": None, "gate": None},
-        "b": {"cycle": str(shipped), "policy": "hand_tuned", "gate": "every_nth"},
-        "c": {"cycle": str(shipped), "policy": policies["c"], "gate": "every_nth"},
-        "d": {"cycle": str(improved_path), "policy": None, "gate": None},
-        "e": {"cycle": str(improved_path), "policy": policies["e"], "gate": "anomaly"},
-    }
-    seeds = [cfg.seed + i for i in range(cfg.runs)]
-    jobs = [{"key": f"{c}:{s}", **specs[c], "seed": s, "max_seconds": cfg.max_seconds, "hold": cfg.hold}
-            for s in seeds for c in CASES if c in run]
-    results = runner.map(eval_job, jobs, "evaluation")
-    cases, tests, paired = summarise(results, run)
-    title = (f"fig. 4.17 in simulation: {cfg.runs} runs per case, default uncertainty, "
-             f"cap {cfg.max_seconds:g} s")
-    png = box_plot(cases, out / "fig4_17.png", title=title)
-    mean_ok = all(cases[c]["mean_m"] > cases["a"]["mean_m"] for c in "bcde")
+    pooled_runs = [r for rb in robots for r in rb["runs"]]
+    cases, tests, paired = summarise(pooled_runs, run)
+    png = box_plot(cases, out / "fig4_17.png", title=_title(cfg, f"{len(robots)} robots pooled"))
+    thesis_cases = [c for c in THESIS_CASES if c != "a"]
+    mean_ok = all(cases[c]["mean_m"] > cases["a"]["mean_m"] for c in thesis_cases)
     e_best = all(cases["e"]["mean_m"] >= cases[c]["mean_m"] for c in "abcd")
-    if set(cfg.cases) != set(CASES):
+    if not set(THESIS_CASES) <= run:
         mean_ok = e_best = None
+    first = robots[0]
     result = {
         "cases": cases,
         "tests": tests,
         "tests_paired": paired,
         "labels": CASE_LABELS,
         "acceptance": {"every_case_beats_a_on_mean": mean_ok, "e_farthest": e_best},
-        "advice": advice_info,
-        "training": {"joint": teach_joint, "task": teach_task},
-        "policies": policies,
-        "cycles": {"shipped": str(shipped), "advice_improved": str(improved_path)},
-        "evaluation_seeds": seeds,
-        "config": asdict(cfg),
+        "robots": {str(rb["robot_seed"]): {k: rb[k] for k in ("cases", "tests_paired", "advice", "training",
+                                                              "policies", "plot")} for rb in robots},
+        # The first robot's, under the names a one-robot run has always had.
+        "advice": first["advice"],
+        "training": first["training"],
+        "policies": first["policies"],
+        "cycles": first["cycles"],
+        "evaluation_seeds": first["evaluation_seeds"],
+        "preregistration": cfg.preregistration,
+        "config": _config_dict(cfg),
         "plot": str(png),
         "wall_s": time.monotonic() - t_start,
     }
@@ -560,49 +575,114 @@ def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> di
     return result
 
 
+def config_from_preregistration(path: str, *, out: str, workers: int, cluster: str | None) -> ExperimentConfig:
+    """The design of a pre-registration file as an experiment configuration."""
+    from tools.preregistration import load_preregistration
+
+    design = load_preregistration(path)
+    return ExperimentConfig(
+        runs=design.runs_per_case, seed=design.first_evaluation_seed, out=out, train_minutes=design.train_minutes,
+        session_seconds=design.session_seconds, max_seconds=design.max_seconds, workers=workers, cluster=cluster,
+        advice_seeds=design.advice_seeds, advice_seconds=design.advice_seconds, cases=design.cases,
+        lwr_bandwidth=design.lwr_bandwidth, world=design.world, robot_seeds=design.robot_seeds,
+        every_n_ticks=design.every_n_ticks, k_sigma=design.k_sigma, delay_max_lag_s=design.delay_max_lag_s,
+        teacher=design.teacher, advice_candidates=design.advice_candidates,
+        preregistration={**design.provenance.as_dict(), "primary_test": design.primary_test, "alpha": design.alpha})
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.description = "Reproduce thesis figure 4.17 (five walk cases) in simulation."
+    parser.description = "Reproduce thesis figure 4.17 (the walk cases) in simulation."
     d = ExperimentConfig()
-    parser.add_argument("--runs", type=int, default=d.runs, help=f"evaluation runs per case (default {d.runs})")
-    parser.add_argument("--seed", type=int, default=d.seed, help="first evaluation seed (default 0)")
+    parser.add_argument("--preregistration", default=None, metavar="FILE",
+                        help="take the whole design from this pre-registration file (the options below are then "
+                             "not allowed, except --out, --workers, --cluster, --json)")
+    parser.add_argument("--runs", type=int, default=None, help=f"evaluation runs per case (default {d.runs})")
+    parser.add_argument("--seed", type=int, default=None, help="first evaluation seed (default 0)")
     parser.add_argument("--out", default=d.out, help=f"output folder (default {d.out})")
-    parser.add_argument("--train-minutes", type=float, default=d.train_minutes,
+    parser.add_argument("--train-minutes", type=float, default=None,
                         help=f"simulated minutes of scripted teaching per space (default {d.train_minutes:g})")
-    parser.add_argument("--max-seconds", type=float, default=d.max_seconds,
+    parser.add_argument("--max-seconds", type=float, default=None,
                         help=f"evaluation episode cap in simulated seconds (default {d.max_seconds:g})")
     add_runner_arguments(parser, workers_default=d.workers)
-    parser.add_argument("--advice-seeds", type=int, default=d.advice_seeds,
+    parser.add_argument("--advice-seeds", type=int, default=None,
                         help=f"training seeds per advice candidate (default {d.advice_seeds})")
-    parser.add_argument("--advice-seconds", type=float, default=d.advice_seconds,
+    parser.add_argument("--advice-seconds", type=float, default=None,
                         help=f"cap of an advice-search episode (default {d.advice_seconds:g})")
-    parser.add_argument("--session-seconds", type=float, default=d.session_seconds,
+    parser.add_argument("--session-seconds", type=float, default=None,
                         help=f"cap of one teaching session (default {d.session_seconds:g})")
-    parser.add_argument("--no-hold", action="store_true",
+    parser.add_argument("--no-hold", action="store_true", default=None,
                         help="fixed-interval cases apply the correction on the N-th tick only (fig. 4.15 literally)")
-    parser.add_argument("--lwr-bandwidth", type=float, default=d.lwr_bandwidth,
+    parser.add_argument("--lwr-bandwidth", type=float, default=None,
                         help=f"kernel width of case (e)'s LWR, Mahalanobis units (default {d.lwr_bandwidth:g}; thesis 1)")
-    parser.add_argument("--cases", default="".join(CASES),
-                        help="which cases to run, e.g. 'ade' for a quick check (default: all five)")
+    parser.add_argument("--cases", default=None,
+                        help="which cases to run, e.g. 'ade' for a quick check (default: all six)")
+    parser.add_argument("--uncertainty", default=None,
+                        help=f"the world: a level ({', '.join(UNCERTAINTY_LEVEL_NAMES)}) or a JSON table "
+                             "(default servo)")
+    parser.add_argument("--robots", default=None,
+                        help="robot seeds, comma-separated (default 0): one physical robot each")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
-def main(args: argparse.Namespace) -> int:
-    for name, ok in (("--runs", args.runs >= 1),
-                     ("--train-minutes", args.train_minutes > 0), ("--max-seconds", args.max_seconds > 0),
-                     ("--advice-seeds", args.advice_seeds >= 1), ("--advice-seconds", args.advice_seconds > 0),
-                     ("--session-seconds", args.session_seconds > 0), ("--lwr-bandwidth", args.lwr_bandwidth > 0)):
+_DESIGN_OPTIONS = ("runs", "seed", "train_minutes", "max_seconds", "advice_seeds", "advice_seconds",
+                   "session_seconds", "no_hold", "lwr_bandwidth", "cases", "uncertainty", "robots")
+
+
+def _config_from_args(args: argparse.Namespace) -> ExperimentConfig | str:
+    if args.preregistration is not None:
+        given = [f"--{o.replace('_', '-')}" for o in _DESIGN_OPTIONS if getattr(args, o) is not None]
+        if given:
+            return f"--preregistration fixes the design; drop {', '.join(given)}"
+        from tools.preregistration import PreregistrationError
+
+        try:
+            return config_from_preregistration(args.preregistration, out=args.out, workers=args.workers,
+                                               cluster=args.cluster)
+        except PreregistrationError as exc:
+            return str(exc)
+    d = ExperimentConfig()
+    v = {o: (getattr(args, o) if getattr(args, o) is not None else None) for o in _DESIGN_OPTIONS}
+    runs = d.runs if v["runs"] is None else v["runs"]
+    train = d.train_minutes if v["train_minutes"] is None else v["train_minutes"]
+    cap = d.max_seconds if v["max_seconds"] is None else v["max_seconds"]
+    advice_seeds = d.advice_seeds if v["advice_seeds"] is None else v["advice_seeds"]
+    advice_s = d.advice_seconds if v["advice_seconds"] is None else v["advice_seconds"]
+    session_s = d.session_seconds if v["session_seconds"] is None else v["session_seconds"]
+    bandwidth = d.lwr_bandwidth if v["lwr_bandwidth"] is None else v["lwr_bandwidth"]
+    for name, ok in (("--runs", runs >= 1), ("--train-minutes", train > 0), ("--max-seconds", cap > 0),
+                     ("--advice-seeds", advice_seeds >= 1), ("--advice-seconds", advice_s > 0),
+                     ("--session-seconds", session_s > 0), ("--lwr-bandwidth", bandwidth > 0)):
         if not ok:
-            log.error("%s is out of range", name)
-            return 2
-    cases = tuple(c for c in CASES if c in args.cases)
-    if not cases or set(args.cases) - set(CASES):
-        log.error("--cases %r: choose letters from %s", args.cases, "".join(CASES))
+            return f"{name} is out of range"
+    letters = "".join(CASES) if v["cases"] is None else v["cases"]
+    cases = tuple(c for c in CASES if c in letters)
+    if not cases or set(letters) - set(CASES):
+        return f"--cases {letters!r}: choose letters from {''.join(CASES)}"
+    try:
+        world_arg = v["uncertainty"] or "servo"
+        world = resolve_uncertainty(json.loads(world_arg) if world_arg.lstrip().startswith("{") else world_arg)
+    except (ValueError, TypeError) as exc:
+        return f"--uncertainty: {exc}"
+    try:
+        robots = (0,) if v["robots"] is None else tuple(int(x) for x in v["robots"].split(",") if x.strip())
+    except ValueError:
+        return f"--robots {v['robots']!r}: comma-separated integers"
+    if not robots or min(robots) < 0:
+        return f"--robots {v['robots']!r}: at least one robot seed >= 0"
+    return ExperimentConfig(cases=cases, runs=runs, seed=d.seed if v["seed"] is None else v["seed"], out=args.out,
+                            train_minutes=train, session_seconds=session_s, max_seconds=cap, workers=args.workers,
+                            advice_seeds=advice_seeds, advice_seconds=advice_s, hold=not v["no_hold"],
+                            lwr_bandwidth=bandwidth, cluster=args.cluster, world=world, robot_seeds=robots)
+
+
+def main(args: argparse.Namespace) -> int:
+    cfg = _config_from_args(args)
+    if isinstance(cfg, str):
+        log.error("%s", cfg)
         return 2
-    cfg = ExperimentConfig(cases=cases, runs=args.runs, seed=args.seed, out=args.out, train_minutes=args.train_minutes,
-                           session_seconds=args.session_seconds, max_seconds=args.max_seconds,
-                           workers=args.workers, advice_seeds=args.advice_seeds,
-                           advice_seconds=args.advice_seconds, hold=not args.no_hold,
-                           lwr_bandwidth=args.lwr_bandwidth, cluster=args.cluster)
+    if cfg.preregistration is not None:
+        log.info("design: %s (%s, commit %s)", cfg.preregistration["path"], cfg.preregistration["status"],
+                 cfg.preregistration["commit"])
     try:
         runner = _runner(cfg)
     except ValueError as exc:
@@ -612,8 +692,14 @@ def main(args: argparse.Namespace) -> int:
                          out=Path(cfg.out), as_json=args.json)
     if isinstance(result, int):
         return result
-    print_report(table_text(result["cases"], result["tests"], result.get("tests_paired")), result,
-                 as_json=args.json)
+    header = ""
+    if cfg.preregistration is not None:
+        pr = cfg.preregistration
+        header = f"design {pr['path']}: {pr['status'].upper()}, file commit {pr['commit']}\n"
+    text = header + table_text(result["cases"], result["tests"], result.get("tests_paired"))
+    for r, rb in result["robots"].items():
+        text += f"\n\nrobot {r}\n" + table_text(rb["cases"], {}, rb["tests_paired"])
+    print_report(text, result, as_json=args.json)
     if not args.json:
         print(f"plot: {result['plot']}")
     return 0

@@ -19,6 +19,10 @@ in it, so a later fit can draw on everything ever taught.
 
 Time ranges for ``--include`` / ``--exclude`` are ``T0:T1`` seconds from a session's start,
 applied to every session, or ``I@T0:T1`` for the I-th session only (0-based).
+
+``--delay-compensation`` estimates each session's teacher reaction delay by cross-correlating
+the state's deviation from its normal with the corrections (``tools.teacher_delay``), and pairs
+each correction with the state that many ticks earlier before selecting and fitting.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ from tools.selection import (
     parse_range,
     select,
 )
+from tools.teacher_delay import DelayEstimateError
 from tools.walk_log import WalkLogError, WalkSessionLog, read_walk_log
 
 log = logging.getLogger("mrmc.fit")
@@ -272,6 +277,21 @@ def append_to_database(directory: str | Path, logs: Sequence[WalkSessionLog], de
     return {"path": str(path), "appended": added, "skipped_sessions": skipped, "total": total}
 
 
+def compensate_delays(logs: Sequence[WalkSessionLog], cycle: WalkCycle | None,
+                      max_delay_s: float) -> tuple[list[WalkSessionLog], list[dict[str, Any]]]:
+    """Each session with its corrections paired with the state they answered (``tools.teacher_delay``)."""
+    from tools.teacher_delay import delay_compensated, estimate_reaction_delay
+
+    out, report = [], []
+    for lg in logs:
+        est = estimate_reaction_delay(lg, cycle=cycle, max_lag_s=max_delay_s)
+        out.append(delay_compensated(lg, est.lag_ticks))
+        report.append({"source": lg.source, "lag_ticks": est.lag_ticks, "lag_s": est.lag_s,
+                       "explained_at_lag": float(est.explained_by_lag[est.lag_ticks]),
+                       "explained_at_zero": float(est.explained_by_lag[0])})
+    return out, report
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sessions", nargs="+", type=Path, help="session .rrd files (same correction space)")
     parser.add_argument("--method", required=True, choices=METHODS,
@@ -293,6 +313,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="lwr: the Gaussian kernel's bandwidth over the Mahalanobis distance")
     parser.add_argument("--min-points", type=int, default=3,
                         help="nf: the fewest corrections that make a bin populated")
+    parser.add_argument("--delay-compensation", action="store_true",
+                        help="estimate each session's teacher reaction delay (cross-correlation of state deviation "
+                             "and correction) and pair each correction with the state it answered")
+    parser.add_argument("--max-delay-s", type=float, default=1.0,
+                        help="--delay-compensation: the longest delay considered (default 1.0 s)")
     parser.add_argument("--database", type=Path, default=None,
                         help="also append the demonstrations to DIR/walk_<space>.demos")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -308,15 +333,21 @@ def main(args: argparse.Namespace) -> int:
         exclude = [parse_session_range(r) for r in args.exclude]
         logs = [read_walk_log(p) for p in args.sessions]
         t_read = time.perf_counter() - t_start
+        delays = None
+        if args.delay_compensation:
+            logs, delays = compensate_delays(logs, cycle, args.max_delay_s)
         result = fit_policy(logs, args.method, cycle=cycle, use_selection=not args.no_select,
                             k_sigma=args.k_sigma, window_ticks=args.window_ticks, include=include,
                             exclude=exclude, cycle_path=str(args.cycle) if args.cycle else None,
                             lwr_bandwidth=args.bandwidth, nf_min_points=args.min_points)
         database = append_to_database(args.database, logs, result.demonstrations) if args.database else None
-    except (FileNotFoundError, NotAnRrdError, WalkLogError, CycleFileError, SelectionError, FitError) as exc:
+    except (FileNotFoundError, NotAnRrdError, WalkLogError, CycleFileError, SelectionError, FitError,
+            DelayEstimateError) as exc:
         log.error("%s", exc)
         return 2
     provenance = dict(result.provenance)
+    if delays is not None:
+        provenance["delay_compensation"] = delays
     if database is not None:
         provenance["database"] = database
     args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -327,12 +358,15 @@ def main(args: argparse.Namespace) -> int:
            "sessions": [{"source": s["source"], "ticks": s["ticks"], **{k: s["selection"][k] for k in
                          ("intervening", "candidates", "rule_kept", "manually_included", "manually_excluded",
                           "final")}} for s in provenance["sessions"]],
-           "read_s": t_read, "fit_s": provenance["fit_s"], "total_s": total_s, "database": database}
+           "read_s": t_read, "fit_s": provenance["fit_s"], "total_s": total_s, "database": database,
+           "delay_compensation": delays}
     if args.json:
         json.dump(out, sys.stdout)
         sys.stdout.write("\n")
     else:
         print(f"policy      {path} ({result.policy.kind}, {out['n_demonstrations']} demonstrations)")
+        for d in delays or []:
+            print(f"delay       {d['source']}: {d['lag_s'] * 1000:.0f} ms ({d['lag_ticks']} ticks)")
         for s in out["sessions"]:
             print(f"session     {s['source']}: {s['ticks']} ticks, {s['candidates']} corrections, kept {s['final']}")
         print(f"time        read {t_read:.2f} s, fit {out['fit_s']:.3f} s, total {total_s:.2f} s")

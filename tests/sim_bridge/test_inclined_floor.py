@@ -10,7 +10,7 @@ import pytest
 
 from robot_side.endpoint import STANDARD_GRAVITY_MPS2 as G
 from sim_bridge.sim_endpoint import FALLEN_TORSO_HEIGHT_M, SimNaoEndpoint
-from sim_bridge.uncertainty import DEFAULT_UNCERTAINTY, NO_UNCERTAINTY, draw_episode
+from sim_bridge.walk_uncertainty import DEFAULT_UNCERTAINTY, NO_UNCERTAINTY, draw_episode
 
 MAX_RAD = 0.06
 

@@ -10,7 +10,7 @@ import pytest
 
 from robot_side.endpoint import STANDARD_GRAVITY_MPS2 as G
 from sim_bridge.sim_endpoint import SimNaoEndpoint
-from sim_bridge.uncertainty import (
+from sim_bridge.walk_uncertainty import (
     DEFAULT_UNCERTAINTY,
     NO_UNCERTAINTY,
     UncertaintyConfig,

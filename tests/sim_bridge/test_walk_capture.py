@@ -38,7 +38,7 @@ def test_shipped_cycle_records_how_it_was_made():
 def test_shipped_cycle_is_reproducible_from_its_provenance():
     import json
 
-    from sim_bridge.uncertainty import resolve_uncertainty
+    from sim_bridge.walk_uncertainty import resolve_uncertainty
     from sim_bridge.walk_engine.engine import EngineParams
 
     shipped = load_cycle(default_cycle_path())

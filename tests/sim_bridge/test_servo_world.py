@@ -1,0 +1,104 @@
+"""The servo world's sources change the walk as documented (tiny sizes, real PyBullet)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from robot_side.nao_body import JOINT_INDEX
+from sim_bridge.sim_endpoint import SimNaoEndpoint
+from sim_bridge.walk_uncertainty import (
+    CALIBRATED_JOINTS,
+    NO_UNCERTAINTY,
+    PUSH_UNCERTAINTY,
+    SERVO_UNCERTAINTY,
+    resolve_uncertainty,
+)
+
+LEGS = [JOINT_INDEX[n] for n in ("LHipPitch", "LKneePitch", "LAnklePitch", "RHipPitch", "RKneePitch", "RAnklePitch")]
+
+
+def _stand(ep: SimNaoEndpoint, ticks: int) -> np.ndarray:
+    errors = []
+    for _ in range(ticks):
+        ep.command_joints(ep.initial_joint_positions_rad)
+        ep.step_tick()
+        errors.append(np.abs(ep.true_joint_positions_rad() - ep.last_command_rad())[LEGS])
+    return np.mean(errors[-10:], axis=0)
+
+
+def test_a_warm_robot_sags_more_than_a_cold_one_at_the_same_command():
+    world = replace(NO_UNCERTAINTY, stiffness_loss_per_k=0.015, effort_loss_per_k=0.004,
+                    heating_rise_at_max_effort_k=0.0001)
+    with SimNaoEndpoint(uncertainty=world) as cold:
+        cold_sag = _stand(cold, 40)
+    with SimNaoEndpoint(uncertainty=world) as warm:
+        warm.servos.warmth_k[:] = 40.0  # windings 40 K above ambient from earlier runs
+        warm_sag = _stand(warm, 40)
+    # Stiffness 60 % down: the loaded knees and ankles sag clearly more.
+    assert warm_sag.sum() > 1.5 * cold_sag.sum()
+    assert cold_sag.sum() > 0.005
+
+
+def test_windings_warm_with_load_and_not_without():
+    world = replace(NO_UNCERTAINTY, heating_rise_at_max_effort_k=150.0, heating_time_constant_s=5.0,
+                    stiffness_loss_per_k=0.01)
+    with SimNaoEndpoint(uncertainty=world) as ep:
+        knee = ep._body_of_pb.tolist().index(JOINT_INDEX["LKneePitch"])
+        elbow = ep._body_of_pb.tolist().index(JOINT_INDEX["LElbowRoll"])
+        _stand(ep, 100)
+        assert ep.servos.warmth_k[knee] > 1.0
+        assert ep.servos.warmth_k[elbow] < 0.5 * ep.servos.warmth_k[knee]
+
+
+def test_an_actuation_offset_moves_the_joint_while_its_sensor_reads_the_command():
+    world = replace(NO_UNCERTAINTY, actuation_offset_std_rad=0.03, robot_seed=4)
+    # Held in the air and without servo compliance: nothing but the offset between command and joint.
+    with SimNaoEndpoint(uncertainty=world, compliance_rad_at_max_effort=0.0) as ep:
+        ep.hold_torso((0.0, 0.0, 0.8), (0.0, 0.0, 0.0))
+        _stand(ep, 40)
+        true = ep.true_joint_positions_rad()
+        sensed = ep.read_sensors().joint_positions_rad
+        command = ep.last_command_rad()
+        offsets = ep.robot.actuation_offset_rad
+        moved = 0
+        for name in CALIBRATED_JOINTS:
+            j = JOINT_INDEX[name]
+            # The servo holds command + offset (a hanging leg's weight costs a few mrad more).
+            assert true[j] - command[j] == pytest.approx(offsets[j], abs=max(0.004, 0.2 * abs(offsets[j])))
+            # Its encoder is calibrated with it: it reads the joint minus the offset.
+            assert sensed[j] == pytest.approx(true[j] - offsets[j], abs=1e-9)
+            assert sensed[j] == pytest.approx(command[j], abs=0.01)
+            moved += abs(offsets[j]) > 0.01
+        assert moved >= 3
+        assert np.all(offsets[[JOINT_INDEX[n] for n in ("LKneePitch", "HeadYaw")]] == 0.0)
+
+
+def test_per_robot_draws_are_identical_across_episodes_of_one_robot():
+    world = replace(SERVO_UNCERTAINTY, robot_seed=7)
+    with SimNaoEndpoint(seed=1, uncertainty=world) as a:
+        robot_a, episode_a, drive_a = a.robot, a.servo_episode, a.servos.max_force.copy()
+        a.reset(seed=2)
+        robot_b, episode_b = a.robot, a.servo_episode
+    with SimNaoEndpoint(seed=3, uncertainty=replace(world, robot_seed=8)) as other:
+        robot_c = other.robot
+    assert np.array_equal(robot_a.actuation_offset_rad, robot_b.actuation_offset_rad)
+    assert robot_a.torso_com_shift_m == robot_b.torso_com_shift_m
+    assert robot_a.side_strength == robot_b.side_strength
+    assert episode_a != episode_b  # warmth, battery, carpet: per episode
+    assert not np.array_equal(robot_a.actuation_offset_rad, robot_c.actuation_offset_rad)
+    assert np.all(drive_a > 0.0)
+
+
+def test_the_push_world_is_a_named_level_without_servo_sources():
+    pushes = resolve_uncertainty("pushes")
+    assert pushes is PUSH_UNCERTAINTY and not pushes.has_servo_model
+    assert pushes.push_mean_interval_s == 4.0 and pushes.push_impulse_ns == 1.4
+    assert resolve_uncertainty("default") is SERVO_UNCERTAINTY and SERVO_UNCERTAINTY.has_servo_model
+    assert SERVO_UNCERTAINTY.push_mean_interval_s == 0.0
+    custom = resolve_uncertainty({"level": "servo", "robot_seed": 3})
+    assert custom.robot_seed == 3 and isinstance(custom.robot_seed, int)
+    with pytest.raises(ValueError, match="battery_factor_min"):
+        replace(SERVO_UNCERTAINTY, battery_factor_min=0.1)

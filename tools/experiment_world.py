@@ -1,0 +1,320 @@
+"""``mrmc experiment world``: does the simulated world fail the way the thesis's Nao did? (open loop only)
+
+    mrmc experiment world --seeds 16 --robots 1 --out runs/world --workers 2 --json
+
+The calibration checks of the walking world (issue 12, thesis 4.1 around figs. 4.2 and 4.6), all
+on case (a), the shipped cycle played open loop, never on a corrected case. Thresholds are fixed
+here, in advance:
+
+- gradual: before each fall the per-cycle roll amplitude (peak to peak of the torso roll over one
+  walk cycle) grows over the last 3 complete cycles (each at least the one before, the last at
+  least 1.25 x the one 3 cycles earlier); passes when >= 75 % of the falls do;
+- distances over the seeds: mean 1-4 m, coefficient of variation 0.3-0.5, max/mean 1.4-2, no run
+  under 0.3 m, at most one at the cap; the black-box walk engine falls at a comparable distance
+  (its mean within 0.5-2 x the open loop's);
+- visible: per cycle, the mean |z| of the smoothed AccX/AccY against the band of cold walks
+  (median and 1.4826 MAD per phase, first 10 s of walks with no initial warmth) grows over the last
+  3 cycles by the same rule (>= 75 % of falls); the K = 3 anomaly gate on that band opens at
+  least once between 10 s and 2 s before the fall (>= 75 % of falls) and on under 5 % of the ticks
+  of the first 10 s (over all walks);
+- smoothness (reported, no threshold): Spearman's rho of distance against the initial warmth, the
+  battery factor and the carpet stiffness drawn per episode.
+
+The teacher's feasibility checks are their own commands (``mrmc experiment teacher``). Outputs in
+``--out``: ``world_checks.png`` (distances, per-cycle roll amplitude and |z| before each fall,
+distance against the draws) and ``world_checks.json``; the table on stderr (stdout without --json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim_bridge.walk_uncertainty import UncertaintyConfig, resolve_uncertainty
+from tools.jobs import JobRunner, add_runner_arguments, run_command
+from tools.report import print_report
+
+log = logging.getLogger("experiment.world")
+
+K_SIGMA = 3.0
+GROWTH_CYCLES = 3
+GROWTH_FACTOR = 1.25
+PASS_FRACTION = 0.75
+COLD_SECONDS = 10.0
+GATE_LEAD_S = (2.0, 10.0)
+FIRST_SECONDS_OPEN_MAX = 0.05
+DISTANCE_MEAN_M = (1.0, 4.0)
+DISTANCE_CV = (0.3, 0.5)
+MAX_OVER_MEAN = (1.4, 2.0)
+MIN_DISTANCE_M = 0.3
+MAX_CAPPED = 1
+ENGINE_RATIO = (0.5, 2.0)
+ACC_COLUMNS = (0, 1)  # AccX, AccY in MODEL_SENSOR_NAMES order
+
+
+@dataclass(frozen=True)
+class WalkJob:
+    """One open-loop (or engine) walk of the checks."""
+
+    key: str
+    seed: int
+    world: UncertaintyConfig
+    max_seconds: float
+    controller: str = "openloop"  # or "engine"
+
+
+def walk_job(job: WalkJob) -> dict[str, Any]:
+    """Walk, recording per tick the phase, smoothed AccX/AccY and the true torso roll."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from robot_side.walk.smoothing import RunningMean
+    from sim_bridge.episodes import make_controller, run_episode
+
+    cycle = load_cycle(default_cycle_path())
+    ctl = make_controller(job.controller, cycle=cycle)
+    smooth = RunningMean(2, window=5)
+    rows: list[tuple[float, float, float]] = []
+
+    def observer(tick: int, frame: Any, command: np.ndarray, truth: Any) -> None:
+        acc = smooth.update(np.asarray(frame.accelerometer_mps2[:2], dtype=float))
+        rows.append((float(acc[0]), float(acc[1]), float(truth.base_rpy_rad[0])))
+
+    captured: dict[str, Any] = {}
+
+    def grab(endpoint: Any) -> None:
+        captured.update(warmth_k=endpoint.servo_episode.initial_warmth_k,
+                        battery=endpoint.servo_episode.battery_factor,
+                        carpet_npm=endpoint.servo_episode.carpet_stiffness_npm)
+
+    t0 = time.perf_counter()
+    res = run_episode(ctl, seed=job.seed, uncertainty=job.world, max_seconds=job.max_seconds, observer=observer)
+    from sim_bridge.sim_endpoint import SimNaoEndpoint
+
+    with SimNaoEndpoint(seed=job.seed, uncertainty=job.world) as ep:  # the draws of this episode
+        grab(ep)
+    a = np.array(rows, dtype=float).reshape(-1, 3)
+    return {"key": job.key, "seed": job.seed, "distance_m": res.distance_m, "fell": res.fell, "time_s": res.time_s,
+            "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6, "acc": a[:, :2], "roll": a[:, 2],
+            "cycle_length": cycle.length, "blend_ticks": 50, "wall_s": time.perf_counter() - t0, **captured}
+
+
+def phase_of(n_ticks: int, cycle_length: int, blend_ticks: int) -> np.ndarray:
+    """The cycle phase of each tick of an open-loop walk (-1 during the start blend)."""
+    t = np.arange(n_ticks) - blend_ticks
+    return np.where(t < 0, -1, np.mod(t, cycle_length))
+
+
+def cold_band(walks: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """Median and 1.4826 MAD per phase of the smoothed AccX/AccY of cold walks."""
+    length = walks[0]["cycle_length"]
+    mu, sd = np.zeros((length, 2)), np.ones((length, 2))
+    phases = np.concatenate([phase_of(len(w["acc"]), length, w["blend_ticks"]) for w in walks])
+    acc = np.concatenate([w["acc"] for w in walks])
+    for t in range(length):
+        pick = acc[phases == t]
+        if len(pick) >= 3:
+            med = np.median(pick, axis=0)
+            mu[t], sd[t] = med, np.maximum(1.4826 * np.median(np.abs(pick - med), axis=0), 1e-3)
+    return mu, sd
+
+
+def grows(values: np.ndarray) -> bool:
+    """The last ``GROWTH_CYCLES`` values each at least the one before, the last >= factor x the first."""
+    if len(values) < GROWTH_CYCLES + 1:
+        return False
+    tail = values[-(GROWTH_CYCLES + 1):]
+    return bool(np.all(np.diff(tail) >= 0.0) and tail[-1] >= GROWTH_FACTOR * tail[0])
+
+
+def per_cycle(values: np.ndarray, phases: np.ndarray, reduce: Any) -> np.ndarray:
+    """One value per complete cycle (phase 0 to the end) of ``values``."""
+    starts = np.flatnonzero(phases == 0)
+    return np.array([reduce(values[a:b]) for a, b in zip(starts[:-1], starts[1:])])
+
+
+def analyse_walk(w: dict[str, Any], mu: np.ndarray, sd: np.ndarray, period_s: float = 0.02) -> dict[str, Any]:
+    phases = phase_of(len(w["acc"]), w["cycle_length"], w["blend_ticks"])
+    valid = phases >= 0
+    z = np.zeros(len(phases))
+    z[valid] = np.max(np.abs((w["acc"][valid] - mu[phases[valid]]) / sd[phases[valid]]), axis=1)
+    open_ = z > K_SIGMA
+    roll_amp = per_cycle(w["roll"], phases, np.ptp)
+    z_mean = per_cycle(z, phases, np.mean)
+    first = int(round(COLD_SECONDS / period_s))
+    out = {"roll_amplitude_per_cycle": roll_amp.tolist(), "z_per_cycle": z_mean.tolist(),
+           "first_10s_open": int(open_[:first][valid[:first]].sum()), "first_10s_ticks": int(valid[:first].sum())}
+    if w["fell"]:
+        n = len(phases)
+        lo = max(0, n - int(round(GATE_LEAD_S[1] / period_s)))
+        hi = max(0, n - int(round(GATE_LEAD_S[0] / period_s)))
+        opened = np.flatnonzero(open_[lo:hi])
+        out.update(gradual=grows(roll_amp), visible=grows(z_mean), gate_early=bool(len(opened)),
+                   gate_lead_s=float((n - (lo + opened[0])) * period_s) if len(opened) else 0.0)
+    return out
+
+
+def checks(walks: list[dict[str, Any]], engine: list[dict[str, Any]], cold: list[dict[str, Any]],
+           max_seconds: float) -> dict[str, Any]:
+    """Every check's figure and verdict."""
+    from scipy import stats
+
+    mu, sd = cold_band(cold)
+    per = [analyse_walk(w, mu, sd) for w in walks]
+    d = np.array([w["distance_m"] for w in walks])
+    falls = [p for p, w in zip(per, walks) if w["fell"]]
+
+    def share(key: str) -> float:
+        return float(np.mean([p[key] for p in falls])) if falls else 0.0
+
+    mean = float(d.mean())
+    cv = float(d.std(ddof=1) / mean) if len(d) > 1 and mean > 0 else float("nan")
+    engine_mean = float(np.mean([w["distance_m"] for w in engine])) if engine else float("nan")
+    open_ticks = sum(p["first_10s_open"] for p in per)
+    first_ticks = max(1, sum(p["first_10s_ticks"] for p in per))
+    result: dict[str, Any] = {
+        "gradual_fraction": {"value": share("gradual"), "pass": share("gradual") >= PASS_FRACTION},
+        "distance_mean_m": {"value": mean, "pass": DISTANCE_MEAN_M[0] <= mean <= DISTANCE_MEAN_M[1]},
+        "distance_cv": {"value": cv, "pass": bool(DISTANCE_CV[0] <= cv <= DISTANCE_CV[1])},
+        "max_over_mean": {"value": float(d.max() / mean) if mean > 0 else float("nan"),
+                          "pass": bool(mean > 0 and MAX_OVER_MEAN[0] <= d.max() / mean <= MAX_OVER_MEAN[1])},
+        "min_distance_m": {"value": float(d.min()), "pass": bool(d.min() >= MIN_DISTANCE_M)},
+        "capped_runs": {"value": int(sum(w["capped"] for w in walks)),
+                        "pass": int(sum(w["capped"] for w in walks)) <= MAX_CAPPED},
+        "engine_over_open_loop": {"value": engine_mean / mean if mean > 0 else float("nan"),
+                                  "pass": bool(mean > 0 and ENGINE_RATIO[0] <= engine_mean / mean <= ENGINE_RATIO[1])},
+        "visible_fraction": {"value": share("visible"), "pass": share("visible") >= PASS_FRACTION},
+        "gate_early_fraction": {"value": share("gate_early"), "pass": share("gate_early") >= PASS_FRACTION},
+        "gate_open_first_10s": {"value": open_ticks / first_ticks, "pass": open_ticks / first_ticks < FIRST_SECONDS_OPEN_MAX},
+    }
+    smooth = {}
+    for key in ("warmth_k", "battery", "carpet_npm"):
+        x = np.array([w[key] for w in walks])
+        rho = stats.spearmanr(x, d) if np.ptp(x) > 0 else None
+        smooth[key] = {"rho": float(rho.statistic) if rho else float("nan"),
+                       "p": float(rho.pvalue) if rho else float("nan")}
+    result["smoothness_spearman"] = smooth
+    return {"checks": result, "per_walk": per, "falls": len(falls), "walks": len(walks),
+            "distances_m": d.tolist(), "engine_distances_m": [w["distance_m"] for w in engine],
+            "cap_s": max_seconds, "band": {"mean": mu.tolist(), "std": sd.tolist()}}
+
+
+def table_text(report: dict[str, Any]) -> str:
+    lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"]
+    for name, c in report["checks"].items():
+        if name == "smoothness_spearman":
+            continue
+        lines.append(f"  {name:<24} {c['value']:8.3f}   {'PASS' if c['pass'] else 'FAIL'}")
+    for key, s in report["checks"]["smoothness_spearman"].items():
+        lines.append(f"  distance vs {key:<12} Spearman rho {s['rho']:+.2f} (p {s['p']:.3f})   reported")
+    return "\n".join(lines)
+
+
+def plot(report: dict[str, Any], walks: list[dict[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    ax = axes[0, 0]
+    ax.hist(report["distances_m"], bins=12, alpha=0.7, label="open loop")
+    if report["engine_distances_m"]:
+        ax.hist(report["engine_distances_m"], bins=12, alpha=0.5, label="engine (black box)")
+    ax.set_xlabel("distance before falling (m)")
+    ax.legend()
+    ax.set_title("distances")
+    for key, ax, label in (("roll_amplitude_per_cycle", axes[0, 1], "roll amplitude per cycle (rad)"),
+                           ("z_per_cycle", axes[1, 0], "mean |z| of smoothed AccX/AccY per cycle")):
+        for p, w in zip(report["per_walk"], walks):
+            v = np.asarray(p[key])
+            if w["fell"] and len(v):
+                ax.plot(np.arange(-len(v), 0), v, alpha=0.6)
+        ax.set_xlabel("cycles before the fall")
+        ax.set_ylabel(label)
+    ax = axes[1, 1]
+    d = np.array(report["distances_m"])
+    for key, marker in (("warmth_k", "o"), ("battery", "s"), ("carpet_npm", "^")):
+        x = np.array([w[key] for w in walks], dtype=float)
+        if np.ptp(x) > 0:
+            ax.scatter((x - x.min()) / np.ptp(x), d, marker=marker, label=key)
+    ax.set_xlabel("draw, scaled to [0, 1]")
+    ax.set_ylabel("distance (m)")
+    ax.legend()
+    fig.suptitle("mrmc experiment world: calibration checks on the open loop", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first_seed: int, robots: list[int],
+               max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds)
+            for r in robots for s in range(seeds)]
+    cold_world = replace(world, initial_warmth_max_k=0.0)
+    cold = [WalkJob(f"cold:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(cold_world, robot_seed=r),
+                    COLD_SECONDS) for r in robots for s in range(cold_seeds)]
+    eng = [WalkJob(f"engine:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds,
+                   "engine") for r in robots for s in range(engine_seeds)]
+    cold_walks = runner.map(walk_job, cold, "cold walks")
+    walks = runner.map(walk_job, jobs, "open loop")
+    engine = runner.map(walk_job, eng, "engine") if eng else []
+    report = checks(walks, engine, cold_walks, max_seconds)
+    report["plot"] = str(plot(report, walks, out / "world_checks.png"))
+    report["world"] = world.to_dict()
+    report["robots"] = robots
+    report["wall_s"] = time.monotonic() - t0
+    report["walk_wall_s_median"] = float(np.median([w["wall_s"] for w in walks]))
+    (out / "world_checks.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = "Calibration checks of the walking world on the open loop (case a)."
+    parser.add_argument("--seeds", type=int, default=16, help="open-loop walks per robot (default 16)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    parser.add_argument("--robots", default="1", help="robot seeds, comma-separated (default 1)")
+    parser.add_argument("--uncertainty", default="servo", help="the world: a level name or a JSON table")
+    parser.add_argument("--max-seconds", type=float, default=60.0, help="walk cap (default 60)")
+    parser.add_argument("--engine-seeds", type=int, default=4, help="engine walks per robot (default 4)")
+    parser.add_argument("--cold-seeds", type=int, default=6, help="cold walks per robot for the band (default 6)")
+    parser.add_argument("--out", default="experiment_world", help="output folder")
+    add_runner_arguments(parser, workers_default=2)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        world = resolve_uncertainty(json.loads(args.uncertainty) if args.uncertainty.lstrip().startswith("{")
+                                    else args.uncertainty)
+        robots = [int(x) for x in args.robots.split(",") if x.strip()]
+    except (ValueError, TypeError) as exc:
+        log.error("%s", exc)
+        return 2
+    if args.seeds < 2 or args.cold_seeds < 1 or args.engine_seeds < 0 or args.max_seconds <= 0 or not robots:
+        log.error("--seeds >= 2, --cold-seeds >= 1, --engine-seeds >= 0, --max-seconds > 0 and one robot at least")
+        return 2
+    try:
+        runner = JobRunner(workers=args.workers, cluster=args.cluster, max_tasks_per_child=50)
+    except ValueError as exc:
+        log.error("%s", exc)
+        return 2
+    result = run_command(runner, lambda r: run_checks(r, world=world, seeds=args.seeds, first_seed=args.seed,
+                                                      robots=robots, max_seconds=args.max_seconds,
+                                                      engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
+                                                      out=Path(args.out)),
+                         lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
+    if isinstance(result, int):
+        return result
+    print_report(table_text(result), {k: v for k, v in result.items() if k != "band"}, as_json=args.json)
+    if not args.json:
+        print(f"plot: {result['plot']}")
+    return 0
