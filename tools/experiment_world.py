@@ -73,7 +73,7 @@ class WalkJob:
 def walk_job(job: WalkJob) -> dict[str, Any]:
     """Walk, recording per tick the phase, smoothed AccX/AccY and the true torso roll."""
     from robot_side.walk.cycle import default_cycle_path, load_cycle
-    from robot_side.walk.smoothing import RunningMean
+    from robot_side.smoothing import RunningMean
     from sim_bridge.episodes import make_controller, run_episode
 
     cycle = load_cycle(default_cycle_path())

@@ -1,0 +1,43 @@
+"""`mrmc experiment world` at a tiny size, and its growth rule on known series."""
+
+from __future__ import annotations
+
+import io
+import json
+from contextlib import redirect_stdout
+
+import numpy as np
+
+from tools.cli import main as mrmc
+from tools.experiment_world import grows, per_cycle, phase_of
+
+
+def test_growth_needs_three_rising_cycles_and_a_real_rise():
+    assert grows(np.array([0.08, 0.08, 0.09, 0.11, 0.14]))
+    assert not grows(np.array([0.08, 0.08, 0.08, 0.08, 0.30][:-1]))  # flat: a cliff comes without warning
+    assert not grows(np.array([0.08, 0.12, 0.10, 0.14]))  # not rising every cycle
+    assert not grows(np.array([0.1, 0.2]))
+
+
+def test_cycles_are_cut_at_phase_zero_after_the_blend():
+    phases = phase_of(50 + 3 * 10 + 4, 10, 50)
+    assert np.all(phases[:50] == -1) and phases[50] == 0
+    values = np.arange(len(phases), dtype=float)
+    assert per_cycle(values, phases, np.ptp).tolist() == [9.0, 9.0, 9.0]  # the 4 ticks after: not complete
+
+
+def test_tiny_world_checks_print_every_check_and_write_the_plot(tmp_path):
+    out = tmp_path / "world"
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        rc = mrmc(["experiment", "world", "--seeds", "2", "--cold-seeds", "1", "--engine-seeds", "1",
+                   "--max-seconds", "3", "--workers", "1", "--out", str(out), "--json"])
+    assert rc == 0
+    result = json.loads(buf.getvalue())
+    names = {"gradual_fraction", "distance_mean_m", "distance_cv", "max_over_mean", "min_distance_m", "capped_runs",
+             "engine_over_open_loop", "visible_fraction", "gate_early_fraction", "gate_open_first_10s"}
+    assert names <= set(result["checks"])
+    assert all(isinstance(result["checks"][n]["pass"], bool) for n in names)
+    # 3 s walks never fall: both are at the cap, which the check counts against the world.
+    assert result["checks"]["capped_runs"]["value"] == 2 and not result["checks"]["capped_runs"]["pass"]
+    assert (out / "world_checks.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
