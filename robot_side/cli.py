@@ -87,10 +87,10 @@ def main(args: argparse.Namespace) -> int:
         "n/a" if summary.distance_m is None else f"{summary.distance_m:.3f}",
         f", recording {summary.rrd} (open with: rerun {summary.rrd})" if summary.rrd else "",
     )
-    if daemon.autonomous is not None:
+    if daemon.controller.policy is not None:
         # "corrected ticks" counts the teacher's; say what the policy did, or a policy run reads as idle.
         log.info("policy %s (%s): autonomous ticks %d of %d (the policy changed the command)",
-                 args.policy, daemon.autonomous.policy.kind, summary.autonomous_ticks, summary.ticks)
+                 args.policy, daemon.controller.policy.kind, summary.autonomous_ticks, summary.ticks)
         result["policy"] = str(args.policy)
     if summary.failure is not None:
         log.error("stopped by %s at tick %d: %s (exit code %d)", summary.failure.kind, summary.failure.tick,

@@ -109,7 +109,9 @@ class CorrectionConfig:
     Attributes:
         space: "joint" (thesis 4.3.2: hip roll/pitch, ankles compensate) or "task" (4.3.3:
             feet offsets through leg FK/IK); the teacher's samples must say the same space.
-        apply_every_m_ticks: m of fig. 4.15, 1 <= m <= T (the walk cycle's length).
+        every_n_ticks: the teacher's correction is applied on every n-th tick (fig. 4.15's
+            correction interval, ``timestep MOD correctioninterval = 0``), 1 <= n <= T (the walk
+            cycle's length); the key was ``apply_every_m_ticks`` before (still read).
         gain: a robot-side factor on the received values (the teacher's gamma is already
             applied by teleop; keep 1.0 unless the robot needs a gentler correction).
         max_abs_rad: joint space: received values are clipped to +- this before they are applied.
@@ -117,7 +119,7 @@ class CorrectionConfig:
     """
 
     space: str = field(default="joint", metadata={"choices": ("joint", "task"), "help": "correction space"})
-    apply_every_m_ticks: int = field(default=1, metadata=_rng(1, 100000, "ticks"))
+    every_n_ticks: int = field(default=1, metadata=_rng(1, 100000, "ticks"))
     gain: float = field(default=1.0, metadata=_rng(0.0, 10.0, "factor"))
     max_abs_rad: float = field(default=0.5, metadata=_rng(0.0, 2.0, "rad"))
     max_abs_m: float = field(default=0.05, metadata=_rng(0.0, 0.2, "m"))
@@ -332,9 +334,18 @@ def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any
     return value
 
 
+# Keys renamed since: ([section], old key) -> today's key; files with the old key keep loading.
+RENAMED_KEYS: dict[tuple[str, str], str] = {("correction", "apply_every_m_ticks"): "every_n_ticks"}
+
+
 def _build_section(source: str, section: str, cls: type, table: Any, base: Any) -> Any:
     if not isinstance(table, dict):
         raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+    for key in table:
+        new = RENAMED_KEYS.get((section, key))
+        if new is not None and new in table:
+            raise ConfigError(f"{source}: [{section}] {key} is the old name of {new}; set only {new}")
+    table = {RENAMED_KEYS.get((section, key), key): value for key, value in table.items()}
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(fields))
     if unknown:

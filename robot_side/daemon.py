@@ -2,13 +2,16 @@
 
 One tick (thesis fig. 4.15, with a teacher in the loop):
 
-    read sensors -> smooth (running mean, 5) -> intake reading -> model action wc(t)
-    -> + the teacher's correction if intervening and tick % m == 0 (joint space, eqs. 4.1/4.2,
-         or task space, eqs. 4.3-4.8, per [correction] space); with --policy and no teacher,
-         + the correction policy's answer through its gate (autonomous M+C)
-    -> safety (limits, joint speed; after a fall: hold the crouch) -> command the joints
+    read sensors -> intake (the teacher's correction while intervening; advice; the stop)
+    -> the walk controller (``robot_side.walk.controller``): smoothing, the model's action
+       wc(t), + the teacher's correction on every n-th tick ([correction] every_n_ticks; joint
+       space, eqs. 4.1/4.2, or task space, eqs. 4.3-4.8, per [correction] space); with
+       --policy and no teacher, + the correction policy's answer through its gate
+       (autonomous M+C); t <- t + 1 mod T
+    -> safety (after a fall or during a stop the controller holds the crouch and the phase;
+       joint limits, joint speed) -> command the joints
     -> broadcast RobotState -> step the simulator (SteppedEndpoint) -> log the frame
-    -> t <- t + 1 mod T (not after a fall) -> wait for the next deadline
+    -> wait for the next deadline
 
 :func:`run_daemon` is the typed entry point for tests and benchmarks; :mod:`robot_side.cli`
 wraps it for ``mrmc robot``. The endpoint, the Zenoh session and the recording are released
@@ -46,7 +49,7 @@ from robot_side.endpoint import (
     SensorFrame,
     SteppedEndpoint,
 )
-from robot_side.endpoints import create_endpoint, load_class
+from robot_side.endpoints import create_endpoint
 from robot_side.failure import EXIT_OK, Failure
 from robot_side.intake import CorrectionIntake, IntakeReading
 from robot_side.logger import TickFrame, TickLogger
@@ -58,41 +61,20 @@ from robot_side.safe_posture import (
 )
 from robot_side.safety import CommandLimiter, FallDetector, safe_posture
 from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor
-from robot_side.smoothing import RunningMean
 from robot_side.stats import TimingRing, percentiles
 from robot_side.transport import Keys, config_file_from, make_config, open_session
 from robot_side.truth_wire import encode_truth, truth_key
 from robot_side.viewer import ViewerOptions
+from robot_side.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
 from robot_side.walk.advice_gate import AdviceGate
-from robot_side.walk.cycle import (
-    MODEL_SENSOR_NAMES,
-    WalkCycle,
-    default_cycle_path,
-    load_cycle,
-)
-from robot_side.walk.playback import OpenLoopPlayback
+from robot_side.walk.controller import ControllerStep, MCWalkController
+from robot_side.walk.cycle import WalkCycle, default_cycle_path, load_cycle
 
 log = logging.getLogger(__name__)
 
-SMOOTHING_WINDOW = 5
-
-# [correction] space -> (the mapping class, "module:NAME" of its signal names, wire space).
-# Lazy, so the joint-space daemon never imports the task-space FK/IK.
-CORRECTION_SPACES: dict[str, tuple[str, str, wire.CorrectionSpace]] = {
-    "joint": ("robot_side.walk.joint_space:JointSpaceCorrection", "robot_side.walk.joint_space:SIGNAL_NAMES",
-              wire.CorrectionSpace.JOINT),
-    "task": ("robot_side.walk.task_space:TaskSpaceCorrection", "robot_side.walk.task_space:TASK_SIGNAL_NAMES",
-             wire.CorrectionSpace.TASK),
-}
-
-
-def model_sensor_vector(frame: SensorFrame) -> np.ndarray:
-    """The (7,) MODEL_SENSOR_NAMES values of a frame: AccX/Y/Z, GyroX/Y, AngleX/Y."""
-    return np.concatenate([
-        np.asarray(frame.accelerometer_mps2, dtype=float),
-        np.asarray(frame.gyroscope_radps, dtype=float)[:2],
-        np.asarray(frame.torso_angle_rad, dtype=float),
-    ])
+# [correction] space -> the wire's space of the teacher's samples.
+WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JOINT,
+                                                "task": wire.CorrectionSpace.TASK}
 
 
 def resolve_cycle(config: DaemonConfig) -> WalkCycle:
@@ -257,31 +239,31 @@ class RobotDaemon:
         self._endpoint_given = endpoint
         self._session_given = session
         self._listen = listen
-        self.cycle = resolve_cycle(config)
-        # Autonomous M+C (thesis figs. 4.15/4.16): a correction policy the daemon asks when no
-        # teacher is intervening; a teacher who intervenes overrides it.
-        self.autonomous: Any = None
-        if policy_path is not None:
-            from robot_side.walk.controller import load_applier
-
-            self.autonomous = load_applier(policy_path, self.cycle)
-        mapping_spec, names_spec, wire_space = CORRECTION_SPACES[config.correction.space]
-        self.signal_names: tuple[str, ...] = load_class(names_spec)
-        self.correction_bound = (config.correction.max_abs_rad if config.correction.space == "joint"
-                                 else config.correction.max_abs_m)
-        m = config.correction.apply_every_m_ticks
-        if m > self.cycle.length:
+        cycle = resolve_cycle(config)
+        cc = config.correction
+        self.signal_names: tuple[str, ...] = signal_names(cc.space)
+        n = cc.every_n_ticks
+        if n > cycle.length:
             raise ConfigError(
-                f"{config.source}: [correction] apply_every_m_ticks = {m}: allowed range is 1 .. "
-                f"{self.cycle.length} (T, the walk cycle's length)"
+                f"{config.source}: [correction] every_n_ticks = {n}: allowed range is 1 .. "
+                f"{cycle.length} (T, the walk cycle's length)"
             )
+        # Autonomous M+C (thesis figs. 4.15/4.16): with a correction policy the controller asks
+        # it when no teacher is intervening; a teacher who intervenes overrides it.
+        policy = None
+        if policy_path is not None:
+            from robot_side.mc.correction import load_policy
+
+            policy = load_policy(policy_path)
+        self.controller = MCWalkController(
+            cycle, policy, teacher_space=cc.space, teacher_every_n_ticks=n, teacher_gain=cc.gain,
+            teacher_max_abs=cc.max_abs_rad if cc.space == "joint" else cc.max_abs_m)
         self.period_s = 1.0 / config.loop.rate_hz
-        if abs(self.cycle.period_s - self.period_s) > 1e-6:
+        if abs(cycle.period_s - self.period_s) > 1e-6:
             log.warning("walk cycle captured at %.3f s per tick, loop runs at %.3f s: playback speed differs",
-                        self.cycle.period_s, self.period_s)
+                        cycle.period_s, self.period_s)
         self.keys = Keys(config.zenoh.prefix, config.zenoh.robot)
-        self.playback = OpenLoopPlayback(self.cycle)
-        self.correction = load_class(mapping_spec)(apply_every_m_ticks=m, cycle_length=self.cycle.length)
+        wire_space = WIRE_SPACES[cc.space]
         ic = config.intake
         self.intake = CorrectionIntake(
             channels=len(self.signal_names), space=wire_space,
@@ -303,7 +285,6 @@ class RobotDaemon:
         self._pending_saves: list[Future[None]] = []
         self.lease_events: list[dict[str, Any]] = []
         self.last_stop: StopState | None = None
-        self.smoother = RunningMean(len(MODEL_SENSOR_NAMES), window=SMOOTHING_WINDOW)
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
         self.sensor_faults = SensorFaultMonitor(config.safety.max_sensor_faults_in_row)
@@ -340,6 +321,11 @@ class RobotDaemon:
         self.last_reading: IntakeReading | None = None
         # Teacher commands (correct / elaborate) are kept for the task domains; the walk ignores them.
         self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
+
+    @property
+    def cycle(self) -> WalkCycle:
+        """The walk cycle being played (revised by advice)."""
+        return self.controller.cycle
 
     # -- lifetime -----------------------------------------------------------------------
     def __enter__(self) -> RobotDaemon:
@@ -430,18 +416,19 @@ class RobotDaemon:
 
     # -- one tick -----------------------------------------------------------------------
     def tick(self) -> None:
+        """read -> intake -> controller -> safety -> endpoint -> log (module docstring)."""
         t_start_ns = time.perf_counter_ns()
         k = self.tick_index
         ep = self.endpoint
+        # -- read
         frame = ep.read_sensors()
         raw = model_sensor_vector(frame)
         faults = self.sensor_faults.check(frame, k)
         valid = self.sensor_faults.last_valid
-        # Never control from a faulty frame: smooth and measure from the last valid one, apply
-        # no correction; the fall detector still sees the unknown tilt (it counts as a fall).
+        # Never control from a faulty frame: the controller smooths the last valid one and
+        # applies no correction; the fall detector still sees the unknown tilt (a fall).
         control_frame = frame if not faults else valid
-        smoothed = (self.smoother.update(model_sensor_vector(control_frame)) if control_frame is not None
-                    else np.full(len(MODEL_SENSOR_NAMES), np.nan))
+        # -- intake
         reading = self.intake.poll()
         self.last_reading = reading
         stop = self.estop.poll(k)
@@ -452,53 +439,41 @@ class RobotDaemon:
             if command.command == wire.TeacherCommandKind.ADVICE:
                 self._take_advice(command, reading, stop)
         fallen = self.fall.update(frame.torso_angle_rad, k)
-        phase = self.playback.phase
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
         if self._previous_command is None:
             if control_frame is None:
                 return self._skip_faulty_first_tick()
             self._previous_command = np.asarray(control_frame.joint_positions_rad, dtype=float).copy()
-        cc = self.config.correction
-        scaled = None
-        if reading.values is not None:
-            bound = self.correction_bound
-            scaled = np.clip(np.asarray(reading.values, dtype=float) * cc.gain, -bound, bound)
-        by_teacher = False
+        # -- controller (after a fall, and from the first tick after an emergency stop, safety
+        # holds the crouch: nothing applied, the walk's phase kept; the stop is latched)
         if fallen or stop.holding:
-            # After a fall, and from the first tick after an emergency stop: the safe posture,
-            # nothing applied (the stop is latched; the heartbeat's wait is not).
-            model_action = self._safe_posture.copy()
-            command, applied_signals, deltas = model_action, np.zeros(len(self.signal_names)), np.zeros(model_action.shape)
-            applied = False
+            step = self.controller.hold(control_frame, self._safe_posture.copy())
         else:
-            model_action = self.playback.command()
-            signals = scaled if reading.intervening and not faults else None
-            if self.autonomous is not None and signals is None and not faults:
-                step = self.autonomous.apply(model_action, smoothed, phase=phase, tick=k)
-                command, applied_signals, deltas, applied = (
-                    step.command, step.applied_signals, step.joint_deltas, step.applied)
-                self.autonomous_ticks += int(applied)
-            else:
-                command, applied_signals, deltas = self.correction.apply(model_action, signals, k)
-                applied = by_teacher = signals is not None and self.correction.due(k)
-        command = self.limiter.limit(command, self._previous_command)
+            step = self.controller.step(control_frame, reading.correction if reading.intervening else None, k,
+                                        frame_valid=not faults)
+        by_teacher = step.source == "teacher"
+        # -- safety
+        command = self.limiter.limit(step.command, self._previous_command)
         self._previous_command = command
+        # -- endpoint
         if stop.stopped and isinstance(ep, RestingEndpoint):
             self._rest_for_stop(ep)
         else:
             ep.command_joints(command)
         # Broadcast what was just commanded before stepping and logging, so a teacher (and the
         # staleness promise) sees the applied correction as early as it takes effect.
-        self._publish_state(k, phase, smoothed, applied_signals, reading.intervening and not faults and not stop.holding,
-                            fallen, reading, stop)
+        self._publish_state(k, step.phase, step.sensors, step.applied_signals,
+                            reading.intervening and not faults and not stop.holding, fallen, reading, stop)
         if self._stepped:
             ep.step_tick()
         if reading.intervening and not stop.holding:
             self.intervening_ticks += 1
-        if applied and by_teacher:
+        if step.applied and by_teacher:
             self.corrected_ticks += 1
-            if np.any(applied_signals != 0.0):
+            if np.any(step.applied_signals != 0.0):
                 self.nonzero_corrected_ticks += 1
+        self.autonomous_ticks += int(step.applied and step.source == "policy")
+        # -- log
         t_log_ns = time.perf_counter_ns()
         work_ms = (t_log_ns - t_start_ns) / 1e6
         first = self.pacer.ticks == 0
@@ -507,25 +482,8 @@ class RobotDaemon:
         # Ground truth is read once a tick, for teachers in other processes and the 3D view only.
         truth = self.endpoint.ground_truth() if self._truth_pub is not None else None
         if self.logger is not None and self.logger.enabled:
-            c = reading.counters
-            self.logger.log_frame(TickFrame(
-                tick=k, t_mono_ns=reading.t_mono_ns, period_ms=period_ms, period_error_ms=period_error_ms,
-                tick_work_ms=work_ms, logging_ms=self._last_logging_ms, walk_phase=phase,
-                sensors_raw=raw, sensors_smoothed=smoothed,
-                sensor_mean=self.cycle.sensor_mean[phase], sensor_std=self.cycle.sensor_std[phase],
-                model_action=model_action, command=command, measured_joints=measured,
-                received_values=None if reading.values is None else np.asarray(reading.values, dtype=float),
-                scaled_values=scaled, applied_correction=applied_signals, joint_deltas=deltas,
-                received=reading.received, fresh=reading.fresh, deadman=reading.deadman,
-                intervening=reading.intervening, applied=applied, fallen=fallen,
-                counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
-                sample_age_ms=reading.sample_age_ms, policy_applied=applied and not by_teacher,
-                lease_holder=reading.lease_holder, stopped=stop.stopped, stop_holding=stop.holding,
-                stopped_by=stop.stopped_by,
-                base_position_m=None if truth is None else truth.base_position_m,
-                base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
-            ))
-            self.logger.log_teacher(reading.batch, k)
+            self._log_frame(k, step, reading, stop, frame, raw, command, measured, fallen, truth,
+                            period_ms=period_ms, period_error_ms=period_error_ms, work_ms=work_ms)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
         if self._truth_pub is not None and truth is not None:
@@ -533,9 +491,35 @@ class RobotDaemon:
             self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
-        if not (fallen or stop.holding):
-            self.playback.advance()
         self.tick_index += 1
+
+    def _log_frame(self, k: int, step: ControllerStep, reading: IntakeReading, stop: StopState, frame: SensorFrame,
+                   raw: np.ndarray, command: np.ndarray, measured: np.ndarray, fallen: bool, truth: Any, *,
+                   period_ms: float, period_error_ms: float, work_ms: float) -> None:
+        c = reading.counters
+        phase = step.phase
+        cycle = self.controller.cycle
+        received = None if reading.values is None else np.asarray(reading.values, dtype=float)
+        self.logger.log_frame(TickFrame(
+            tick=k, t_mono_ns=reading.t_mono_ns, period_ms=period_ms, period_error_ms=period_error_ms,
+            tick_work_ms=work_ms, logging_ms=self._last_logging_ms, walk_phase=phase,
+            sensors_raw=raw, sensors_smoothed=step.sensors,
+            sensor_mean=cycle.sensor_mean[phase], sensor_std=cycle.sensor_std[phase],
+            model_action=step.model_action, command=command, measured_joints=measured,
+            # What the teacher sent, and the same as the robot would apply it (gain, bound), while fresh.
+            received_values=received,
+            scaled_values=None if received is None else self.controller.teacher_values(received),
+            applied_correction=step.applied_signals, joint_deltas=step.joint_deltas,
+            received=reading.received, fresh=reading.fresh, deadman=reading.deadman,
+            intervening=reading.intervening, applied=step.applied, fallen=fallen,
+            counters=(c.accepted, c.rejected_total, c.gaps, c.reordered, c.duplicates),
+            sample_age_ms=reading.sample_age_ms, policy_applied=step.applied and step.source == "policy",
+            lease_holder=reading.lease_holder, stopped=stop.stopped, stop_holding=stop.holding,
+            stopped_by=stop.stopped_by,
+            base_position_m=None if truth is None else truth.base_position_m,
+            base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
+        ))
+        self.logger.log_teacher(reading.batch, k)
 
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
         """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
@@ -581,16 +565,15 @@ class RobotDaemon:
                 log.warning("advice from sender %08x refused (%s; %d refused so far)", command.sender_id, reason,
                             self.advice_rejected)
             return
-        cycle = op.apply(self.cycle)
+        cycle = op.apply(self.controller.cycle)
         if not self.advice_gate.check_cycle(cycle):
             self.advice_rejected += 1
             log.warning("advice %s(%s) from sender %08x refused: the revised cycle is non-finite or outside "
                         "the joint limits", op.name, op.args(), command.sender_id)
             return
         self.advice_gate.commit(op, now)
-        self.cycle = cycle
         # The walk goes on from the same phase of the revised cycle.
-        self.playback = OpenLoopPlayback(self.cycle, phase=self.playback.phase)
+        self.controller.revise_cycle(cycle)
         record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args(),
                                   "sender_id": command.sender_id}
         if self.record_path is not None:

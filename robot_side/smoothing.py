@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+# The thesis's window (4.3): five readings, 0.1 s at 50 Hz. Every walk caller smooths with it.
+SMOOTHING_WINDOW = 5
+
 
 class RunningMean:
     """Trailing running mean over the last ``window`` vectors of width ``width``."""
 
-    def __init__(self, width: int, *, window: int = 5) -> None:
+    def __init__(self, width: int, *, window: int = SMOOTHING_WINDOW) -> None:
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
         if width < 1:

@@ -17,7 +17,7 @@ import numpy as np
 
 from robot_side.endpoint import GroundTruth, SensorFrame
 from robot_side.walk.cycle import WalkCycle
-from robot_side.walk.playback import OpenLoopPlayback, blend_in
+from robot_side.walk.controller import DEFAULT_BLEND_TICKS, MCWalkController
 
 log = logging.getLogger(__name__)
 
@@ -105,24 +105,15 @@ def run_episode(
     return EpisodeResult(seed=int(seed), distance_m=distance, fell=fell, time_s=round(ticks * period_s, 6))
 
 
-class PlaybackController:
+def open_loop_controller(cycle: WalkCycle, *, start_posture_rad: np.ndarray,
+                         blend_ticks: int = DEFAULT_BLEND_TICKS) -> MCWalkController:
     """Open-loop playback of a walk cycle as an episode controller (the walk's M+C model alone).
 
-    It first blends from the initial posture into the cycle's first row over ``blend_ticks``
-    so the robot does not fall at once, then plays wc(t) in a loop, ignoring the sensors.
+    The walk controller without a policy or a teacher: it first blends from the initial posture
+    into the cycle's first row over ``blend_ticks`` so the robot does not fall at once, then
+    plays wc(t) in a loop; the sensors change nothing.
     """
-
-    def __init__(self, cycle: WalkCycle, *, start_posture_rad: np.ndarray, blend_ticks: int = 50) -> None:
-        self.playback = OpenLoopPlayback(cycle)
-        self._start = np.asarray(start_posture_rad, dtype=float)
-        self._blend_ticks = int(blend_ticks)
-
-    def command(self, frame: SensorFrame, tick: int) -> np.ndarray:
-        if tick < self._blend_ticks:
-            return blend_in(self._start, self.playback.command(), tick, self._blend_ticks)
-        out = self.playback.command()
-        self.playback.advance()
-        return out
+    return MCWalkController(cycle, start_posture_rad=start_posture_rad, blend_ticks=blend_ticks)
 
 
 def make_controller(kind: str, *, cycle: WalkCycle | None = None) -> WalkController:
@@ -134,7 +125,7 @@ def make_controller(kind: str, *, cycle: WalkCycle | None = None) -> WalkControl
     if kind == "openloop":
         if cycle is None:
             raise ValueError("openloop needs a walk cycle")
-        return PlaybackController(cycle, start_posture_rad=engine_stand_pose_rad())
+        return open_loop_controller(cycle, start_posture_rad=engine_stand_pose_rad())
     raise ValueError(f"unknown controller {kind!r}")
 
 

@@ -46,18 +46,18 @@ def episode_job(job: dict[str, Any]) -> dict[str, Any]:
     """One episode: the open-loop cycle (``variant`` None) or a teaching session with overrides."""
     from robot_side.walk.cycle import load_cycle
     from sim_bridge.episodes import (
-        PlaybackController,
         engine_stand_pose_rad,
+        open_loop_controller,
         run_episode,
     )
-    from teleop.teachers.teaching_episode import run_teaching_session
     from teleop.teachers.walk_teacher import teacher_config_from_mapping
+    from tools.teaching_episode import run_teaching_session
 
     cycle = load_cycle(job["cycle"])
     seed, cap, uncertainty = int(job["seed"]), float(job["max_seconds"]), job["uncertainty"]
     if job["variant"] is None:
         posture = engine_stand_pose_rad()
-        res = run_episode(PlaybackController(cycle, start_posture_rad=posture), seed=seed, uncertainty=uncertainty,
+        res = run_episode(open_loop_controller(cycle, start_posture_rad=posture), seed=seed, uncertainty=uncertainty,
                           max_seconds=cap, initial_posture_rad=posture)
         return {"key": job["key"], "distance_m": res.distance_m, "fell": res.fell, "intervening_share": 0.0}
     config = teacher_config_from_mapping(job["overrides"], file=f"--variant {job['variant']}")

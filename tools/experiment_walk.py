@@ -205,8 +205,8 @@ def eval_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def teach_job(job: dict[str, Any]) -> dict[str, Any]:
     """One in-process teaching session with the scripted teacher."""
-    from teleop.teachers.teaching_episode import run_teaching_session
     from teleop.teachers.walk_teacher import WalkTeacherConfig
+    from tools.teaching_episode import run_teaching_session
 
     cycle = _cycle(job["cycle"])
     cfg = replace(WalkTeacherConfig(), space=job["space"], **job.get("teacher", {}))

@@ -44,11 +44,15 @@ class OpenLoopPlayback:
 
 
 def blend_in(start_rad: np.ndarray, target_rad: np.ndarray, tick: int, blend_ticks: int) -> np.ndarray:
-    """A smooth move from a posture into the cycle: ``target`` once ``tick + 1 >= blend_ticks``.
+    """A smooth (raised-cosine) move from a posture into the cycle: ``target`` once ``tick + 1 >= blend_ticks``.
 
     Starting the playback straight from a standing posture would jump the joints to wc(0);
-    blending over about a second first keeps the robot from falling at once.
+    blending over about a second first keeps the robot from falling at once. (The weight is
+    computed as pi * (tick + 1) / blend_ticks, in that order: the simulated walk is chaotic
+    enough that the last bit of a blend weight changes where an episode ends.)
     """
-    a = 1.0 if blend_ticks <= 0 else min(1.0, (tick + 1) / blend_ticks)
-    a = 0.5 - 0.5 * np.cos(np.pi * a)
+    if blend_ticks <= 0 or tick + 1 >= blend_ticks:
+        a = 1.0
+    else:
+        a = 0.5 - 0.5 * np.cos(np.pi * (tick + 1) / blend_ticks)
     return (1.0 - a) * np.asarray(start_rad, dtype=float) + a * np.asarray(target_rad, dtype=float)

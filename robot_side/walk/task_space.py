@@ -42,13 +42,11 @@ from robot_side.nao_body import (
     THIGH_LENGTH_M,
     TIBIA_LENGTH_M,
 )
-from robot_side.walk.joint_space import JointSpaceCorrection
+# The task-space correction signals (m): thesis 4.1.3, <C_X^left, C_Y^left, C_X^right, C_Y^right>.
+from robot_side.vocabulary import TASK_SIGNAL_NAMES
 
 LEG_JOINTS: tuple[str, ...] = ("HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
 SIDES: tuple[str, ...] = ("L", "R")
-
-# The task-space correction signals (m): thesis 4.1.3, <C_X^left, C_Y^left, C_X^right, C_Y^right>.
-TASK_SIGNAL_NAMES: tuple[str, ...] = ("C_x_left", "C_y_left", "C_x_right", "C_y_right")
 
 _L1 = THIGH_LENGTH_M
 _L2 = TIBIA_LENGTH_M
@@ -173,16 +171,3 @@ def task_space_command(command_rad: np.ndarray, offsets_m: np.ndarray) -> np.nda
     left = left + np.array([o[0], o[1], 0.0])
     right = right + np.array([o[2], o[3], 0.0])
     return with_feet_positions(command_rad, left, right)
-
-
-class TaskSpaceCorrection(JointSpaceCorrection):
-    """Adds the task-space correction (foot offsets, m) to the model's command on every m-th tick.
-
-    The same interface as :class:`robot_side.walk.joint_space.JointSpaceCorrection`, so a caller
-    chooses by ``[correction] space = "joint" | "task"`` and calls ``apply`` either way; the
-    signals are ``TASK_SIGNAL_NAMES`` and the mapping goes through FK and the leg IK (fig. 4.16).
-    """
-
-    def corrected_command(self, command: np.ndarray, signals: np.ndarray) -> np.ndarray:
-        return task_space_command(command, signals)
-

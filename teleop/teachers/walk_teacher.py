@@ -33,7 +33,7 @@ In task space (measured the same way) a backward lean is answered with both feet
 (negative x gain) and a roll > 0 with both feet towards +y (positive y gain).
 
 The teacher is a pure object: :meth:`WalkTeacher.step` takes the time and what it sees and
-returns a :class:`TeacherOutput`. The in-process runner (``teleop.teachers.teaching_episode``)
+returns a :class:`TeacherOutput`. The in-process runner (``tools.teaching_episode``)
 feeds it from an episode observer; the live device (``teleop.devices.scripted.
 walk_teacher_device``) feeds it from ground truth received over Zenoh.
 """
@@ -49,10 +49,7 @@ from typing import Any
 
 import numpy as np
 
-TEACHER_SPACES: tuple[str, ...] = ("joint", "task")
-# Output channel names per space (the wire's / the robot's order).
-JOINT_CHANNELS: tuple[str, ...] = ("C_roll_left", "C_pitch_left", "C_roll_right", "C_pitch_right")
-TASK_CHANNELS: tuple[str, ...] = ("C_x_left", "C_y_left", "C_x_right", "C_y_right")
+from robot_side.vocabulary import CORRECTION_SPACES as TEACHER_SPACES, signal_names
 
 SIGN_NOTES = (
     "joint space: C_roll = +roll_gain * torso roll (roll_gain > 0 helps, < 0 falls at once); "
@@ -144,7 +141,7 @@ class WalkTeacherConfig:
 
     @property
     def channels(self) -> tuple[str, ...]:
-        return JOINT_CHANNELS if self.space == "joint" else TASK_CHANNELS
+        return signal_names(self.space)
 
     @property
     def full_scale(self) -> float:

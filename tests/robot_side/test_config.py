@@ -28,10 +28,10 @@ def test_default_file_matches_dataclass_defaults():
 
 
 def test_overlay_sets_a_subset_and_options_table(tmp_path):
-    path = _write(tmp_path, '[correction]\napply_every_m_ticks = 4\n[endpoint]\nurl = "standin"\n'
+    path = _write(tmp_path, '[correction]\nevery_n_ticks = 4\n[endpoint]\nurl = "standin"\n'
                             '[endpoint.options]\ntilt_gain = 0.25\n')
     config = load_config(path)
-    assert config.correction.apply_every_m_ticks == 4
+    assert config.correction.every_n_ticks == 4
     assert dict(config.endpoint.options) == {"tilt_gain": 0.25}
     assert config.safety.fall_angle_rad == 0.7  # untouched default
     assert config.source == str(path)
@@ -43,11 +43,11 @@ def test_overlay_sets_a_subset_and_options_table(tmp_path):
         ("[loop]\nrate_hz = 5000.0\n", "[loop] rate_hz", "1.0 .. 1000.0"),
         ("[intake]\nstaleness_timeout_ms = 0\n", "[intake] staleness_timeout_ms", "1.0 .. 10000.0"),
         ("[safety]\nfall_angle_rad = 3.0\n", "[safety] fall_angle_rad", "0.05 .. 1.57"),
-        ("[correction]\napply_every_m_ticks = 0\n", "[correction] apply_every_m_ticks", "1 .. 100000"),
+        ("[correction]\nevery_n_ticks = 0\n", "[correction] every_n_ticks", "1 .. 100000"),
         ("[correction]\nspace = \"polar\"\n", "[correction] space", "joint"),
         ("[endpoint]\nurl = \"mars\"\n", "[endpoint] url", "standin"),
         ("[intake]\nrequire_deadman = 1\n", "[intake] require_deadman", "true or false"),
-        ("[correction]\napply_every_m_ticks = 1.5\n", "[correction] apply_every_m_ticks", "integer"),
+        ("[correction]\napply_every_m_ticks = 1.5\n", "[correction] every_n_ticks", "integer"),  # the old key
         ("[zenoh]\nlisten = \"tcp/127.0.0.1:1\"\n", "[zenoh] listen", "list of strings"),
     ],
 )
@@ -90,10 +90,15 @@ def test_relative_cycle_path_resolves_against_the_file(tmp_path):
     assert config.walk.cycle == str(tmp_path / "cycles" / "mine.npz")
 
 
-def test_m_beyond_the_cycle_length_rejected(tmp_path):
-    config = load_config(_write(tmp_path, '[walk]\ncycle = "standing"\n[correction]\napply_every_m_ticks = 60\n'))
-    with pytest.raises(ConfigError, match=r"apply_every_m_ticks = 60: allowed range is 1 \.\. 52"):
+def test_n_beyond_the_cycle_length_rejected(tmp_path):
+    config = load_config(_write(tmp_path, '[walk]\ncycle = "standing"\n[correction]\nevery_n_ticks = 60\n'))
+    with pytest.raises(ConfigError, match=r"every_n_ticks = 60: allowed range is 1 \.\. 52"):
         RobotDaemon(config)
+
+
+def test_the_old_name_of_the_correction_interval_still_loads(tmp_path):
+    config = load_config(_write(tmp_path, '[correction]\napply_every_m_ticks = 3\n'))
+    assert config.correction.every_n_ticks == 3
 
 
 def test_zenoh_mode_and_config_file_are_validated(tmp_path):

@@ -1,10 +1,12 @@
-"""Joint-space correction (thesis 4.3.2): signs, ankle compensation (eqs. 4.1, 4.2), every m-th tick."""
+"""Joint-space correction (thesis 4.3.2): signs, ankle compensation (eqs. 4.1, 4.2), every n-th tick."""
 
 import numpy as np
 import pytest
 
 from robot_side.nao_body import JOINT_INDEX
-from robot_side.walk.joint_space import JointSpaceCorrection, joint_space_deltas
+from robot_side.mc.reuse import EveryNthTick, ReuseContext
+from robot_side.walk.controller import space_mapping
+from robot_side.walk.joint_space import joint_space_deltas
 
 
 def test_signals_go_to_hips_and_ankles_compensate():
@@ -20,33 +22,27 @@ def test_signals_go_to_hips_and_ankles_compensate():
     assert np.all(deltas[others] == 0.0)
 
 
-def test_added_to_model_command_every_mth_tick():
-    corr = JointSpaceCorrection(apply_every_m_ticks=3, cycle_length=52)
+def test_added_to_model_command_every_nth_tick():
+    reuse = EveryNthTick(space_mapping("joint"), 3)
     model = np.linspace(-0.5, 0.5, 26)
     signals = np.array([0.1, 0.0, 0.0, 0.0])
     applied_ticks = []
     for tick in range(7):
-        command, applied, deltas = corr.apply(model, signals, tick)
-        if np.any(applied != 0):
+        result = reuse.reuse(ReuseContext(tick=tick), model, signals)
+        command = np.asarray(result.action)
+        if result.applied:
             applied_ticks.append(tick)
             assert command[JOINT_INDEX["LHipRoll"]] == pytest.approx(model[JOINT_INDEX["LHipRoll"]] + 0.1)
             assert command[JOINT_INDEX["LAnkleRoll"]] == pytest.approx(model[JOINT_INDEX["LAnkleRoll"]] - 0.1)
         else:
-            assert np.array_equal(command, model) and np.all(deltas == 0)
+            assert np.array_equal(command, model) and result.correction is None
     assert applied_ticks == [0, 3, 6]
 
 
 def test_no_correction_leaves_the_model_alone():
-    corr = JointSpaceCorrection()
     model = np.ones(26)
-    command, applied, deltas = corr.apply(model, None, 0)
-    assert np.array_equal(command, model) and not np.any(applied) and not np.any(deltas)
-
-
-@pytest.mark.parametrize("m", [0, 53])
-def test_m_outside_1_to_T_rejected(m):
-    with pytest.raises(ValueError, match="1..52"):
-        JointSpaceCorrection(apply_every_m_ticks=m, cycle_length=52)
+    result = space_mapping("joint").reuse(ReuseContext(), model, None)
+    assert np.array_equal(result.action, model) and not result.applied
 
 
 def test_wrong_signal_count_rejected():

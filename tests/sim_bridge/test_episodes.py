@@ -4,9 +4,9 @@ import numpy as np
 
 from robot_side.endpoint import SensorFrame
 from sim_bridge.episodes import (
-    PlaybackController,
     WalkController,
     engine_stand_pose_rad,
+    open_loop_controller,
     run_episode,
     summarize,
 )
@@ -69,7 +69,7 @@ def test_playback_controller_blends_in_then_loops_the_cycle():
 
     cycle = load_cycle(default_cycle_path())
     start = engine_stand_pose_rad()
-    ctrl = PlaybackController(cycle, start_posture_rad=start, blend_ticks=10)
+    ctrl = open_loop_controller(cycle, start_posture_rad=start, blend_ticks=10)
     out = [ctrl.command(None, k) for k in range(10 + 2 * cycle.length)]  # type: ignore[arg-type]
     np.testing.assert_allclose(out[9], cycle.commands_rad[0])
     np.testing.assert_allclose(out[10 : 10 + cycle.length], cycle.commands_rad)

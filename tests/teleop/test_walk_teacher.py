@@ -1,4 +1,4 @@
-"""The scripted walk teacher: delay, saturation, lapses, tremor; truth wire; live device; teaching episode."""
+"""The scripted walk teacher: delay, saturation, lapses, tremor; truth wire; live device."""
 
 from __future__ import annotations
 
@@ -224,39 +224,6 @@ def test_device_without_ground_truth_never_intervenes(tcp_port):
     device = create_device("walk_teacher", connect=[loopback_endpoint(tcp_port)])
     readings = check_device(device, polls=30)
     assert not any(r.buttons[0] for r in readings)
-
-
-def test_in_process_teaching_episode_records_helpful_corrections():
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
-    from teleop.teachers.teaching_episode import run_teaching_session
-
-    cycle = load_cycle(default_cycle_path())
-    cfg = WalkTeacherConfig(tremor_rad=0.0, lapse_rate_hz=0.0)
-    res = run_teaching_session(cycle, seed=101, config=cfg, max_seconds=8.0)
-    lg = res.log
-    assert len(lg) == int(round(res.time_s / TICK))
-    on = lg.intervening
-    assert on.sum() > 20
-    assert np.all(np.isnan(lg.received[~on]))
-    assert np.all(lg.applied[~on] == 0)
-    rec = lg.received[on]
-    assert np.abs(rec).max() > 1e-3
-    assert np.abs(rec).max() <= cfg.full_scale + 1e-12
-    # Helpful signs: the roll correction follows the torso roll the teacher saw ~250 ms before
-    # (AngleX ~ roll), the pitch correction opposes the pitch error.
-    lag = int(round(cfg.reaction_delay_s / TICK))
-    idx = np.flatnonzero(on)
-    idx = idx[idx >= lag]
-    angle_x = lg.sensor("AngleX")[idx - lag]
-    angle_y = lg.sensor("AngleY")[idx - lag] - cfg.normal_pitch_rad
-    big_roll = np.abs(angle_x) > cfg.intervene_roll_rad
-    assert big_roll.sum() > 5
-    agree_roll = np.mean(np.sign(lg.received[idx, 0][big_roll]) == np.sign(angle_x[big_roll]))
-    assert agree_roll > 0.7
-    big_pitch = np.abs(angle_y) > cfg.intervene_pitch_rad
-    if big_pitch.sum() > 5:
-        agree_pitch = np.mean(np.sign(lg.received[idx, 1][big_pitch]) == -np.sign(angle_y[big_pitch]))
-        assert agree_pitch > 0.7
 
 
 def test_walk_teacher_through_the_real_teleop_publisher(tcp_port):

@@ -9,7 +9,7 @@ import pytest
 
 from robot_side.mc import load_policy, read_policy_meta
 from robot_side.mc.demonstrations import DemonstrationDatabase
-from robot_side.walk.controller import load_applier
+from robot_side.walk.controller import load_controller
 from robot_side.walk.cycle import WalkCycle
 from tools import cli
 from tools.fit_cli import FitError, fit_policy, parse_session_range
@@ -64,7 +64,7 @@ def test_nf_fit_from_a_session_file_with_provenance(joint_rrd, tmp_path, capsys)
     assert policy.means[0, b + 128] == pytest.approx(roll[counts[:, 0] == b].mean())
     # The daemon can run it (mrmc robot --policy).
     cycle = WalkCycle(np.zeros((T, 26)), np.zeros((T, 7)), np.ones((T, 7)))
-    assert load_applier(out, cycle) is not None
+    assert load_controller(cycle, out).policy is not None
 
 
 def test_no_select_and_manual_ranges(joint_rrd, tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""The autonomous M+C walk controller: gates, spaces, the episode protocol, the daemon entry point."""
+"""The walk controller: gates, spaces, the episode protocol, the teacher and the policy through one step."""
 
 import numpy as np
 import pytest
@@ -7,10 +7,9 @@ from robot_side.endpoint import STANDARD_GRAVITY_MPS2, SensorFrame
 from robot_side.mc import LocallyWeightedRegression, ReuseContext, save_policy
 from robot_side.standin_endpoint import standing_cycle, standing_posture
 from robot_side.walk.controller import (
-    CorrectionApplier,
     MCWalkController,
-    load_applier,
-    sensor_vector,
+    load_controller,
+    policy_reuse,
     smoothed_sensor_mean,
 )
 from robot_side.walk.cycle import WalkCycle
@@ -36,13 +35,13 @@ def test_anomaly_gate_applies_nothing_inside_the_band_and_the_correction_outside
     cycle = standing_cycle()  # mu: upright gravity, sigma 0.5 for every sensor
     ctl = MCWalkController(cycle, _task_policy(), gate="anomaly", keep_steps=True)
     for tick in range(10):
-        step = ctl.step(_frame(acc=(0.4, -0.4, -STANDARD_GRAVITY_MPS2)), tick)  # inside mu +- 3 sigma
+        step = ctl.step(_frame(acc=(0.4, -0.4, -STANDARD_GRAVITY_MPS2)), None, tick)  # inside mu +- 3 sigma
         assert not step.gate_open and not step.applied and step.correction is None
         np.testing.assert_array_equal(step.command, step.model_action)
         np.testing.assert_array_equal(step.command, cycle.commands_rad[tick])
     outside = _frame(acc=(3.0, 0.0, -STANDARD_GRAVITY_MPS2))  # AccX 6 sigma off
     for tick in range(10, 16):  # the running mean (window 5) needs a few ticks to leave the band
-        step = ctl.step(outside, tick)
+        step = ctl.step(outside, None, tick)
     assert step.gate_open and step.applied
     np.testing.assert_allclose(step.applied_signals, [0.01, 0.0, -0.005, 0.0], atol=1e-12)
     (l0, r0), (l1, r1) = feet_positions(step.model_action), feet_positions(step.command)
@@ -70,25 +69,25 @@ def test_fixed_interval_joint_space_correction_on_every_26th_walking_tick():
 
 def test_hand_tuned_linear_reads_the_torso_angle():
     cycle = standing_cycle()
-    applier = CorrectionApplier(hand_tuned_linear(), cycle, gate="always")
-    smoothed = sensor_vector(_frame(angle=(0.1, -0.05)))
-    step = applier.apply(cycle.commands_rad[0], smoothed, phase=0, tick=0)
+    ctl = MCWalkController(cycle, hand_tuned_linear(), gate="always")
+    step = ctl.step(_frame(angle=(0.1, -0.05)), None, 0)  # one reading: the smoothed value is the reading
     np.testing.assert_allclose(step.applied_signals, [0.05, 0.0125, 0.05, 0.0125])
-    assert applier.space == "joint"
+    assert ctl.space == "joint" and step.source == "policy"
 
 
-def test_model_only_and_the_daemon_entry_point(tmp_path):
+def test_model_only_and_a_policy_file(tmp_path):
     cycle = standing_cycle()
-    open_loop = load_applier(None, cycle)
-    step = open_loop.apply(cycle.commands_rad[0], sensor_vector(_frame(acc=(9.0, 9.0, 0.0))), phase=0, tick=0)
-    assert not step.applied and step.correction is None
+    open_loop = load_controller(cycle)
+    step = open_loop.step(_frame(acc=(9.0, 9.0, 0.0)), None, 0)
+    assert not step.applied and step.correction is None and step.source is None
     path = save_policy(_task_policy(), tmp_path / "lwr.npz", {"method": "lwr"})
-    applier = load_applier(path, cycle)
-    assert applier.space == "task" and applier.gate == "anomaly"  # the thesis's pairing for case (e)
-    step = applier.apply(cycle.commands_rad[3], sensor_vector(_frame(acc=(3.0, 0.0, -9.8))), phase=3, tick=3)
-    assert step.applied
+    ctl = load_controller(cycle, path)
+    assert ctl.space == "task" and ctl.gate == "anomaly"  # the thesis's pairing for case (e)
+    for tick in range(4):
+        step = ctl.step(_frame(acc=(3.0, 0.0, -9.8)), None, tick)
+    assert step.applied and step.phase == 3
     with pytest.raises(ValueError, match="gate"):
-        CorrectionApplier(None, cycle, gate="sometimes")
+        MCWalkController(cycle, hand_tuned_linear(), gate="sometimes")
 
 
 def test_runs_a_simulated_episode():
@@ -112,5 +111,5 @@ def test_the_anomaly_band_follows_the_smoother():
     assert smoothed[10, 0] == pytest.approx(8.0)  # mean of 6..10: the smoother's 2-tick lag
     lagged = np.zeros(7)
     lagged[0] = 8.0
-    assert not CorrectionApplier(None, ramp, gate="anomaly").gate_open(ReuseContext(phase=10, sensors=lagged))
-    assert CorrectionApplier(None, ramp, gate="anomaly", band="raw").gate_open(ReuseContext(phase=10, sensors=lagged))
+    assert not policy_reuse("joint", ramp, gate="anomaly").is_open(ReuseContext(phase=10, sensors=lagged))
+    assert policy_reuse("joint", ramp, gate="anomaly", band="raw").is_open(ReuseContext(phase=10, sensors=lagged))

@@ -8,10 +8,10 @@ import pytest
 
 from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX
 from robot_side.standin_endpoint import standing_posture
-from robot_side.walk.joint_space import JointSpaceCorrection
+from robot_side.mc.reuse import EveryNthTick, ReuseContext
+from robot_side.walk.controller import space_mapping
 from robot_side.walk.task_space import (
     LEG_JOINTS,
-    TaskSpaceCorrection,
     feet_positions,
     foot_rotation,
     leg_fk,
@@ -118,14 +118,12 @@ def test_zero_offset_keeps_a_command_whose_feet_are_not_flat():
 
 def test_task_space_correction_mirrors_joint_space_shape():
     q = _crouch_command()
-    ts, js = TaskSpaceCorrection(apply_every_m_ticks=2), JointSpaceCorrection(apply_every_m_ticks=2)
-    for corr in (ts, js):
-        cmd, applied, deltas = corr.apply(q, np.array([0.01, 0.0, 0.0, 0.0]), tick=4)
-        assert cmd.shape == (26,) and applied.shape == (4,) and deltas.shape == (26,)
-        assert np.any(deltas != 0)
-        cmd, applied, deltas = corr.apply(q, np.array([0.01, 0.0, 0.0, 0.0]), tick=5)
-        assert not np.any(deltas) and not np.any(applied)
-    cmd, _, deltas = ts.apply(q, None, tick=0)
-    np.testing.assert_array_equal(cmd, q)
+    for space in ("task", "joint"):
+        reuse = EveryNthTick(space_mapping(space), 2)
+        result = reuse.reuse(ReuseContext(tick=4), q, np.array([0.01, 0.0, 0.0, 0.0]))
+        assert result.action.shape == (26,) and result.applied and np.any(result.action != q)
+        result = reuse.reuse(ReuseContext(tick=5), q, np.array([0.01, 0.0, 0.0, 0.0]))
+        assert not result.applied and np.array_equal(result.action, q)
+    np.testing.assert_array_equal(space_mapping("task").reuse(ReuseContext(), q, None).action, q)
     with pytest.raises(ValueError):
-        TaskSpaceCorrection(apply_every_m_ticks=60, cycle_length=52)
+        space_mapping("polar")
