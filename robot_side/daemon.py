@@ -343,7 +343,7 @@ class RobotDaemon:
             self._entered.append(self._state_pub.undeclare)
             self.logger = TickLogger(
                 self.config.log, record_path=self.record_path, viewer=self._viewer,
-                channel_names=self.signal_names, correction_space=self.config.correction.space,
+                correction_space=self.config.correction.space,
             )
             self._entered.append(self.logger.close)
             ep = self._endpoint_given or create_endpoint(self.config.endpoint.url, dict(self.config.endpoint.options))

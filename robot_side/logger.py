@@ -5,8 +5,8 @@ Entity paths (all ``Scalars``; series names are logged once, statically, with ``
     robot/timing                [period_ms, period_error_ms, tick_work_ms, logging_ms]
                                 (logging_ms is the previous tick's: this one's is not over yet)
     robot/walk/phase            [phase]
-    robot/sensors/raw           MODEL_SENSOR_NAMES (7)          as read this tick
-    robot/sensors/smoothed      MODEL_SENSOR_NAMES (7)          running mean, window 5
+    robot/sensors/raw           MODEL_SENSOR_NAMES (7)          as read this tick (robot_side.vocabulary)
+    robot/sensors/smoothed      MODEL_SENSOR_NAMES (7)          running mean (robot_side.smoothing)
     robot/sensors/band/<name>   [smoothed, mu, mu - sigma, mu + sigma] for AccelerometerX/Y, AngleX/Y
     robot/action/model          (26) the model's command wc(t)
     robot/action/command        (26) the final joint command after safety
@@ -14,7 +14,8 @@ Entity paths (all ``Scalars``; series names are logged once, statically, with ``
     robot/correction/received   (C)  newest fresh sample as received -- ABSENT when there is none
     robot/correction/scaled     (C)  the same after the robot-side gain and clip -- ABSENT likewise
     robot/correction/applied    (4)  signals applied this tick (zeros when none), named as the
-                                     correction space's signals (joint: C_roll_left...; task: C_x_left...)
+                                     correction space's signals (robot_side.vocabulary.SIGNAL_NAMES:
+                                     joint C_roll_left... in rad; task C_x_left... in m)
     robot/correction/joint_deltas (26) the joint-space deltas applied this tick
     robot/flags                 [received, fresh, deadman, intervening, applied, fallen, policy] as 0/1
                                 (applied: a correction changed the command; policy: it came from
@@ -72,8 +73,7 @@ from robot_side.disk_space import DiskSpaceCheck
 from robot_side.intake import TeacherBatch
 from robot_side.nao_body import BODY_JOINT_NAMES
 from robot_side.viewer import ViewerOptions, live_sinks
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES
-from robot_side.walk.joint_space import SIGNAL_NAMES
+from robot_side.vocabulary import MODEL_SENSOR_NAMES, signal_names
 
 log = logging.getLogger(__name__)
 
@@ -159,13 +159,13 @@ class TickLogger:
         *,
         record_path: str | Path | None = None,
         viewer: ViewerOptions = ViewerOptions(),
-        channel_names: tuple[str, ...] = SIGNAL_NAMES,
         recording_name: str | None = None,
         correction_space: str = "joint",
     ) -> None:
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
-        self.channel_names = channel_names
+        # The correction series are named by the space's signals (robot_side.vocabulary).
+        self.channel_names = signal_names(correction_space)
         self.enabled = bool(record_path is not None or viewer.any)
         self._t0_ns: int | None = None
         self.frames = 0

@@ -87,9 +87,10 @@ SENDER_STATUSES = ("accepted", "holder", "not_lease_holder", "stopped", *REJECT_
 class CorrectionSpace(enum.IntEnum):
     """What the channel values of a correction sample mean."""
 
+    # The channels are robot_side.vocabulary.SIGNAL_NAMES["joint"]:
     # [C_roll_left, C_pitch_left, C_roll_right, C_pitch_right] in rad (thesis 4.3.2).
     JOINT = 0
-    # [x_left, y_left, x_right, y_right] foot offsets in m (thesis 4.3.3).
+    # SIGNAL_NAMES["task"]: [C_x_left, C_y_left, C_x_right, C_y_right] foot offsets in m (thesis 4.3.3).
     TASK = 1
 
 

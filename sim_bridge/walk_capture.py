@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from robot_side.endpoint import GroundTruth, SensorFrame
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
+from robot_side.vocabulary import model_sensor_vector
+from robot_side.walk.cycle import WalkCycle
 from sim_bridge.episodes import run_episode
 from sim_bridge.uncertainty import resolve_uncertainty
 from sim_bridge.walk_engine.engine import EngineParams, ZmpWalkEngine
@@ -25,18 +26,6 @@ from sim_bridge.walk_engine.engine import EngineParams, ZmpWalkEngine
 log = logging.getLogger(__name__)
 
 CAPTURE_FORMAT_NOTE = "wc_j(t) = mean joint command per phase; mu_s, sigma_s per phase (thesis 4.2.1)"
-
-
-def model_sensor_vector(frame: SensorFrame) -> np.ndarray:
-    """The readings of MODEL_SENSOR_NAMES (AccX/Y/Z, GyroX/Y, AngleX/Y) in that order."""
-    return np.array([
-        frame.accelerometer_mps2[0], frame.accelerometer_mps2[1], frame.accelerometer_mps2[2],
-        frame.gyroscope_radps[0], frame.gyroscope_radps[1],
-        frame.torso_angle_rad[0], frame.torso_angle_rad[1],
-    ], dtype=float)
-
-
-assert len(MODEL_SENSOR_NAMES) == 7
 
 
 @dataclass(frozen=True)

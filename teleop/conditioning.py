@@ -17,15 +17,14 @@ import math
 import re
 from dataclasses import dataclass, field
 
+from robot_side.vocabulary import signal_names
 from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.devices.protocol import ORIENTATION_ANGLES, DeviceReading
 from teleop.filters import LowPass
 
-# The signals of each correction space, in the wire's order (robot_side.wire.CorrectionSpace).
-SIGNAL_NAMES: dict[CorrectionSpace, tuple[str, ...]] = {
-    CorrectionSpace.JOINT: ("C_roll_left", "C_pitch_left", "C_roll_right", "C_pitch_right"),
-    CorrectionSpace.TASK: ("x_left", "y_left", "x_right", "y_right"),
-}
+# The signals of each correction space, in the wire's order (robot_side.vocabulary).
+SIGNAL_NAMES: dict[CorrectionSpace, tuple[str, ...]] = {space: signal_names(space.name.lower())
+                                                        for space in CorrectionSpace}
 
 SOURCE_FORMS = (
     "axis:<index>",

@@ -27,6 +27,11 @@ are stored in a config file ... multiple config files"). The shipped ones live i
     lowpass_hz = 0.0                    # 0 = off
 
 Loading validates everything; an error names the file, the key and what is allowed.
+
+Signal names are ``robot_side.vocabulary``'s: joint space ``C_roll_left, C_pitch_left,
+C_roll_right, C_pitch_right`` (rad), task space ``C_x_left, C_y_left, C_x_right, C_y_right`` (m).
+Profiles written before the names were one say ``x_left, y_left, x_right, y_right`` for the task
+space; those load as the ``C_`` names (``x_left`` -> ``C_x_left``, and so on).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from robot_side.vocabulary import current_signal_name
 from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.conditioning import (
     SIGNAL_NAMES,
@@ -130,6 +136,20 @@ def _unknown(file: str, where: str, table: dict[str, Any], allowed: tuple[str, .
             raise ProfileError(file, f"{where}{key}", "unknown key", f"{list(allowed)}")
 
 
+def _current_signal_names(file: str, tables: dict[str, Any]) -> dict[str, Any]:
+    """The signal tables under today's names: an old name (``x_left``, robot_side.vocabulary's
+    OLD_SIGNAL_NAMES) reads as its current one (``C_x_left``); both in one file is an error."""
+    out: dict[str, Any] = {}
+    written_as: dict[str, str] = {}
+    for key, table in tables.items():
+        name = current_signal_name(key)
+        if name in out:
+            raise ProfileError(file, f"signals.{key}", f"names the same signal as signals.{written_as[name]}",
+                               "one table per signal")
+        out[name], written_as[name] = table, key
+    return out
+
+
 def _number(file: str, key: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> float:
     rng = f"{'(' if lo_open else '['}{lo}, {hi}]"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -195,6 +215,7 @@ def parse_profile(data: dict[str, Any], *, file: str, default_name: str) -> Prof
     if not isinstance(tables, dict):
         raise ProfileError(file, "signals", "missing or not a table",
                            f"one table per signal: {list(names)}")
+    tables = _current_signal_names(file, tables)
     _unknown(file, "signals.", tables, names)
     signals = []
     for sig_name in names:

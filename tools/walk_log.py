@@ -25,7 +25,8 @@ import numpy as np
 
 from robot_side.endpoint import v2_accelerometer_counts
 from robot_side.npz_record import NpzRecordError, read_npz_record
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES
+from robot_side.logger import BAND_SENSORS, COUNTER_SERIES, FLAG_SERIES, TickFrame, TickLogger
+from robot_side.vocabulary import MODEL_SENSOR_NAMES, signal_names, space_of_signals
 from tools.log_reader import NotAnRrdError, ScalarTables, Series, read_scalar_tables
 
 log = logging.getLogger(__name__)
@@ -33,9 +34,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "COUNTER_NAMES",
     "FLAG_NAMES",
-    "JOINT_SIGNALS",
     "SENSOR_INDEX",
-    "TASK_SIGNALS",
     "WALK_ENTITIES",
     "NotAnRrdError",
     "WalkLogError",
@@ -47,17 +46,15 @@ __all__ = [
 ]
 
 SENSOR_INDEX = {name: i for i, name in enumerate(MODEL_SENSOR_NAMES)}
-FLAG_NAMES = ("received", "fresh", "deadman", "intervening", "applied", "fallen", "policy")
-COUNTER_NAMES = ("accepted", "rejected", "gaps", "reordered", "duplicates")
-JOINT_SIGNALS = ("C_roll_left", "C_pitch_left", "C_roll_right", "C_pitch_right")
-TASK_SIGNALS = ("C_x_left", "C_y_left", "C_x_right", "C_y_right")
+# The logger's series names of robot/flags and robot/intake/counters (robot_side.logger).
+FLAG_NAMES = FLAG_SERIES
+COUNTER_NAMES = COUNTER_SERIES
 NPZ_FORMAT = "mrmc.walk_session_log"
 NPZ_VERSION = 1
 
 # Entities a frame needs in full to count as intact.
 _REQUIRED = ("robot/timing", "robot/walk/phase", "robot/sensors/raw", "robot/sensors/smoothed",
              "robot/correction/applied", "robot/flags")
-BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 _BANDS = tuple(f"robot/sensors/band/{name}" for name in BAND_SENSORS)
 _OPTIONAL = ("robot/correction/received", "robot/intake/sample_age_ms", "robot/intake/counters", "robot/lease",
              *_BANDS)
@@ -165,7 +162,7 @@ class WalkSessionLog:
 
     @property
     def signal_names(self) -> tuple[str, ...]:
-        return JOINT_SIGNALS if self.space == "joint" else TASK_SIGNALS
+        return signal_names(self.space)
 
     @property
     def nominal_period_ms(self) -> float | None:
@@ -313,8 +310,8 @@ def read_walk_log(path: str | Path, *, tables: ScalarTables | None = None) -> Wa
     if np.isnan(time_s).any():
         # Fall back to the measured periods (a lost time column must not lose the frames).
         time_s = np.concatenate([[0.0], np.cumsum(np.nan_to_num(period_ms[1:])) / 1e3]) if len(ticks) else time_s
-    applied_names = tables.names.get("robot/correction/applied", JOINT_SIGNALS)
-    space = "task" if tuple(applied_names) == TASK_SIGNALS else "joint"
+    # The space from the applied correction's series names (a recording without them: joint).
+    space = space_of_signals(tables.names.get("robot/correction/applied", ())) or "joint"
     f = pick["robot/flags"] > 0.5
     model_mean = np.full((len(ticks), len(MODEL_SENSOR_NAMES)), np.nan)
     model_std = np.full_like(model_mean, np.nan)
@@ -357,7 +354,6 @@ def write_walk_rrd(log_: WalkSessionLog, path: str | Path, *, recording_name: st
     is NaN; the sensor model is ``model_mean``/``model_std`` (zeros/ones where unknown).
     """
     from robot_side.config import LogConfig
-    from robot_side.logger import TickFrame, TickLogger
     from robot_side.nao_body import BODY_JOINT_NAMES
 
     n, n_j = len(log_), len(BODY_JOINT_NAMES)
@@ -370,9 +366,9 @@ def write_walk_rrd(log_: WalkSessionLog, path: str | Path, *, recording_name: st
     policy = np.zeros(n, dtype=bool) if log_.policy is None else log_.policy
     counters = np.zeros((n, 5)) if log_.counters is None else np.nan_to_num(log_.counters)
     t_ns = np.rint((log_.time_s - (log_.time_s[0] if n else 0.0)) * 1e9).astype(np.int64)
-    names = JOINT_SIGNALS if log_.space == "joint" else TASK_SIGNALS
     # No 3D body: the log holds no measured joints, and a body of zeros would be made up.
-    with TickLogger(LogConfig(body=False), record_path=path, channel_names=names, recording_name=recording_name) as logger:
+    with TickLogger(LogConfig(body=False), record_path=path, correction_space=log_.space,
+                    recording_name=recording_name) as logger:
         for i in range(n):
             received = log_.received[i] if has[i] else None
             age = log_.sample_age_ms[i]

@@ -17,21 +17,11 @@ import numpy as np
 from robot_side.nao_body import BODY_JOINT_NAMES
 from robot_side.npz_record import NpzRecordError, read_npz_record
 
+# The sensors of the normal model, in this order, and their units (re-exported for cycle users).
+from robot_side.vocabulary import MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS  # noqa: F401
+
 CYCLE_FORMAT = "mrmc.walk_cycle"
 CYCLE_VERSION = 1
-
-# The sensors of the normal model, in this order (names as SensorFrame / NAOqi).
-MODEL_SENSOR_NAMES: tuple[str, ...] = (
-    "AccelerometerX",
-    "AccelerometerY",
-    "AccelerometerZ",
-    "GyroscopeX",
-    "GyroscopeY",
-    "AngleX",
-    "AngleY",
-)
-# Their units, in the same order (for plots and tables; SensorFrame's fields carry them in their names).
-MODEL_SENSOR_UNITS: tuple[str, ...] = ("m/s^2", "m/s^2", "m/s^2", "rad/s", "rad/s", "rad", "rad")
 
 
 class CycleFileError(ValueError):

@@ -18,7 +18,7 @@ The three policies of figure 4.17:
 - (c) :func:`fit_normal_fit`: normal fits per accelerometer value, 256 bins, AccX -> roll
   L/R, AccY -> pitch L/R (fig. 4.14), joint space;
 - (e) :func:`fit_lwr`: LWR per walk phase, state <t, AccX, AccY>, task-space feet offsets
-  [x_left, y_left, x_right, y_right] (m).
+  [C_x_left, C_y_left, C_x_right, C_y_right] (m).
 
 A policy's space follows from its ``action_names`` (:func:`policy_space`).
 """

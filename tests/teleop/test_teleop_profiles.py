@@ -6,6 +6,7 @@ from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.profiles import (
     DEFAULT_PROFILES,
+    PROFILE_DIR,
     ProfileError,
     available_profiles,
     load_profile,
@@ -73,7 +74,7 @@ def test_profile_by_file(tmp_path: Path):
         (lambda s: s.replace("[signals.C_roll_left]", "[signals.C_yaw_left]"), "signals.C_yaw_left", "'C_roll_left'"),
         (lambda s: s.replace("button = 5", "button = 40"), "deadman.button", "[0, 31]"),
         (lambda s: s.replace("button = 5", "required = 1"), "deadman.required", "true or false"),
-        (lambda s: s.replace('space = "joint"', 'space = "task"'), "signals.C_roll_left", "'x_left'"),
+        (lambda s: s.replace('space = "joint"', 'space = "task"'), "signals.C_roll_left", "'C_x_left'"),
         (lambda s: s.replace("[deadman]", "[deadman"), "(syntax)", "TOML"),
     ],
 )
@@ -91,3 +92,23 @@ def test_bad_profiles_name_file_key_and_allowed(tmp_path: Path, edit, key, allow
 def test_unknown_profile_name_lists_the_shipped_ones():
     with pytest.raises(ProfileError, match="gamepad_joint"):
         load_profile("no_such_profile")
+
+
+def test_a_profile_with_the_old_task_space_names_loads_under_todays(tmp_path: Path):
+    """Task-space profiles once said x_left .. y_right (robot_side.vocabulary.OLD_SIGNAL_NAMES)."""
+    from robot_side.vocabulary import OLD_SIGNAL_NAMES, TASK_SIGNAL_NAMES
+
+    shipped = (PROFILE_DIR / "gamepad_task.toml").read_text()
+    old = shipped
+    for old_name, name in OLD_SIGNAL_NAMES.items():
+        old = old.replace(f"[signals.{name}]", f"[signals.{old_name}]")
+    assert "[signals.x_left]" in old
+    f = tmp_path / "old_task.toml"
+    f.write_text(old)
+    then, now = load_profile(f), load_profile("gamepad_task")
+    assert tuple(s.name for s in then.signals) == TASK_SIGNAL_NAMES
+    assert then.signals == now.signals
+    both = tmp_path / "both.toml"
+    both.write_text(old + '\n[signals.C_x_left]\nsource = "zero"\n')
+    with pytest.raises(ProfileError, match="signals.C_x_left: names the same signal as signals.x_left"):
+        load_profile(both)

@@ -6,7 +6,7 @@ import math
 import time
 from collections import deque
 
-from robot_side.walk.cycle import MODEL_SENSOR_NAMES
+from robot_side.vocabulary import MODEL_SENSOR_NAMES
 from robot_side.wire import RobotState
 from teleop.devices.protocol import DeviceReading
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
