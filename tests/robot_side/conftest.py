@@ -41,3 +41,46 @@ def daemon_config(tcp_port):
         walk=WalkConfig(cycle="standing"),
         endpoint=EndpointConfig(url="standin"),
     )
+
+
+@pytest.fixture
+def naoqi_daemon(wait_for_robot_states):
+    """``start(n_states) -> (daemon, truth)``: `mrmc sim naoqi` and `mrmc robot --endpoint naoqi://`
+    as real processes, the daemon ticking (``n_states`` state broadcasts seen), and the simulated
+    Nao's ``MrmcSimTruth`` service; at teardown the session closes, a stopped daemon is resumed and
+    killed, and the server stops."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
+    from tests.conftest import free_tcp_port
+
+    repo = Path(__file__).resolve().parents[2]
+    started: list = []
+
+    def start(n_states: int):
+        port, zport = free_tcp_port(), free_tcp_port()
+        server = start_server_process(port)
+        daemon = subprocess.Popen(
+            [sys.executable, "-m", "tools.cli", "robot", "--endpoint", f"naoqi://127.0.0.1:{port}",
+             "--listen", f"tcp/127.0.0.1:{zport}", "--seconds", "60", "--json"],
+            cwd=repo, env=dict(os.environ, PYTHONPATH=str(repo)),
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started.append([server, daemon, None])
+        seen = wait_for_robot_states(daemon, f"tcp/127.0.0.1:{zport}", n_states, timeout_s=40)
+        assert seen >= n_states, "the daemon never ticked"
+        session = started[-1][2] = connect_session(f"tcp://127.0.0.1:{port}", services=("MrmcSimTruth",))
+        return daemon, session.service("MrmcSimTruth")
+
+    yield start
+    for server, daemon, session in started:
+        if session is not None:
+            session.close()
+        if daemon.poll() is None:
+            os.kill(daemon.pid, signal.SIGCONT)
+            daemon.kill()
+        daemon.communicate()
+        stop_server_process(server)

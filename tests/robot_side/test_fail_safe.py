@@ -8,12 +8,8 @@ import dataclasses
 import importlib.util
 import json
 import math
-import os
-import subprocess
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,9 +24,7 @@ from robot_side.safety import FallDetector, safe_posture
 from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor, frame_faults
 from robot_side.standin_endpoint import StandInEndpoint
 from robot_side.transport import Keys, make_config
-from tests.conftest import free_tcp_port
 
-REPO = Path(__file__).resolve().parents[2]
 requires_qi = pytest.mark.skipif(importlib.util.find_spec("qi") is None, reason="qi (mrmc[naoqi]) is not installed")
 ANGLE_Y_KEY = "Device/SubDeviceList/InertialSensor/AngleY/Sensor/Value"
 KNEE_KEY = "Device/SubDeviceList/LKneePitch/Position/Sensor/Value"
@@ -171,31 +165,11 @@ def test_a_few_slow_ticks_are_not_a_failure(daemon_config):
     (ANGLE_Y_KEY, "nan", "non_finite:torso_angle_rad"),
     (KNEE_KEY, "none", "missing:joint_positions_rad"),
 ], ids=["nan-imu", "missing-joint"])
-def test_naoqi_sensor_fault_rests_the_nao_and_exits_4(key, kind, fault, wait_for_robot_states):
-    from sim_bridge.naoqi_server import connect_session, start_server_process, stop_server_process
-
-    port, zport = free_tcp_port(), free_tcp_port()
-    server = start_server_process(port)
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "tools.cli", "robot", "--endpoint", f"naoqi://127.0.0.1:{port}",
-         "--listen", f"tcp/127.0.0.1:{zport}", "--seconds", "60", "--json"],
-        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    session = None
-    try:
-        assert wait_for_robot_states(daemon, f"tcp/127.0.0.1:{zport}", 25, timeout_s=40) >= 25, "never ticked"
-        session = connect_session(f"tcp://127.0.0.1:{port}", services=("MrmcSimTruth",))
-        truth = session.service("MrmcSimTruth")
-        truth.injectSensorFault(key, kind, 5.0)
-        out, err = daemon.communicate(timeout=30)
-        rested = "ALMotion.rest" in truth.firstCallTimes()
-    finally:
-        if session is not None:
-            session.close()
-        if daemon.poll() is None:
-            daemon.kill()
-            daemon.communicate()
-        stop_server_process(server)
+def test_naoqi_sensor_fault_rests_the_nao_and_exits_4(key, kind, fault, naoqi_daemon):
+    daemon, truth = naoqi_daemon(25)
+    truth.injectSensorFault(key, kind, 5.0)
+    out, err = daemon.communicate(timeout=30)
+    rested = "ALMotion.rest" in truth.firstCallTimes()
     assert daemon.returncode == 4, err[-3000:]
     summary = json.loads(out)
     assert summary["failure"]["kind"] == "sensor_fault" and fault in summary["failure"]["detail"]
