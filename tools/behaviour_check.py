@@ -102,19 +102,34 @@ def _run_once(check: Check, repo: Path, walk_uncertainty: str | None) -> Any:
         return _clean(json.loads(proc.stdout), tmp)
 
 
-def record(repo: Path, walk_uncertainty: str | None, only: set[str] | None) -> dict[str, Any]:
+def record(repo: Path, walk_uncertainty: str | None, only: set[str] | None, out: Path,
+           update: bool = False) -> dict[str, Any]:
+    """Run the chosen checks, writing ``out`` after each (a failed check is kept as its error).
+
+    With ``update`` the checks already in ``out`` that are not run again are kept.
+    """
     result: dict[str, Any] = {"repo": str(repo), "commit": _commit(repo), "checks": {}}
+    if update and out.exists():
+        previous = json.loads(out.read_text())
+        result["checks"] = previous.get("checks", {})
+        result["commits"] = sorted(set(previous.get("commits", [previous.get("commit")])) | {result["commit"]})
     chosen = [c for c in CHECKS if only is None or c.name in only]
     for i, check in enumerate(chosen, 1):
         t0 = time.monotonic()
-        runs = [_run_once(check, repo, walk_uncertainty) for _ in range(check.repeats)]
-        kept, varying = runs[0], []
-        for other in runs[1:]:
-            kept, v = _common(kept, other)
-            varying += v
-        result["checks"][check.name] = {"output": kept, "timing_dependent": sorted(set(varying))}
-        print(f"[{i}/{len(chosen)}] {check.name}: {time.monotonic() - t0:.0f} s"
-              + (f", {len(set(varying))} timing-dependent entries dropped" if varying else ""), file=sys.stderr)
+        try:
+            runs = [_run_once(check, repo, walk_uncertainty) for _ in range(check.repeats)]
+        except (RuntimeError, subprocess.TimeoutExpired, json.JSONDecodeError) as exc:
+            result["checks"][check.name] = {"error": str(exc)}
+            print(f"[{i}/{len(chosen)}] {check.name}: FAILED: {exc}", file=sys.stderr)
+        else:
+            kept, varying = runs[0], []
+            for other in runs[1:]:
+                kept, v = _common(kept, other)
+                varying += v
+            result["checks"][check.name] = {"output": kept, "timing_dependent": sorted(set(varying))}
+            print(f"[{i}/{len(chosen)}] {check.name}: {time.monotonic() - t0:.0f} s"
+                  + (f", {len(set(varying))} timing-dependent entries dropped" if varying else ""), file=sys.stderr)
+        out.write_text(json.dumps(result, indent=1, sort_keys=True))
     return result
 
 
@@ -143,6 +158,9 @@ def compare(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
         if a is None or b is None:
             report[name] = {"identical": False, "differences": ["recorded on one side only"]}
             continue
+        if "error" in a or "error" in b:
+            report[name] = {"identical": False, "differences": [f"failed: {(a.get('error') or b.get('error'))}"]}
+            continue
         skip = set(a["timing_dependent"]) | set(b["timing_dependent"])
         diffs = [d for d in _differences(a["output"], b["output"])
                  if not any(d.lstrip(".").startswith(s) for s in skip)]
@@ -158,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--repo", type=Path, default=REPO, help="checkout to run (default: this one)")
     rec.add_argument("--walk-uncertainty", default=None,
                      help="level of the walk world to name explicitly (e.g. 'pushes' after the world was renamed)")
+    rec.add_argument("--update", action="store_true",
+                     help="keep the checks already in --out that this run does not repeat")
     rec.add_argument("--only", default=None, help="comma-separated check names (default all: "
                      + ", ".join(c.name for c in CHECKS) + ")")
     cmp_ = sub.add_parser("compare", help="are two fingerprints bit-identical?")
@@ -170,14 +190,9 @@ def main(argv: list[str] | None = None) -> int:
         unknown = (only or set()) - {c.name for c in CHECKS}
         if unknown:
             parser.error(f"--only: unknown check(s) {', '.join(sorted(unknown))}")
-        try:
-            result = record(args.repo.resolve(), args.walk_uncertainty, only)
-        except (RuntimeError, subprocess.TimeoutExpired, json.JSONDecodeError) as exc:
-            print(f"behaviour_check: {exc}", file=sys.stderr)
-            return 1
-        args.out.write_text(json.dumps(result, indent=1, sort_keys=True))
+        result = record(args.repo.resolve(), args.walk_uncertainty, only, args.out, args.update)
         print(f"wrote {args.out}", file=sys.stderr)
-        return 0
+        return 0 if all("error" not in c for c in result["checks"].values()) else 1
     try:
         first, second = (json.loads(p.read_text()) for p in (args.first, args.second))
     except (OSError, json.JSONDecodeError) as exc:
