@@ -114,7 +114,7 @@ def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
     """Run one :class:`TeachingJob`: the session's summary and its log."""
     from dataclasses import replace
 
-    from teleop.teachers.teaching_episode import run_teaching_session
+    from tools.teaching_episode import run_teaching_session
     from teleop.teachers.walk_teacher import WalkTeacherConfig
 
     cfg = replace(WalkTeacherConfig(), space=job.space, **job.teacher)
