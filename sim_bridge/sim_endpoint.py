@@ -28,18 +28,11 @@ Control and physics:
 * The hands are not joints in the model; ``LHand``/``RHand`` report their last command.
 
 Sensors (``read_sensors``), in NAOqi units and signs, computed once at the end of each tick
-(so reading twice in a tick returns the same values, as ALMemory does between DCM cycles):
-
-* accelerometer, m/s^2 in the torso frame, NAOqi's sign: it reports gravity minus the
-  frame's acceleration, so a Nao standing upright reads (0, 0, -9.81) and one leaning forward
-  by theta reads +g sin(theta) on X. The frame's acceleration is the change of the IMU
-  frame's velocity over the tick. With ``accelerometer_scale="v2_counts"`` the values are
-  quantised to the thesis's Nao V2 scale (-128..127 for +-2 g); the integer counts are in
-  ``accelerometer_counts``.
-* gyroscope, rad/s, torso angular velocity in the torso frame (right-hand).
-* AngleX/AngleY, rad: torso roll and pitch (pitch positive leaning forward).
-* joint positions as measured (per-episode offset, noise; gear backlash acts on actuation).
-* FSRs, kg: each foot's contact normal forces, shared bilinearly among its four FSRs.
+(so reading twice in a tick returns the same values, as ALMemory does between DCM cycles) by
+``sim_bridge.sim_sensors`` from the true state: accelerometer (m/s^2 or V2 counts), gyroscope,
+AngleX/AngleY, joint encoders, FSRs. The servo model (gear play, calibration, sag, heating,
+effort caps) is ``sim_bridge.actuation``; this module builds the episode (world, robot, draws)
+and runs the physics.
 
 ``t_mono_ns`` is ``time.monotonic_ns()`` when the frame was read; simulated time is
 ``sim_time_s``. Ground truth is a separate method for metrics and scripted teachers.
@@ -63,7 +56,6 @@ from robot_side.endpoint import (
     EndpointError,
     GroundTruth,
     SensorFrame,
-    v2_accelerometer_counts,
 )
 from robot_side.nao_body import (
     BODY_JOINT_NAMES,
@@ -75,6 +67,7 @@ from robot_side.nao_model import params
 from robot_side.nao_model.urdf import write_urdf
 from robot_side.viewer import has_display
 from sim_bridge.actuation import ServoActuation
+from sim_bridge.sim_sensors import ACCELEROMETER_SCALES, SensorSynthesis, fsr_kg, rotation
 from sim_bridge.walk_uncertainty import (
     UncertaintyConfig,
     draw_episode,
@@ -99,9 +92,6 @@ SETTLE_S = 0.5
 # Fallen: torso frame lower than this, or tilted more than this.
 FALLEN_TORSO_HEIGHT_M = 0.2
 FALLEN_TILT_RAD = math.radians(50.0)
-ACCELEROMETER_SCALES = ("mps2", "v2_counts")
-
-_GRAVITY_WORLD = np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2])
 
 
 def stand_init_posture() -> np.ndarray:
@@ -128,10 +118,6 @@ def shift_torso_com(urdf_path: Path, shift_xy_m: tuple[float, float]) -> None:
     x, y, z = (float(v) for v in match.group(1).split())
     moved = f'<origin xyz="{x + shift_xy_m[0]:.9g} {y + shift_xy_m[1]:.9g} {z:.9g}"'
     urdf_path.write_text(text[:match.start()] + moved + text[match.end():])
-
-
-def _rot(quat: tuple[float, ...]) -> np.ndarray:
-    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
 
 
 class SimNaoEndpoint:
@@ -188,7 +174,7 @@ class SimNaoEndpoint:
         self.joint_index: dict[str, int] = {}
         self.sim_time_s = 0.0
         self.tick = 0
-        self.accelerometer_counts = np.zeros(3, dtype=np.int16)
+        self.sensors: SensorSynthesis | None = None
         # Wall-clock duration of every physics substep, when a benchmark asks for it.
         self.record_step_times = False
         self.step_times_ns: list[int] = []
@@ -293,6 +279,10 @@ class SimNaoEndpoint:
             pb_joint_names=[BODY_JOINT_NAMES[b] for b in self._body_of_pb], hip_yaw_pitch_pair=self._hyp_pair,
             compliance_rad_at_max_effort=self.compliance_rad_at_max_effort, period_s=CONTROL_PERIOD_S,
             robot=self.robot, episode=self.servo_episode)
+        self.sensors = SensorSynthesis(
+            u, self._sensor_rng, period_s=CONTROL_PERIOD_S, accelerometer_scale=self.accelerometer_scale,
+            joint_sensing_offset_rad=self.episode.joint_sensing_offset_rad, body_of_pb=self._body_of_pb,
+            hand_body=self._hand_body)
         self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
         self._couple_hip_yaw_pitch()
@@ -312,7 +302,7 @@ class SimNaoEndpoint:
         self.sim_time_s = 0.0
         self.tick = 0
         self._start_x_m = float(self.torso_pose()[0][0])
-        self._prev_imu_velocity = None
+        self.sensors.restart()
         self._update_sensors()
 
     def _couple_hip_yaw_pitch(self) -> None:
@@ -377,6 +367,11 @@ class SimNaoEndpoint:
         pos, orn = p.multiplyTransforms(position_m, quat, *self._base_inertial_pose)
         p.resetBasePositionAndOrientation(self.robot_id, pos, orn, physicsClientId=self.client_id)
         p.resetBaseVelocity(self.robot_id, (0, 0, 0), (0, 0, 0), physicsClientId=self.client_id)
+
+    @property
+    def accelerometer_counts(self) -> np.ndarray:
+        """The last frame's accelerometer in Nao V2 counts (int16, -128..127 for +-2 g)."""
+        return self.sensors.accelerometer_counts if self.sensors is not None else np.zeros(3, dtype=np.int16)
 
     # ----------------------------------------------------------------- protocol
     def read_sensors(self) -> SensorFrame:
@@ -494,7 +489,7 @@ class SimNaoEndpoint:
                                childFrameOrientation=com_orn, physicsClientId=self.client_id)
         p.changeConstraint(c, maxForce=1e4, physicsClientId=self.client_id)
         self._holds.append(c)
-        self._prev_imu_velocity = None
+        self.sensors.restart()
         self._update_sensors()
 
     def release_torso(self) -> None:
@@ -535,63 +530,15 @@ class SimNaoEndpoint:
 
     def _update_sensors(self) -> None:
         cid, rid = self.client_id, self.robot_id
-        u = self.uncertainty
-        rng = self._sensor_rng
         _, torso_quat = self.torso_pose()
-        rot = _rot(torso_quat)
         imu = p.getLinkState(rid, self.link_index[params.IMU_LINK], computeLinkVelocity=1,
                              computeForwardKinematics=1, physicsClientId=cid)
-        v = np.array(imu[6])
-        if self._prev_imu_velocity is None:
-            accel_world = np.zeros(3)
-        else:
-            accel_world = (v - self._prev_imu_velocity) / CONTROL_PERIOD_S
-        self._prev_imu_velocity = v
-        # NAOqi's sign: gravity minus acceleration, so upright at rest reads (0, 0, -g).
-        acc = rot.T @ (_GRAVITY_WORLD - accel_world)
-        omega = np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1])
-        gyr = rot.T @ omega
         roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
-        ang = np.array([roll, pitch])
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
-        q = self._command.copy()
-        q[self._body_of_pb] = [s[0] for s in states]
         self.servos.update(np.array([s[3] for s in states]))
-        if u.accelerometer_noise_std_mps2:
-            acc = acc + rng.normal(0.0, u.accelerometer_noise_std_mps2, 3)
-        if u.gyroscope_noise_std_radps:
-            gyr = gyr + rng.normal(0.0, u.gyroscope_noise_std_radps, 3)
-        if u.torso_angle_noise_std_rad:
-            ang = ang + rng.normal(0.0, u.torso_angle_noise_std_rad, 2)
-        # The encoder is calibrated with its servo: it reads the held position minus the
-        # actuation offset (as if the servo held its command), plus its own sensing error.
-        q[self._body_of_pb] -= self.servos.offset_rad
-        q = q + self.episode.joint_sensing_offset_rad
-        if u.joint_sensing_noise_std_rad:
-            q = q + rng.normal(0.0, u.joint_sensing_noise_std_rad, q.shape)
-        q[self._hand_body] = self._command[self._hand_body]
-        self.accelerometer_counts = v2_accelerometer_counts(acc)
-        if self.accelerometer_scale == "v2_counts":
-            acc = self.accelerometer_counts.astype(float) * (2.0 * STANDARD_GRAVITY_MPS2 / 128.0)
-        self._frame = {"acc": acc, "gyr": gyr, "ang": ang, "q": q, "fsr": self._fsr_kg()}
-
-    def _fsr_kg(self) -> np.ndarray:
-        cid, rid = self.client_id, self.robot_id
-        out = np.zeros(8)
-        for f, foot in enumerate(params.FOOT_LINKS):
-            link = self.link_index[foot]
-            contacts = p.getContactPoints(bodyA=rid, bodyB=self.floor.body_id, linkIndexA=link, physicsClientId=cid)
-            if not contacts:
-                continue
-            state = p.getLinkState(rid, link, computeForwardKinematics=1, physicsClientId=cid)
-            origin, rot = np.array(state[4]), _rot(state[5])
-            (fl, fr, rl, rr) = params.FSR_XY_M[foot]
-            x_front, x_rear = 0.5 * (fl[0] + fr[0]), 0.5 * (rl[0] + rr[0])
-            y_left, y_right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
-            for c in contacts:
-                local = rot.T @ (np.array(c[5]) - origin)
-                force = max(0.0, float(c[9]))
-                a = min(1.0, max(0.0, (local[0] - x_rear) / (x_front - x_rear)))
-                b = min(1.0, max(0.0, (local[1] - y_right) / (y_left - y_right)))
-                out[4 * f: 4 * f + 4] += force * np.array([a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b)])
-        return out / STANDARD_GRAVITY_MPS2
+        self._frame = self.sensors.frame(
+            torso_rotation=rotation(torso_quat), torso_rp_rad=(roll, pitch), imu_velocity_mps=np.array(imu[6]),
+            torso_omega_radps=np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1]),
+            joint_positions_pb_rad=[s[0] for s in states], command_rad=self._command,
+            actuation_offset_pb_rad=self.servos.offset_rad,
+            fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index))

@@ -69,11 +69,14 @@ def episode_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def paired_difference(teacher_m: np.ndarray, open_m: np.ndarray) -> dict[str, Any]:
     """Seed-by-seed difference (teacher - open loop): mean, standard error, wins, one-sided Wilcoxon."""
-    d = np.asarray(teacher_m, dtype=float) - np.asarray(open_m, dtype=float)
-    mean = significance.paired_mean_difference(d)
-    test = significance.wilcoxon_greater(d)
-    return {"mean_m": mean["mean"], "se_m": mean["se"], "wins": int(np.sum(d > 0)), "losses": int(np.sum(d < 0)),
-            "wilcoxon_p": test["p"], "significant": test["significant"], "per_seed_m": [float(x) for x in d]}
+    teacher = np.asarray(teacher_m, dtype=float)
+    opened = np.asarray(open_m, dtype=float)
+    # The shared paired test (keys: the seeds' positions), under this table's names.
+    test = significance.paired_greater(dict(enumerate(teacher)), dict(enumerate(opened)))
+    d = teacher - opened
+    return {"mean_m": test["mean_difference_m"], "se_m": test["se_m"], "wins": test["wins"],
+            "losses": test["losses"], "wilcoxon_p": test["p"], "significant": test["significant"],
+            "per_seed_m": [float(x) for x in d]}
 
 
 def _jobs(cycle: str, variants: dict[str, dict[str, Any]], seeds: list[int], max_seconds: float,

@@ -397,7 +397,7 @@ def paired_tests(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
     for x, y in TEST_PAIRS:
         res = significance.paired_greater(dict(zip(cases[x].get("seeds", []), cases[x]["distances_m"])),
                                           dict(zip(cases[y].get("seeds", []), cases[y]["distances_m"])))
-        if res is not None:
+        if res["n_pairs"] >= 2:
             tests[f"{x}>{y}"] = res
     return tests
 

@@ -89,15 +89,13 @@ def wilson_interval(successes: int, trials: int) -> list[float]:
 
 
 def paired_greater(x_by_key: dict[Any, float], y_by_key: dict[Any, float], *,
-                   alpha: float = ALPHA) -> dict[str, Any] | None:
+                   alpha: float = ALPHA) -> dict[str, Any]:
     """Paired one-sided comparison, H1: x is larger than y on the same key (seed, or robot and seed).
 
     The one-sided Wilcoxon signed-rank test on the differences of the keys both hold, with the
-    mean difference and its normal 95 % interval; None with fewer than two pairs.
+    mean difference and its normal 95 % interval (NaN and "not significant" with fewer than two pairs).
     """
     d = [x - y_by_key[k] for k, x in x_by_key.items() if k in y_by_key]
-    if len(d) < 2:
-        return None
     mean = paired_mean_difference(d)
     return {**wilcoxon_greater(d, alpha=alpha), "mean_difference_m": mean["mean"], "se_m": mean["se"],
             "ci95_m": mean["ci95"], "wins": int(sum(v > 0 for v in d)), "losses": int(sum(v < 0 for v in d))}

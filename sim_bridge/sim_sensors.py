@@ -1,0 +1,113 @@
+"""What the simulated Nao's sensors read, from the physics state: NAOqi units and signs, errors added.
+
+The endpoint (``sim_bridge.sim_endpoint``) reads the true physics state once per tick and hands it
+here; :class:`SensorSynthesis` turns it into a frame:
+
+* accelerometer, m/s^2 in the torso frame, NAOqi's sign: gravity minus the frame's acceleration
+  (the change of the IMU frame's velocity over the tick), so a Nao standing upright reads
+  (0, 0, -9.81) and one leaning forward by theta reads +g sin(theta) on X; white noise; with the
+  ``v2_counts`` scale quantised to the thesis's Nao V2 counts (-128..127 for +-2 g);
+* gyroscope, rad/s in the torso frame, and AngleX/AngleY (torso roll, pitch), with white noise;
+* joint positions as the encoders read them: calibrated with their servos (the held position minus
+  the servo's actuation offset), plus the per-episode sensing offset and white noise; the hands
+  report their last command;
+* FSRs, kg: each foot's contact normal forces shared bilinearly among its four sensors
+  (:func:`fsr_kg`).
+
+Noise is drawn from the episode's own sensor stream in a fixed order, so that a seed repeats.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from robot_side.endpoint import STANDARD_GRAVITY_MPS2, v2_accelerometer_counts
+from robot_side.nao_model import params
+from sim_bridge.walk_uncertainty import UncertaintyConfig
+
+GRAVITY_WORLD = np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2])
+ACCELEROMETER_SCALES = ("mps2", "v2_counts")
+
+
+def rotation(quat: tuple[float, ...]) -> np.ndarray:
+    """The 3x3 rotation matrix of a quaternion (x, y, z, w)."""
+    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+class SensorSynthesis:
+    """One episode's sensor model (see the module docstring)."""
+
+    def __init__(self, config: UncertaintyConfig, rng: np.random.Generator, *, period_s: float,
+                 accelerometer_scale: str, joint_sensing_offset_rad: np.ndarray, body_of_pb: np.ndarray,
+                 hand_body: np.ndarray) -> None:
+        self.config = config
+        self.rng = rng
+        self.period_s = float(period_s)
+        self.accelerometer_scale = accelerometer_scale
+        self.joint_sensing_offset_rad = joint_sensing_offset_rad
+        self.body_of_pb = body_of_pb
+        self.hand_body = hand_body
+        self.previous_imu_velocity: np.ndarray | None = None
+        self.accelerometer_counts = np.zeros(3, dtype=np.int16)
+
+    def restart(self) -> None:
+        """Forget the IMU's previous velocity (a held or respawned torso: no acceleration yet)."""
+        self.previous_imu_velocity = None
+
+    def frame(self, *, torso_rotation: np.ndarray, torso_rp_rad: tuple[float, float],
+              imu_velocity_mps: np.ndarray, torso_omega_radps: np.ndarray, joint_positions_pb_rad: list[float],
+              command_rad: np.ndarray, actuation_offset_pb_rad: np.ndarray, fsr: np.ndarray) -> dict[str, np.ndarray]:
+        """This tick's readings from the true state."""
+        u, rng, rot = self.config, self.rng, torso_rotation
+        v = imu_velocity_mps
+        if self.previous_imu_velocity is None:
+            accel_world = np.zeros(3)
+        else:
+            accel_world = (v - self.previous_imu_velocity) / self.period_s
+        self.previous_imu_velocity = v
+        # NAOqi's sign: gravity minus acceleration, so upright at rest reads (0, 0, -g).
+        acc = rot.T @ (GRAVITY_WORLD - accel_world)
+        gyr = rot.T @ torso_omega_radps
+        ang = np.array(torso_rp_rad)
+        q = command_rad.copy()
+        q[self.body_of_pb] = joint_positions_pb_rad
+        if u.accelerometer_noise_std_mps2:
+            acc = acc + rng.normal(0.0, u.accelerometer_noise_std_mps2, 3)
+        if u.gyroscope_noise_std_radps:
+            gyr = gyr + rng.normal(0.0, u.gyroscope_noise_std_radps, 3)
+        if u.torso_angle_noise_std_rad:
+            ang = ang + rng.normal(0.0, u.torso_angle_noise_std_rad, 2)
+        # The encoder is calibrated with its servo: it reads the held position minus the
+        # actuation offset (as if the servo held its command), plus its own sensing error.
+        q[self.body_of_pb] -= actuation_offset_pb_rad
+        q = q + self.joint_sensing_offset_rad
+        if u.joint_sensing_noise_std_rad:
+            q = q + rng.normal(0.0, u.joint_sensing_noise_std_rad, q.shape)
+        q[self.hand_body] = command_rad[self.hand_body]
+        self.accelerometer_counts = v2_accelerometer_counts(acc)
+        if self.accelerometer_scale == "v2_counts":
+            acc = self.accelerometer_counts.astype(float) * (2.0 * STANDARD_GRAVITY_MPS2 / 128.0)
+        return {"acc": acc, "gyr": gyr, "ang": ang, "q": q, "fsr": fsr}
+
+
+def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[str, int]) -> np.ndarray:
+    """(8,) kg: the feet's contact normal forces, each shared bilinearly among its foot's four FSRs."""
+    out = np.zeros(8)
+    for f, foot in enumerate(params.FOOT_LINKS):
+        link = link_index[foot]
+        contacts = p.getContactPoints(bodyA=robot_id, bodyB=floor_body_id, linkIndexA=link, physicsClientId=client_id)
+        if not contacts:
+            continue
+        state = p.getLinkState(robot_id, link, computeForwardKinematics=1, physicsClientId=client_id)
+        origin, rot = np.array(state[4]), rotation(state[5])
+        (fl, fr, rl, rr) = params.FSR_XY_M[foot]
+        x_front, x_rear = 0.5 * (fl[0] + fr[0]), 0.5 * (rl[0] + rr[0])
+        y_left, y_right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
+        for c in contacts:
+            local = rot.T @ (np.array(c[5]) - origin)
+            force = max(0.0, float(c[9]))
+            a = min(1.0, max(0.0, (local[0] - x_rear) / (x_front - x_rear)))
+            b = min(1.0, max(0.0, (local[1] - y_right) / (y_left - y_right)))
+            out[4 * f: 4 * f + 4] += force * np.array([a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b)])
+    return out / STANDARD_GRAVITY_MPS2
