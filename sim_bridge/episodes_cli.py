@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycle", type=cycle_path_argument, default=None, metavar="FILE|default",
                         help="walk cycle file for openloop (default: the shipped one)")
     parser.add_argument("--uncertainty", choices=UNCERTAINTY_LEVELS, default="default",
-                        help="uncertainty level of the simulated world (default default)")
+                        help="uncertainty level of the simulated world (default: default, the servo world; pushes: the previous push world)")
     parser.add_argument("--runs", type=int, default=10, help="episodes to run (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="run i uses seed + i (default 0)")
     parser.add_argument("--max-seconds", type=float, default=60.0, help="time cap of each run (simulated)")
