@@ -17,6 +17,9 @@ here, in advance:
   3 cycles by the same rule (>= 75 % of falls); the K = 3 anomaly gate on that band opens at
   least once between 10 s and 2 s before the fall (>= 75 % of falls) and on under 5 % of the ticks
   of the first 10 s (over all walks);
+- predictable (with ``--teacher-sessions N``): a cross-validated regression (one linear model
+  per eighth of the cycle, folds by session) of the scripted teacher's task-space corrections on
+  <t, AccX, AccY> reaches R^2 >= 0.5 and within 0.15 of the same regression on <t, AngleX, AngleY>;
 - smoothness (reported, no threshold): Spearman's rho of distance against the initial warmth, the
   battery factor and the carpet stiffness drawn per episode.
 
@@ -57,6 +60,65 @@ MIN_DISTANCE_M = 0.3
 MAX_CAPPED = 1
 ENGINE_RATIO = (0.5, 2.0)
 ACC_COLUMNS = (0, 1)  # AccX, AccY in MODEL_SENSOR_NAMES order
+ANGLE_COLUMNS = (5, 6)  # AngleX, AngleY
+PHASE_BINS = 8
+R2_MIN = 0.5
+R2_GAP_MAX = 0.15
+
+
+@dataclass(frozen=True)
+class TeachingJob:
+    """One task-space session of the unchanged scripted teacher on the shipped cycle."""
+
+    key: str
+    seed: int
+    world: UncertaintyConfig
+    max_seconds: float
+
+
+def teaching_job(job: TeachingJob) -> dict[str, Any]:
+    from dataclasses import replace as _replace
+
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from teleop.teachers.walk_teacher import WalkTeacherConfig
+    from tools.teaching_episode import run_teaching_session
+
+    res = run_teaching_session(load_cycle(default_cycle_path()), seed=job.seed,
+                               config=_replace(WalkTeacherConfig(), space="task"), max_seconds=job.max_seconds,
+                               uncertainty=job.world)
+    lg = res.log
+    has = lg.has_correction
+    return {"key": job.key, "phase": lg.phase[has], "sensors": lg.sensors_smoothed[has], "received": lg.received[has],
+            "cycle_length": load_cycle(default_cycle_path()).length}
+
+
+def cross_validated_r2(sessions: list[dict[str, Any]], columns: tuple[int, ...]) -> float:
+    """R^2 of the corrections, predicted per phase bin by a linear model on ``columns``, one fold per session."""
+    if len(sessions) < 2:
+        return float("nan")
+    residual = total = 0.0
+    for k, held in enumerate(sessions):
+        train = [s for i, s in enumerate(sessions) if i != k]
+        length = held["cycle_length"]
+        phase_tr = np.concatenate([s["phase"] for s in train])
+        x_tr = np.concatenate([s["sensors"][:, columns] for s in train])
+        y_tr = np.concatenate([s["received"] for s in train])
+        bins_tr = (phase_tr * PHASE_BINS) // length
+        bins_te = (held["phase"] * PHASE_BINS) // length
+        pred = np.zeros_like(held["received"])
+        for b in range(PHASE_BINS):
+            tr, te = bins_tr == b, bins_te == b
+            if not te.any():
+                continue
+            if tr.sum() < len(columns) + 2:
+                pred[te] = y_tr.mean(axis=0)
+                continue
+            design = np.column_stack([x_tr[tr], np.ones(int(tr.sum()))])
+            coef, *_ = np.linalg.lstsq(design, y_tr[tr], rcond=None)
+            pred[te] = np.column_stack([held["sensors"][te][:, columns], np.ones(int(te.sum()))]) @ coef
+        residual += float(np.sum((held["received"] - pred) ** 2))
+        total += float(np.sum((held["received"] - y_tr.mean(axis=0)) ** 2))
+    return 1.0 - residual / total if total > 0 else float("nan")
 
 
 @dataclass(frozen=True)
@@ -209,7 +271,8 @@ def table_text(report: dict[str, Any]) -> str:
     for name, c in report["checks"].items():
         if name == "smoothness_spearman":
             continue
-        lines.append(f"  {name:<24} {c['value']:8.3f}   {'PASS' if c['pass'] else 'FAIL'}")
+        verdict = "reported" if c["pass"] is None else ("PASS" if c["pass"] else "FAIL")
+        lines.append(f"  {name:<24} {c['value']:8.3f}   {verdict}")
     for key, s in report["checks"]["smoothness_spearman"].items():
         lines.append(f"  distance vs {key:<12} Spearman rho {s['rho']:+.2f} (p {s['p']:.3f})   reported")
     return "\n".join(lines)
@@ -254,7 +317,8 @@ def plot(report: dict[str, Any], walks: list[dict[str, Any]], path: Path) -> Pat
 
 
 def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first_seed: int, robots: list[int],
-               max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path) -> dict[str, Any]:
+               max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path,
+               teacher_sessions: int = 0) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds)
@@ -268,6 +332,14 @@ def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first
     walks = runner.map(walk_job, jobs, "open loop")
     engine = runner.map(walk_job, eng, "engine") if eng else []
     report = checks(walks, engine, cold_walks, max_seconds)
+    if teacher_sessions:
+        teach = [TeachingJob(f"teach:{r}:{first_seed + 30000 + s}", first_seed + 30000 + s,
+                             replace(world, robot_seed=r), max_seconds) for r in robots for s in range(teacher_sessions)]
+        sessions = [t for t in runner.map(teaching_job, teach, "teacher") if len(t["phase"])]
+        r2_acc, r2_angle = cross_validated_r2(sessions, ACC_COLUMNS), cross_validated_r2(sessions, ANGLE_COLUMNS)
+        report["checks"]["r2_acc"] = {"value": r2_acc, "pass": bool(r2_acc >= R2_MIN)}
+        report["checks"]["r2_angle"] = {"value": r2_angle, "pass": None}  # the reference, no threshold
+        report["checks"]["r2_gap_to_angles"] = {"value": r2_angle - r2_acc, "pass": bool(r2_angle - r2_acc <= R2_GAP_MAX)}
     report["plot"] = str(plot(report, walks, out / "world_checks.png"))
     report["world"] = world.to_dict()
     report["robots"] = robots
@@ -286,6 +358,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-seconds", type=float, default=60.0, help="walk cap (default 60)")
     parser.add_argument("--engine-seeds", type=int, default=4, help="engine walks per robot (default 4)")
     parser.add_argument("--cold-seeds", type=int, default=6, help="cold walks per robot for the band (default 6)")
+    parser.add_argument("--teacher-sessions", type=int, default=0,
+                        help="task-space teaching sessions per robot for the predictability check (default 0: off)")
     parser.add_argument("--out", default="experiment_world", help="output folder")
     add_runner_arguments(parser, workers_default=2)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -310,7 +384,7 @@ def main(args: argparse.Namespace) -> int:
     result = run_command(runner, lambda r: run_checks(r, world=world, seeds=args.seeds, first_seed=args.seed,
                                                       robots=robots, max_seconds=args.max_seconds,
                                                       engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
-                                                      out=Path(args.out)),
+                                                      out=Path(args.out), teacher_sessions=args.teacher_sessions),
                          lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
     if isinstance(result, int):
         return result

@@ -9,7 +9,7 @@ from contextlib import redirect_stdout
 import numpy as np
 
 from tools.cli import main as mrmc
-from tools.experiment_world import grows, per_cycle, phase_of
+from tools.experiment_world import ACC_COLUMNS, ANGLE_COLUMNS, cross_validated_r2, grows, per_cycle, phase_of
 
 
 def test_growth_needs_three_rising_cycles_and_a_real_rise():
@@ -41,3 +41,18 @@ def test_tiny_world_checks_print_every_check_and_write_the_plot(tmp_path):
     # 3 s walks never fall: both are at the cap, which the check counts against the world.
     assert result["checks"]["capped_runs"]["value"] == 2 and not result["checks"]["capped_runs"]["pass"]
     assert (out / "world_checks.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_regression_check_explains_corrections_that_follow_the_accelerometer_and_not_noise():
+    rng = np.random.default_rng(1)
+    sessions = []
+    for _ in range(4):
+        n = 400
+        sensors = rng.normal(0, 1, (n, 7))
+        phase = rng.integers(0, 52, n)
+        gain = np.where(phase < 26, 0.01, -0.02)  # a different answer in each half of the cycle
+        received = np.column_stack([gain * sensors[:, 1], np.zeros(n), 0.5 * gain * sensors[:, 0], np.zeros(n)])
+        received += rng.normal(0, 0.001, received.shape)
+        sessions.append({"phase": phase, "sensors": sensors, "received": received, "cycle_length": 52})
+    assert cross_validated_r2(sessions, ACC_COLUMNS) > 0.9
+    assert cross_validated_r2(sessions, ANGLE_COLUMNS) < 0.1
