@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1000, help="walk i uses seed + i (fallen walks are replaced)")
     parser.add_argument("--seconds", type=float, default=16.0, help="simulated seconds per walk")
     parser.add_argument("--skip-cycles", type=int, default=3, help="start-up cycles left out")
-    parser.add_argument("--uncertainty", choices=("none", "default"), default="default",
+    parser.add_argument("--uncertainty", choices=("none", "default", "servo", "pushes"), default="default",
                         help="uncertainty level of the simulated world the engine walks in (default default)")
     parser.add_argument("-o", "--output", default="walk_cycle.npz", help="cycle file to write")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")

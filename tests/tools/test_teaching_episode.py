@@ -59,7 +59,7 @@ def test_the_teaching_controller_is_the_walk_controller_with_the_teachers_newest
         ctl.observe(tick, frame, command, truth)
         seen.append(ctl._latest)
 
-    run_episode(ctl, seed=5, uncertainty="default", max_seconds=4.0, initial_posture_rad=standing_posture(),
+    run_episode(ctl, seed=5, uncertainty="pushes", max_seconds=4.0, initial_posture_rad=standing_posture(),
                 observer=observer)
     log = ctl.session_log("test")
     for k in range(11, len(log)):
