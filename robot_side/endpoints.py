@@ -5,11 +5,11 @@ Nothing registers itself by being imported; adding an endpoint is adding a row h
 
 from __future__ import annotations
 
-import importlib
 import inspect
 from typing import Any
 
 from robot_side.endpoint import RobotEndpoint
+from robot_side.lazy import resolve
 
 # scheme -> "module:Class". The class is built as Class(**options) where options come
 # from the daemon config's [endpoint] table plus what the URL carries (host, port).
@@ -34,8 +34,7 @@ def url_forms() -> str:
 
 
 def load_class(spec: str) -> type:
-    module_name, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module_name), attr)
+    return resolve(spec, what="endpoint")
 
 
 def scheme_of(url: str) -> str:

@@ -43,13 +43,12 @@ import math
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robot_side.tasks.field_types import Obstacle, Pose2D
+from robot_side.tasks.field_setups import CASES
 from tools import significance
 from tools.jobs import (
     Interrupted,
@@ -64,27 +63,6 @@ from tools.report import print_report
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class DribbleCase:
-    """One obstacle configuration of table 5.1."""
-
-    name: str
-    obstacles: tuple[Obstacle, ...]
-    ball_xy_m: tuple[float, float]
-    robot_pose: Pose2D
-    description: str
-
-
-_START = Pose2D(-2.0, 0.0, 0.0)
-_BALL = (-0.4, 0.0)
-CASES: dict[str, DribbleCase] = {
-    "case1": DribbleCase("case1", (Obstacle(0.5, 0.34), Obstacle(0.5, -0.34), Obstacle(1.2, 1.1)), _BALL, _START,
-                         "narrow corridor between two centre-circle robots; third at penalty mark / box corner"),
-    "case2": DribbleCase("case2", (Obstacle(0.4, 0.0), Obstacle(0.5, -0.8), Obstacle(1.6, 0.75)), _BALL, _START,
-                         "shot blocked; asymmetric: dribble left (towards the farther robot), then shoot"),
-    "case3": DribbleCase("case3", (Obstacle(0.4, 0.0), Obstacle(1.4, 0.8), Obstacle(1.4, -0.8)), _BALL, _START,
-                         "shot blocked; symmetric: teacher biases to left, then shoot"),
-}
 CONDITIONS = ("m", "mc")
 
 
@@ -109,6 +87,7 @@ _CORRECTIONS: dict[str, Any] = {}
 
 def evaluate_job(job: dict[str, Any]) -> Any:
     """One evaluation episode: the Model alone (``condition`` "m") or M+C with the session's database."""
+    from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, LEGACY_NAMES
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
 
@@ -210,10 +189,10 @@ def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0,
     else:
         db_dir = out_dir
         db_dir.mkdir(parents=True, exist_ok=True)
-    db_path = db_dir / "dribble_corrections.demo"
+    db_path = db_dir / DRIBBLE_CORRECTION_FILE
     stamp = f"{db_path.resolve()}@{time.time_ns()}"
-    if db_path.exists():
-        db_path.unlink()  # each run trains its own session from scratch
+    for old in (db_path, db_path.with_name(LEGACY_NAMES[db_path.name])):
+        old.unlink(missing_ok=True)  # each run trains its own session from scratch
     chosen = [CASES[c] for c in cases]
     training: dict[str, Any] = {}
     episodes: dict[str, dict[str, list[Any]]] = {c.name: {k: [] for k in CONDITIONS} for c in chosen}
@@ -301,7 +280,7 @@ def write_plots(obj: dict[str, Any], episodes: dict[str, dict[str, list[Any]]], 
     from matplotlib.patches import Rectangle
 
     from robot_side.tasks.dribble.behaviour import FAILURE_KINDS
-    from robot_side.tasks.field_types import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M
+    from robot_side.task_wire import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names = list(obj["cases"])

@@ -76,7 +76,8 @@ def _trial_seed(*parts: int) -> int:
 
 def _setup(config: str, distorted: bool, seed: int):
     """(obstacles, start pose) of one trial, drawn from its own seed."""
-    from robot_side.tasks.obstacle.behaviour import OBSTACLE_CONFIGS, start_pose
+    from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
+    from robot_side.tasks.obstacle.behaviour import start_pose
     from sim_bridge.field.world import distort_obstacles
 
     rng = np.random.default_rng(seed)
@@ -103,8 +104,8 @@ def field_view(world):
     the scripted teacher's knowledge of the field (its look-alike situations). It reads the
     world's noiseless sonar from that pose and draws nothing from the world's random streams,
     so the trial itself is unchanged."""
-    from robot_side.tasks.field_types import FreeSpace, Perception
-    from sim_bridge.field.world import goal_distance_m, goal_flags
+    from robot_side.task_wire import FreeSpace, Perception
+    from robot_side.task_wire import goal_distance_m, goal_flags
 
     def view(pose):
         fs = FreeSpace(distances_m=world.sonar(pose), goal_flags=goal_flags(pose), goal_distance_m=goal_distance_m(pose))
@@ -221,7 +222,7 @@ def decision_costs(out: Path, finest_states: list[np.ndarray], *, repeats: int =
                     t2 = clock()
                     t_model.append((t1 - t0) / 1e3)
                     t_full.append((t2 - t1) / 1e3)
-            name = R.LEVEL_NAMES[level]
+            name = R.RESOLUTION_NAMES[level]
             result[name] = float(np.median(t_full))
             result[f"{name}_model_only"] = float(np.median(t_model))
             result[f"{name}_db_size"] = 0 if corr is None else int(corr.states.shape[0])
@@ -242,10 +243,7 @@ def _check(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def _train_configs(args: argparse.Namespace) -> tuple[str, ...]:
-    from robot_side.tasks.obstacle.behaviour import (
-        FIGURE_7_4_CONFIGS,
-        TABLE_6_1_CONFIGS,
-    )
+    from robot_side.tasks.field_setups import FIGURE_7_4_CONFIGS, TABLE_6_1_CONFIGS
 
     # Thesis 7.3 trains the system for the task it is then evaluated on: training meets the
     # two configurations of fig. 7.3 (fixed and distorted), so that the databases cover the
@@ -260,10 +258,7 @@ def run_experiment(args: argparse.Namespace, runner: JobRunner | None = None) ->
         with runner_from_args(args) as own:
             return run_experiment(args, own)
     from robot_side.tasks.obstacle.arbitrator import MODES, TRAINED_BY
-    from robot_side.tasks.obstacle.behaviour import (
-        FIGURE_7_4_CONFIGS,
-        TABLE_6_1_CONFIGS,
-    )
+    from robot_side.tasks.field_setups import FIGURE_7_4_CONFIGS, TABLE_6_1_CONFIGS
 
     levels = _check(args)
     out: Path = args.out

@@ -25,7 +25,6 @@ strings) by ``kind``; a domain with its own kinds passes a table that extends it
 from __future__ import annotations
 
 import datetime as _dt
-import importlib
 import json
 import os
 from collections.abc import Mapping
@@ -34,6 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from robot_side.lazy import resolve
 from robot_side.npz_record import NpzRecordError, read_npz_record
 
 POLICY_FORMAT = "mrmc.correction_policy"
@@ -150,8 +150,7 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 
 
 def _import_class(spec: str) -> type:
-    module_name, _, cls_name = spec.partition(":")
-    return getattr(importlib.import_module(module_name), cls_name)
+    return resolve(spec, what="policy kind")
 
 
 def load_policy(path: str | Path, *, kinds: Mapping[str, str] = POLICY_KINDS) -> CorrectionPolicy:

@@ -15,12 +15,13 @@ is the domain's business.
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+
+from robot_side.lazy import ResolveError, resolve
 
 
 def _names(names: Sequence[str], width: int, what: str) -> tuple[str, ...]:
@@ -342,12 +343,11 @@ SIMILARITIES: dict[str, str] = {
 def resolve_similarity(name: str) -> Callable[..., np.ndarray]:
     """A similarity function from :data:`SIMILARITIES` or a ``"module:function"`` string."""
     spec = SIMILARITIES.get(name, name)
-    module_name, sep, fn_name = spec.partition(":")
-    if not sep:
+    if ":" not in spec:
         raise ValueError(f"similarity {name!r} is neither one of {sorted(SIMILARITIES)} nor 'module:function'")
     try:
-        return getattr(importlib.import_module(module_name), fn_name)
-    except (ImportError, AttributeError) as exc:
+        return resolve(spec, what="similarity")
+    except (ImportError, ResolveError) as exc:
         raise ValueError(f"similarity {name!r} cannot be imported ({exc})") from exc
 
 

@@ -1,6 +1,6 @@
 """The soccer field in Rerun, one frame per decision of a task domain (obstacles, dribbling).
 
-Field frame (``robot_side.tasks.field_types``): origin at the centre spot, x towards the
+Field frame (``robot_side.task_wire``): origin at the centre spot, x towards the
 opponent goal, metres; everything lies on z = 0. Timelines: "decision" (sequence: every
 decision state logged, a teacher's correction of a decision is a new one) and "field_time"
 (the world's simulated time, when known).
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,

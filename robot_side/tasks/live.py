@@ -4,7 +4,7 @@
 - :class:`ConsoleTeacher` is an obstacle-avoidance ``Teacher``
   (``robot_side.tasks.obstacle.arbitrator.Teacher``): at each level fig. 3.3 reviews, it
   publishes the decision (perception, believed pose, resolution, chosen action, destination)
-  through a :class:`~teleop.console.robot_link.TaskRobotLink` and waits up to ``wait_s`` for
+  through a :class:`~robot_side.tasks.console_link.TaskRobotLink` and waits up to ``wait_s`` for
   the teacher's command for that decision. An accepted CORRECT becomes a correct
   ``Feedback`` at that level, an accepted ELABORATE an elaborate one; no command in time
   lets the robot's action stand. ``ObstacleMRMC.train_decision`` then stores the
@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
+from robot_side import task_wire as tw
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.tasks.field_types import SLOT_CENTRES_RAD, Perception
+from robot_side.task_wire import SLOT_CENTRES_RAD, Perception
 from robot_side.tasks.obstacle import resolutions as R
+from robot_side.tasks.console_link import ReceivedCommand, TaskRobotLink
 from robot_side.tasks.obstacle.arbitrator import Feedback
-from teleop.console import state_codec as sc
-from teleop.console.robot_link import ReceivedCommand, TaskRobotLink
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +93,7 @@ class ReviewRecord:
     perception: Perception
 
 
-def _wait_accepted(link: TaskRobotLink, decision: sc.DecisionState, wait_s: float, counters: LiveCounters,
+def _wait_accepted(link: TaskRobotLink, decision: tw.DecisionState, wait_s: float, counters: LiveCounters,
                    accept: Any) -> ReceivedCommand | None:
     """Publish ``decision`` and wait (monotonic deadline) for the first accepted command that
     ``accept(rc)`` takes; refused ones are counted and the wait goes on."""
@@ -125,16 +125,16 @@ def _wait_accepted(link: TaskRobotLink, decision: sc.DecisionState, wait_s: floa
 
 def _obstacle_decision(seq: int, level: int, perception: Perception, level_state: np.ndarray,
                        level_action: np.ndarray, *, source: str, episode: int,
-                       similarity: float | None = None) -> sc.DecisionState:
+                       similarity: float | None = None) -> tw.DecisionState:
     """The broadcast of one obstacle decision at ``level`` (console-api.md layout)."""
     pose = perception.believed_pose
     finest_action = R.f_action(level)(np.asarray(level_action, dtype=float))
     x, y = R.destination(pose, finest_action)
     if level == R.HIGH:
-        code, shown = sc.ACTION_POINT, np.zeros(0)
+        code, shown = tw.ACTION_POINT, np.zeros(0)
     else:
         code, shown = round(float(level_action[0])), np.asarray(level_state, dtype=float)
-    return sc.DecisionState(task=sc.TASK_OBSTACLE, decision_seq=seq, resolution=level, perception=perception,
+    return tw.DecisionState(task=tw.TASK_OBSTACLE, decision_seq=seq, resolution=level, perception=perception,
                             level_state=shown, action_code=code, destination_xy_m=(float(x), float(y)),
                             direction_rad=float(finest_action[0]), source=source, similarity=similarity,
                             episode=episode)
@@ -152,7 +152,7 @@ class ConsoleTeacher:
     """
 
     def __init__(self, link: TaskRobotLink, *, wait_s: float, episode: int = 1) -> None:
-        if link.task != sc.TASK_OBSTACLE:
+        if link.task != tw.TASK_OBSTACLE:
             raise ValueError(f"ConsoleTeacher needs an obstacle link, not {link.task!r}")
         if not wait_s >= 0:
             raise ValueError(f"wait_s {wait_s}: must be >= 0")
@@ -203,7 +203,7 @@ class ConsoleTeacher:
             self.link.publish(shown)
             self.counters.published += 1
         if fb is not None:
-            self.counters.feedback[f"{fb.kind}_{R.LEVEL_NAMES[level]}"] += 1
+            self.counters.feedback[f"{fb.kind}_{R.RESOLUTION_NAMES[level]}"] += 1
         self.history.append(ReviewRecord(self.decision_seq, level, np.asarray(level_action, dtype=float).copy(),
                                          fb, perception))
         return fb
@@ -270,13 +270,13 @@ def _drain_autonomous(link: TaskRobotLink, counters: LiveCounters) -> None:
 
 
 # -- dribbling ------------------------------------------------------------------------------
-_DECISION_SKILL = sc.SKILLS.index("align")  # decided at the ball; aligning comes next (fig. 5.3)
+_DECISION_SKILL = tw.SKILLS.index("align")  # decided at the ball; aligning comes next (fig. 5.3)
 
 
 def _dribble_decision(seq: int, perception: Perception, action: int, direction: int | None, *, source: str,
-                      episode: int, similarity: float | None = None) -> sc.DecisionState:
-    return sc.DecisionState(
-        task=sc.TASK_DRIBBLE, decision_seq=seq, resolution=0, perception=perception, action_code=int(action),
+                      episode: int, similarity: float | None = None) -> tw.DecisionState:
+    return tw.DecisionState(
+        task=tw.TASK_DRIBBLE, decision_seq=seq, resolution=0, perception=perception, action_code=int(action),
         direction_rad=None if direction is None else float(SLOT_CENTRES_RAD[int(direction)]),
         destination_xy_m=None, source=source, similarity=similarity, skill=_DECISION_SKILL, episode=episode)
 
@@ -294,7 +294,7 @@ class ConsoleDribbleTeacher:
     """
 
     def __init__(self, link: TaskRobotLink, world: Any, *, wait_s: float, episode: int = 1) -> None:
-        if link.task != sc.TASK_DRIBBLE:
+        if link.task != tw.TASK_DRIBBLE:
             raise ValueError(f"ConsoleDribbleTeacher needs a dribble link, not {link.task!r}")
         self.link = link
         self.world = world
@@ -322,7 +322,7 @@ class ConsoleDribbleTeacher:
             self.counters.timeouts += 1
         else:
             code, slot = int(rc.action[0]), int(rc.action[1])
-            direction = None if slot < 0 or code != sc.ACTION_DRIBBLE else slot
+            direction = None if slot < 0 or code != tw.ACTION_DRIBBLE else slot
             fb = DribbleFeedback(level="action", action=code, direction=direction)
             self.counters.feedback[f"{CORRECT}_action"] += 1
             self.link.publish(_dribble_decision(self.decision_seq, perception, code, direction, source="teacher",
@@ -352,12 +352,12 @@ class PublishingDecider(_Publishing):
 
 
 # -- the field in Rerun ---------------------------------------------------------------------
-def _action_text(d: sc.DecisionState) -> str:
+def _action_text(d: tw.DecisionState) -> str:
     """A decision's chosen action in words (the console's vocabulary)."""
-    if d.task == sc.TASK_DRIBBLE:
-        kick = "shoot" if d.action_code == sc.ACTION_SHOOT else "dribble"
+    if d.task == tw.TASK_DRIBBLE:
+        kick = "shoot" if d.action_code == tw.ACTION_SHOOT else "dribble"
         return kick if d.direction_rad is None else f"{kick} towards {np.degrees(d.direction_rad):+.0f} deg"
-    if d.action_code == sc.ACTION_POINT:
+    if d.action_code == tw.ACTION_POINT:
         return "walk to the point"
     return f"slot {d.action_code}" + ("" if d.direction_rad is None else f" ({np.degrees(d.direction_rad):+.0f} deg)")
 
@@ -375,7 +375,7 @@ class RecordingLink:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._link, name)
 
-    def publish(self, decision: sc.DecisionState) -> Any:
+    def publish(self, decision: tw.DecisionState) -> Any:
         out = self._link.publish(decision)
         world = self.world
         self.field_log.log_decision(

@@ -4,7 +4,7 @@ teacher console over Zenoh (thesis 6.1.4, fig. 6.7).
 ``--mode train``: the console's human is the teacher (fig. 3.3 for obstacle avoidance, thesis
 5.6.1 for dribbling); each decision waits up to ``--wait-s`` for a command and the
 demonstration is stored once, in the database ``--db-dir`` that autonomous mode and the
-experiments read (``ObstacleDatabases`` files / ``dribble_corrections.demo``).
+experiments read (the one layout of ``robot_side.tasks.databases``).
 ``--mode auto``: fig. 3.4 / fig. 5.7 with the databases in ``--db-dir`` (models only when
 there are none); decisions are still broadcast, nothing waits.
 
@@ -25,7 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.lazy import resolve
+from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, has_databases
 from robot_side.tasks.field_log import FieldLog
+from robot_side.tasks.field_setups import CASES, OBSTACLE_CONFIGS
 from robot_side.transport import (
     DEFAULT_PORT,
     DEFAULT_PREFIX,
@@ -48,6 +51,8 @@ DRIBBLE_METHODS = ("m", "mc")
 # Short names for the obstacle configurations of fig. 7.3 (the rest are behaviour's own names).
 CONFIG_ALIASES = {"a": "config_a", "b": "config_b"}
 DEFAULT_WAIT_S = 5.0
+# The worlds a task runs in, named lazily: the robot's side never imports a simulator.
+WORLDS: dict[str, str] = {"field": "sim_bridge.field.world:FieldWorld"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -93,8 +98,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _obstacle_config(name: str | None) -> tuple[str, tuple]:
-    from robot_side.tasks.obstacle.behaviour import OBSTACLE_CONFIGS
-
     key = CONFIG_ALIASES.get(name or "a", name or "a")
     if key not in OBSTACLE_CONFIGS:
         raise ValueError(f"--config {name!r}: one of {sorted(OBSTACLE_CONFIGS)} or {sorted(CONFIG_ALIASES)}")
@@ -120,9 +123,10 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         ObstacleDatabases,
         ObstacleMRMC,
     )
+    from robot_side.tasks.console_link import TaskRobotLink
     from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial, start_pose
-    from sim_bridge.field.world import FieldWorld
-    from teleop.console.robot_link import TaskRobotLink
+
+    FieldWorld = resolve(WORLDS["field"], what="world")
 
     if method not in METHODS:
         raise ValueError(f"--method {method!r}: one of {METHODS}")
@@ -136,7 +140,7 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         dbs = None
         if mode == "train":
             dbs = stack.enter_context(ObstacleDatabases(db_dir))
-        elif db_dir.is_dir() and any(db_dir.glob("*.mrmcdemo")):
+        elif has_databases(db_dir, "obstacle"):
             dbs = stack.enter_context(ObstacleDatabases(db_dir, readonly=True))
         else:
             log.info("no databases in %s: models only", db_dir)
@@ -194,10 +198,10 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
     from robot_side.tasks.dribble.behaviour import DEFAULT_TIMEOUT_S, run_episode
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
+    from robot_side.tasks.console_link import TaskRobotLink
     from robot_side.tasks.live import ConsoleDribbleTeacher, PublishingDecider, RecordingLink
-    from sim_bridge.field.world import FieldWorld
-    from teleop.console.robot_link import TaskRobotLink
-    from tools.experiment_dribble import CASES
+
+    FieldWorld = resolve(WORLDS["field"], what="world")
 
     if method not in DRIBBLE_METHODS:
         raise ValueError(f"--method {method!r}: one of {DRIBBLE_METHODS}")
@@ -205,7 +209,7 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
     if case_name not in CASES:
         raise ValueError(f"--config {case_name!r}: one of {sorted(CASES)}")
     case = CASES[case_name]
-    db_path = Path(db_dir) / "dribble_corrections.demo"
+    db_path = Path(db_dir) / DRIBBLE_CORRECTION_FILE
     with ExitStack() as stack:
         corr = None
         if mode == "train" or method == "mc":

@@ -1,21 +1,21 @@
 """The soccer-field world for the task domains (thesis appendix A, chapters 5-7).
 
 Modules: ``world`` (FieldWorld, its sonar perception, motion and ball),
-``skills`` (fig. 5.3 state machine), ``uncertainty_levels`` (7.3), ``config`` (TOML
+``uncertainty_levels`` (7.3), ``config`` (TOML
 field setups), ``render`` (top-down PNG). The main names are re-exported lazily, so
 importing the package does not load PyBullet or matplotlib.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
+
+from robot_side.lazy import resolve
 
 _EXPORTS = {
     "FieldWorld": "sim_bridge.field.world",
     "MotionResult": "sim_bridge.field.world",
     "KickResult": "sim_bridge.field.world",
-    "BallHandlingFSM": "sim_bridge.field.skills",
     "UncertaintyLevel": "sim_bridge.field.uncertainty_levels",
     "UNCERTAINTY_LEVELS": "sim_bridge.field.uncertainty_levels",
     "FieldConfig": "sim_bridge.field.config",
@@ -31,4 +31,4 @@ def __getattr__(name: str) -> Any:
         module = _EXPORTS[name]
     except KeyError:
         raise AttributeError(f"module 'sim_bridge.field' has no attribute {name!r}") from None
-    return getattr(importlib.import_module(module), name)
+    return resolve(f"{module}:{name}", what="sim_bridge.field export")

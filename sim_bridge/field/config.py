@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robot_side.tasks.field_types import Obstacle, Pose2D
+from robot_side.task_wire import Obstacle, Pose2D
 from sim_bridge.field.uncertainty_levels import UNCERTAINTY_LEVEL_NAMES
 from sim_bridge.field.world import CARPET_HALF_LENGTH_M, CARPET_HALF_WIDTH_M, FieldWorld
 

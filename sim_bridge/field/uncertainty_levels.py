@@ -25,11 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     MAX_FREE_DISTANCE_M,
     Pose2D,
+    wrap_angle,
 )
 
 
@@ -77,11 +78,6 @@ def uncertainty_level(level: str | UncertaintyLevel) -> UncertaintyLevel:
         raise ValueError(
             f"unknown uncertainty level {level!r}; allowed: {', '.join(UNCERTAINTY_LEVEL_NAMES)}"
         ) from None
-
-
-def wrap_angle(theta_rad: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (theta_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 def noisy_free_space(distances_m: np.ndarray, level: UncertaintyLevel, rng: np.random.Generator) -> np.ndarray:

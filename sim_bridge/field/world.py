@@ -2,7 +2,7 @@
 
 What is simulated and how (chosen for speed: thousands of decisions per experiment):
 
-- **Geometry** (field frame of :mod:`robot_side.tasks.field_types`): a 6 x 4 m field inside a
+- **Geometry** (field frame of :mod:`robot_side.task_wire`): a 6 x 4 m field inside a
   7.4 x 5.4 m carpet, goals 1.4 m wide (inner post to inner post) at x = +-3 m with 0.1 m
   square posts, a 0.4 m deep goal frame, and low walls at the carpet edge. Field lines are
   visual only (the thesis filters them out; their confusion is part of the free-space noise).
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,
@@ -54,6 +54,10 @@ from robot_side.tasks.field_types import (
     Obstacle,
     Perception,
     Pose2D,
+    goal_bearing_rad,
+    goal_distance_m,
+    goal_flags,
+    wrap_angle,
 )
 from sim_bridge.field.uncertainty_levels import (
     UncertaintyLevel,
@@ -61,7 +65,6 @@ from sim_bridge.field.uncertainty_levels import (
     noisy_free_space,
     noisy_pose,
     uncertainty_level,
-    wrap_angle,
 )
 
 # --- geometry -------------------------------------------------------------------------------
@@ -87,8 +90,6 @@ BUMP_TIME_S = 1.0
 # Rays are cast this high (over the ball, under every obstacle's top).
 SONAR_HEIGHT_M = 0.10
 RAYS_PER_SLOT = 5
-# The head scan that precedes a decision (5.4: "pans its head one more time").
-SCAN_TIME_S = 2.0
 # The world model tracks the ball across the field (A.2.2): in front is enough to see it.
 BALL_VIEW_DISTANCE_M = 8.0
 
@@ -211,28 +212,6 @@ def _static_boxes(border_walls: bool) -> list[FieldBox]:
 
 def _obstacle_box(o: Obstacle) -> FieldBox:
     return FieldBox(o.x_m, o.y_m, o.size_x_m / 2, o.size_y_m / 2, OBSTACLE_HEIGHT_M, o.kind)
-
-
-def goal_bearing_rad(pose: Pose2D) -> float:
-    """Bearing of the opponent goal centre from ``pose``, relative to its heading."""
-    return wrap_angle(math.atan2(-pose.y_m, OPPONENT_GOAL_X_M - pose.x_m) - pose.theta_rad)
-
-
-def goal_distance_m(pose: Pose2D) -> float:
-    """Distance from ``pose`` to the opponent goal centre."""
-    return math.hypot(OPPONENT_GOAL_X_M - pose.x_m, pose.y_m)
-
-
-def goal_flags(pose: Pose2D) -> np.ndarray:
-    """(15,) bool: slot i's 12-degree arc intersects the opponent goal mouth seen from ``pose``."""
-    half = GOAL_WIDTH_M / 2
-    a_right = math.atan2(-half - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m)
-    a_left = math.atan2(half - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m)
-    lo = wrap_angle(a_right - pose.theta_rad)
-    hi = lo + (a_left - a_right) % (2 * math.pi)
-    slot_lo = SLOT_CENTRES_RAD - SLOT_WIDTH_RAD / 2
-    slot_hi = SLOT_CENTRES_RAD + SLOT_WIDTH_RAD / 2
-    return (slot_hi > lo) & (slot_lo < hi)
 
 
 def place_random_obstacles(

@@ -24,7 +24,7 @@ from typing import Any
 
 from robot_side import wire
 from robot_side.transport import Keys
-from teleop.console import state_codec as sc
+from robot_side import task_wire as tw
 from teleop.console.view import (
     ConsoleLayout,
     ViewModel,
@@ -73,8 +73,8 @@ class ConsoleApp:
 
     def __init__(self, *, task: str, session: Any | None = None, keys: Keys | None = None,
                  size: tuple[int, int] = (1100, 600), sender_id: int | None = None) -> None:
-        if task not in sc.TASKS:
-            raise ValueError(f"task {task!r}; allowed: {list(sc.TASKS)}")
+        if task not in tw.TASKS:
+            raise ValueError(f"task {task!r}; allowed: {list(tw.TASKS)}")
         self.task = task
         self.keys = keys or Keys()
         self.sender_id = random.getrandbits(32) if sender_id is None else int(sender_id)
@@ -88,9 +88,9 @@ class ConsoleApp:
         self._clicks = ClickTracker()
         L = self.layout
         self.buttons: dict[str, Button] = {
-            "elaborate": Button("elaborate", "Elaborate", L.elaborate_rect, visible=task == sc.TASK_OBSTACLE),
-            "shoot": Button("shoot", "Shoot", L.shoot_rect, visible=task == sc.TASK_DRIBBLE),
-            "dribble": Button("dribble", "Dribble", L.dribble_rect, visible=task == sc.TASK_DRIBBLE),
+            "elaborate": Button("elaborate", "Elaborate", L.elaborate_rect, visible=task == tw.TASK_OBSTACLE),
+            "shoot": Button("shoot", "Shoot", L.shoot_rect, visible=task == tw.TASK_DRIBBLE),
+            "dribble": Button("dribble", "Dribble", L.dribble_rect, visible=task == tw.TASK_DRIBBLE),
         }
         self.radio = L.make_radio_arc(task)
         self._sub = self._pub = None
@@ -145,10 +145,10 @@ class ConsoleApp:
 
     # -- robot state ----------------------------------------------------------------------
     @property
-    def decision(self) -> sc.DecisionState | None:
+    def decision(self) -> tw.DecisionState | None:
         return self.vm.decision
 
-    def set_decision(self, d: sc.DecisionState) -> None:
+    def set_decision(self, d: tw.DecisionState) -> None:
         """Show ``d`` (what a received broadcast does; also for an offline view)."""
         if d.task != self.task:
             self.counters.states_rejected["task"] = self.counters.states_rejected.get("task", 0) + 1
@@ -172,11 +172,11 @@ class ConsoleApp:
         n = 0
         while (sample := self._sub.try_recv()) is not None:
             try:
-                d = sc.decode_decision(wire.decode_state(sample.payload.to_bytes()))
+                d = tw.decode_decision(wire.decode_state(sample.payload.to_bytes()))
             except wire.WireError as exc:
                 self.counters.states_rejected[exc.reason] = self.counters.states_rejected.get(exc.reason, 0) + 1
                 continue
-            except sc.StateLayoutError:
+            except tw.StateLayoutError:
                 self.counters.states_rejected["layout"] = self.counters.states_rejected.get("layout", 0) + 1
                 continue
             self.set_decision(d)
@@ -185,9 +185,9 @@ class ConsoleApp:
 
     def _update_widgets(self) -> None:
         d = self.vm.decision
-        res = sc.LOW if d is None else d.resolution
-        self.radio.set_enabled(() if d is None else sc.radio_buttons_enabled(self.task, res))
-        self.buttons["elaborate"].enabled = d is not None and d.resolution < sc.HIGH
+        res = tw.LOW if d is None else d.resolution
+        self.radio.set_enabled(() if d is None else tw.radio_buttons_enabled(self.task, res))
+        self.buttons["elaborate"].enabled = d is not None and d.resolution < tw.HIGH
         self.buttons["shoot"].enabled = self.buttons["dribble"].enabled = d is not None
 
     # -- teacher input --------------------------------------------------------------------
@@ -200,7 +200,7 @@ class ConsoleApp:
         if i is not None:
             return ("radio", i)
         d = self.vm.decision
-        if (d is not None and d.task == sc.TASK_OBSTACLE and d.resolution == sc.HIGH
+        if (d is not None and d.task == tw.TASK_OBSTACLE and d.resolution == tw.HIGH
                 and self.layout.field_rect.contains(px, py)):
             return ("field",)
         return None
@@ -236,7 +236,7 @@ class ConsoleApp:
             return None
         if key == pg.K_e and self.buttons["elaborate"].visible and self.buttons["elaborate"].enabled:
             return self._activate(("button", "elaborate"), None)
-        if key in (pg.K_s, pg.K_d) and self.task == sc.TASK_DRIBBLE and self.buttons["shoot"].enabled:
+        if key in (pg.K_s, pg.K_d) and self.task == tw.TASK_DRIBBLE and self.buttons["shoot"].enabled:
             return self._activate(("button", "shoot" if key == pg.K_s else "dribble"), None)
         if pg.K_1 <= key <= pg.K_9 and (key - pg.K_1) in self.radio.enabled:
             return self._activate(("radio", key - pg.K_1), None)
@@ -250,20 +250,20 @@ class ConsoleApp:
         seq = self._cmd_seq + 1
         kind = target[0]
         if kind == "button" and target[1] == "elaborate":
-            cmd = sc.elaborate_command(d, sequence=seq, sender_id=self.sender_id)
+            cmd = tw.elaborate_command(d, sequence=seq, sender_id=self.sender_id)
         elif kind == "button":
-            kick = sc.ACTION_SHOOT if target[1] == "shoot" else sc.ACTION_DRIBBLE
-            cmd = sc.correct_kick_command(d, kick, self.vm.selected_radio, sequence=seq, sender_id=self.sender_id)
-        elif kind == "radio" and self.task == sc.TASK_DRIBBLE:
+            kick = tw.ACTION_SHOOT if target[1] == "shoot" else tw.ACTION_DRIBBLE
+            cmd = tw.correct_kick_command(d, kick, self.vm.selected_radio, sequence=seq, sender_id=self.sender_id)
+        elif kind == "radio" and self.task == tw.TASK_DRIBBLE:
             # Choosing a dribble direction; the Dribble button sends it (click again to clear).
             i = target[1]
             self.vm.selected_radio = None if self.vm.selected_radio == i else i
             return None
         elif kind == "radio":
-            cmd = sc.correct_direction_command(d, target[1], sequence=seq, sender_id=self.sender_id)
+            cmd = tw.correct_direction_command(d, target[1], sequence=seq, sender_id=self.sender_id)
         elif kind == "field" and pos is not None:
             x_m, y_m = self.layout.px_to_field(*pos)
-            cmd = sc.correct_point_command(d, x_m, y_m, sequence=seq, sender_id=self.sender_id)
+            cmd = tw.correct_point_command(d, x_m, y_m, sequence=seq, sender_id=self.sender_id)
         else:
             return None
         self._cmd_seq = seq
@@ -285,7 +285,7 @@ class ConsoleApp:
             self._pub.put(wire.encode_command(cmd))
         self.sent.append(cmd)
         self.counters.commands_sent += 1
-        self.vm.last_sent = f"#{cmd.decision_seq}: " + sc.describe_command(cmd, self.task)
+        self.vm.last_sent = f"#{cmd.decision_seq}: " + tw.describe_command(cmd, self.task)
         log.info("sent %s", self.vm.last_sent)
 
     # -- frames ---------------------------------------------------------------------------

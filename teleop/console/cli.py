@@ -19,6 +19,8 @@ import sys
 import tempfile
 from contextlib import ExitStack
 
+from robot_side import task_wire as tw
+from robot_side.lazy import resolve
 from robot_side.transport import (
     DEFAULT_PORT,
     DEFAULT_PREFIX,
@@ -31,14 +33,17 @@ from robot_side.transport import (
     open_session,
     zenoh_endpoint_argument,
 )
-from teleop.console import state_codec as sc
 
 log = logging.getLogger("teleop.console")
+
+# The sample robot of --demo is the robot side's; named, not imported, so the console depends
+# on the task domains only through robot_side.task_wire.
+SAMPLE_ROBOT = "robot_side.tasks.console_link:SampleRobot"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "The teacher console: see the robot's decision, send correct/elaborate commands."
-    parser.add_argument("--task", choices=sc.TASKS, default=sc.TASK_OBSTACLE, help="task domain (default obstacle)")
+    parser.add_argument("--task", choices=tw.TASKS, default=tw.TASK_OBSTACLE, help="task domain (default obstacle)")
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}; "
                              "none with --demo)")
@@ -51,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until closed)")
     parser.add_argument("--screenshot", metavar="PNG", default=None, help="save the last frame as a PNG on exit")
     parser.add_argument("--demo", action="store_true", help="run a sample task robot in this process")
-    parser.add_argument("--resolution", choices=sc.RESOLUTION_NAMES, default="low",
+    parser.add_argument("--resolution", choices=tw.RESOLUTION_NAMES, default="low",
                         help="--demo: the sample decision's resolution (default low)")
     parser.add_argument("--db-dir", default=None,
                         help="--demo: where the sample robot stores commands (default: a temp dir)")
@@ -73,29 +78,21 @@ def main(args: argparse.Namespace) -> int:
             print(f"mrmc console: {exc}", file=sys.stderr)
             return 2
         stack.callback(session.close)
-        link = None
+        robot = None
         if args.demo:
-            from teleop.console.robot_link import (
-                TaskRobotLink,
-                open_task_databases,
-                sample_decision,
-            )
-
             folder = args.db_dir or stack.enter_context(tempfile.TemporaryDirectory(prefix="mrmc-console-"))
-            dbs = stack.enter_context(open_task_databases(folder, args.task))
-            link = stack.enter_context(TaskRobotLink(session, keys, task=args.task, databases=dbs,
-                                                     session_id="console-demo", speech=args.speak))
-            demo = sample_decision(args.task, resolution=sc.RESOLUTION_NAMES.index(args.resolution))
+            robot = stack.enter_context(resolve(SAMPLE_ROBOT, what="sample robot")(
+                session, keys, task=args.task, folder=folder, resolution=tw.RESOLUTION_NAMES.index(args.resolution),
+                speech=args.speak))
         app = stack.enter_context(ConsoleApp(task=args.task, session=session, keys=keys))
-        if link is not None:
+        if robot is not None:
             # Same process: the sample robot re-broadcasts its decision each frame and takes commands.
-            stored: list = []
             orig_step = app.step
 
             def step():
-                link.publish(demo)
+                robot.publish()
                 sent = orig_step()
-                stored.extend(link.poll())
+                robot.collect()
                 return sent
             app.step = step  # type: ignore[method-assign]
         log.info("console for %s on %s (connect %s, listen %s)", args.task, keys.state, connect, args.listen or [])
@@ -104,9 +101,8 @@ def main(args: argparse.Namespace) -> int:
             app.poll_state()
             result["screenshot"] = app.save_screenshot(args.screenshot)
         result.update(counters.as_dict())
-        if link is not None:
-            result["demo_robot"] = link.counters.as_dict() | {
-                "stored": [{"kind": r.kind, "resolution": r.command.resolution} for r in stored if r.accepted]}
+        if robot is not None:
+            result["demo_robot"] = robot.summary()
     if args.json:
         print(json.dumps(result), file=sys.stdout)
     return 0

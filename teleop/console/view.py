@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,
@@ -25,7 +25,7 @@ from robot_side.tasks.field_types import (
     OPPONENT_GOAL_X_M,
     OWN_GOAL_X_M,
 )
-from teleop.console import state_codec as sc
+from robot_side import task_wire as tw
 from teleop.console.widgets import Button, RadioArc, Rect
 
 # The carpet around the lines (SPL: the field plus a border), for clicks near the lines.
@@ -102,9 +102,9 @@ class ConsoleLayout:
         return (self.panel_x + 125, self.size[1] - 60)
 
     def make_radio_arc(self, task: str) -> RadioArc:
-        n = sc.radio_count(task)
+        n = tw.radio_count(task)
         return RadioArc(self.radio_centre, 110, n=n, button_radius=11 if n <= 9 else 9,
-                        bearings_rad=tuple(sc.radio_button_bearing_rad(i, task) for i in range(n)))
+                        bearings_rad=tuple(tw.radio_button_bearing_rad(i, task) for i in range(n)))
 
 
 @dataclass
@@ -112,7 +112,7 @@ class ViewModel:
     """What the console shows this frame (the app fills it in)."""
 
     task: str
-    decision: sc.DecisionState | None = None
+    decision: tw.DecisionState | None = None
     trail_xy_m: list[tuple[float, float]] = field(default_factory=list)
     link_text: str = "no robot state yet"
     last_sent: str = ""
@@ -155,22 +155,22 @@ def _draw_field(pg: Any, s: Any, L: ConsoleLayout) -> None:
         pg.draw.rect(s, colour, (min(a[0], b[0]), a[1], abs(b[0] - a[0]), b[1] - a[1]))
 
 
-def _draw_slots(pg: Any, s: Any, L: ConsoleLayout, d: sc.DecisionState) -> None:
+def _draw_slots(pg: Any, s: Any, L: ConsoleLayout, d: tw.DecisionState) -> None:
     pose = d.perception.believed_pose
     fs = d.perception.free_space
     overlay = pg.Surface(s.get_size(), pg.SRCALPHA)
     # Long slots must not spill over the panel.
     overlay.set_clip(L.field_rect.as_tuple())
-    occ = sc.occupancy(d)
+    occ = tw.occupancy(d)
     if occ is not None:
-        centres, half = sc.slot_centres_rad(d.resolution), sc.slot_width_rad(d.resolution) / 2
+        centres, half = tw.slot_centres_rad(d.resolution), tw.slot_width_rad(d.resolution) / 2
         for c, o in zip(centres, occ):
             a = pose.theta_rad + c
             pts = _wedge(L, pose.x_m, pose.y_m, a - half, a + half, OCCUPANCY_THRESHOLD_M)
             pg.draw.polygon(overlay, (*(OCCUPIED if o else FREE), 170), pts)
             pg.draw.polygon(overlay, (0, 0, 0, 200), pts, 1)
     else:
-        centres, half = sc.slot_centres_rad(sc.HIGH), sc.slot_width_rad(sc.HIGH) / 2
+        centres, half = tw.slot_centres_rad(tw.HIGH), tw.slot_width_rad(tw.HIGH) / 2
         for c, dist, goal in zip(centres, fs.distances_m, fs.goal_flags):
             a = pose.theta_rad + c
             pts = _wedge(L, pose.x_m, pose.y_m, a - half, a + half, float(dist), steps=4)
@@ -179,7 +179,7 @@ def _draw_slots(pg: Any, s: Any, L: ConsoleLayout, d: sc.DecisionState) -> None:
     s.blit(overlay, (0, 0))
 
 
-def _draw_robot(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, d: sc.DecisionState) -> None:
+def _draw_robot(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, d: tw.DecisionState) -> None:
     pose = d.perception.believed_pose
     s.set_clip(L.field_rect.as_tuple())
     if len(vm.trail_xy_m) >= 2:
@@ -219,12 +219,12 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
                 buttons: dict[str, Button], radio: RadioArc) -> None:
     x = L.panel_x
     big, font, small = fonts["big"], fonts["normal"], fonts["small"]
-    title = "Obstacle avoidance (MRM+C)" if vm.task == sc.TASK_OBSTACLE else "Ball dribbling (M+C)"
+    title = "Obstacle avoidance (MRM+C)" if vm.task == tw.TASK_OBSTACLE else "Ball dribbling (M+C)"
     _text(s, big, title, (x, 30))
     d = vm.decision
-    if vm.task == sc.TASK_OBSTACLE:
+    if vm.task == tw.TASK_OBSTACLE:
         _text(s, font, "Detail resolution:", (x, 70))
-        for i, name in enumerate(sc.RESOLUTION_NAMES):
+        for i, name in enumerate(tw.RESOLUTION_NAMES):
             r = Rect(x + i * 88, 92, 80, 28)
             on = d is not None and d.resolution == i
             pg.draw.rect(s, ACCENT if on else BUTTON_OFF, r.as_tuple(), border_radius=4)
@@ -239,9 +239,9 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
                         f"{math.degrees(pose.theta_rad):+.0f} deg", (x, 156))
         _text(s, font, f"Action: {action_text(d, radio)}", (x, 178))
         src = d.source + ("" if d.similarity is None else f" (similarity {d.similarity:.2f})")
-        _text(s, small, f"source: {src}" + (f"   skill: {sc.SKILLS[d.skill]}" if vm.task == sc.TASK_DRIBBLE
-                                            and 0 <= d.skill < len(sc.SKILLS) else ""), (x, 202))
-        if d.task == sc.TASK_OBSTACLE and d.resolution == sc.HIGH:
+        _text(s, small, f"source: {src}" + (f"   skill: {tw.SKILLS[d.skill]}" if vm.task == tw.TASK_DRIBBLE
+                                            and 0 <= d.skill < len(tw.SKILLS) else ""), (x, 202))
+        if d.task == tw.TASK_OBSTACLE and d.resolution == tw.HIGH:
             _text(s, small, "click on the field to give the destination point", (x, 222), ACCENT)
     for b in buttons.values():
         _draw_button(pg, s, font, b)
@@ -249,11 +249,11 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
     if vm.last_sent:
         _text(s, small, f"sent: {vm.last_sent}", (x, 318), ACCENT)
     # The radio arc (bottom right of fig. 6.7).
-    label = "Dribble direction" if vm.task == sc.TASK_DRIBBLE else "Direction"
+    label = "Dribble direction" if vm.task == tw.TASK_DRIBBLE else "Direction"
     _text(s, font, label, (radio.centre[0] - 60, radio.centre[1] - radio.arc_radius - 46))
     pg.draw.circle(s, ROBOT, radio.centre, 9)
     chosen = robot_direction(d, radio)
-    picked = vm.selected_radio if vm.task == sc.TASK_DRIBBLE else None
+    picked = vm.selected_radio if vm.task == tw.TASK_DRIBBLE else None
     if picked is not None and picked != chosen:
         _text(s, small, f"your pick: direction {picked + 1} (ringed)", (radio.centre[0] - 60,
                                                                     radio.centre[1] - radio.arc_radius - 26), ACCENT)
@@ -274,31 +274,31 @@ def _draw_panel(pg: Any, s: Any, L: ConsoleLayout, vm: ViewModel, fonts: dict[st
                      b.centre[1] + int(dy / n * 22) - img.get_height() // 2))
 
 
-def robot_direction(d: sc.DecisionState | None, radio: RadioArc) -> int | None:
+def robot_direction(d: tw.DecisionState | None, radio: RadioArc) -> int | None:
     """The radio button (0-based) of the robot's chosen direction: the one the arc highlights
     and the action text names, so the two always agree (None: no direction to show)."""
     if d is None:
         return None
-    if d.task == sc.TASK_OBSTACLE:
-        if d.action_code == sc.ACTION_POINT or d.action_code >= sc.RESOLUTION_SLOTS[d.resolution]:
+    if d.task == tw.TASK_OBSTACLE:
+        if d.action_code == tw.ACTION_POINT or d.action_code >= tw.RESOLUTION_SLOTS[d.resolution]:
             return None
-        return sc.slot_to_radio(d.resolution, d.action_code)
-    if d.action_code == sc.ACTION_DRIBBLE and d.direction_rad is not None:
+        return tw.slot_to_radio(d.resolution, d.action_code)
+    if d.action_code == tw.ACTION_DRIBBLE and d.direction_rad is not None:
         gaps = [abs(b - d.direction_rad) for b in radio.bearings_rad]
         return gaps.index(min(gaps))
     return None
 
 
-def action_text(d: sc.DecisionState, radio: RadioArc) -> str:
+def action_text(d: tw.DecisionState, radio: RadioArc) -> str:
     """The robot's action in words, naming the direction button the arc highlights (1-based, as drawn)."""
     direction = robot_direction(d, radio)
     named = "" if direction is None else f"direction {direction + 1}"
-    if d.task == sc.TASK_DRIBBLE:
-        kick = {sc.ACTION_SHOOT: "shoot", sc.ACTION_DRIBBLE: "dribble"}.get(d.action_code, "none yet")
-        if d.action_code == sc.ACTION_DRIBBLE and d.direction_rad is not None:
+    if d.task == tw.TASK_DRIBBLE:
+        kick = {tw.ACTION_SHOOT: "shoot", tw.ACTION_DRIBBLE: "dribble"}.get(d.action_code, "none yet")
+        if d.action_code == tw.ACTION_DRIBBLE and d.direction_rad is not None:
             kick += f", {named} ({math.degrees(d.direction_rad):+.0f} deg)"
         return kick
-    if d.action_code == sc.ACTION_POINT:
+    if d.action_code == tw.ACTION_POINT:
         dest = d.destination_xy_m
         return "go to a point" if dest is None else f"go to ({dest[0]:+.2f}, {dest[1]:+.2f})"
     if direction is None:

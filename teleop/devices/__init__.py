@@ -6,9 +6,9 @@ Nothing is imported until :func:`device_class` (or :func:`create_device`) names 
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
+from robot_side.lazy import resolve
 from teleop.devices.protocol import (
     DeviceError,
     DeviceReading,
@@ -38,8 +38,7 @@ def device_class(name: str) -> type:
     spec = DEVICES.get(name) or FAKE_DEVICES.get(name)
     if spec is None:
         raise DeviceError(f"unknown device {name!r}; allowed: {sorted(DEVICES)}")
-    module_name, _, class_name = spec.partition(":")
-    return getattr(importlib.import_module(module_name), class_name)
+    return resolve(spec, what="device")
 
 
 def create_device(name: str, **options: Any) -> InputDevice:

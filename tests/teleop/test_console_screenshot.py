@@ -5,8 +5,8 @@ import math
 
 import pygame
 
-from teleop.console import state_codec as sc
-from teleop.console.robot_link import sample_decision
+from robot_side import task_wire as tw
+from robot_side.tasks.console_link import sample_decision
 from teleop.console.view import ConsoleLayout
 from tools.cli import main as mrmc
 
@@ -26,9 +26,9 @@ def test_console_cli_demo_writes_a_screenshot_of_the_state(tmp_path, capsys):
     img = pygame.image.load(str(png))
     layout = ConsoleLayout()
     assert img.get_size() == layout.size
-    d = sample_decision("obstacle", resolution=sc.LOW)
+    d = sample_decision("obstacle", resolution=tw.LOW)
     pose = d.perception.believed_pose
-    occ = sc.occupancy(d)
+    occ = tw.occupancy(d)
     assert occ[2] and not occ[0]
 
     def at(bearing_rad, r_m=0.8):
@@ -48,12 +48,12 @@ def test_offline_view_keeps_the_path_and_keys_send_commands(tmp_path):
     import dataclasses
 
     from robot_side import wire
-    from robot_side.tasks.field_types import Pose2D
+    from robot_side.task_wire import Pose2D
     from teleop.console.app import ConsoleApp
     from teleop.console.view import PATH
 
     with ConsoleApp(task="obstacle") as app:
-        base = sample_decision("obstacle", resolution=sc.MEDIUM, decision_seq=1, episode=1)
+        base = sample_decision("obstacle", resolution=tw.MEDIUM, decision_seq=1, episode=1)
         for k in range(5):
             p = Pose2D(-2.0 + 0.2 * k, -1.0, 0.0)
             app.set_decision(dataclasses.replace(
@@ -66,17 +66,17 @@ def test_offline_view_keeps_the_path_and_keys_send_commands(tmp_path):
         cmd = app.handle_event(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_e))
         assert cmd is not None and cmd.command == wire.TeacherCommandKind.ELABORATE and cmd.decision_seq == 3
         cmd = app.handle_event(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_2))
-        assert cmd is not None and (cmd.resolution, cmd.action_code) == (sc.MEDIUM, 1)
+        assert cmd is not None and (cmd.resolution, cmd.action_code) == (tw.MEDIUM, 1)
         app.set_decision(dataclasses.replace(base, episode=2))
         assert len(app.vm.trail_xy_m) == 1
         assert app.handle_event(pygame.event.Event(pygame.QUIT)) is None and not app.running
 
 
 def test_announcer_is_silent_without_a_speech_engine():
-    from teleop.console.robot_link import Announcer, describe_decision
+    from robot_side.tasks.console_link import Announcer, describe_decision
 
     assert not Announcer(program="no-such-speech-engine-here").say("hello")
-    text = describe_decision(sample_decision("obstacle", resolution=sc.LOW))
+    text = describe_decision(sample_decision("obstacle", resolution=tw.LOW))
     assert text.startswith("low.") and "free slots 0 1" in text
 
 
@@ -87,11 +87,11 @@ def test_the_action_text_names_the_direction_the_arc_highlights():
     from teleop.console.view import action_text, robot_direction
 
     layout = ConsoleLayout()
-    for task, resolutions in (("obstacle", (sc.LOW, sc.MEDIUM)), ("dribble", (sc.LOW,))):
+    for task, resolutions in (("obstacle", (tw.LOW, tw.MEDIUM)), ("dribble", (tw.LOW,))):
         radio = layout.make_radio_arc(task)
         for resolution in resolutions:
             base = sample_decision(task, resolution=resolution)
-            slots = range(sc.RESOLUTION_SLOTS[resolution]) if task == "obstacle" else [sc.ACTION_DRIBBLE]
+            slots = range(tw.RESOLUTION_SLOTS[resolution]) if task == "obstacle" else [tw.ACTION_DRIBBLE]
             for slot in slots:
                 d = dataclasses.replace(base, action_code=slot)
                 highlighted = robot_direction(d, radio)

@@ -30,7 +30,7 @@ def test_experiment_dribble_json_and_plots(tmp_path, capsys):
         with open(p, "rb") as fh:
             assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "dribble_results.json").read_text())["cases"].keys() == obj["cases"].keys()
-    assert (out / "dribble_corrections.demo").exists()
+    assert (out / "dribble_corrections.mrmcdemo").exists()
 
 
 def test_experiment_dribble_rejects_bad_arguments(capsys):

@@ -1,4 +1,4 @@
-"""The ball dribbling behaviour (thesis 5.4, fig. 5.3) on the field world's skills.
+"""The ball dribbling behaviour (thesis 5.4, fig. 5.3) on the ball-handling skills of any :class:`BallWorld`.
 
 search -> approach -> (head scan) *select action* -> [*select dribble direction*] -> align ->
 kick -> search ... The two decision states are this module's: they call the Model alone or
@@ -23,8 +23,9 @@ from typing import Any, Protocol
 from robot_side.tasks.dribble.correction import DribbleCorrections
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision, DribbleMC
+from robot_side.tasks.dribble.skills import BallHandlingFSM, BallWorld, shoot_bearing_rad
 from robot_side.tasks.dribble.state import DribbleState, from_perception
-from robot_side.tasks.field_types import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
+from robot_side.task_wire import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
 
 SCORED, OUT, MISSED, OWN_GOAL, TIMEOUT = "scored", "out", "missed", "own_goal", "timeout"
 FAILURE_KINDS: tuple[str, ...] = (OUT, MISSED, OWN_GOAL, TIMEOUT)
@@ -132,13 +133,11 @@ def _failure_kind(kick_kind: str, ball_xy: tuple[float, float]) -> str:
     return OUT
 
 
-def run_episode(world: Any, decider: DribbleMC, *, teacher: DribbleTeacher | None = None,
+def run_episode(world: BallWorld, decider: DribbleMC, *, teacher: DribbleTeacher | None = None,
                 corrections: DribbleCorrections | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
                 max_search_s: float = 30.0) -> EpisodeResult:
-    """Run the dribbling behaviour on ``world`` (a :class:`sim_bridge.field.world.FieldWorld`
-    with robot and ball already placed) until it scores, fails or runs out of time."""
-    from sim_bridge.field.skills import BallHandlingFSM, shoot_bearing_rad
-
+    """Run the dribbling behaviour on ``world`` (robot and ball already placed) until it
+    scores, fails or runs out of time."""
     wall0 = time.perf_counter()
     fsm = BallHandlingFSM(world, max_search_s=max_search_s)
     t0 = world.time_s

@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from robot_side.mc import CORRECT, DemonstrationDatabase, MostSimilarState
+from robot_side.tasks.databases import layout_path
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.similarity import SIMILARITY_NAME
 from robot_side.tasks.dribble.state import STATE_NAMES, DribbleState
-from robot_side.tasks.field_types import N_SLOTS
+from robot_side.task_wire import N_SLOTS
 
 LEVEL_ACTION = 0
 LEVEL_DIRECTION = 1
@@ -67,8 +68,10 @@ class DribbleCorrections:
 
     @classmethod
     def open(cls, path: str | Path, *, session: str = "", readonly: bool = False) -> DribbleCorrections:
-        """Open or create the database at ``path`` (close with :meth:`close` or ``with``)."""
-        return cls(DemonstrationDatabase(path, meta=DATABASE_META, readonly=readonly), session=session)
+        """Open or create the database at ``path`` (close with :meth:`close` or ``with``); in a
+        session folder ``path`` is ``<folder>/DRIBBLE_CORRECTION_FILE`` (robot_side.tasks.databases)."""
+        return cls(DemonstrationDatabase(layout_path(path, readonly=readonly), meta=DATABASE_META, readonly=readonly),
+                   session=session)
 
     def __enter__(self) -> DribbleCorrections:
         return self

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_side.tasks.dribble.state import DribbleState
-from robot_side.tasks.field_types import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
 
 # First-level actions A_first = {Shoot, Dribble}, as codes in the database's action vectors.
 SHOOT = 0

@@ -5,6 +5,6 @@ elaboration database, the arbitrator (figs. 3.3, 3.4), trials and a scripted tea
 - :mod:`.resolutions`: f_state / f_action / destination, thresholds, similarities.
 - :mod:`.models`: LowModel, MediumModel, HighModel.
 - :mod:`.arbitrator`: MODES, ObstacleDatabases, ObstacleMRMC (decide / train_decision).
-- :mod:`.behaviour`: run_trial, TrialConfig, OBSTACLE_CONFIGS.
+- :mod:`.behaviour`: run_trial, TrialConfig (the setups: robot_side.tasks.field_setups).
 - :mod:`.teacher`: ScriptedObstacleTeacher, FieldPlanner.
 """

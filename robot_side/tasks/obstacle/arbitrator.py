@@ -44,6 +44,12 @@ from robot_side.mc.multires import (
     record_correct,
     record_elaborate,
 )
+from robot_side.tasks.databases import (
+    OBSTACLE_CORRECTION_FILES,
+    OBSTACLE_ELABORATION_FILE,
+    database_paths,
+    layout_path,
+)
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.models import model_for
 
@@ -62,9 +68,21 @@ TRAINED_BY: dict[str, str | None] = {
     "high_mc": "high_mc", "mrte": "mrmc", "mrmc": "mrmc",
 }
 
-DB_FILES: tuple[str, ...] = ("corrections_low.mrmcdemo", "corrections_medium.mrmcdemo",
-                             "corrections_high.mrmcdemo")
-ELABORATION_FILE = "elaborations.mrmcdemo"
+# The files are the one task-database layout's (robot_side.tasks.databases).
+DB_FILES: tuple[str, ...] = OBSTACLE_CORRECTION_FILES
+ELABORATION_FILE = OBSTACLE_ELABORATION_FILE
+
+
+def database_meta(resolution: int | None) -> dict[str, object]:
+    """The header of a new database: which one it is and what its states and actions are
+    (``None``: the elaboration database, states in the finest representation)."""
+    meta: dict[str, object] = {"task": "obstacle_avoidance", "domain": "obstacle"}
+    if resolution is None:
+        return {**meta, "database": "elaboration", "resolution": "finest",
+                "state_names": list(R.FINEST_STATE_NAMES)}
+    return {**meta, "database": "correction", "resolution": R.RESOLUTION_NAMES[resolution],
+            "state_names": list(R.resolution_state_names(resolution)),
+            "action_names": list(R.ACTION_NAMES[resolution])}
 
 
 class ObstacleDatabases:
@@ -73,12 +91,19 @@ class ObstacleDatabases:
     def __init__(self, folder: str | Path, *, readonly: bool = False) -> None:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        meta = {"task": "obstacle_avoidance"}
-        self.corrections = tuple(
-            DemonstrationDatabase(self.folder / name, meta={**meta, "level": R.LEVEL_NAMES[r]}, readonly=readonly)
-            for r, name in enumerate(DB_FILES))
-        self.elaborations = DemonstrationDatabase(self.folder / ELABORATION_FILE, meta={**meta, "level": "finest"},
-                                                  readonly=readonly)
+        corr_paths, elab_path = database_paths(self.folder, "obstacle")
+        opened: list[DemonstrationDatabase] = []
+        try:
+            for r, path in enumerate(corr_paths):
+                opened.append(DemonstrationDatabase(layout_path(path, readonly=readonly), meta=database_meta(r),
+                                                    readonly=readonly))
+            self.elaborations = DemonstrationDatabase(layout_path(elab_path, readonly=readonly),
+                                                      meta=database_meta(None), readonly=readonly)
+        except BaseException:
+            for db in opened:
+                db.close()
+            raise
+        self.corrections = tuple(opened)
         self._policies: dict[int, tuple[MostSimilarState | None, MostSimilarState | None]] = {}
 
     def __enter__(self) -> ObstacleDatabases:
@@ -103,9 +128,9 @@ class ObstacleDatabases:
         self._policies.pop(level, None)
 
     def counts(self) -> dict[str, int]:
-        out = {f"correct_{R.LEVEL_NAMES[r]}": len(self.corrections[r]) for r in range(3)}
+        out = {f"correct_{R.RESOLUTION_NAMES[r]}": len(self.corrections[r]) for r in range(3)}
         for r in range(3):
-            out[f"elaborate_{R.LEVEL_NAMES[r]}"] = len(self.elaborations.query(resolution=r, kind=ELABORATE))
+            out[f"elaborate_{R.RESOLUTION_NAMES[r]}"] = len(self.elaborations.query(resolution=r, kind=ELABORATE))
         return out
 
     def policies(self, level: int) -> tuple[MostSimilarState | None, MostSimilarState | None]:
@@ -114,7 +139,7 @@ class ObstacleDatabases:
             corr = self.corrections[level].query(resolution=level, kind=CORRECT)
             elab = self.elaborations.query(resolution=level, kind=ELABORATE)
             c = None if len(corr) == 0 else MostSimilarState(
-                states=corr.states, actions=corr.actions, state_names=R.level_state_names(level),
+                states=corr.states, actions=corr.actions, state_names=R.resolution_state_names(level),
                 action_names=R.ACTION_NAMES[level], threshold=R.CORRECTION_THRESHOLDS[level],
                 similarity=R.SIMILARITY_NAMES[level])
             if c is not None and level == R.HIGH:
@@ -187,7 +212,7 @@ class ObstacleMRMC:
                 c, e = self.databases.policies(r)
                 corr = c if MODE_CORRECTIONS[self.mode] else None
                 elab = e if MODE_ELABORATIONS[self.mode] else None
-            out.append(Resolution(R.LEVEL_NAMES[r], self.f_states[r], self.f_actions[r], self.models[r], corr, elab))
+            out.append(Resolution(R.RESOLUTION_NAMES[r], self.f_states[r], self.f_actions[r], self.models[r], corr, elab))
         return out
 
     def decide(self, finest: np.ndarray) -> Decision:

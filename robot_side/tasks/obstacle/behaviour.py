@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     OPPONENT_GOAL_X_M,
     FieldTruth,
     Perception,
@@ -29,7 +29,7 @@ from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
 from robot_side.tasks.obstacle.teacher import GOAL_CENTRE_XY_M, GOAL_REACHED_M
 
 OUTCOMES: tuple[str, ...] = ("reached", "collision", "timeout")
-ACTION_KINDS: tuple[str, ...] = tuple(f"{lvl}_{src}" for lvl in R.LEVEL_NAMES for src in ("model", "correction"))
+ACTION_KINDS: tuple[str, ...] = tuple(f"{lvl}_{src}" for lvl in R.RESOLUTION_NAMES for src in ("model", "correction"))
 
 
 class ObstacleWorld(Protocol):
@@ -126,7 +126,7 @@ def run_trial(world: ObstacleWorld, controller: ObstacleMRMC, *, config: TrialCo
         res.decide_us.append((time.perf_counter_ns() - tick0) / 1000.0)
         res.decisions += 1
         res.finest_states.append(finest)
-        res.actions[f"{R.LEVEL_NAMES[decision.resolution]}_{decision.source}"] += 1
+        res.actions[f"{R.RESOLUTION_NAMES[decision.resolution]}_{decision.source}"] += 1
         x, y = R.destination(perception.believed_pose, decision.action)
         res.destinations_xy_m.append((x, y))
         left_s = config.time_limit_s - (world.time_s - t0)
@@ -142,28 +142,3 @@ def run_trial(world: ObstacleWorld, controller: ObstacleMRMC, *, config: TrialCo
 def start_pose(rng: np.random.Generator) -> Pose2D:
     """Near the own goal, facing the opponent goal (thesis 6.1: "starts in its own goal area")."""
     return Pose2D(-2.5 + float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.3, 0.3)), 0.0)
-
-
-# -- obstacle configurations -------------------------------------------------------------------
-# Table 6.1 / fig. 6.9: an empty field, one obstacle on the centre, three around the centre
-# circle; fig. 7.3: two configurations of three obstacles each. Robots are 0.3 m squares,
-# boxes larger; field frame, metres.
-def _robot(x: float, y: float):
-    from robot_side.tasks.field_types import Obstacle
-    return Obstacle(x, y, 0.3, 0.3, "robot")
-
-
-def _box(x: float, y: float, sx: float, sy: float):
-    from robot_side.tasks.field_types import Obstacle
-    return Obstacle(x, y, sx, sy, "box")
-
-
-OBSTACLE_CONFIGS: dict[str, tuple] = {
-    "empty": (),
-    "one_centre": (_box(0.0, 0.0, 0.5, 0.5),),
-    "three_circle": (_box(-0.7, 0.1, 0.5, 0.5), _robot(0.3, 0.6), _box(0.4, -0.55, 0.5, 0.4)),
-    "config_a": (_box(-1.2, -0.1, 0.4, 0.8), _robot(0.0, 0.55), _box(1.0, -0.3, 0.5, 0.7)),
-    "config_b": (_box(-0.9, 0.5, 0.5, 0.6), _box(-0.9, -0.55, 0.5, 0.6), _robot(0.9, 0.1)),
-}
-TABLE_6_1_CONFIGS: tuple[str, ...] = ("empty", "one_centre", "three_circle")
-FIGURE_7_4_CONFIGS: tuple[str, ...] = ("config_a", "config_b")

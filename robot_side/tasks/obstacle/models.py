@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from robot_side.tasks.field_types import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.obstacle.resolutions import (
     DEST_DISTANCE_CM,
     HIGH,
-    LEVEL_SLOTS,
+    RESOLUTION_SLOTS,
     LOW,
     MEDIUM,
 )
@@ -35,7 +35,7 @@ class LowModel:
     level = LOW
 
     def pi_model(self, state: np.ndarray) -> np.ndarray:
-        occupied = np.asarray(state, dtype=float)[:LEVEL_SLOTS[LOW]] > 0.5
+        occupied = np.asarray(state, dtype=float)[:RESOLUTION_SLOTS[LOW]] > 0.5
         if not occupied[2]:
             slot = 2
         elif not occupied[0]:
@@ -53,7 +53,7 @@ class MediumModel:
     level = MEDIUM
 
     def pi_model(self, state: np.ndarray) -> np.ndarray:
-        n = LEVEL_SLOTS[MEDIUM]
+        n = RESOLUTION_SLOTS[MEDIUM]
         state = np.asarray(state, dtype=float)
         occupied = state[:n] > 0.5
         goal = int(state[n])

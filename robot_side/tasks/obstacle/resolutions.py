@@ -49,7 +49,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     MAX_FREE_DISTANCE_M,
     N_SLOTS,
     OPPONENT_GOAL_X_M,
@@ -58,10 +58,9 @@ from robot_side.tasks.field_types import (
     Perception,
     Pose2D,
 )
+# The resolutions' indices, names and slot counts are the wire's (the console shows them).
+from robot_side.task_wire import HIGH, LOW, MEDIUM, RESOLUTION_NAMES, RESOLUTION_SLOTS  # noqa: F401
 
-LOW, MEDIUM, HIGH = 0, 1, 2
-LEVEL_NAMES: tuple[str, ...] = ("low", "medium", "high")
-LEVEL_SLOTS: tuple[int, ...] = (5, 9, N_SLOTS)
 
 # Thesis 6.1.1: a slot is occupied below this average free distance...
 OCCUPANCY_THRESHOLD_CM = 120.0
@@ -96,15 +95,15 @@ FINEST_STATE_NAMES: tuple[str, ...] = (
 ACTION_NAMES: tuple[tuple[str, ...], ...] = (("slot",), ("slot",), ("angle_rad", "distance_cm"))
 
 
-def level_state_names(level: int) -> tuple[str, ...]:
+def resolution_state_names(level: int) -> tuple[str, ...]:
     if level == HIGH:
         return FINEST_STATE_NAMES
-    return tuple(f"occupied_{i}" for i in range(LEVEL_SLOTS[level])) + ("goal_slot",)
+    return tuple(f"occupied_{i}" for i in range(RESOLUTION_SLOTS[level])) + ("goal_slot",)
 
 
 def slot_centres_rad(level: int) -> np.ndarray:
     """Centre bearings of a level's slots, rightmost first, over the front 180 degrees."""
-    n = LEVEL_SLOTS[level]
+    n = RESOLUTION_SLOTS[level]
     width = math.pi / n
     return np.array([-math.pi / 2 + width * (i + 0.5) for i in range(n)])
 
@@ -123,7 +122,7 @@ def _overlap_weights(n: int) -> np.ndarray:
     return w
 
 
-_WEIGHTS: tuple[np.ndarray, np.ndarray] = (_overlap_weights(LEVEL_SLOTS[LOW]), _overlap_weights(LEVEL_SLOTS[MEDIUM]))
+_WEIGHTS: tuple[np.ndarray, np.ndarray] = (_overlap_weights(RESOLUTION_SLOTS[LOW]), _overlap_weights(RESOLUTION_SLOTS[MEDIUM]))
 _CENTRES: tuple[np.ndarray, ...] = tuple(slot_centres_rad(r) for r in range(3))
 
 
@@ -162,7 +161,7 @@ def make_finest_state(distances_cm, *, goal_angle_rad: float, goal_distance_cm: 
 
 def goal_slot(goal_angle: float, level: int) -> int:
     """The level slot whose arc holds ``goal_angle`` (clamped to the end slots if behind)."""
-    n = LEVEL_SLOTS[level]
+    n = RESOLUTION_SLOTS[level]
     k = int(math.floor((goal_angle + math.pi / 2) / (math.pi / n)))
     return min(max(k, 0), n - 1)
 

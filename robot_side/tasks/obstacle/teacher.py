@@ -53,7 +53,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.tasks.field_types import FieldTruth, Obstacle, Perception, Pose2D
+from robot_side.task_wire import FieldTruth, Obstacle, Perception, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
 from robot_side.tasks.obstacle.models import model_for
@@ -358,7 +358,7 @@ class ScriptedObstacleTeacher:
                     if d <= room:
                         out.append(np.array([a, d]))
             return out
-        return [np.array([float(s)]) for s in range(R.LEVEL_SLOTS[level])]
+        return [np.array([float(s)]) for s in range(R.RESOLUTION_SLOTS[level])]
 
     def _situations(self, level: int, level_state: np.ndarray) -> list[tuple[FieldTruth, Perception]]:
         """The remembered situations in which a correction given now would be reused: those
@@ -672,4 +672,4 @@ class ScriptedObstacleTeacher:
     def _random_action(self, level: int) -> np.ndarray:
         if level == R.HIGH:
             return np.array([self.rng.uniform(-math.pi / 2, math.pi / 2), self.rng.uniform(40.0, 200.0)])
-        return np.array([float(self.rng.integers(R.LEVEL_SLOTS[level]))])
+        return np.array([float(self.rng.integers(R.RESOLUTION_SLOTS[level]))])

@@ -20,7 +20,7 @@ from robot_side.tasks.dribble.similarity import (
     slot_difference_m,
 )
 from robot_side.tasks.dribble.state import DribbleState
-from robot_side.tasks.field_types import N_SLOTS
+from robot_side.task_wire import N_SLOTS
 
 
 def vec(d, goal=(7,)):

@@ -24,7 +24,7 @@ from robot_side.tasks.dribble.teacher import (
     ScriptedDribbleTeacher,
     TeacherConfig,
 )
-from robot_side.tasks.field_types import N_SLOTS, FieldTruth, Obstacle, Pose2D
+from robot_side.task_wire import N_SLOTS, FieldTruth, Obstacle, Pose2D
 
 
 def truth(ball=(0.0, 0.0), heading=0.0, obstacles=()):

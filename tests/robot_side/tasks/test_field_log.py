@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 
-from robot_side.tasks.field_types import MAX_FREE_DISTANCE_M, N_SLOTS
-from robot_side.tasks.obstacle.behaviour import OBSTACLE_CONFIGS
+from robot_side.task_wire import MAX_FREE_DISTANCE_M, N_SLOTS
+from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
 from robot_side.transport import loopback_endpoint
 from tests.conftest import free_tcp_port
 from tools.cli import main

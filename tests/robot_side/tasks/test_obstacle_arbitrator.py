@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robot_side.mc import DemonstrationDatabase
-from robot_side.tasks.field_types import N_SLOTS
+from robot_side.task_wire import N_SLOTS
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import (
     DB_FILES,

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from robot_side.tasks.field_types import N_SLOTS, Obstacle, Pose2D
+from robot_side.task_wire import N_SLOTS, Obstacle, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import (
     FreeSpaceReuse,

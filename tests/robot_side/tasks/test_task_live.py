@@ -25,7 +25,7 @@ from robot_side.tasks.obstacle.arbitrator import (
     ObstacleDatabases,
 )
 from robot_side.transport import Keys, loopback_endpoint, make_config
-from teleop.console import state_codec as sc
+from robot_side import task_wire as tw
 from teleop.console.app import ConsoleApp
 
 REPO = Path(__file__).resolve().parents[3]
@@ -106,43 +106,43 @@ def test_obstacle_training_over_the_console(sessions, tmp_path):
     robot_session, console_session = sessions
     keys = Keys("mrmc-live-test", "obstacle")
     db_dir = tmp_path / "db"
-    seen: list[sc.DecisionState] = []
+    seen: list[tw.DecisionState] = []
     collector = console_session.declare_subscriber(
-        keys.state, lambda s: seen.append(sc.decode_decision(wire.decode_state(s.payload.to_bytes()))))
+        keys.state, lambda s: seen.append(tw.decode_decision(wire.decode_state(s.payload.to_bytes()))))
     with ConsoleApp(task="obstacle", session=console_session, keys=keys, sender_id=7) as app:
         robot = RobotThread(run_obstacle, robot_session, keys, mode="train", method="mrmc", trials=1,
                             config="empty", uncertainty="none", seed=3, db_dir=db_dir, wait_s=15.0,
                             session_id="live-test", max_decisions=2)
         # Decision 1 at low (nothing learnt yet): Elaborate.
         d1 = wait_shown(app, robot, lambda d: d.decision_seq == 1)
-        assert d1.resolution == sc.LOW and d1.source == "model"
+        assert d1.resolution == tw.LOW and d1.source == "model"
         sent = click(app, app.layout.elaborate_rect.centre)
         assert [(c.command, c.resolution, c.decision_seq) for c in sent] == [
-            (wire.TeacherCommandKind.ELABORATE, sc.LOW, 1)]
+            (wire.TeacherCommandKind.ELABORATE, tw.LOW, 1)]
         # The robot went one resolution finer for the same state (fig. 3.3 line 10).
-        d1m = wait_shown(app, robot, lambda d: (d.decision_seq, d.resolution) == (1, sc.MEDIUM))
+        d1m = wait_shown(app, robot, lambda d: (d.decision_seq, d.resolution) == (1, tw.MEDIUM))
         slot = 8 if d1m.action_code != 8 else 0
-        sent = click(app, app.radio.buttons[sc.slot_to_radio(sc.MEDIUM, slot)].centre)
+        sent = click(app, app.radio.buttons[tw.slot_to_radio(tw.MEDIUM, slot)].centre)
         assert [(c.command, c.resolution, c.action_code) for c in sent] == [
-            (wire.TeacherCommandKind.CORRECT, sc.MEDIUM, slot)]
+            (wire.TeacherCommandKind.CORRECT, tw.MEDIUM, slot)]
         # The robot shows what it now does: the teacher's slot (a broadcast the console may
         # pass over within one frame, so a second subscriber collects every one).
         shown = wait_for(lambda: [d for d in seen if d.decision_seq == 1 and d.source == "teacher"])
-        assert [d.action_code for d in shown] == [slot] and shown[0].resolution == sc.MEDIUM
+        assert [d.action_code for d in shown] == [slot] and shown[0].resolution == tw.MEDIUM
         # Decision 2: elaborate down to high, then click the destination on the field.
         elaborated_2 = []
         while True:
             d2 = wait_shown(app, robot, lambda d: d.decision_seq == 2 and d.source != "teacher"
                             and d.resolution not in elaborated_2)
-            if d2.resolution == sc.HIGH:
+            if d2.resolution == tw.HIGH:
                 break
             assert click(app, app.layout.elaborate_rect.centre)
             elaborated_2.append(d2.resolution)
         pose2 = d2.perception.believed_pose
         target = (pose2.x_m + 0.9, pose2.y_m - 0.4)
         sent = click(app, app.layout.field_to_px(*target))
-        assert len(sent) == 1 and sent[0].action_code == sc.ACTION_POINT
-        point = sc.point_params(sent[0])
+        assert len(sent) == 1 and sent[0].action_code == tw.ACTION_POINT
+        point = tw.point_params(sent[0])
         summary = robot.join(20.0)
     collector.undeclare()
 
@@ -155,7 +155,7 @@ def test_obstacle_training_over_the_console(sessions, tmp_path):
     assert summary["commands"]["commands_used"] == 3 + len(elaborated_2)
     assert summary["demonstrations_stored"] == {
         "correct_low": 0, "correct_medium": 1, "correct_high": 1,
-        "elaborate_low": 1 + elaborated_2.count(sc.LOW), "elaborate_medium": elaborated_2.count(sc.MEDIUM),
+        "elaborate_low": 1 + elaborated_2.count(tw.LOW), "elaborate_medium": elaborated_2.count(tw.MEDIUM),
         "elaborate_high": 0}
     assert summary["link"]["commands_accepted"] == 3 + len(elaborated_2)
 
@@ -164,7 +164,7 @@ def test_obstacle_training_over_the_console(sessions, tmp_path):
     with ObstacleDatabases(db_dir, readonly=True) as dbs:
         elab = dbs.elaborations.query()
         assert list(elab.kind) == [ELABORATE] * (1 + len(elaborated_2))
-        assert list(elab.resolution) == [sc.LOW, *elaborated_2]
+        assert list(elab.resolution) == [tw.LOW, *elaborated_2]
         assert elab.states.shape == (1 + len(elaborated_2), R.FINEST_DIM)
         # The finest representation of the state the console showed (float32 on the wire).
         np.testing.assert_allclose(elab.states[0], R.finest_state(d1.perception), rtol=1e-5, atol=1e-3)
@@ -196,11 +196,11 @@ def test_single_resolution_refuses_elaborate_and_takes_the_correction(sessions, 
                             config="empty", uncertainty="none", seed=4, db_dir=db_dir, wait_s=15.0,
                             max_decisions=1)
         d = wait_shown(app, robot, lambda d: d.decision_seq == 1)
-        assert d.resolution == sc.LOW
+        assert d.resolution == tw.LOW
         assert click(app, app.layout.elaborate_rect.centre)  # low_mc has nothing finer to go to
         time.sleep(0.3)
-        sent = click(app, app.radio.buttons[sc.slot_to_radio(sc.LOW, 4)].centre)
-        assert [(c.resolution, c.action_code) for c in sent] == [(sc.LOW, 4)]
+        sent = click(app, app.radio.buttons[tw.slot_to_radio(tw.LOW, 4)].centre)
+        assert [(c.resolution, c.action_code) for c in sent] == [(tw.LOW, 4)]
         summary = robot.join(20.0)
     assert summary["commands"]["commands_refused"] == {"no_finer": 1}
     assert summary["demonstrations_stored"]["correct_low"] == 1
@@ -217,7 +217,7 @@ def test_dribble_shoot_and_dribble_over_the_console_are_first_level_corrections(
     robot_session, console_session = sessions
     keys = Keys("mrmc-live-test", "dribble")
     db_dir = tmp_path / "db"
-    clicked: list[sc.DecisionState] = []
+    clicked: list[tw.DecisionState] = []
     with ConsoleApp(task="dribble", session=console_session, keys=keys, sender_id=9) as app:
         robot = RobotThread(run_dribble, robot_session, keys, mode="train", method="mc", trials=1,
                             config="case1", uncertainty="none", seed=1, db_dir=db_dir, wait_s=15.0,
@@ -231,11 +231,11 @@ def test_dribble_shoot_and_dribble_over_the_console_are_first_level_corrections(
                     # First decision: choose direction slot 11 on the arc, then Dribble.
                     assert click(app, app.radio.buttons[11].centre) == []
                     sent = click(app, app.layout.dribble_rect.centre)
-                    expect = (sc.ACTION_DRIBBLE, 11)
+                    expect = (tw.ACTION_DRIBBLE, 11)
                 else:
                     sent = click(app, app.layout.shoot_rect.centre)
-                    expect = (sc.ACTION_SHOOT, None)
-                assert [(c.command, c.action_code, sc.dribble_direction_slot(c), c.decision_seq) for c in sent] == [
+                    expect = (tw.ACTION_SHOOT, None)
+                assert [(c.command, c.action_code, tw.dribble_direction_slot(c), c.decision_seq) for c in sent] == [
                     (wire.TeacherCommandKind.CORRECT, *expect, d.decision_seq)]
                 clicked.append(d)
             time.sleep(0.01)
@@ -246,12 +246,12 @@ def test_dribble_shoot_and_dribble_over_the_console_are_first_level_corrections(
     assert summary["demonstrations_stored"] == {"action": n, "direction": 0}
     # Every executed decision was the teacher's: Dribble towards slot 11, then Shoot.
     assert summary["results"][0]["actions"] == (
-        [[sc.ACTION_DRIBBLE, 11, "correction"]] + [[sc.ACTION_SHOOT, None, "correction"]] * (n - 1))
-    with DemonstrationDatabase(db_dir / "dribble_corrections.demo", readonly=True) as db:
+        [[tw.ACTION_DRIBBLE, 11, "correction"]] + [[tw.ACTION_SHOOT, None, "correction"]] * (n - 1))
+    with DemonstrationDatabase(db_dir / "dribble_corrections.mrmcdemo", readonly=True) as db:
         demos = db.query()
     assert list(demos.kind) == [CORRECT] * n and list(demos.resolution) == [LEVEL_ACTION] * n
     assert demos.states.shape == (n, STATE_DIM)
-    assert [decode_action(a) for a in demos.actions] == [(sc.ACTION_DRIBBLE, 11)] + [(sc.ACTION_SHOOT, None)] * (n - 1)
+    assert [decode_action(a) for a in demos.actions] == [(tw.ACTION_DRIBBLE, 11)] + [(tw.ACTION_SHOOT, None)] * (n - 1)
     np.testing.assert_allclose(demos.states[0], from_perception(clicked[0].perception).vector(), rtol=1e-5,
                                atol=1e-3)
 
@@ -277,7 +277,7 @@ def test_cli_auto_mode_publishes_each_decision_without_a_console(tcp_port, tmp_p
     assert decisions >= 1 and summary["commands"]["published"] == decisions
     assert summary["demonstrations_stored"] == {}
     # The subscriber saw the robot's decisions (the first may precede the route).
-    seqs = sorted({sc.decode_decision(m).decision_seq for m in got})
+    seqs = sorted({tw.decode_decision(m).decision_seq for m in got})
     assert len(seqs) >= decisions - 1 and seqs[-1] == decisions
-    assert {sc.decode_decision(m).task for m in got} == {"obstacle"}
+    assert {tw.decode_decision(m).task for m in got} == {"obstacle"}
     assert not (tmp_path / "none").exists()  # autonomous mode creates no databases

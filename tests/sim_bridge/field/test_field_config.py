@@ -2,7 +2,7 @@
 
 import pytest
 
-from robot_side.tasks.field_types import Obstacle, Pose2D
+from robot_side.task_wire import Obstacle, Pose2D
 from sim_bridge.field.config import FieldConfigError, load_field_config
 
 VALID = """

@@ -6,7 +6,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     MAX_FREE_DISTANCE_M,
     MAX_SPEED_MPS,
     SLOT_CENTRES_RAD,

@@ -7,14 +7,14 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     MAX_SPEED_MPS,
     SLOT_CENTRES_RAD,
     Obstacle,
     Pose2D,
 )
 from sim_bridge.field.render import render_field
-from sim_bridge.field.skills import (
+from robot_side.tasks.dribble.skills import (
     SEARCH,
     SELECT_ACTION,
     BallHandlingFSM,

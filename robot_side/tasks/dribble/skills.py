@@ -1,4 +1,4 @@
-"""The ball-handling skills as the small state machine of thesis fig. 5.3.
+"""The ball-handling skills as the small state machine of thesis fig. 5.3, over a :class:`BallWorld`.
 
 search for the ball -> approach the ball -> (head scan) select action [decision point]
 -> (select dribble direction) -> align -> kick -> search again. The robot goes back to
@@ -8,22 +8,23 @@ Model plus Correction of chapter 5) decides between :meth:`BallHandlingFSM.to_de
 
 Every bearing is egocentric: relative to the robot's heading at the decision point, where
 it faces the ball (so fig. 5.5's slot angles can be passed as they are).
+
+The skills drive any :class:`BallWorld` (the simulated field,
+``sim_bridge.field.world.FieldWorld``, has it); they never import a world.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
-from robot_side.tasks.field_types import N_SLOTS, Perception
-from sim_bridge.field.uncertainty_levels import wrap_angle
-from sim_bridge.field.world import (
-    SCAN_TIME_S,
-    FieldWorld,
-    KickResult,
-    MotionResult,
-    goal_bearing_rad,
-)
+import numpy as np
+
+from robot_side.task_wire import N_SLOTS, FieldTruth, Perception, goal_bearing_rad, wrap_angle
+
+# The head scan before each look and before a decision (5.4: "pans its head one more time").
+SCAN_TIME_S = 2.0
 
 # Where the robot stands for a kick: this far behind the ball's centre.
 STAND_OFF_M = 0.20
@@ -37,6 +38,49 @@ _ALIGN_TOL_M = 0.04
 _ALIGN_TOL_RAD = math.radians(8.0)
 
 SEARCH, APPROACH, SELECT_ACTION, ALIGN, KICK = "search", "approach", "select_action", "align", "kick"
+
+
+class Moved(Protocol):
+    """What the skills read of one motion command."""
+
+    @property
+    def collided(self) -> bool: ...
+
+
+class Kicked(Protocol):
+    """What the skills and the behaviour read of one kick."""
+
+    @property
+    def touched(self) -> bool: ...
+
+    @property
+    def outcome(self) -> str: ...
+
+
+class BallWorld(Protocol):
+    """What ball handling needs of the world (as ``ObstacleWorld`` is for obstacle avoidance).
+
+    Bearings and displacements are robot-frame; ``kick`` takes ``"shoot"`` or ``"dribble"``.
+    """
+
+    @property
+    def time_s(self) -> float: ...
+
+    def wait(self, dt_s: float) -> None: ...
+
+    def see_ball(self) -> tuple[float, float] | None: ...
+
+    def sonar(self) -> np.ndarray: ...
+
+    def perceive(self) -> Perception: ...
+
+    def truth(self) -> FieldTruth: ...
+
+    def move_relative(self, dx_m: float, dy_m: float, dtheta_rad: float) -> Moved: ...
+
+    def turn(self, dtheta_rad: float) -> Moved: ...
+
+    def kick(self, kind: str) -> Kicked: ...
 
 
 @dataclass(frozen=True)
@@ -57,13 +101,8 @@ def shoot_bearing_rad(perception: Perception) -> float:
     return goal_bearing_rad(perception.believed_pose)
 
 
-def walk_to(world: FieldWorld, x_m: float, y_m: float, **kwargs: float | None) -> MotionResult:
-    """Walk towards a field point at up to 10 cm/s (see :meth:`FieldWorld.walk_to`)."""
-    return world.walk_to(x_m, y_m, **kwargs)
-
-
 class BallHandlingFSM:
-    """Fig. 5.3 over a :class:`FieldWorld`.
+    """Fig. 5.3 over a :class:`BallWorld`.
 
     Args:
         world: the field.
@@ -71,7 +110,7 @@ class BallHandlingFSM:
         max_legs: at most this many approach or alignment legs before searching again.
     """
 
-    def __init__(self, world: FieldWorld, *, max_search_s: float = 60.0, max_legs: int = 12) -> None:
+    def __init__(self, world: BallWorld, *, max_search_s: float = 60.0, max_legs: int = 12) -> None:
         self.world = world
         self.max_search_s = max_search_s
         self.max_legs = max_legs
@@ -153,9 +192,9 @@ class BallHandlingFSM:
             remaining = 0.0
         return self.world.see_ball() is not None
 
-    def execute(self, action: str, bearing_rad: float) -> KickResult:
+    def execute(self, action: str, bearing_rad: float) -> Kicked:
         """Align for ``bearing_rad`` and kick with ``action`` ("shoot" or "dribble"); the FSM
-        goes back to search. A lost ball gives an untouched KickResult."""
+        goes back to search. A lost ball gives an untouched kick."""
         aligned = self.align(bearing_rad)
         self.state = KICK
         # Kick even if alignment lost the ball: an untouched kick is a failure the caller sees.

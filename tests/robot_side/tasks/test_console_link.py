@@ -14,9 +14,9 @@ from robot_side import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.obstacle import resolutions as res
 from robot_side.transport import Keys, loopback_endpoint, make_config
-from teleop.console import state_codec as sc
+from robot_side import task_wire as tw
 from teleop.console.app import ConsoleApp
-from teleop.console.robot_link import (
+from robot_side.tasks.console_link import (
     TaskRobotLink,
     database_paths,
     open_task_databases,
@@ -95,7 +95,7 @@ def _reread(path):
 
 def test_elaborate_click_reaches_the_robot_and_the_elaboration_database(rig_factory):
     rig = rig_factory("obstacle")
-    d = sample_decision("obstacle", resolution=sc.LOW, decision_seq=17)
+    d = sample_decision("obstacle", resolution=tw.LOW, decision_seq=17)
     rig.show(d)
     sent = rig.click(rig.app.layout.elaborate_rect.centre)
     assert len(sent) == 1
@@ -103,10 +103,10 @@ def test_elaborate_click_reaches_the_robot_and_the_elaboration_database(rig_fact
     assert len(got) == 1 and got[0].accepted, got
     cmd = got[0].command
     assert cmd.command == wire.TeacherCommandKind.ELABORATE
-    assert (cmd.resolution, cmd.decision_seq, cmd.sender_id) == (sc.LOW, 17, 5)
+    assert (cmd.resolution, cmd.decision_seq, cmd.sender_id) == (tw.LOW, 17, 5)
     corr_paths, elab_path = database_paths(rig.folder, "obstacle")
     elab = _reread(elab_path).query()
-    assert len(elab) == 1 and elab.kind[0] == ELABORATE and elab.resolution[0] == sc.LOW
+    assert len(elab) == 1 and elab.kind[0] == ELABORATE and elab.resolution[0] == tw.LOW
     # Stored in the finest representation (thesis fig. 3.3 line 9), from the robot's own perception.
     np.testing.assert_allclose(elab.states[0], res.finest_state(d.perception))
     assert elab.states.shape == (1, res.FINEST_DIM) and elab.tick[0] == 17
@@ -115,7 +115,7 @@ def test_elaborate_click_reaches_the_robot_and_the_elaboration_database(rig_fact
 
 def test_radio_click_at_low_sends_correct_to_the_low_database(rig_factory):
     rig = rig_factory("obstacle")
-    d = sample_decision("obstacle", resolution=sc.LOW, decision_seq=3)
+    d = sample_decision("obstacle", resolution=tw.LOW, decision_seq=3)
     rig.show(d)
     button = rig.app.radio.buttons[6]  # enabled at low: low slot 3
     sent = rig.click(button.centre)
@@ -124,19 +124,19 @@ def test_radio_click_at_low_sends_correct_to_the_low_database(rig_factory):
     assert len(got) == 1 and got[0].accepted
     cmd = got[0].command
     assert (cmd.command, cmd.resolution, cmd.action_code, cmd.decision_seq) == (
-        wire.TeacherCommandKind.CORRECT, sc.LOW, 3, 3)
+        wire.TeacherCommandKind.CORRECT, tw.LOW, 3, 3)
     corr_paths, elab_path = database_paths(rig.folder, "obstacle")
-    low = _reread(corr_paths[sc.LOW]).query()
-    assert len(low) == 1 and low.kind[0] == CORRECT and low.resolution[0] == sc.LOW
+    low = _reread(corr_paths[tw.LOW]).query()
+    assert len(low) == 1 and low.kind[0] == CORRECT and low.resolution[0] == tw.LOW
     np.testing.assert_array_equal(low.actions[0], [3.0])
-    np.testing.assert_array_equal(low.states[0], res.f_state(sc.LOW)(res.finest_state(d.perception)))
-    assert len(_reread(corr_paths[sc.MEDIUM])) == 0 and len(_reread(corr_paths[sc.HIGH])) == 0
+    np.testing.assert_array_equal(low.states[0], res.f_state(tw.LOW)(res.finest_state(d.perception)))
+    assert len(_reread(corr_paths[tw.MEDIUM])) == 0 and len(_reread(corr_paths[tw.HIGH])) == 0
     assert len(_reread(elab_path)) == 0
 
 
 def test_disabled_radio_buttons_and_slid_clicks_send_nothing(rig_factory):
     rig = rig_factory("obstacle")
-    rig.show(sample_decision("obstacle", resolution=sc.LOW, decision_seq=4))
+    rig.show(sample_decision("obstacle", resolution=tw.LOW, decision_seq=4))
     for b in (1, 3, 5, 7):
         assert rig.click(rig.app.radio.buttons[b].centre) == []
     # Pressed on one enabled button, released on another: no click.
@@ -150,23 +150,23 @@ def test_disabled_radio_buttons_and_slid_clicks_send_nothing(rig_factory):
 
 def test_medium_enables_all_nine_and_high_none(rig_factory):
     rig = rig_factory("obstacle")
-    rig.show(sample_decision("obstacle", resolution=sc.MEDIUM, decision_seq=5))
+    rig.show(sample_decision("obstacle", resolution=tw.MEDIUM, decision_seq=5))
     sent = rig.click(rig.app.radio.buttons[7].centre)
-    assert [(c.resolution, c.action_code) for c in sent] == [(sc.MEDIUM, 7)]
+    assert [(c.resolution, c.action_code) for c in sent] == [(tw.MEDIUM, 7)]
     got = rig.link.wait_for_command(3.0)
     assert got and got[0].accepted
-    rig.show(sample_decision("obstacle", resolution=sc.HIGH, decision_seq=5))
+    rig.show(sample_decision("obstacle", resolution=tw.HIGH, decision_seq=5))
     for b in range(9):
         assert rig.click(rig.app.radio.buttons[b].centre) == []
     # No resolution finer than high: the Elaborate button is disabled there.
     assert rig.click(rig.app.layout.elaborate_rect.centre) == []
-    medium = _reread(database_paths(rig.folder, "obstacle")[0][sc.MEDIUM]).query()
+    medium = _reread(database_paths(rig.folder, "obstacle")[0][tw.MEDIUM]).query()
     np.testing.assert_array_equal(medium.actions[:, 0], [7.0])
 
 
 def test_field_click_at_high_sends_the_destination_point(rig_factory):
     rig = rig_factory("obstacle")
-    d = sample_decision("obstacle", resolution=sc.HIGH, decision_seq=9)
+    d = sample_decision("obstacle", resolution=tw.HIGH, decision_seq=9)
     rig.show(d)
     target = (1.5, -0.8)
     px = rig.app.layout.field_to_px(*target)
@@ -176,12 +176,12 @@ def test_field_click_at_high_sends_the_destination_point(rig_factory):
     assert len(got) == 1 and got[0].accepted
     cmd = got[0].command
     assert (cmd.command, cmd.resolution, cmd.action_code, cmd.decision_seq) == (
-        wire.TeacherCommandKind.CORRECT, sc.HIGH, sc.ACTION_POINT, 9)
+        wire.TeacherCommandKind.CORRECT, tw.HIGH, tw.ACTION_POINT, 9)
     # One pixel is 1 cm at the default layout.
-    assert sc.point_params(cmd) == pytest.approx(target, abs=0.011)
-    high = _reread(database_paths(rig.folder, "obstacle")[0][sc.HIGH]).query()
+    assert tw.point_params(cmd) == pytest.approx(target, abs=0.011)
+    high = _reread(database_paths(rig.folder, "obstacle")[0][tw.HIGH]).query()
     assert len(high) == 1
-    expect = res.relative_action(d.perception.believed_pose, *sc.point_params(cmd))
+    expect = res.relative_action(d.perception.believed_pose, *tw.point_params(cmd))
     np.testing.assert_allclose(high.actions[0], expect)
     np.testing.assert_allclose(high.states[0], res.finest_state(d.perception))
 
@@ -190,13 +190,13 @@ def test_dribble_console_shoot_and_dribble_with_a_direction(rig_factory):
     rig = rig_factory("dribble")
     d = sample_decision("dribble", decision_seq=21)
     rig.show(d)
-    assert rig.click(rig.app.layout.shoot_rect.centre)[0].action_code == sc.ACTION_SHOOT
+    assert rig.click(rig.app.layout.shoot_rect.centre)[0].action_code == tw.ACTION_SHOOT
     got = rig.link.wait_for_command(3.0)
     assert len(got) == 1 and got[0].accepted
     # Choose direction slot 11, then Dribble.
     assert rig.click(rig.app.radio.buttons[11].centre) == []
     sent = rig.click(rig.app.layout.dribble_rect.centre)
-    assert [(c.action_code, sc.dribble_direction_slot(c)) for c in sent] == [(sc.ACTION_DRIBBLE, 11)]
+    assert [(c.action_code, tw.dribble_direction_slot(c)) for c in sent] == [(tw.ACTION_DRIBBLE, 11)]
     deadline = time.monotonic() + 3.0
     while len(got) < 2 and time.monotonic() < deadline:
         got += rig.link.wait_for_command(0.5)
@@ -206,17 +206,17 @@ def test_dribble_console_shoot_and_dribble_with_a_direction(rig_factory):
 
     (path,), _ = database_paths(rig.folder, "dribble")
     demos = _reread(path).query()
-    assert [decode_action(a) for a in demos.actions] == [(sc.ACTION_SHOOT, None), (sc.ACTION_DRIBBLE, 11)]
+    assert [decode_action(a) for a in demos.actions] == [(tw.ACTION_SHOOT, None), (tw.ACTION_DRIBBLE, 11)]
     np.testing.assert_allclose(demos.states[0], from_perception(d.perception).vector())
 
 
 def test_commands_for_another_decision_are_refused(rig_factory):
     rig = rig_factory("obstacle")
-    d1 = sample_decision("obstacle", resolution=sc.LOW, decision_seq=30)
+    d1 = sample_decision("obstacle", resolution=tw.LOW, decision_seq=30)
     rig.show(d1)
-    rig.app.send(sc.elaborate_command(sample_decision("obstacle", decision_seq=29), sequence=99, sender_id=5))
-    rig.app.send(sc.correct_direction_command(
-        sample_decision("obstacle", resolution=sc.MEDIUM, decision_seq=30), 1, sequence=100, sender_id=5))
+    rig.app.send(tw.elaborate_command(sample_decision("obstacle", decision_seq=29), sequence=99, sender_id=5))
+    rig.app.send(tw.correct_direction_command(
+        sample_decision("obstacle", resolution=tw.MEDIUM, decision_seq=30), 1, sequence=100, sender_id=5))
     got = []
     deadline = time.monotonic() + 3.0
     while len(got) < 2 and time.monotonic() < deadline:
@@ -231,7 +231,7 @@ def test_space_sends_an_emergency_stop_the_robot_side_latches(sessions, rig_fact
     from robot_side.emergency_stop import EmergencyStop
 
     robot_session, _ = sessions
-    rig = rig_factory(sc.TASK_OBSTACLE)
+    rig = rig_factory(tw.TASK_OBSTACLE)
     estop = EmergencyStop().subscribe(robot_session, rig.keys)
     try:
         time.sleep(0.3)  # the route for the new subscriber

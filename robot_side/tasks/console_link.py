@@ -1,5 +1,8 @@
 """The robot's end of the teacher console: broadcast each decision, take the teacher's commands.
 
+The console (``teleop.console``) and this module speak :mod:`robot_side.task_wire`; the
+databases are the task domains' own, in the one layout of :mod:`robot_side.tasks.databases`.
+
 A task robot calls :meth:`TaskRobotLink.publish` at every decision (and may again while it
 executes one, so the console's path trail follows it), and :meth:`TaskRobotLink.poll` (or
 :meth:`~TaskRobotLink.wait_for_command`) to collect the teacher's commands. Each command is
@@ -31,10 +34,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from robot_side import task_wire as tw
 from robot_side import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
+from robot_side.tasks.databases import database_paths
 from robot_side.transport import Keys
-from teleop.console import state_codec as sc
 
 log = logging.getLogger(__name__)
 
@@ -51,20 +55,16 @@ class TaskRecording(Protocol):
 
     n_resolutions: int
 
-    def level_state(self, decision: sc.DecisionState, resolution: int) -> np.ndarray:
+    def level_state(self, decision: tw.DecisionState, resolution: int) -> np.ndarray:
         """The state at ``resolution`` (what a correct command is stored with)."""
         ...
 
-    def finest_state(self, decision: sc.DecisionState) -> np.ndarray:
+    def finest_state(self, decision: tw.DecisionState) -> np.ndarray:
         """The finest state (what an elaborate command is stored with)."""
         ...
 
-    def action(self, decision: sc.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
+    def action(self, decision: tw.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
         """The demonstrated action at the command's resolution (ValueError if invalid)."""
-        ...
-
-    def meta(self, resolution: int | None) -> dict[str, Any]:
-        """Header of a new database (``None``: the elaboration database)."""
         ...
 
 
@@ -78,29 +78,21 @@ class ObstacleRecording:
 
         self._res = res
 
-    def level_state(self, decision: sc.DecisionState, resolution: int) -> np.ndarray:
+    def level_state(self, decision: tw.DecisionState, resolution: int) -> np.ndarray:
         return self._res.f_state(resolution)(self.finest_state(decision))
 
-    def finest_state(self, decision: sc.DecisionState) -> np.ndarray:
+    def finest_state(self, decision: tw.DecisionState) -> np.ndarray:
         return self._res.finest_state(decision.perception)
 
-    def action(self, decision: sc.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
+    def action(self, decision: tw.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
         r = cmd.resolution
-        if r == sc.HIGH:
-            x_m, y_m = sc.point_params(cmd)
+        if r == tw.HIGH:
+            x_m, y_m = tw.point_params(cmd)
             return self._res.relative_action(decision.perception.believed_pose, x_m, y_m)
-        if not 0 <= cmd.action_code < sc.RESOLUTION_SLOTS[r]:
-            raise ValueError(f"slot {cmd.action_code} is not one of the {sc.RESOLUTION_SLOTS[r]} slots at "
-                             f"{sc.RESOLUTION_NAMES[r]}")
+        if not 0 <= cmd.action_code < tw.RESOLUTION_SLOTS[r]:
+            raise ValueError(f"slot {cmd.action_code} is not one of the {tw.RESOLUTION_SLOTS[r]} slots at "
+                             f"{tw.RESOLUTION_NAMES[r]}")
         return np.array([float(cmd.action_code)])
-
-    def meta(self, resolution: int | None) -> dict[str, Any]:
-        res = self._res
-        if resolution is None:
-            return {"domain": "obstacle", "database": "elaboration", "state_names": list(res.FINEST_STATE_NAMES)}
-        return {"domain": "obstacle", "database": "correction", "level": res.LEVEL_NAMES[resolution],
-                "state_names": list(res.level_state_names(resolution)),
-                "action_names": list(res.ACTION_NAMES[resolution])}
 
 
 class DribbleRecording:
@@ -113,25 +105,22 @@ class DribbleRecording:
 
         self._corr, self._state = correction, state
 
-    def level_state(self, decision: sc.DecisionState, resolution: int) -> np.ndarray:
+    def level_state(self, decision: tw.DecisionState, resolution: int) -> np.ndarray:
         return self._state.from_perception(decision.perception).vector()
 
-    def finest_state(self, decision: sc.DecisionState) -> np.ndarray:
+    def finest_state(self, decision: tw.DecisionState) -> np.ndarray:
         return self.level_state(decision, 0)
 
-    def action(self, decision: sc.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
-        if cmd.action_code not in (sc.ACTION_SHOOT, sc.ACTION_DRIBBLE):
+    def action(self, decision: tw.DecisionState, cmd: wire.TeacherCommand) -> np.ndarray:
+        if cmd.action_code not in (tw.ACTION_SHOOT, tw.ACTION_DRIBBLE):
             raise ValueError(f"action code {cmd.action_code} is neither shoot nor dribble")
-        slot = sc.dribble_direction_slot(cmd)
-        if slot is not None and not 0 <= slot < sc.N_SLOTS:
+        slot = tw.dribble_direction_slot(cmd)
+        if slot is not None and not 0 <= slot < tw.N_SLOTS:
             raise ValueError(f"dribble direction slot {slot} out of range")
         return np.array([float(cmd.action_code), float(self._corr.LEAVE_TO_MODEL if slot is None else slot)])
 
-    def meta(self, resolution: int | None) -> dict[str, Any]:
-        return dict(self._corr.DATABASE_META)
 
-
-RECORDINGS: dict[str, type] = {sc.TASK_OBSTACLE: ObstacleRecording, sc.TASK_DRIBBLE: DribbleRecording}
+RECORDINGS: dict[str, type] = {tw.TASK_OBSTACLE: ObstacleRecording, tw.TASK_DRIBBLE: DribbleRecording}
 
 
 @dataclass
@@ -153,30 +142,22 @@ class TaskDatabases:
         self.close()
 
 
-def database_paths(folder: str | Path, task: str) -> tuple[tuple[Path, ...], Path | None]:
-    """(correction database per resolution, elaboration database or None) under ``folder``."""
-    folder = Path(folder)
-    if task == sc.TASK_DRIBBLE:
-        return (folder / "dribble_corrections.demo",), None
-    return (tuple(folder / f"obstacle_correct_{name}.demo" for name in sc.RESOLUTION_NAMES),
-            folder / "obstacle_elaborate.demo")
+def open_task_databases(folder: str | Path, task: str) -> TaskDatabases:
+    """Open (or create) the session's databases in ``folder``, the files ``ObstacleDatabases``
+    and ``DribbleCorrections`` read (one layout: robot_side.tasks.databases); close them with
+    ``with`` or ``close()``."""
+    if task == tw.TASK_DRIBBLE:
+        from robot_side.tasks.dribble.correction import DribbleCorrections
 
+        (path,), _ = database_paths(folder, task)
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        return TaskDatabases((DribbleCorrections.open(path).db,), None)
+    if task != tw.TASK_OBSTACLE:
+        raise ValueError(f"task {task!r}; allowed: {list(tw.TASKS)}")
+    from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases
 
-def open_task_databases(folder: str | Path, task: str, recording: TaskRecording | None = None) -> TaskDatabases:
-    """Open (or create) the session's databases; close them with ``with`` or ``close()``."""
-    recording = recording or RECORDINGS[task]()
-    corr_paths, elab_path = database_paths(folder, task)
-    Path(folder).mkdir(parents=True, exist_ok=True)
-    opened: list[DemonstrationDatabase] = []
-    try:
-        for r, p in enumerate(corr_paths):
-            opened.append(DemonstrationDatabase(p, meta=recording.meta(r)))
-        elab = None if elab_path is None else DemonstrationDatabase(elab_path, meta=recording.meta(None))
-    except BaseException:
-        for db in opened:
-            db.close()
-        raise
-    return TaskDatabases(tuple(opened), elab)
+    dbs = ObstacleDatabases(folder)
+    return TaskDatabases(dbs.corrections, dbs.elaborations)
 
 
 @dataclass(frozen=True)
@@ -241,18 +222,18 @@ class Announcer:
             self._proc.terminate()
 
 
-def describe_decision(d: sc.DecisionState) -> str:
+def describe_decision(d: tw.DecisionState) -> str:
     """What the robot announces: its inferred state and the action it selected."""
-    if d.task == sc.TASK_DRIBBLE:
-        kick = {sc.ACTION_SHOOT: "shoot", sc.ACTION_DRIBBLE: "dribble"}.get(d.action_code, "searching")
+    if d.task == tw.TASK_DRIBBLE:
+        kick = {tw.ACTION_SHOOT: "shoot", tw.ACTION_DRIBBLE: "dribble"}.get(d.action_code, "searching")
         return f"{kick}"
-    occ = sc.occupancy(d)
+    occ = tw.occupancy(d)
     if occ is not None:
         free = [str(i) for i, o in enumerate(occ) if not o]
         state = "free slots " + (" ".join(free) if free else "none")
     else:
         state = "high resolution"
-    act = "point" if d.action_code == sc.ACTION_POINT else f"slot {d.action_code}"
+    act = "point" if d.action_code == tw.ACTION_POINT else f"slot {d.action_code}"
     return f"{d.resolution_name}. {state}. going to {act}"
 
 
@@ -275,8 +256,8 @@ class TaskRobotLink:
                  recording: TaskRecording | None = None, speech: bool = False, queue_capacity: int = 64) -> None:
         import zenoh
 
-        if task not in sc.TASKS:
-            raise ValueError(f"task {task!r}; allowed: {list(sc.TASKS)}")
+        if task not in tw.TASKS:
+            raise ValueError(f"task {task!r}; allowed: {list(tw.TASKS)}")
         self.task = task
         self.recording = recording or RECORDINGS[task]()
         if databases is not None and len(databases.corrections) != self.recording.n_resolutions:
@@ -285,7 +266,7 @@ class TaskRobotLink:
         self.databases = databases
         self.session_id = session_id
         self.counters = LinkCounters()
-        self.decision: sc.DecisionState | None = None
+        self.decision: tw.DecisionState | None = None
         self._seq = 0
         self._seen: set[tuple[int, int]] = set()
         self._announcer = Announcer(enabled=speech)
@@ -307,12 +288,12 @@ class TaskRobotLink:
             except Exception as exc:  # noqa: BLE001 - a closed session already undeclared it
                 log.debug("undeclaring a link entity: %s", exc)
 
-    def publish(self, decision: sc.DecisionState) -> wire.RobotState:
+    def publish(self, decision: tw.DecisionState) -> wire.RobotState:
         """Broadcast ``decision``; it becomes the one commands are checked against."""
         if decision.task != self.task:
             raise ValueError(f"a {decision.task} decision on a {self.task} link")
         self._seq += 1
-        msg = sc.encode_decision(decision, sequence=self._seq)
+        msg = tw.encode_decision(decision, sequence=self._seq)
         self._pub.put(wire.encode_state(msg))
         self.decision = decision
         self.counters.published += 1
@@ -326,7 +307,7 @@ class TaskRobotLink:
         self.counters.commands_rejected[reason] = self.counters.commands_rejected.get(reason, 0) + 1
         if cmd is not None:
             out.append(ReceivedCommand(cmd, False, reason))
-            log.info("teacher command refused (%s): %s", reason, sc.describe_command(cmd, self.task))
+            log.info("teacher command refused (%s): %s", reason, tw.describe_command(cmd, self.task))
 
     def _handle(self, cmd: wire.TeacherCommand, out: list[ReceivedCommand]) -> None:
         d = self.decision
@@ -366,7 +347,7 @@ class TaskRobotLink:
             out.append(ReceivedCommand(cmd, True, "", CORRECT, state, action))
         self.counters.commands_accepted += 1
         log.info("teacher command %s: %s", "stored" if self.databases is not None else "accepted",
-                 sc.describe_command(cmd, self.task))
+                 tw.describe_command(cmd, self.task))
 
     def poll(self) -> list[ReceivedCommand]:
         """Drain the commands that arrived, check, store; never blocks."""
@@ -390,11 +371,11 @@ class TaskRobotLink:
             time.sleep(poll_interval_s)
 
 
-def sample_decision(task: str, *, resolution: int = sc.LOW, decision_seq: int = 1, episode: int = 1,
-                    pose: tuple[float, float, float] = (-1.6, 0.35, -0.15)) -> sc.DecisionState:
+def sample_decision(task: str, *, resolution: int = tw.LOW, decision_seq: int = 1, episode: int = 1,
+                    pose: tuple[float, float, float] = (-1.6, 0.35, -0.15)) -> tw.DecisionState:
     """A plausible decision (an obstacle ahead-left, the goal ahead) for demos and tests;
     its action is a simple 'free slot nearest straight ahead', not the task's model."""
-    from robot_side.tasks.field_types import (
+    from robot_side.task_wire import (
         GOAL_WIDTH_M,
         MAX_FREE_DISTANCE_M,
         OPPONENT_GOAL_X_M,
@@ -407,7 +388,7 @@ def sample_decision(task: str, *, resolution: int = sc.LOW, decision_seq: int = 
 
     p = Pose2D(*pose)
     # An obstacle 0.9 m ahead slightly left; free elsewhere out to the sonar's range.
-    dist = np.full(sc.N_SLOTS, MAX_FREE_DISTANCE_M)
+    dist = np.full(tw.N_SLOTS, MAX_FREE_DISTANCE_M)
     dist[[6, 7, 8, 9]] = [0.95, 0.75, 0.8, 1.3]
     dist[[0, 1]] = [1.4, 1.6]  # the field's side line on the right
     bearings = []
@@ -419,13 +400,13 @@ def sample_decision(task: str, *, resolution: int = sc.LOW, decision_seq: int = 
     goal_dist = float(np.hypot(OPPONENT_GOAL_X_M - p.x_m, p.y_m))
     fs = FreeSpace(distances_m=dist, goal_flags=flags, goal_distance_m=goal_dist)
     perception = Perception(free_space=fs, believed_pose=p, ball_relative=(0.25, 0.1))
-    if task == sc.TASK_DRIBBLE:
-        d = sc.DecisionState(task=task, decision_seq=decision_seq, resolution=0, perception=perception,
-                             action_code=sc.ACTION_DRIBBLE, direction_rad=float(SLOT_CENTRES_RAD[4]),
+    if task == tw.TASK_DRIBBLE:
+        d = tw.DecisionState(task=task, decision_seq=decision_seq, resolution=0, perception=perception,
+                             action_code=tw.ACTION_DRIBBLE, direction_rad=float(SLOT_CENTRES_RAD[4]),
                              destination_xy_m=None, skill=4, episode=episode)
         return d
-    if resolution == sc.HIGH:
-        centres = sc.slot_centres_rad(sc.HIGH)
+    if resolution == tw.HIGH:
+        centres = tw.slot_centres_rad(tw.HIGH)
         w = np.convolve(dist, [0.25, 0.5, 0.25], mode="same")
         slot = int(np.argmax(w[1:-1]) + 1)
         reach = float(w[slot])
@@ -434,14 +415,57 @@ def sample_decision(task: str, *, resolution: int = sc.LOW, decision_seq: int = 
         from robot_side.tasks.obstacle import resolutions as res
 
         level = res.f_state(resolution)(res.finest_state(perception))
-        occ = level[:sc.RESOLUTION_SLOTS[resolution]] > 0.5
-        centres = sc.slot_centres_rad(resolution)
+        occ = level[:tw.RESOLUTION_SLOTS[resolution]] > 0.5
+        centres = tw.slot_centres_rad(resolution)
         order = np.argsort(np.abs(centres))
         slot = int(next((i for i in order if not occ[i]), order[0]))
         reach = 1.2
     a = p.theta_rad + centres[slot]
     dest = (p.x_m + reach * np.cos(a), p.y_m + reach * np.sin(a))
-    return sc.DecisionState(
+    return tw.DecisionState(
         task=task, decision_seq=decision_seq, resolution=resolution, perception=perception,
         level_state=level, action_code=slot, destination_xy_m=(float(dest[0]), float(dest[1])),
         direction_rad=float(centres[slot]), episode=episode)
+
+
+class SampleRobot:
+    """A stand-in task robot in the console's own process (``mrmc console --demo``): it keeps
+    broadcasting one :func:`sample_decision` and stores the teacher's commands in ``folder``.
+
+    The console names it in a lazy ``"module:Class"`` table, so teleop never imports the task
+    domains; each console frame calls ``publish()``, then ``collect()``.
+    """
+
+    def __init__(self, session: Any, keys: Keys, *, task: str, folder: str | Path, resolution: int = tw.LOW,
+                 speech: bool = False) -> None:
+        self.databases = open_task_databases(folder, task)
+        try:
+            self.link = TaskRobotLink(session, keys, task=task, databases=self.databases,
+                                      session_id="console-demo", speech=speech)
+        except BaseException:
+            self.databases.close()
+            raise
+        self.decision = sample_decision(task, resolution=resolution)
+        self.received: list[ReceivedCommand] = []
+
+    def publish(self) -> None:
+        """Broadcast the sample decision (again)."""
+        self.link.publish(self.decision)
+
+    def collect(self) -> None:
+        """Check and store the commands that arrived."""
+        self.received.extend(self.link.poll())
+
+    def summary(self) -> dict[str, Any]:
+        return self.link.counters.as_dict() | {
+            "stored": [{"kind": r.kind, "resolution": r.command.resolution} for r in self.received if r.accepted]}
+
+    def __enter__(self) -> SampleRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.link.close()
+        self.databases.close()
