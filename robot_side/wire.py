@@ -103,6 +103,28 @@ class TeacherCommandKind(enum.IntEnum):
     ADVICE = 3
 
 
+# The advice operators (thesis 4.2.2) an ADVICE command can carry: ``action_code`` is the
+# index here, ``params == (argument,)``. The teacher's views bind keys to them; the robot's
+# ``robot_side.walk.advice`` implements them.
+ADVICE_OPERATORS: tuple[str, ...] = ("ScaleSwing", "ChangeFeetDistance", "ChangeArms")
+
+
+@dataclass(frozen=True)
+class AdviceStep:
+    """One advice operator with its argument, as the teacher gives it and the wire carries it."""
+
+    operator: str
+    argument: float
+
+    def __post_init__(self) -> None:
+        if self.operator not in ADVICE_OPERATORS:
+            raise ValueError(f"advice operator {self.operator!r}; allowed: {list(ADVICE_OPERATORS)}")
+
+    def command_fields(self) -> tuple[int, tuple[float, ...]]:
+        """(action_code, params) of the ADVICE command that carries this step."""
+        return ADVICE_OPERATORS.index(self.operator), (float(self.argument),)
+
+
 class WireError(ValueError):
     """A message that must not be applied; ``reason`` names why, for counting."""
 

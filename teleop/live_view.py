@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
-from robot_side.walk.advice import ADVICE_KEYS, advice_for_key
+from robot_side.wire import AdviceStep
 from teleop.conditioning import Conditioned
 from teleop.devices import pygame_host
 from teleop.devices.protocol import DeviceReading
@@ -137,10 +137,21 @@ class PhaseBand:
         return sum(1 for entry in self._stats.values() if entry[0][0] >= self.min_samples)
 
 
+# Keys in the window while walking -> one advice step (thesis 4.2.2). Steps are small enough
+# that a teacher presses a key a few times per iteration of fig. 4.4, as the thesis's teacher did.
+ADVICE_KEYS: dict[str, AdviceStep] = {
+    "s": AdviceStep("ScaleSwing", 0.9),            # 10 % less lateral swing
+    "w": AdviceStep("ChangeFeetDistance", 5.0),    # feet 5 mm farther apart
+    "n": AdviceStep("ChangeFeetDistance", -5.0),   # feet 5 mm closer
+    "u": AdviceStep("ChangeArms", 0.05),           # arms up 0.05 rad
+    "j": AdviceStep("ChangeArms", -0.05),          # arms down 0.05 rad
+}
+
+
 def advice_legend(reserved_keys: frozenset[str] = frozenset()) -> list[str]:
     """The advice keys, one entry each (the window wraps them to its width); keys the device
     steers with are listed as off."""
-    entries = [f"{k}: {op.name}({next(iter(op.args().values())):+g})" for k, op in ADVICE_KEYS.items()
+    entries = [f"{k}: {step.operator}({step.argument:+g})" for k, step in ADVICE_KEYS.items()
                if k not in reserved_keys]
     taken = sorted(set(ADVICE_KEYS) & set(reserved_keys))
     if taken:
@@ -175,9 +186,9 @@ class WindowView:
             self._surface = pg.display.set_mode(size)
         pg.display.set_caption("mrmc teleop")
         self._inbox = pygame_host.subscribe((pg.QUIT,))
-        # Advice operators by key while the robot walks (robot_side.walk.advice.ADVICE_KEYS).
+        # Advice steps by key while the robot walks (ADVICE_KEYS).
         self._keys = pygame_host.subscribe((pg.KEYDOWN,))
-        self._advice: list[object] = []
+        self._advice: list[AdviceStep] = []
 
     def _text(self, text: str, xy: tuple[int, int], colour: tuple[int, int, int] = (230, 230, 230), *,
               small: bool = False) -> None:
@@ -284,7 +295,7 @@ class WindowView:
                 self.on_quit()
         while self._keys:
             key = self._keys.popleft().unicode or ""
-            op = None if key in self.reserved_keys else advice_for_key(key)
+            op = None if key in self.reserved_keys else ADVICE_KEYS.get(key)
             if op is not None:
                 self._advice.append(op)
         s = self._surface
@@ -314,7 +325,7 @@ class WindowView:
         pg.display.flip()
         self.frames += 1
 
-    def take_advice(self) -> list[object]:
+    def take_advice(self) -> list[AdviceStep]:
         taken, self._advice = self._advice, []
         return taken
 

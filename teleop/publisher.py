@@ -23,8 +23,8 @@ import zenoh
 
 from robot_side.pacing import RatePacer
 from robot_side.transport import Keys, declare_correction_publisher, open_session
-from robot_side.walk.advice import advice_command_fields
 from robot_side.wire import (
+    AdviceStep,
     CorrectionSample,
     RobotState,
     StopCause,
@@ -201,8 +201,8 @@ class LiveView(Protocol):
 class AdviceSource(Protocol):
     """A view where the teacher can also give advice operators with keys (thesis 4.2.2)."""
 
-    def take_advice(self) -> list[object]:
-        """The advice operators given since the last call (robot_side.walk.advice)."""
+    def take_advice(self) -> list[AdviceStep]:
+        """The advice steps given since the last call."""
         ...
 
 
@@ -317,13 +317,13 @@ def main(
                         )
                         view.update(reading, cond, link, stats)
                         if advice_pub is not None:
-                            for op in view.take_advice():
-                                code, params = advice_command_fields(op)
+                            for step in view.take_advice():
+                                code, params = step.command_fields()
                                 advice_pub.put(encode_command(TeacherCommand(
                                     stats.advice_sent, time.monotonic_ns(), stats.sender_id,
                                     TeacherCommandKind.ADVICE, 0, code, 0, params)))
                                 stats.advice_sent += 1
-                                log.info("advice sent: %s(%s)", op.name, op.args())
+                                log.info("advice sent: %s(%+g)", step.operator, step.argument)
                     pacer.wait_next()
                     stats.late, stats.overruns = pacer.late, pacer.overruns
                 if stats.states_received == 0:

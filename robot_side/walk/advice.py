@@ -17,7 +17,8 @@ O = {ScaleSwing, ChangeFeetDistance, ChangeArms}; each f_o(X_o, wc) returns a ne
   shoulder roll moves each arm away from the body by ``angle_rad`` (LShoulderRoll + angle,
   RShoulderRoll - angle), clipped to the joint limits.
 
-:data:`ADVICE_KEYS` maps teleop-view keys to one advice step each, for the integrator.
+On the wire an operator is named by its index in ``robot_side.wire.ADVICE_OPERATORS``; the
+teacher's views bind keys to advice steps (``teleop.live_view.ADVICE_KEYS``).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 
 from robot_side.nao_body import JOINT_INDEX, LOWER_RAD, UPPER_RAD
 from robot_side.walk.cycle import WalkCycle
+from robot_side.wire import ADVICE_OPERATORS
 from robot_side.walk.task_space import feet_positions, with_feet_positions
 
 
@@ -124,7 +126,7 @@ class ChangeArms:
 OPERATORS: dict[str, type] = {"ScaleSwing": ScaleSwing, "ChangeFeetDistance": ChangeFeetDistance,
                               "ChangeArms": ChangeArms}
 # On the wire (TeacherCommandKind.ADVICE): action_code is the index here, params[0] the argument.
-OPERATOR_CODES: tuple[type, ...] = (ScaleSwing, ChangeFeetDistance, ChangeArms)
+OPERATOR_CODES: tuple[type, ...] = tuple(OPERATORS[name] for name in ADVICE_OPERATORS)
 # Bounds on one live advice step: a stray or hostile command must not fold the walk.
 _ARGUMENT_LIMITS = {ScaleSwing: (0.5, 1.5), ChangeFeetDistance: (-20.0, 20.0), ChangeArms: (-0.3, 0.3)}
 
@@ -172,19 +174,3 @@ def feet_distance_m(cycle: WalkCycle) -> float:
         left, right = feet_positions(row)
         d.append((hip_position_m("L")[1] + left[1]) - (hip_position_m("R")[1] + right[1]))
     return float(np.mean(d))
-
-
-# Keys in the teleop view while walking -> one advice step. Steps are small enough that a
-# teacher presses a key a few times per iteration of fig. 4.4, as the thesis's teacher did.
-ADVICE_KEYS: dict[str, AdviceOperator] = {
-    "s": ScaleSwing(0.9),             # 10 % less lateral swing
-    "w": ChangeFeetDistance(5.0),     # feet 5 mm farther apart
-    "n": ChangeFeetDistance(-5.0),    # feet 5 mm closer
-    "u": ChangeArms(0.05),            # arms up 0.05 rad
-    "j": ChangeArms(-0.05),           # arms down 0.05 rad
-}
-
-
-def advice_for_key(key: str) -> AdviceOperator | None:
-    """The advice step a teleop key stands for, or None."""
-    return ADVICE_KEYS.get(key)

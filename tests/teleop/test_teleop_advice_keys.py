@@ -1,8 +1,10 @@
-"""Advice keys in the teleop window: a key press becomes an advice operator for the robot."""
+"""Advice keys in the teleop window: a key press becomes an advice step, and the step on the
+wire is the robot's advice operator of that name and argument."""
 
 import pygame
 
-from robot_side.walk.advice import ChangeArms, ScaleSwing
+from robot_side.walk.advice import ChangeArms, ScaleSwing, operator_from_command
+from robot_side.wire import AdviceStep
 from teleop.conditioning import Conditioned
 from teleop.devices.protocol import DeviceReading
 from teleop.live_view import WindowView
@@ -18,7 +20,10 @@ def test_window_view_turns_advice_keys_into_operators():
             pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=ord(key), unicode=key, mod=0, scancode=0))
         cond = Conditioned(t_mono_ns=0, values=(0.0,) * 4, raw=(0.0,) * 4, deadman=False, buttons=0, connected=True)
         view.update(DeviceReading(0, True), cond, LinkState(False, None, False, False), PublisherStats())
-        assert view.take_advice() == [ScaleSwing(0.9), ChangeArms(0.05)]
+        steps = view.take_advice()
+        assert steps == [AdviceStep("ScaleSwing", 0.9), AdviceStep("ChangeArms", 0.05)]
+        # What the robot makes of them (the daemon decodes the same fields).
+        assert [operator_from_command(*st.command_fields()) for st in steps] == [ScaleSwing(0.9), ChangeArms(0.05)]
         assert view.take_advice() == []
     finally:
         view.close()
@@ -38,7 +43,7 @@ def test_the_keyboard_devices_own_keys_are_never_also_advice():
             pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=ord(key), unicode=key, mod=0, scancode=0))
         cond = Conditioned(t_mono_ns=0, values=(0.0,) * 4, raw=(0.0,) * 4, deadman=False, buttons=0, connected=True)
         view.update(DeviceReading(0, True), cond, LinkState(False, None, False, False), PublisherStats())
-        assert [op.name for op in view.take_advice()] == ["ChangeArms", "ChangeFeetDistance"]
+        assert [st.operator for st in view.take_advice()] == ["ChangeArms", "ChangeFeetDistance"]
     finally:
         view.close()
     legend = advice_legend(keyboard.keys_in_use)

@@ -8,13 +8,13 @@ import pytest
 from robot_side.nao_body import JOINT_INDEX
 from robot_side.standin_endpoint import standing_cycle
 from robot_side.walk.advice import (
-    ADVICE_KEYS,
+    OPERATOR_CODES,
     ChangeArms,
     ChangeFeetDistance,
     ScaleSwing,
-    advice_for_key,
     feet_distance_m,
     hip_roll_amplitude_rad,
+    operator_from_command,
 )
 from robot_side.walk.cycle import load_cycle
 from robot_side.walk.task_space import feet_positions, foot_rotation, leg_indices
@@ -74,9 +74,14 @@ def test_change_arms_changes_shoulder_roll_by_angle(cycle):
     assert out.provenance["advice"][-1]["args"] == {"angle_rad": 0.1}
 
 
-def test_advice_keys():
-    assert isinstance(advice_for_key("s"), ScaleSwing) and advice_for_key("?") is None
-    assert {type(op).__name__ for op in ADVICE_KEYS.values()} == {"ScaleSwing", "ChangeFeetDistance", "ChangeArms"}
+def test_every_wire_advice_code_is_the_operator_of_that_name():
+    from robot_side.wire import ADVICE_OPERATORS, AdviceStep
+
+    for code, name in enumerate(ADVICE_OPERATORS):
+        op = operator_from_command(*AdviceStep(name, 0.1 if name == "ChangeArms" else 1.0).command_fields())
+        assert op.name == name and OPERATOR_CODES[code].name == name
+    with pytest.raises(ValueError, match="allowed"):
+        AdviceStep("Unknown", 1.0)
 
 
 def test_cli_writes_a_cycle_that_records_its_advice(cycle, tmp_path, capsys):
