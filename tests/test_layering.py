@@ -1,0 +1,159 @@
+"""Imports follow the data path (DESIGN.md "Layers"): checked on the source, every import.
+
+- ``robot_side`` imports none of ``teleop``, ``sim_bridge``, ``tools``;
+- ``sim_bridge`` none of ``teleop``, ``tools``;
+- ``teleop`` none of ``tools``, ``sim_bridge``, and of ``robot_side`` only the shared boundary.
+
+Module-level and function-level imports alike (the whole syntax tree is walked), relative
+imports resolved, and ``importlib.import_module("...")`` / ``__import__("...")`` with a literal
+name count as imports. A lazy ``"module:Class"`` string in a table is not an import: nothing is
+loaded until a run picks it (robot_side.lazy).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+FORBIDDEN: dict[str, tuple[str, ...]] = {
+    "robot_side": ("teleop", "sim_bridge", "tools"),
+    "sim_bridge": ("teleop", "tools"),
+    "teleop": ("tools", "sim_bridge"),
+}
+# What teleop may use of robot_side: the wire schemas, the vocabulary, the transport and the
+# small shared helpers. robot_side.lazy (the one "module:Class" resolver, no dependencies) is
+# here so that the devices table and the console's sample robot use the same resolver.
+TELEOP_MAY_USE: tuple[str, ...] = (
+    "robot_side.wire", "robot_side.task_wire", "robot_side.vocabulary", "robot_side.truth_wire",
+    "robot_side.transport", "robot_side.pacing", "robot_side.stats", "robot_side.stop_signals",
+    "robot_side.lazy",
+)
+
+# Known violations in files other issues are moving, until they land; each entry is
+# (file, imported module). The lead removes them at merge; the list only ever shrinks
+# (test_the_allow_list_only_names_live_violations fails on a stale entry).
+ALLOWED_UNTIL_MERGED: frozenset[tuple[str, str]] = frozenset({
+    # i11a: the teaching harness moves to tools/ (issue 11 item 3, walk part).
+    ("teleop/teachers/teaching_episode.py", "robot_side.endpoint"),
+    ("teleop/teachers/teaching_episode.py", "robot_side.smoothing"),
+    ("teleop/teachers/teaching_episode.py", "robot_side.walk.cycle"),
+    ("teleop/teachers/teaching_episode.py", "robot_side.walk.joint_space"),
+    ("teleop/teachers/teaching_episode.py", "robot_side.walk.playback"),
+    ("teleop/teachers/teaching_episode.py", "robot_side.walk.task_space"),
+    ("teleop/teachers/teaching_episode.py", "sim_bridge.episodes"),
+    ("teleop/teachers/teaching_episode.py", "tools.walk_log"),
+    # i11a: the sensor layout moves to robot_side.vocabulary (issue 11 item 2).
+    ("teleop/devices/scripted/scripted.py", "robot_side.walk.cycle"),
+})
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _is_module(name: str) -> bool:
+    path = ROOT.joinpath(*name.split("."))
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def imported_modules(source: str, module: str, *, is_package: bool = False) -> list[tuple[int, str]]:
+    """(line, absolute module name) of every import in ``source``, the module ``module``."""
+    out: list[tuple[int, str]] = []
+    package = module if is_package else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out.extend((node.lineno, a.name) for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            # ``from pkg import name`` imports the submodule pkg.name when there is one.
+            names = []
+            for a in node.names:
+                sub = f"{target}.{a.name}"
+                name = sub if _is_module(sub) else target
+                if name not in names:
+                    names.append(name)
+            out.extend((node.lineno, n) for n in names)
+        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant) \
+                and isinstance(node.args[0].value, str):
+            f = node.func
+            name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+            if name in ("import_module", "__import__"):
+                out.append((node.lineno, node.args[0].value))
+    return out
+
+
+def _within(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def violation(package: str, imported: str) -> bool:
+    """Whether a module of ``package`` may not import ``imported``."""
+    if any(_within(imported, f) for f in FORBIDDEN[package]):
+        return True
+    if package == "teleop" and _within(imported, "robot_side") and imported != "robot_side":
+        # ``from robot_side import wire`` is recorded as "robot_side" and "robot_side.wire".
+        return not any(_within(imported, ok) for ok in TELEOP_MAY_USE)
+    return False
+
+
+def find_violations(root: Path = ROOT) -> list[tuple[str, int, str]]:
+    """(file relative to root, line, imported module) of every import against the rules."""
+    found = []
+    for package in FORBIDDEN:
+        for path in sorted((root / package).rglob("*.py")):
+            module = _module_name(path, root)
+            rel = path.relative_to(root).as_posix()
+            for line, imported in imported_modules(path.read_text(encoding="utf-8"), module,
+                                                   is_package=path.name == "__init__.py"):
+                if violation(package, imported):
+                    found.append((rel, line, imported))
+    return found
+
+
+def test_no_import_points_up_or_across_the_layers():
+    bad = [v for v in find_violations() if (v[0], v[2]) not in ALLOWED_UNTIL_MERGED]
+    assert not bad, "imports against the layering rules (DESIGN.md):\n" + "\n".join(
+        f"  {f}:{line}: imports {mod}" for f, line, mod in bad)
+
+
+def test_the_allow_list_only_names_live_violations():
+    live = {(f, mod) for f, _, mod in find_violations()}
+    stale = sorted(ALLOWED_UNTIL_MERGED - live)
+    assert not stale, f"remove these from ALLOWED_UNTIL_MERGED, they are fixed: {stale}"
+
+
+@pytest.mark.parametrize(("package", "source", "expected"), [
+    # A function-level import is an import.
+    ("robot_side", "def f():\n    from sim_bridge.field.world import FieldWorld\n", ["sim_bridge.field.world"]),
+    ("sim_bridge", "import tools.cli as c\n", ["tools.cli"]),
+    ("teleop", "from robot_side import wire, daemon\n", ["robot_side.daemon"]),
+    ("teleop", "from robot_side.walk.advice import ADVICE_KEYS\n", ["robot_side.walk.advice"]),
+    ("teleop", "import importlib\nm = importlib.import_module('sim_bridge.world')\n", ["sim_bridge.world"]),
+    # Allowed: the boundary, a lazy table (a string, not an import), the lower layers.
+    ("teleop", "from robot_side import task_wire as tw\nfrom robot_side.wire import RobotState\n", []),
+    ("robot_side", "WORLDS = {'field': 'sim_bridge.field.world:FieldWorld'}\n", []),
+    ("sim_bridge", "from robot_side.task_wire import Pose2D\n", []),
+])
+def test_the_checker_sees_every_kind_of_import(package, source, expected):
+    got = [m for _, m in imported_modules(source, f"{package}.mod") if violation(package, m)]
+    assert got == expected
+
+
+def test_relative_imports_are_resolved():
+    src = "from ..daemon import RobotDaemon\nfrom . import live\n"
+    assert [m for _, m in imported_modules(src, "robot_side.tasks.live_cli")] == [
+        "robot_side.daemon", "robot_side.tasks.live"]
+    assert imported_modules("from .world import FieldWorld\n", "sim_bridge.field", is_package=True)[0][1] == \
+        "sim_bridge.field.world"
