@@ -8,7 +8,6 @@ keys are errors too (a typo must not silently fall back to a default). The defau
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,14 +28,11 @@ from robot_side.transport import (
     ZENOH_MODES,
     check_zenoh_endpoint,
 )
+from robot_side.validation import ConfigError, convert_value, range_metadata
 
 
-class ConfigError(ValueError):
-    """A configuration that cannot be used; the message names the file, key and allowed values."""
-
-
-def _rng(lo: float | None, hi: float | None, help_text: str) -> dict[str, Any]:
-    return {"range": (lo, hi), "help": help_text}
+# The one validation pattern (robot_side.validation): ranges in the fields, checked on load.
+_rng = range_metadata
 
 
 @dataclass(frozen=True)
@@ -294,42 +290,17 @@ def default_config_path() -> Path:
 
 def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any:
     where = f"{source}: [{section}] {f.name}"
-    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
     if f.name == "options":
         if not isinstance(value, dict):
             raise ConfigError(f"{where} must be a table, got {value!r}")
         return MappingProxyType(dict(value))
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where} = {value!r}: must be true or false")
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise ConfigError(f"{where} = {value!r}: must be a list of strings")
-        return tuple(value)
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where} = {value!r}: must be an integer")
-    elif isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where} = {value!r}: must be a number")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{where} = {value!r}: must be finite")
-    elif isinstance(default, str):
-        # A key whose default is "" may stay empty (an optional path); others may not.
-        if not isinstance(value, str) or (not value and default != ""):
+    if f.name == "url":
+        if not isinstance(value, str) or not value:
             raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
-    lo, hi = f.metadata.get("range", (None, None))
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ConfigError(f"{where} = {value!r}: allowed range is {lo} .. {hi} ({f.metadata.get('help', '')})")
-    choices = f.metadata.get("choices")
-    if choices is not None:
-        probe = scheme_of(value) if f.name == "url" else value
-        if probe not in choices:
-            allowed = url_forms() if f.name == "url" else ", ".join(choices)
-            raise ConfigError(f"{where} = {value!r}: allowed values are {allowed}")
-    return value
+        if scheme_of(value) not in f.metadata["choices"]:
+            raise ConfigError(f"{where} = {value!r}: allowed values are {url_forms()}")
+        return value
+    return convert_value(where, f, value)
 
 
 def _build_section(source: str, section: str, cls: type, table: Any, base: Any) -> Any:

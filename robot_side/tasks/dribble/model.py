@@ -20,6 +20,7 @@ import numpy as np
 
 from robot_side.tasks.dribble.state import DribbleState
 from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.validation import check_fields, ranged
 
 # First-level actions A_first = {Shoot, Dribble}, as codes in the database's action vectors.
 SHOOT = 0
@@ -43,11 +44,10 @@ def goal_behind(goal_angle_rad: float) -> bool:
 class DribbleModel:
     """pi_model for both decision levels (figs. 5.4 and 5.5)."""
 
-    gamma: float = GAMMA
+    gamma: float = ranged(GAMMA, 0.0, 1.0, "factor")
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        check_fields(self)
 
     def select_action(self, state: DribbleState) -> int:
         """Fig. 5.4: SHOOT or DRIBBLE."""

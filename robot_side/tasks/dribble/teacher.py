@@ -39,6 +39,7 @@ from robot_side.task_wire import (
     FieldTruth,
     Obstacle,
 )
+from robot_side.validation import check_fields, ranged
 
 ACTION_LEVEL = "action"
 DIRECTION_LEVEL = "direction"
@@ -65,8 +66,8 @@ class TeacherConfig:
             teacher names the leftmost (a consistent bias, so its corrections agree).
     """
 
-    mistake_rate: float = 0.0
-    spurious_rate: float | None = None
+    mistake_rate: float = ranged(0.0, 0.0, 1.0, "fraction")
+    spurious_rate: float | None = ranged(None, 0.0, 1.0, "fraction, or none: mistake_rate / 5", optional=True)
     shot_clearance_m: float = 0.15
     shot_range_m: float = 3.5
     dribble_m: float = 1.0
@@ -76,10 +77,7 @@ class TeacherConfig:
     tie_m: float = 0.25
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.mistake_rate <= 1.0:
-            raise ValueError(f"mistake_rate must be in [0, 1], got {self.mistake_rate}")
-        if self.spurious_rate is not None and not 0.0 <= self.spurious_rate <= 1.0:
-            raise ValueError(f"spurious_rate must be in [0, 1], got {self.spurious_rate}")
+        check_fields(self)
 
     @property
     def effective_spurious_rate(self) -> float:

@@ -27,6 +27,7 @@ from robot_side.task_wire import (
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
 from robot_side.tasks.obstacle.teacher import GOAL_CENTRE_XY_M, GOAL_REACHED_M
+from robot_side.validation import check_fields, ranged
 
 OUTCOMES: tuple[str, ...] = ("reached", "collision", "timeout")
 ACTION_KINDS: tuple[str, ...] = tuple(f"{lvl}_{src}" for lvl in R.RESOLUTION_NAMES for src in ("model", "correction"))
@@ -58,13 +59,12 @@ class TrialConfig:
         scan_time_s: the head scan before each decision (thesis 6.2: scans cost time).
     """
 
-    time_limit_s: float = 200.0
-    max_decisions: int = 40
-    scan_time_s: float = 2.0
+    time_limit_s: float = ranged(200.0, 0.0, None, "simulated s", low_open=True)
+    max_decisions: int = ranged(40, 1, None, "decisions")
+    scan_time_s: float = ranged(2.0, 0.0, None, "simulated s")
 
     def __post_init__(self) -> None:
-        if not self.time_limit_s > 0 or self.max_decisions < 1 or self.scan_time_s < 0:
-            raise ValueError(f"bad TrialConfig {self}")
+        check_fields(self)
 
 
 @dataclass

@@ -57,6 +57,7 @@ from robot_side.task_wire import FieldTruth, Obstacle, Perception, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
 from robot_side.tasks.obstacle.models import model_for
+from robot_side.validation import check_fields, ranged
 
 GOAL_CENTRE_XY_M = (3.0, 0.0)
 # Thesis 6.1: the task is done within 1 m of the opponent goal.
@@ -106,11 +107,11 @@ class TeacherConfig:
             most this much more often than the high-resolution algorithm (one in 20).
     """
 
-    accept_fraction: float = 0.6
+    accept_fraction: float = ranged(0.6, 0.0, 1.0, "fraction", low_open=True)
     clearance_m: float = 0.08
     robot_radius_m: float = 0.15
     cell_m: float = 0.05
-    mistake_rate: float = 0.05
+    mistake_rate: float = ranged(0.05, 0.0, 1.0, "fraction")
     collision_cost_m: float = 3.0
     memory: int = 150
     min_gain_m: float = 0.1
@@ -120,20 +121,13 @@ class TeacherConfig:
     replace_gain_m: float = 0.25
     waypoint_clearance_m: float = 0.4
     waypoint_cost_m: float = 1.0
-    coarse_agreement: float = 0.0
+    coarse_agreement: float = ranged(0.0, 0.0, 1.0, "fraction")
     coarse_slack_m: float = 0.1
-    lookalike_step_m: float = 0.2
+    lookalike_step_m: float = ranged(0.2, 0.0, None, "m", low_open=True)
     lookalike_collision_slack: float = 0.05
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.accept_fraction <= 1.0:
-            raise ValueError(f"accept_fraction = {self.accept_fraction}: must be in (0, 1]")
-        if not 0.0 <= self.mistake_rate <= 1.0:
-            raise ValueError(f"mistake_rate = {self.mistake_rate}: must be in [0, 1]")
-        if not 0.0 <= self.coarse_agreement <= 1.0:
-            raise ValueError(f"coarse_agreement = {self.coarse_agreement}: must be in [0, 1]")
-        if not self.lookalike_step_m > 0.0:
-            raise ValueError(f"lookalike_step_m = {self.lookalike_step_m}: must be > 0")
+        check_fields(self)
 
 
 # Where the teacher lets the robot go: inside the carpet with room to spare, short of the

@@ -1,0 +1,128 @@
+"""One validation pattern for every config dataclass: ranges in the field, checked on load.
+
+A config is a frozen dataclass whose bounded fields say their range where they are declared::
+
+    @dataclass(frozen=True)
+    class TrialConfig:
+        time_limit_s: float = ranged(200.0, 0.0, None, "simulated s", low_open=True)
+
+        def __post_init__(self) -> None:
+            check_fields(self)
+
+- :func:`load_section` builds one from a TOML table: an unknown key, a value of the wrong
+  type, or one out of range is one :class:`ConfigError` naming the file, ``[section] key`` and
+  what is allowed (``robot_side.config`` loads the daemon's sections the same way).
+- :func:`check_fields` (from ``__post_init__``) checks a config built in code the same way,
+  naming the class instead of a file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be used; the message names the file, key and allowed values."""
+
+
+def ranged(default: Any, lo: float | None, hi: float | None, help_text: str, *, low_open: bool = False,
+           optional: bool = False) -> Any:
+    """A dataclass field allowed in ``lo .. hi`` (None: unbounded; ``low_open``: lo itself is not
+    allowed; ``optional``: None is allowed too), with ``help_text`` (its unit) for the error."""
+    return dataclasses.field(default=default, metadata=range_metadata(lo, hi, help_text, low_open=low_open,
+                                                                      optional=optional))
+
+
+def range_metadata(lo: float | None, hi: float | None, help_text: str, *, low_open: bool = False,
+                   optional: bool = False) -> dict[str, Any]:
+    """The field metadata :func:`ranged` sets, for a ``field(...)`` that needs more options."""
+    return {"range": (lo, hi), "help": help_text, "low_open": low_open, "optional": optional}
+
+
+def allowed_range(f: dataclasses.Field) -> str:
+    lo, hi = f.metadata["range"]
+    low = "-inf" if lo is None else f"{lo} (excluded)" if f.metadata.get("low_open") else f"{lo}"
+    return f"{low} .. {'inf' if hi is None else hi}"
+
+
+def check_value(where: str, f: dataclasses.Field, value: Any) -> None:
+    """ConfigError naming ``where`` when ``value`` is outside ``f``'s range or choices."""
+    if value is None and f.metadata.get("optional"):
+        return
+    if "range" in f.metadata:
+        lo, hi = f.metadata["range"]
+        below = lo is not None and (value <= lo if f.metadata.get("low_open") else value < lo)
+        if below or (hi is not None and value > hi) or (isinstance(value, float) and not math.isfinite(value)):
+            raise ConfigError(f"{where} = {value!r}: allowed range is {allowed_range(f)} "
+                              f"({f.metadata.get('help', '')})")
+    choices = f.metadata.get("choices")
+    if choices is not None and value not in choices:
+        raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(map(str, choices))}")
+
+
+def check_fields(obj: Any) -> None:
+    """Check every ranged field of the dataclass ``obj`` (call it from ``__post_init__``)."""
+    for f in dataclasses.fields(obj):
+        check_value(f"{type(obj).__name__}: {f.name}", f, getattr(obj, f.name))
+
+
+def convert_value(where: str, f: dataclasses.Field, value: Any) -> Any:
+    """A TOML value as the field's type (by its default), checked; ConfigError naming ``where``."""
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+    if value is None or (default is None and not f.metadata.get("optional")):
+        raise ConfigError(f"{where} = {value!r}: not a value this key takes")
+    if default is None:  # optional number (None = derived): any number
+        default = 0.0
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: must be true or false")
+    elif isinstance(default, tuple):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where} = {value!r}: must be a list of strings")
+        value = tuple(value)
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} = {value!r}: must be an integer")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} = {value!r}: must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: must be finite")
+    elif isinstance(default, str):
+        # A key whose default is "" may stay empty (an optional path); others may not.
+        if not isinstance(value, str) or (not value and default != ""):
+            raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
+    check_value(where, f, value)
+    return value
+
+
+def load_section(cls: type, table: Any, *, source: str, section: str, base: Any = None) -> Any:
+    """``cls`` from a TOML table (over ``base``, default ``cls()``), every key checked."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ConfigError(f"{source}: [{section}] unknown key {unknown[0]!r}; allowed keys: {', '.join(fields)}")
+    changes = {name: convert_value(f"{source}: [{section}] {name}", fields[name], value)
+               for name, value in table.items()}
+    return dataclasses.replace(cls() if base is None else base, **changes)
+
+
+def load_toml_section(cls: type, path: str | Path, section: str) -> Any:
+    """``cls`` from ``[section]`` of the TOML file ``path`` (the defaults where the file has none)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    return load_section(cls, data.get(section, {}), source=str(path), section=section)
