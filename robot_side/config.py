@@ -30,7 +30,6 @@ from robot_side.transport import (
 )
 from robot_side.validation import ConfigError, convert_value, range_metadata
 
-
 # The one validation pattern (robot_side.validation): ranges in the fields, checked on load.
 _rng = range_metadata
 

@@ -166,6 +166,39 @@ def add_zenoh_config_argument(parser: Any, *, overrides: str | None = None) -> N
              f"(default: ${ZENOH_CONFIG_ENV} if set)")
 
 
+def add_session_arguments(parser: Any, *, listens: bool, overrides: str | None = None,
+                          connect_help: str | None = None) -> None:
+    """The one set of Zenoh options of every mrmc command that joins a robot's link:
+    ``--robot``, ``--prefix``, ``--connect`` / ``--listen`` (repeatable, checked endpoints) and
+    ``--zenoh-config``. ``listens``: the command listens on loopback port DEFAULT_PORT by
+    default (a task robot); otherwise it connects there (a teacher, the console)."""
+    loopback = loopback_endpoint(DEFAULT_PORT)
+    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
+    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
+                        help=connect_help or ("Zenoh endpoint to connect to (repeatable; default none)" if listens else
+                                              f"Zenoh endpoint to connect to (repeatable; default {loopback}, "
+                                              "where the robot listens; none with --listen)"))
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
+                        help=(f"Zenoh endpoint to listen on (repeatable; default {loopback}; none with --connect)"
+                              if listens else "Zenoh endpoint to listen on (repeatable; default none)"))
+    add_zenoh_config_argument(parser, overrides=overrides)
+
+
+def session_keys(args: Any) -> Keys:
+    """The key expressions ``--prefix`` and ``--robot`` name."""
+    return Keys(prefix=args.prefix, robot=args.robot)
+
+
+def session_endpoints(args: Any, *, listens: bool) -> tuple[list[str], list[str]]:
+    """(listen, connect) of :func:`add_session_arguments`'s options with the command's default:
+    the loopback port when neither is given, listened on (``listens``) or connected to."""
+    listen, connect = list(args.listen or []), list(args.connect or [])
+    if args.listen is None and args.connect is None:
+        (listen if listens else connect).append(loopback_endpoint(DEFAULT_PORT))
+    return listen, connect
+
+
 def declare_correction_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """The teacher stream's publisher QoS, in one place for teleop and the benchmark.
 

@@ -8,43 +8,35 @@ import argparse
 import zenoh
 
 from robot_side.transport import (
-    DEFAULT_PORT,
-    DEFAULT_PREFIX,
-    DEFAULT_ROBOT,
     ZENOH_MODES,
     Keys,
-    add_zenoh_config_argument,
+    add_session_arguments,
     command_line_config,
     config_file_from,
-    loopback_endpoint,
-    zenoh_endpoint_argument,
+    session_endpoints,
+    session_keys,
 )
 
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
-    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                        help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}, "
-                             "where the robot daemon listens)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                        help="Zenoh endpoint to listen on (repeatable; default none)")
+    """The shared session options (robot_side.transport.add_session_arguments) and the
+    teacher's own two: the transport and the session mode."""
+    add_session_arguments(parser, listens=False, overrides="--mode and --no-lowlatency")
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
                         help="Zenoh's default transport instead of the low-latency one (must match the robot's "
                              "[zenoh] lowlatency)")
     parser.add_argument("--mode", choices=ZENOH_MODES, default="peer",
                         help="Zenoh session mode: peer (connect to the daemon, the default) or client "
                              "(through a Zenoh router given with --connect)")
-    add_zenoh_config_argument(parser, overrides="--mode and --no-lowlatency")
 
 
 def link_keys(args: argparse.Namespace) -> Keys:
-    return Keys(prefix=args.prefix, robot=args.robot)
+    return session_keys(args)
 
 
 def default_connect(args: argparse.Namespace) -> list[str]:
     """Where the teacher connects when --connect is not given: the daemon on loopback (none with --listen)."""
-    return args.connect if args.connect is not None else ([] if args.listen else [loopback_endpoint(DEFAULT_PORT)])
+    return session_endpoints(args, listens=False)[1]
 
 
 def link_config(args: argparse.Namespace) -> zenoh.Config:

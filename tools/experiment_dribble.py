@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.tasks.field_setups import CASES
+from robot_side.tasks.field_setups import CASES, DribbleCase
 from tools import significance
 from tools.jobs import (
     Interrupted,
@@ -87,7 +87,6 @@ _CORRECTIONS: dict[str, Any] = {}
 
 def evaluate_job(job: dict[str, Any]) -> Any:
     """One evaluation episode: the Model alone (``condition`` "m") or M+C with the session's database."""
-    from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, LEGACY_NAMES
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
 
@@ -177,6 +176,7 @@ def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0,
             return run_experiment(trials=trials, train_trials=train_trials, seed=seed, uncertainty=uncertainty,
                                   teacher_mistakes=teacher_mistakes, timeout_s=timeout_s, alpha=alpha,
                                   out_dir=out_dir, cases=cases, keep_paths=keep_paths, runner=own)
+    from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, LEGACY_NAMES
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
     from robot_side.tasks.dribble.teacher import ScriptedDribbleTeacher, TeacherConfig
@@ -279,8 +279,8 @@ def write_plots(obj: dict[str, Any], episodes: dict[str, dict[str, list[Any]]], 
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from robot_side.tasks.dribble.behaviour import FAILURE_KINDS
     from robot_side.task_wire import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M
+    from robot_side.tasks.dribble.behaviour import FAILURE_KINDS
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names = list(obj["cases"])

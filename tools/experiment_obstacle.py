@@ -104,8 +104,7 @@ def field_view(world):
     the scripted teacher's knowledge of the field (its look-alike situations). It reads the
     world's noiseless sonar from that pose and draws nothing from the world's random streams,
     so the trial itself is unchanged."""
-    from robot_side.task_wire import FreeSpace, Perception
-    from robot_side.task_wire import goal_distance_m, goal_flags
+    from robot_side.task_wire import FreeSpace, Perception, goal_distance_m, goal_flags
 
     def view(pose):
         fs = FreeSpace(distances_m=world.sonar(pose), goal_flags=goal_flags(pose), goal_distance_m=goal_distance_m(pose))
@@ -257,8 +256,8 @@ def run_experiment(args: argparse.Namespace, runner: JobRunner | None = None) ->
     if runner is None:
         with runner_from_args(args) as own:
             return run_experiment(args, own)
-    from robot_side.tasks.obstacle.arbitrator import MODES, TRAINED_BY
     from robot_side.tasks.field_setups import FIGURE_7_4_CONFIGS, TABLE_6_1_CONFIGS
+    from robot_side.tasks.obstacle.arbitrator import MODES, TRAINED_BY
 
     levels = _check(args)
     out: Path = args.out

@@ -30,16 +30,13 @@ from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, has_databases
 from robot_side.tasks.field_log import FieldLog
 from robot_side.tasks.field_setups import CASES, OBSTACLE_CONFIGS
 from robot_side.transport import (
-    DEFAULT_PORT,
-    DEFAULT_PREFIX,
-    DEFAULT_ROBOT,
     Keys,
     ZenohConfigError,
-    add_zenoh_config_argument,
+    add_session_arguments,
     command_line_config,
-    loopback_endpoint,
     open_session,
-    zenoh_endpoint_argument,
+    session_endpoints,
+    session_keys,
 )
 from robot_side.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
 
@@ -79,14 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-decisions", type=int, default=None, help="obstacle: decisions per trial (default 40)")
     parser.add_argument("--timeout-s", type=float, default=None,
                         help="dribble: simulated seconds per episode (default 300)")
-    net = parser.add_mutually_exclusive_group()
-    net.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                     help=f"Zenoh endpoint to listen on (repeatable; default {loopback_endpoint(DEFAULT_PORT)})")
-    net.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                     help="Zenoh endpoint to connect to instead (repeatable)")
-    add_zenoh_config_argument(parser)
-    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the keys (default {DEFAULT_ROBOT})")
-    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    add_session_arguments(parser, listens=True)
     parser.add_argument("--wait-s", type=float, default=DEFAULT_WAIT_S,
                         help=f"train: how long each decision waits for the teacher (default {DEFAULT_WAIT_S})")
     parser.add_argument("--speak", action="store_true", help="announce each decision by speech (espeak-ng)")
@@ -116,14 +106,18 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
                  field_log: Any = None) -> dict[str, Any]:
     """Obstacle-avoidance trials with every decision on the console (and, with ``field_log``, on
     the field in Rerun); returns the summary."""
-    from robot_side.tasks.live import ConsoleTeacher, PublishingController, RecordingLink
+    from robot_side.tasks.console_link import TaskRobotLink
+    from robot_side.tasks.live import (
+        ConsoleTeacher,
+        PublishingController,
+        RecordingLink,
+    )
     from robot_side.tasks.obstacle.arbitrator import MODES as METHODS
     from robot_side.tasks.obstacle.arbitrator import (
         TRAINED_BY,
         ObstacleDatabases,
         ObstacleMRMC,
     )
-    from robot_side.tasks.console_link import TaskRobotLink
     from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial, start_pose
 
     FieldWorld = resolve(WORLDS["field"], what="world")
@@ -195,11 +189,15 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
                 field_log: Any = None) -> dict[str, Any]:
     """Dribbling episodes (table 5.1's cases) with every decision on the console (and, with
     ``field_log``, on the field in Rerun)."""
+    from robot_side.tasks.console_link import TaskRobotLink
     from robot_side.tasks.dribble.behaviour import DEFAULT_TIMEOUT_S, run_episode
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
-    from robot_side.tasks.console_link import TaskRobotLink
-    from robot_side.tasks.live import ConsoleDribbleTeacher, PublishingDecider, RecordingLink
+    from robot_side.tasks.live import (
+        ConsoleDribbleTeacher,
+        PublishingDecider,
+        RecordingLink,
+    )
 
     FieldWorld = resolve(WORLDS["field"], what="world")
 
@@ -278,15 +276,14 @@ def main(args: argparse.Namespace) -> int:
         db_key = TRAINED_BY.get(method) or method
     db_dir = Path(args.db_dir or Path("task-databases") / f"{args.task}-{db_key}")
     session_id = args.session_id or time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-    listen = list(args.listen or ([] if args.connect else [loopback_endpoint(DEFAULT_PORT)]))
-    connect = list(args.connect or [])
+    listen, connect = session_endpoints(args, listens=True)
     try:
         zenoh_conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
                                          default_listen=listen)
     except ZenohConfigError as exc:
         print(f"mrmc task: {exc}", file=sys.stderr)
         return 2
-    keys = Keys(args.prefix, args.robot)
+    keys = session_keys(args)
 
     def on_trial(row: dict[str, Any]) -> None:
         if not args.json:

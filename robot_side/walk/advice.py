@@ -31,8 +31,8 @@ import numpy as np
 
 from robot_side.nao_body import JOINT_INDEX, LOWER_RAD, UPPER_RAD
 from robot_side.walk.cycle import WalkCycle
-from robot_side.wire import ADVICE_OPERATORS
 from robot_side.walk.task_space import feet_positions, with_feet_positions
+from robot_side.wire import ADVICE_OPERATORS
 
 
 def _now_utc() -> str:

@@ -54,7 +54,6 @@ from robot_side.task_wire import (
     Obstacle,
     Perception,
     Pose2D,
-    goal_bearing_rad,
     goal_distance_m,
     goal_flags,
     wrap_angle,

@@ -22,9 +22,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from robot_side import task_wire as tw
 from robot_side import wire
 from robot_side.transport import Keys
-from robot_side import task_wire as tw
 from teleop.console.view import (
     ConsoleLayout,
     ViewModel,

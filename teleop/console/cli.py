@@ -23,15 +23,12 @@ from robot_side import task_wire as tw
 from robot_side.lazy import resolve
 from robot_side.transport import (
     DEFAULT_PORT,
-    DEFAULT_PREFIX,
-    DEFAULT_ROBOT,
-    Keys,
     ZenohConfigError,
-    add_zenoh_config_argument,
+    add_session_arguments,
     command_line_config,
     loopback_endpoint,
     open_session,
-    zenoh_endpoint_argument,
+    session_keys,
 )
 
 log = logging.getLogger("teleop.console")
@@ -44,15 +41,9 @@ SAMPLE_ROBOT = "robot_side.tasks.console_link:SampleRobot"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "The teacher console: see the robot's decision, send correct/elaborate commands."
     parser.add_argument("--task", choices=tw.TASKS, default=tw.TASK_OBSTACLE, help="task domain (default obstacle)")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                        help=f"Zenoh endpoint to connect to (repeatable; default {loopback_endpoint(DEFAULT_PORT)}; "
-                             "none with --demo)")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                        help="Zenoh endpoint to listen on (repeatable; default none)")
-    add_zenoh_config_argument(parser)
-    parser.add_argument("--robot", default=DEFAULT_ROBOT,
-                        help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
-    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    add_session_arguments(parser, listens=False,
+                          connect_help=f"Zenoh endpoint to connect to (repeatable; default "
+                                       f"{loopback_endpoint(DEFAULT_PORT)}; none with --demo)")
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until closed)")
     parser.add_argument("--screenshot", metavar="PNG", default=None, help="save the last frame as a PNG on exit")
     parser.add_argument("--demo", action="store_true", help="run a sample task robot in this process")
@@ -67,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from teleop.console.app import ConsoleApp
 
-    keys = Keys(args.prefix, args.robot)
+    keys = session_keys(args)
     connect = list(args.connect or ([] if args.demo else [loopback_endpoint(DEFAULT_PORT)]))
     result: dict = {"task": args.task}
     with ExitStack() as stack:

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from robot_side import task_wire as tw
 from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
@@ -25,7 +26,6 @@ from robot_side.task_wire import (
     OPPONENT_GOAL_X_M,
     OWN_GOAL_X_M,
 )
-from robot_side import task_wire as tw
 from teleop.console.widgets import Button, RadioArc, Rect
 
 # The carpet around the lines (SPL: the field plus a border), for clicks near the lines.

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from robot_side import wire
 from robot_side import task_wire as tw
+from robot_side import wire
 from robot_side.tasks.console_link import sample_decision
 
 

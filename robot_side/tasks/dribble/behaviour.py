@@ -20,12 +20,16 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from robot_side.task_wire import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
 from robot_side.tasks.dribble.correction import DribbleCorrections
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision, DribbleMC
-from robot_side.tasks.dribble.skills import BallHandlingFSM, BallWorld, shoot_bearing_rad
+from robot_side.tasks.dribble.skills import (
+    BallHandlingFSM,
+    BallWorld,
+    shoot_bearing_rad,
+)
 from robot_side.tasks.dribble.state import DribbleState, from_perception
-from robot_side.task_wire import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
 
 SCORED, OUT, MISSED, OWN_GOAL, TIMEOUT = "scored", "out", "missed", "own_goal", "timeout"
 FAILURE_KINDS: tuple[str, ...] = (OUT, MISSED, OWN_GOAL, TIMEOUT)

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from robot_side.mc import CORRECT, DemonstrationDatabase, MostSimilarState
+from robot_side.task_wire import N_SLOTS
 from robot_side.tasks.databases import layout_path
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.similarity import SIMILARITY_NAME
 from robot_side.tasks.dribble.state import STATE_NAMES, DribbleState
-from robot_side.task_wire import N_SLOTS
 
 LEVEL_ACTION = 0
 LEVEL_DIRECTION = 1

@@ -21,7 +21,13 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.task_wire import N_SLOTS, FieldTruth, Perception, goal_bearing_rad, wrap_angle
+from robot_side.task_wire import (
+    N_SLOTS,
+    FieldTruth,
+    Perception,
+    goal_bearing_rad,
+    wrap_angle,
+)
 
 # The head scan before each look and before a decision (5.4: "pans its head one more time").
 SCAN_TIME_S = 2.0

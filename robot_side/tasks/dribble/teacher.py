@@ -28,8 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
-from robot_side.tasks.dribble.reuse import DribbleDecision
 from robot_side.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
@@ -39,6 +37,8 @@ from robot_side.task_wire import (
     FieldTruth,
     Obstacle,
 )
+from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
+from robot_side.tasks.dribble.reuse import DribbleDecision
 from robot_side.validation import check_fields, ranged
 
 ACTION_LEVEL = "action"

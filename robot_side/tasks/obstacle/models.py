@@ -16,9 +16,9 @@ from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.obstacle.resolutions import (
     DEST_DISTANCE_CM,
     HIGH,
-    RESOLUTION_SLOTS,
     LOW,
     MEDIUM,
+    RESOLUTION_SLOTS,
 )
 
 _GOAL_ANGLE = 2 * N_SLOTS + 1

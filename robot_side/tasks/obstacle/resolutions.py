@@ -49,18 +49,21 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robot_side.task_wire import (
+# The resolutions' indices, names and slot counts are the wire's (the console shows them).
+from robot_side.task_wire import (  # noqa: F401
+    HIGH,
+    LOW,
     MAX_FREE_DISTANCE_M,
+    MEDIUM,
     N_SLOTS,
     OPPONENT_GOAL_X_M,
+    RESOLUTION_NAMES,
+    RESOLUTION_SLOTS,
     SLOT_CENTRES_RAD,
     SLOT_WIDTH_RAD,
     Perception,
     Pose2D,
 )
-# The resolutions' indices, names and slot counts are the wire's (the console shows them).
-from robot_side.task_wire import HIGH, LOW, MEDIUM, RESOLUTION_NAMES, RESOLUTION_SLOTS  # noqa: F401
-
 
 # Thesis 6.1.1: a slot is occupied below this average free distance...
 OCCUPANCY_THRESHOLD_CM = 120.0

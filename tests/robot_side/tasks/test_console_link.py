@@ -10,18 +10,18 @@ import pygame
 import pytest
 import zenoh
 
+from robot_side import task_wire as tw
 from robot_side import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
-from robot_side.tasks.obstacle import resolutions as res
-from robot_side.transport import Keys, loopback_endpoint, make_config
-from robot_side import task_wire as tw
-from teleop.console.app import ConsoleApp
 from robot_side.tasks.console_link import (
     TaskRobotLink,
     database_paths,
     open_task_databases,
     sample_decision,
 )
+from robot_side.tasks.obstacle import resolutions as res
+from robot_side.transport import Keys, loopback_endpoint, make_config
+from teleop.console.app import ConsoleApp
 
 _robots = itertools.count()
 

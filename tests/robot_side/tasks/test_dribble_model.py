@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from robot_side.task_wire import N_SLOTS, FreeSpace, Perception, Pose2D
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT, DribbleModel
 from robot_side.tasks.dribble.state import DribbleState, from_perception, split_vector
-from robot_side.task_wire import N_SLOTS, FreeSpace, Perception, Pose2D
 
 
 def make_state(dists=300.0, goal=(6, 7, 8), goal_dist=300.0, goal_angle=0.0):

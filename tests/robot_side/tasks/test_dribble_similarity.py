@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from robot_side.task_wire import N_SLOTS
 from robot_side.tasks.dribble.correction import (
     LEVEL_ACTION,
     LEVEL_DIRECTION,
@@ -20,7 +21,6 @@ from robot_side.tasks.dribble.similarity import (
     slot_difference_m,
 )
 from robot_side.tasks.dribble.state import DribbleState
-from robot_side.task_wire import N_SLOTS
 
 
 def vec(d, goal=(7,)):

@@ -13,13 +13,13 @@ from robot_side.task_wire import (
     Obstacle,
     Pose2D,
 )
-from sim_bridge.field.render import render_field
 from robot_side.tasks.dribble.skills import (
     SEARCH,
     SELECT_ACTION,
     BallHandlingFSM,
     shoot_bearing_rad,
 )
+from sim_bridge.field.render import render_field
 from sim_bridge.field.world import FieldWorld
 
 

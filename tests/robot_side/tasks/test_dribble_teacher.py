@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from robot_side.task_wire import N_SLOTS, FieldTruth, Obstacle, Pose2D
 from robot_side.tasks.dribble.behaviour import (
     FAILURE_KINDS,
     SCORED,
@@ -24,7 +25,6 @@ from robot_side.tasks.dribble.teacher import (
     ScriptedDribbleTeacher,
     TeacherConfig,
 )
-from robot_side.task_wire import N_SLOTS, FieldTruth, Obstacle, Pose2D
 
 
 def truth(ball=(0.0, 0.0), heading=0.0, obstacles=()):

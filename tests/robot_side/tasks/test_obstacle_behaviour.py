@@ -3,8 +3,8 @@
 import math
 
 from robot_side.task_wire import Obstacle, Pose2D
-from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
 from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
+from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
 from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial
 from robot_side.tasks.obstacle.teacher import (
     FieldPlanner,

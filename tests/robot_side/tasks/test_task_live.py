@@ -15,6 +15,7 @@ import pygame
 import pytest
 import zenoh
 
+from robot_side import task_wire as tw
 from robot_side import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.live_cli import run_dribble, run_obstacle
@@ -25,7 +26,6 @@ from robot_side.tasks.obstacle.arbitrator import (
     ObstacleDatabases,
 )
 from robot_side.transport import Keys, loopback_endpoint, make_config
-from robot_side import task_wire as tw
 from teleop.console.app import ConsoleApp
 
 REPO = Path(__file__).resolve().parents[3]

@@ -12,6 +12,8 @@ from robot_side.task_wire import (
     SLOT_CENTRES_RAD,
     Obstacle,
     Pose2D,
+    goal_bearing_rad,
+    goal_flags,
 )
 from sim_bridge.field.world import (
     GOAL_AREA_DEPTH_M,
@@ -20,8 +22,6 @@ from sim_bridge.field.world import (
     ROBOT_RADIUS_M,
     FieldWorld,
     distort_obstacles,
-    goal_bearing_rad,
-    goal_flags,
 )
 
 
