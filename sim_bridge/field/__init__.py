@@ -1,6 +1,7 @@
 """The soccer-field world for the task domains (thesis appendix A, chapters 5-7).
 
-Modules: ``world`` (FieldWorld, its sonar perception, motion and ball),
+Modules: ``world`` (FieldWorld), composing ``geometry`` (goals, walls, obstacles), ``perception``
+(the visual sonar, the ball's sighting), ``motion`` (the holonomic robot) and ``ball`` (kicks, rolling);
 ``uncertainty_levels`` (7.3), ``config`` (TOML
 field setups), ``render`` (top-down PNG). The main names are re-exported lazily, so
 importing the package does not load PyBullet or matplotlib.
@@ -14,8 +15,8 @@ from robot_side.lazy import resolve
 
 _EXPORTS = {
     "FieldWorld": "sim_bridge.field.world",
-    "MotionResult": "sim_bridge.field.world",
-    "KickResult": "sim_bridge.field.world",
+    "MotionResult": "sim_bridge.field.motion",
+    "KickResult": "sim_bridge.field.ball",
     "UncertaintyLevel": "sim_bridge.field.uncertainty_levels",
     "UNCERTAINTY_LEVELS": "sim_bridge.field.uncertainty_levels",
     "FieldConfig": "sim_bridge.field.config",
