@@ -1,7 +1,7 @@
 """The teacher console app (thesis 6.1.4, fig. 6.7): robot state in, teacher commands out.
 
 It subscribes to ``Keys(...).state``, decodes each decision broadcast
-(:mod:`teleop.console.state_codec`), draws at ~30 Hz and, on a click, publishes a
+(:mod:`robot_side.task_wire`), draws at ~30 Hz and, on a click, publishes a
 :class:`~robot_side.wire.TeacherCommand` on ``Keys(...).command`` naming the decision shown.
 Clicks: Elaborate (obstacle, low/medium); a radio button (obstacle: a correct command with
 that direction, five enabled at low, nine at medium, none at high; dribble: choose the

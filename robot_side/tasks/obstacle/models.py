@@ -29,7 +29,7 @@ class LowModel:
 
     The text says the algorithm "favors the left direction ... if the leftmost slot (slot
     number 4) is free", but the figure tests slot 0 first; we follow the figure. With
-    field_types' numbering (slot 0 rightmost) that prefers the right.
+    task_wire's numbering (slot 0 rightmost) that prefers the right.
     """
 
     level = LOW
