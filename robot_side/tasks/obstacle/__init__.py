@@ -6,5 +6,6 @@ elaboration database, the arbitrator (figs. 3.3, 3.4), trials and a scripted tea
 - :mod:`.models`: LowModel, MediumModel, HighModel.
 - :mod:`.arbitrator`: MODES, ObstacleDatabases, ObstacleMRMC (decide / train_decision).
 - :mod:`.behaviour`: run_trial, TrialConfig (the setups: robot_side.tasks.field_setups).
-- :mod:`.teacher`: ScriptedObstacleTeacher, FieldPlanner.
+- :mod:`.teacher`: ScriptedObstacleTeacher, the scripted teacher's review policy;
+  :mod:`.planner` (FieldPlanner, its cost-to-go) and :mod:`.valuation` (what a walk is worth, a pure function).
 """

@@ -26,7 +26,7 @@ from robot_side.task_wire import (
 )
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
-from robot_side.tasks.obstacle.teacher import GOAL_CENTRE_XY_M, GOAL_REACHED_M
+from robot_side.tasks.obstacle.planner import GOAL_CENTRE_XY_M, GOAL_REACHED_M
 from robot_side.validation import check_fields, ranged
 
 OUTCOMES: tuple[str, ...] = ("reached", "collision", "timeout")

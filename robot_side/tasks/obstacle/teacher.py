@@ -1,12 +1,12 @@
-"""A scripted obstacle-avoidance teacher: plays the human of thesis 6.1.4 / 7.1 in training.
+"""A scripted obstacle-avoidance teacher's review policy: plays the human of thesis 6.1.4 / 7.1.
 
 It has privileged knowledge (what the thesis's modified console shows the teacher: the true
-obstacle positions and the robot's true pose) and a path planner on the field: a grid
-Dijkstra from the goal area gives the true cost-to-go (path length around the obstacles,
-inflated by the robot's radius plus a safety margin). It simulates an action on the truth:
-where the robot will really end (the relative action executed from the true pose),
+obstacle positions and the robot's true pose) and a path planner on the field
+(:mod:`~robot_side.tasks.obstacle.planner`: the true cost-to-go around the inflated
+obstacles). It values an action on the truth with
+:func:`~robot_side.tasks.obstacle.valuation.walk_value`: where the robot will really end,
 whether the straight walk there is clear, and the drop in cost-to-go it makes (a walk that
-touches an obstacle is worth ``-collision_cost_m``).
+touches an obstacle is worth ``-collision_cost_m``). This module decides what to say:
 
 - An action *stands* (no feedback) when its walk is clear, makes at least
   ``accept_fraction`` of the best progress a walk of its length could make, and does not end
@@ -45,7 +45,6 @@ current resolution instead, as a human teacher sometimes does.
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -57,11 +56,16 @@ from robot_side.task_wire import FieldTruth, Obstacle, Perception, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
 from robot_side.tasks.obstacle.models import model_for
-from robot_side.validation import check_fields, ranged
 
-GOAL_CENTRE_XY_M = (3.0, 0.0)
-# Thesis 6.1: the task is done within 1 m of the opponent goal.
-GOAL_REACHED_M = 1.0
+# GOAL_* and FieldPlanner are also read from here (behaviour, tests).
+from robot_side.tasks.obstacle.planner import (  # noqa: F401
+    GOAL_CENTRE_XY_M,
+    GOAL_REACHED_M,
+    FieldPlanner,
+    goal_reached,
+)
+from robot_side.tasks.obstacle.valuation import end_point, situation_values, walk_value
+from robot_side.validation import check_fields, ranged
 
 
 @dataclass(frozen=True)
@@ -130,12 +134,6 @@ class TeacherConfig:
         check_fields(self)
 
 
-# Where the teacher lets the robot go: inside the carpet with room to spare, short of the
-# goal frame (the target area lies in front of it anyway).
-_X_RANGE_M = (-3.4, 2.9)
-_Y_RANGE_M = (-2.4, 2.4)
-# Goal posts of the opponent goal as obstacles (0.1 m squares at the post positions).
-_POSTS = (Obstacle(3.0, 0.75, 0.1, 0.1, "goal_post"), Obstacle(3.0, -0.75, 0.1, 0.1, "goal_post"))
 # Where a decision point can be: from the own goal area to the target area, inside the side
 # lines (the field is 6 x 4 m). The teacher looks for look-alike situations on a grid here.
 _LOOKALIKE_X_M = (-2.6, 2.6)
@@ -144,86 +142,6 @@ _LOOKALIKE_Y_M = (-1.8, 1.8)
 # What the robot would perceive standing at a pose on the current field, without noise (the
 # scripted teacher's knowledge of the field; the experiment gives it the world's sonar).
 FieldView = Callable[[Pose2D], Perception]
-
-
-class FieldPlanner:
-    """Cost-to-go to the goal area on a grid around inflated obstacles (privileged)."""
-
-    def __init__(self, obstacles: Sequence[Obstacle], *, inflate_m: float, cell_m: float) -> None:
-        self.obstacles = tuple(obstacles) + _POSTS
-        self.inflate_m = inflate_m
-        self.cell_m = cell_m
-        self._ob = np.array([[o.x_m, o.y_m, o.size_x_m / 2, o.size_y_m / 2] for o in self.obstacles])
-        self.xs = np.arange(_X_RANGE_M[0], _X_RANGE_M[1] + 1e-9, cell_m)
-        self.ys = np.arange(_Y_RANGE_M[0], _Y_RANGE_M[1] + 1e-9, cell_m)
-        gx, gy = np.meshgrid(self.xs, self.ys, indexing="ij")
-        free = self.clearance(gx.ravel(), gy.ravel()).reshape(gx.shape) >= inflate_m
-        goal = np.hypot(gx - GOAL_CENTRE_XY_M[0], gy - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M - cell_m
-        self.cost = self._dijkstra(free, goal & free)
-
-    def clearance(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Distance from each point to the nearest obstacle box (inf without obstacles)."""
-        xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
-        qx = np.maximum(np.abs(xs[:, None] - self._ob[None, :, 0]) - self._ob[None, :, 2], 0.0)
-        qy = np.maximum(np.abs(ys[:, None] - self._ob[None, :, 1]) - self._ob[None, :, 3], 0.0)
-        return np.hypot(qx, qy).min(axis=1)
-
-    def _dijkstra(self, free: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        nx, ny = free.shape
-        cost = np.full(free.shape, np.inf)
-        heap: list[tuple[float, int, int]] = []
-        for i, j in zip(*np.nonzero(goal)):
-            cost[i, j] = 0.0
-            heap.append((0.0, int(i), int(j)))
-        heapq.heapify(heap)
-        steps = [(di, dj, self.cell_m * math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
-        while heap:
-            c, i, j = heapq.heappop(heap)
-            if c > cost[i, j]:
-                continue
-            for di, dj, w in steps:
-                a, b = i + di, j + dj
-                if 0 <= a < nx and 0 <= b < ny and free[a, b] and c + w < cost[a, b]:
-                    cost[a, b] = c + w
-                    heapq.heappush(heap, (c + w, a, b))
-        return cost
-
-    def cost_at(self, x_m: float, y_m: float) -> float:
-        i = int(round((x_m - self.xs[0]) / self.cell_m))
-        j = int(round((y_m - self.ys[0]) / self.cell_m))
-        if not (0 <= i < len(self.xs) and 0 <= j < len(self.ys)):
-            return math.inf
-        return float(self.cost[i, j])
-
-    def segment_clear(self, x0: float, y0: float, x1: float, y1: float, *, radius_m: float) -> bool:
-        """The straight walk (x0, y0) -> (x1, y1) keeps ``radius_m`` from every obstacle and
-        stays in the teacher's region."""
-        n = max(2, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / 0.03)) + 1)
-        t = np.linspace(0.0, 1.0, n)[1:]
-        xs, ys = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
-        inside = ((xs >= _X_RANGE_M[0]) & (xs <= _X_RANGE_M[1]) & (ys >= _Y_RANGE_M[0]) & (ys <= _Y_RANGE_M[1]))
-        return bool(inside.all() and (self.clearance(xs, ys) >= radius_m).all())
-
-
-def goal_reached(pose: Pose2D) -> bool:
-    return math.hypot(pose.x_m - GOAL_CENTRE_XY_M[0], pose.y_m - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M
-
-
-def _into_target_area(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
-    """(x1, y1), or the first point of the straight walk (x0, y0) -> (x1, y1) within
-    ``GOAL_REACHED_M`` of the goal centre if it gets there (and does not start there)."""
-    gx, gy = GOAL_CENTRE_XY_M
-    dx, dy, fx, fy = x1 - x0, y1 - y0, x0 - gx, y0 - gy
-    a, b, c = dx * dx + dy * dy, 2.0 * (fx * dx + fy * dy), fx * fx + fy * fy - GOAL_REACHED_M ** 2
-    disc = b * b - 4.0 * a * c
-    if a == 0.0 or c <= 0.0 or disc < 0.0:
-        return x1, y1
-    t = (-b - math.sqrt(disc)) / (2.0 * a)
-    if not 0.0 <= t <= 1.0:
-        return x1, y1
-    # Just inside, so that goal_reached holds at the end point.
-    t = min(1.0, t + 1e-6 / math.sqrt(a))
-    return x0 + t * dx, y0 + t * dy
 
 
 def _spread(items: list, n: int) -> list:
@@ -273,45 +191,12 @@ class ScriptedObstacleTeacher:
 
     # -- judgement -------------------------------------------------------------------------
     def _end_point(self, finest_action: np.ndarray) -> tuple[float, float]:
-        """Where the robot really ends (without motion noise): the destination is planned
-        from the belief, but the walk to it is commanded in the robot's own frame
-        (``walk_to``), so the relative action (bearing, distance) is executed from the *true*
-        pose and heading. (Applying the believed field displacement to the true position
-        instead would turn every walk by the heading error, up to 14 degrees at heavy
-        uncertainty: the teacher would accept and give actions for a walk the robot does
-        not make.)"""
-        return R.destination(self._truth.robot_pose, finest_action)
+        return end_point(self._truth, finest_action)
 
     def progress(self, finest_action: np.ndarray, *, waypoint: bool = False, ends_in_target: bool = False) -> float:
-        """What the walk is worth, simulated on the truth with the planner: the drop in true
-        cost-to-go (m) when the straight walk to where the robot will really end is clear,
-        ``-collision_cost_m`` when it touches an obstacle (the trial would end there).
-        ``waypoint``: an end point closer than ``waypoint_clearance_m`` to an obstacle costs
-        ``waypoint_cost_m`` more (the next decision starts there: a destination the teacher
-        gives should be a safe waypoint, not one from which the next step bumps).
-        ``ends_in_target``: the walk ends where it enters the target area (the trial is done
-        there). Off for the teacher's judgement of the remembered situations, which was
-        measured without it (turned on there it changes the single-resolution sessions:
-        low M+C 89.6 -> 73.9 %, seed 0); on for the look-alikes, a third of which lie within
-        a long walk of the goal."""
-        pl = self.planner(self._truth.obstacles)
-        true = self._truth.robot_pose
-        x1, y1 = self._end_point(finest_action)
-        if ends_in_target:
-            x1, y1 = _into_target_area(true.x_m, true.y_m, x1, y1)
-        radius = self.config.robot_radius_m + self.config.clearance_m
-        if not pl.segment_clear(true.x_m, true.y_m, x1, y1, radius_m=radius):
-            return -self.config.collision_cost_m
-        start = pl.cost_at(true.x_m, true.y_m)
-        end = 0.0 if goal_reached(Pose2D(x1, y1, 0.0)) else pl.cost_at(x1, y1)
-        if not math.isfinite(end):
-            return -self.config.collision_cost_m
-        if not math.isfinite(start):
-            start = end + math.hypot(x1 - true.x_m, y1 - true.y_m)
-        value = start - end
-        if waypoint and end > 0.0 and pl.clearance(np.array([x1]), np.array([y1]))[0] < self.config.waypoint_clearance_m:
-            value -= self.config.waypoint_cost_m
-        return value
+        """:func:`~robot_side.tasks.obstacle.valuation.walk_value` of the walk in the current situation."""
+        return walk_value(self.planner(self._truth.obstacles), self._truth, finest_action, config=self.config,
+                          waypoint=waypoint, ends_in_target=ends_in_target)
 
     def best_progress(self, length_cm: float) -> float:
         """The best progress any walk of this length could make (36 bearings)."""
@@ -470,19 +355,8 @@ class ScriptedObstacleTeacher:
         correction will be reused in each of them). ``reuse(perception, action)`` gives the
         action as reuse would execute it there (None: the model acts there instead, valued
         as such). ``ends_in_target``: see :meth:`progress`."""
-        here = (self._truth, self._perception)
-        out = np.empty(len(situations))
-        try:
-            for k, (truth, perception) in enumerate(situations):
-                self._truth, self._perception = truth, perception
-                a = level_action if reuse is None else reuse(perception, level_action)
-                if a is None:
-                    z = R.f_state(level)(R.finest_state(perception))
-                    a = model_for(level).pi_model(z)
-                out[k] = self.progress(R.f_action(level)(a), waypoint=True, ends_in_target=ends_in_target)
-        finally:
-            self._truth, self._perception = here
-        return out
+        return situation_values(level, level_action, situations, planner=self.planner, config=self.config,
+                                reuse=reuse, ends_in_target=ends_in_target)
 
     def mean_value(self, level: int, level_action: np.ndarray | None,
                    situations: list[tuple[FieldTruth, Perception]], *, reuse=None, worst: bool = False) -> float:
