@@ -2,8 +2,8 @@
 
 Modules: ``world`` (FieldWorld), composing ``geometry`` (goals, walls, obstacles), ``perception``
 (the visual sonar, the ball's sighting), ``motion`` (the holonomic robot) and ``ball`` (kicks, rolling);
-``uncertainty_levels`` (7.3), ``config`` (TOML
-field setups), ``render`` (top-down PNG). The main names are re-exported lazily, so
+``uncertainty_levels`` (7.3), ``render`` (top-down PNG); the named field setups are the robot
+side's (``robot_side.tasks.field_setups``). The main names are re-exported lazily, so
 importing the package does not load PyBullet or matplotlib.
 """
 
@@ -19,8 +19,6 @@ _EXPORTS = {
     "KickResult": "sim_bridge.field.ball",
     "UncertaintyLevel": "sim_bridge.field.uncertainty_levels",
     "UNCERTAINTY_LEVELS": "sim_bridge.field.uncertainty_levels",
-    "FieldConfig": "sim_bridge.field.config",
-    "load_field_config": "sim_bridge.field.config",
     "render_field": "sim_bridge.field.render",
 }
 
