@@ -33,22 +33,11 @@ TELEOP_MAY_USE: tuple[str, ...] = (
     "robot_side.lazy",
 )
 
-# Known violations in files other issues are moving, until they land; each entry is
-# (file, imported module). The lead removes them at merge; the list only ever shrinks
-# (test_the_allow_list_only_names_live_violations fails on a stale entry).
-ALLOWED_UNTIL_MERGED: frozenset[tuple[str, str]] = frozenset({
-    # i11a: the teaching harness moves to tools/ (issue 11 item 3, walk part).
-    ("teleop/teachers/teaching_episode.py", "robot_side.endpoint"),
-    ("teleop/teachers/teaching_episode.py", "robot_side.smoothing"),
-    ("teleop/teachers/teaching_episode.py", "robot_side.walk.cycle"),
-    ("teleop/teachers/teaching_episode.py", "robot_side.walk.joint_space"),
-    ("teleop/teachers/teaching_episode.py", "robot_side.walk.playback"),
-    ("teleop/teachers/teaching_episode.py", "robot_side.walk.task_space"),
-    ("teleop/teachers/teaching_episode.py", "sim_bridge.episodes"),
-    ("teleop/teachers/teaching_episode.py", "tools.walk_log"),
-    # i11a: the sensor layout moves to robot_side.vocabulary (issue 11 item 2).
-    ("teleop/devices/scripted/scripted.py", "robot_side.walk.cycle"),
-})
+# Known violations in files another issue is still moving, until it lands: (file, imported
+# module). Empty since i11a's teaching harness (tools/teaching_episode.py) and vocabulary
+# landed; it may only shrink (test_the_allow_list_only_names_live_violations fails on a
+# stale entry).
+ALLOWED_UNTIL_MERGED: frozenset[tuple[str, str]] = frozenset()
 
 
 def _module_name(path: Path, root: Path) -> str:
