@@ -299,8 +299,8 @@ def summarise(args: argparse.Namespace, levels: tuple[str, ...], training: dict[
               fig: list[tuple[dict[str, Any], dict[str, Any]]],
               t61: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
     """The tables' numbers from (job, trial) pairs of figure 7.4 and table 6.1 (all, or those finished)."""
-    from robot_side.tasks.obstacle.arbitrator import MODES
     from robot_side.tasks.field_setups import FIGURE_7_4_CONFIGS, TABLE_6_1_CONFIGS
+    from robot_side.tasks.obstacle.arbitrator import MODES
     from robot_side.tasks.obstacle.behaviour import ACTION_KINDS
 
     outcome: dict[str, list[bool]] = {m: [] for m in MODES}
