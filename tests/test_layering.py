@@ -25,12 +25,13 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
     "teleop": ("tools", "sim_bridge"),
 }
 # What teleop may use of robot_side: the wire schemas, the vocabulary, the transport and the
-# small shared helpers. robot_side.lazy (the one "module:Class" resolver, no dependencies) is
-# here so that the devices table and the console's sample robot use the same resolver.
+# small shared helpers. Beyond the issue's list, two dependency-free helpers every package
+# shares: robot_side.lazy (the one "module:Class" resolver: the devices table, the console's
+# sample robot) and robot_side.validation (the one config pattern: the device configs).
 TELEOP_MAY_USE: tuple[str, ...] = (
     "robot_side.wire", "robot_side.task_wire", "robot_side.vocabulary", "robot_side.truth_wire",
     "robot_side.transport", "robot_side.pacing", "robot_side.stats", "robot_side.stop_signals",
-    "robot_side.lazy",
+    "robot_side.lazy", "robot_side.validation",
 )
 
 # Known violations in files another issue is still moving, until it lands: (file, imported

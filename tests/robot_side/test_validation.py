@@ -12,6 +12,8 @@ from robot_side.tasks.dribble.teacher import TeacherConfig as DribbleTeacherConf
 from robot_side.tasks.obstacle.behaviour import TrialConfig
 from robot_side.tasks.obstacle.teacher import TeacherConfig as ObstacleTeacherConfig
 from robot_side.validation import ConfigError, load_section, load_toml_section
+from teleop.devices.gamepad.configuration_gamepad import GamepadConfig
+from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 
 # Every config that uses the pattern, with one key, a value outside its range and the range text.
 CASES = [
@@ -22,6 +24,9 @@ CASES = [
     (DribbleTeacherConfig, "spurious_rate", 2.0, "0.0 .. 1.0"),
     (DribbleModel, "gamma", 1.01, "0.0 .. 1.0"),
     (IntakeConfig, "max_senders", 0, "1 .. 4096"),
+    (ScriptedConfig, "frequency_hz", 0.0, "0.0 (excluded) .. inf"),
+    (ScriptedConfig, "amplitude", 1.5, "0.0 .. 1.0"),
+    (GamepadConfig, "index", -1, "0 .. inf"),
 ]
 
 
@@ -62,6 +67,15 @@ def test_a_good_file_loads_with_the_types_of_the_fields(tmp_path):
         load_section(TrialConfig, {"max_decisions": 7.5}, source="x.toml", section="trial")
     with pytest.raises(ConfigError, match=r"x.toml: \[trial\] scan_time_s = 'long': must be a number"):
         load_section(TrialConfig, {"scan_time_s": "long"}, source="x.toml", section="trial")
+
+
+def test_a_choice_outside_its_values_names_them(tmp_path):
+    f = tmp_path / "teacher.toml"
+    f.write_text('[scripted]\nscript = "wobble"\n')
+    with pytest.raises(ConfigError, match=r"\[scripted\] script = 'wobble': allowed values are balance, sine, step, idle"):
+        load_toml_section(ScriptedConfig, f, "scripted")
+    with pytest.raises(ConfigError, match=r"^ScriptedConfig: script = 'wobble'"):
+        ScriptedConfig(script="wobble")
 
 
 def test_every_ranged_default_is_inside_its_range():

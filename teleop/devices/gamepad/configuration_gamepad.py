@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from robot_side.validation import check_fields, ranged
+
 
 @dataclass(frozen=True)
 class GamepadConfig:
@@ -15,10 +17,9 @@ class GamepadConfig:
     """
 
     # Use the index-th matching joystick; a re-plugged one is picked up again by the same rule.
-    index: int = 0
+    index: int = ranged(0, 0, None, "joystick index")
     # Case-insensitive filter on the joystick's name; empty matches every joystick.
     name_contains: str = ""
 
     def __post_init__(self) -> None:
-        if self.index < 0:
-            raise ValueError(f"GamepadConfig.index must be >= 0, got {self.index}")
+        check_fields(self)

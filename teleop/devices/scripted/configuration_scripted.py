@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from robot_side.validation import check_fields, ranged
 
 SCRIPTS = ("balance", "sine", "step", "idle")
 
@@ -34,31 +35,18 @@ class ScriptedConfig:
             windows too.
     """
 
-    script: str = "balance"
+    script: str = field(default="balance", metadata={"choices": SCRIPTS, "help": "script"})
     # Let the walk start before the first correction.
-    start_delay_s: float = 1.0
-    window_on_s: float = 2.0
-    window_off_s: float = 1.0
-    amplitude: float = 0.5
-    frequency_hz: float = 0.5
-    gain: float = 2.0
+    start_delay_s: float = ranged(1.0, 0.0, None, "s")
+    window_on_s: float = ranged(2.0, 0.0, None, "s", low_open=True)
+    window_off_s: float = ranged(1.0, 0.0, None, "s")
+    amplitude: float = ranged(0.5, 0.0, 1.0, "tilt")
+    frequency_hz: float = ranged(0.5, 0.0, None, "Hz", low_open=True)
+    gain: float = ranged(2.0, None, None, "tilt per rad")
     # Human reaction time to what the robot does (visual-motor loop, ~150 ms).
-    reaction_delay_s: float = 0.15
-    state_timeout_s: float = 0.5
-    lean_threshold_rad: float = 0.15
+    reaction_delay_s: float = ranged(0.15, 0.0, None, "s")
+    state_timeout_s: float = ranged(0.5, 0.0, None, "s", low_open=True)
+    lean_threshold_rad: float = ranged(0.15, 0.0, None, "rad", low_open=True)
 
     def __post_init__(self) -> None:
-        if self.script not in SCRIPTS:
-            raise ValueError(f"ScriptedConfig.script = {self.script!r}; allowed: {list(SCRIPTS)}")
-        for name in ("start_delay_s", "window_off_s", "reaction_delay_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"ScriptedConfig.{name} = {v}; allowed: >= 0")
-        for name in ("window_on_s", "frequency_hz", "state_timeout_s", "lean_threshold_rad"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"ScriptedConfig.{name} = {v}; allowed: > 0")
-        if not 0 <= self.amplitude <= 1:
-            raise ValueError(f"ScriptedConfig.amplitude = {self.amplitude}; allowed: [0, 1]")
-        if not math.isfinite(self.gain):
-            raise ValueError(f"ScriptedConfig.gain = {self.gain}; allowed: finite")
+        check_fields(self)
