@@ -13,6 +13,7 @@ from robot_side.tasks.obstacle.behaviour import TrialConfig
 from robot_side.tasks.obstacle.teacher import TeacherConfig as ObstacleTeacherConfig
 from robot_side.validation import ConfigError, load_section, load_toml_section
 from teleop.devices.gamepad.configuration_gamepad import GamepadConfig
+from teleop.devices.orientation.configuration_orientation import OrientationConfig
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 
 # Every config that uses the pattern, with one key, a value outside its range and the range text.
@@ -27,6 +28,7 @@ CASES = [
     (ScriptedConfig, "frequency_hz", 0.0, "0.0 (excluded) .. inf"),
     (ScriptedConfig, "amplitude", 1.5, "0.0 .. 1.0"),
     (GamepadConfig, "index", -1, "0 .. inf"),
+    (OrientationConfig, "cutoff_hz", 0.0, "0.0 (excluded) .. inf"),
 ]
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from robot_side.validation import check_fields, ranged
+
 
 @dataclass(frozen=True)
 class ControllerSpec:
@@ -28,7 +30,7 @@ class ControllerSpec:
     accel_codes: tuple[str, ...] = ()
     axis_map: tuple[int, int, int] = (0, 1, 2)
     axis_signs: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    default_units_per_g: float = 100.0
+    default_units_per_g: float = ranged(100.0, 0.0, None, "sensor units per g", low_open=True)
     button_devices: tuple[str, ...] = ()
     button_codes: tuple[str, ...] = ()
     stick_codes: tuple[str, ...] = ()
@@ -38,8 +40,7 @@ class ControllerSpec:
             raise ValueError(f"ControllerSpec {self.name!r}: axis_map {self.axis_map}; allowed: a permutation of (0, 1, 2)")
         if any(s not in (-1.0, 1.0) for s in self.axis_signs):
             raise ValueError(f"ControllerSpec {self.name!r}: axis_signs {self.axis_signs}; allowed: each +1 or -1")
-        if not self.default_units_per_g > 0:
-            raise ValueError(f"ControllerSpec {self.name!r}: default_units_per_g must be > 0")
+        check_fields(self)
 
 
 # hid-wiimote (thesis setup): the Wiimote is the right hand, its B trigger is button 0 (the
@@ -90,15 +91,14 @@ class OrientationConfig:
 
     controllers: tuple[ControllerSpec, ...] = field(default=(WIIMOTE, NUNCHUK))
     # Low-pass on the accelerometer vector before the angles: hand tremor sits at 4-12 Hz.
-    cutoff_hz: float = 5.0
+    cutoff_hz: float = ranged(5.0, 0.0, None, "Hz", low_open=True)
     # A Bluetooth controller that drops out is looked for again this often.
     reopen_period_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.controllers:
             raise ValueError("OrientationConfig.controllers must name at least one controller")
-        if not self.cutoff_hz > 0:
-            raise ValueError(f"OrientationConfig.cutoff_hz must be > 0, got {self.cutoff_hz}")
+        check_fields(self)
         names = [c.name for c in self.controllers]
         if len(set(names)) != len(names):
             raise ValueError(f"OrientationConfig.controllers: duplicate names {names}")
