@@ -28,7 +28,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parent.parent
 
 # Keys that carry wall-clock time, machine paths or provenance, never behaviour.
-_VOLATILE_KEY = re.compile(r"(_ms$|_ms_|wall|elapsed|duration|timing|^rrd$|^out$|path|^commit$|git|^files$|"
+_VOLATILE_KEY = re.compile(r"(_ms$|_ms_|_us$|_us_|^cost_us|wall|elapsed|duration|timing|^rrd$|^out$|path|^commit$|git|^files$|"
                            r"plot|^started|^finished|^host|^workers$|^cluster$|^progress|^version$)")
 
 
@@ -60,14 +60,17 @@ CHECKS: tuple[Check, ...] = (
 )
 
 
-def _clean(value: Any, out_dir: str) -> Any:
-    """The behaviour part of a JSON value: volatile keys dropped, the output folder neutralised."""
+def _clean(value: Any, out_dir: str, repo: str = "") -> Any:
+    """The behaviour part of a JSON value: volatile keys dropped, the output folder and the checkout neutralised."""
     if isinstance(value, dict):
-        return {k: _clean(v, out_dir) for k, v in value.items() if not _VOLATILE_KEY.search(str(k))}
+        return {k: _clean(v, out_dir, repo) for k, v in value.items() if not _VOLATILE_KEY.search(str(k))}
     if isinstance(value, list):
-        return [_clean(v, out_dir) for v in value]
-    if isinstance(value, str) and out_dir and out_dir in value:
-        return value.replace(out_dir, "<out>")
+        return [_clean(v, out_dir, repo) for v in value]
+    if isinstance(value, str):
+        if out_dir and out_dir in value:
+            value = value.replace(out_dir, "<out>")
+        if repo and repo in value:
+            value = value.replace(repo, "<repo>")
     return value
 
 
@@ -99,7 +102,7 @@ def _run_once(check: Check, repo: Path, walk_uncertainty: str | None) -> Any:
         if proc.returncode != 0:
             raise RuntimeError(f"{check.name}: `mrmc {' '.join(argv)}` exited {proc.returncode}: "
                                f"{proc.stderr.strip().splitlines()[-1:] or ''}")
-        return _clean(json.loads(proc.stdout), tmp)
+        return _clean(json.loads(proc.stdout), tmp, str(repo))
 
 
 def record(repo: Path, walk_uncertainty: str | None, only: set[str] | None, out: Path,
@@ -162,7 +165,9 @@ def compare(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
             report[name] = {"identical": False, "differences": [f"failed: {(a.get('error') or b.get('error'))}"]}
             continue
         skip = set(a["timing_dependent"]) | set(b["timing_dependent"])
-        diffs = [d for d in _differences(a["output"], b["output"])
+        # Cleaned again, so a fingerprint recorded before a volatile key was known compares fairly.
+        out_a, out_b = (_clean(x["output"], "", side.get("repo", "")) for x, side in ((a, first), (b, second)))
+        diffs = [d for d in _differences(out_a, out_b)
                  if not any(d.lstrip(".").startswith(s) for s in skip)]
         report[name] = {"identical": not diffs, "differences": diffs[:20], "n_differences": len(diffs)}
     return report

@@ -41,3 +41,15 @@ def test_compare_finds_the_last_bit_of_a_float(tmp_path, capsys):
     assert "DIFFERS" in capsys.readouterr().out
     pb.write_text("{not json")
     assert main(["compare", str(pa), str(pb)]) == 2
+
+
+def test_compare_ignores_the_checkout_path_and_decision_timings():
+    a = {"repo": "/work/a", "checks": {"x": {"output": {"cycle": "/work/a/robot_side/walk/c.npz",
+                                                          "cost_us": {"M": 12.0}, "success": 0.5},
+                                              "timing_dependent": []}}}
+    b = {"repo": "/work/b", "checks": {"x": {"output": {"cycle": "/work/b/robot_side/walk/c.npz",
+                                                          "cost_us": {"M": 14.0}, "success": 0.5},
+                                              "timing_dependent": []}}}
+    assert compare(a, b)["x"]["identical"]
+    b["checks"]["x"]["output"]["success"] = 0.75
+    assert not compare(a, b)["x"]["identical"]
