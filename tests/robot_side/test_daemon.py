@@ -271,6 +271,7 @@ def test_task_space_teacher_moves_the_feet(tmp_path, daemon_config, teacher, tcp
 
 def test_sigkilled_teleop_process_stops_intervening_within_100_ms(tmp_path, daemon_config, tcp_port):
     pytest.importorskip("teleop.cli")
+    DAEMON_S = 7  # noqa: N806 - start-up (<= 5 s) + 1.2 s streaming + over a second after the kill
     env = dict(os.environ, PYTHONPATH=str(REPO))
     procs = []
 
@@ -278,10 +279,15 @@ def test_sigkilled_teleop_process_stops_intervening_within_100_ms(tmp_path, daem
         proc = subprocess.Popen(
             [sys.executable, "-m", "tools.cli", "teleop", "--device", "scripted", "--script", "sine",
              "--robot", "testbot", "--connect", loopback_endpoint(tcp_port), "--view", "none"],
-            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )
         procs.append(proc)
-        time.sleep(2.6)
+        # Kill it a while after it started streaming (its start-up takes seconds on a busy machine).
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if "profile" in proc.stderr.readline():  # "teleop: scripted -> <key> at 1000 Hz, profile ..."
+                break
+        time.sleep(1.2)
         proc.kill()  # SIGKILL: no goodbye, the stream just stops
         proc.wait()
 
@@ -289,7 +295,7 @@ def test_sigkilled_teleop_process_stops_intervening_within_100_ms(tmp_path, daem
     thread.start()
     rrd = tmp_path / "killed.rrd"
     try:
-        summary = run_daemon(daemon_config, seconds=4.0, record_path=rrd)
+        summary = run_daemon(daemon_config, seconds=DAEMON_S, record_path=rrd)
     finally:
         thread.join()
         for p in procs:
@@ -310,4 +316,4 @@ def test_sigkilled_teleop_process_stops_intervening_within_100_ms(tmp_path, daem
     assert intervening[(flags.index > last_recv - 40_000_000) & (flags.index <= last_recv)].all()
     phase = log.series("robot/walk/phase").values[:, 0]
     # The robot keeps walking on its model: the phase advances every tick, before and after.
-    assert len(phase) == 200 and np.all(np.diff(phase) % standing_cycle().length == 1)
+    assert len(phase) == DAEMON_S * 50 and np.all(np.diff(phase) % standing_cycle().length == 1)
