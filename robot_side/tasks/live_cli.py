@@ -4,7 +4,7 @@ teacher console over Zenoh (thesis 6.1.4, fig. 6.7).
 ``--mode train``: the console's human is the teacher (fig. 3.3 for obstacle avoidance, thesis
 5.6.1 for dribbling); each decision waits up to ``--wait-s`` for a command and the
 demonstration is stored once, in the database ``--db-dir`` that autonomous mode and the
-experiments read (``ObstacleDatabases`` files / ``dribble_corrections.demo``).
+experiments read (the one layout of ``robot_side.tasks.databases``).
 ``--mode auto``: fig. 3.4 / fig. 5.7 with the databases in ``--db-dir`` (models only when
 there are none); decisions are still broadcast, nothing waits.
 
@@ -25,18 +25,18 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.lazy import resolve
+from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, has_databases
 from robot_side.tasks.field_log import FieldLog
+from robot_side.tasks.field_setups import CASES, OBSTACLE_CONFIGS
 from robot_side.transport import (
-    DEFAULT_PORT,
-    DEFAULT_PREFIX,
-    DEFAULT_ROBOT,
     Keys,
     ZenohConfigError,
-    add_zenoh_config_argument,
+    add_session_arguments,
     command_line_config,
-    loopback_endpoint,
     open_session,
-    zenoh_endpoint_argument,
+    session_endpoints,
+    session_keys,
 )
 from robot_side.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
 
@@ -48,6 +48,8 @@ DRIBBLE_METHODS = ("m", "mc")
 # Short names for the obstacle configurations of fig. 7.3 (the rest are behaviour's own names).
 CONFIG_ALIASES = {"a": "config_a", "b": "config_b"}
 DEFAULT_WAIT_S = 5.0
+# The worlds a task runs in, named lazily: the robot's side never imports a simulator.
+WORLDS: dict[str, str] = {"field": "sim_bridge.field.world:FieldWorld"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -74,14 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-decisions", type=int, default=None, help="obstacle: decisions per trial (default 40)")
     parser.add_argument("--timeout-s", type=float, default=None,
                         help="dribble: simulated seconds per episode (default 300)")
-    net = parser.add_mutually_exclusive_group()
-    net.add_argument("--listen", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                     help=f"Zenoh endpoint to listen on (repeatable; default {loopback_endpoint(DEFAULT_PORT)})")
-    net.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
-                     help="Zenoh endpoint to connect to instead (repeatable)")
-    add_zenoh_config_argument(parser)
-    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the keys (default {DEFAULT_ROBOT})")
-    parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
+    add_session_arguments(parser, listens=True)
     parser.add_argument("--wait-s", type=float, default=DEFAULT_WAIT_S,
                         help=f"train: how long each decision waits for the teacher (default {DEFAULT_WAIT_S})")
     parser.add_argument("--speak", action="store_true", help="announce each decision by speech (espeak-ng)")
@@ -93,8 +88,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _obstacle_config(name: str | None) -> tuple[str, tuple]:
-    from robot_side.tasks.obstacle.behaviour import OBSTACLE_CONFIGS
-
     key = CONFIG_ALIASES.get(name or "a", name or "a")
     if key not in OBSTACLE_CONFIGS:
         raise ValueError(f"--config {name!r}: one of {sorted(OBSTACLE_CONFIGS)} or {sorted(CONFIG_ALIASES)}")
@@ -113,7 +106,12 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
                  field_log: Any = None) -> dict[str, Any]:
     """Obstacle-avoidance trials with every decision on the console (and, with ``field_log``, on
     the field in Rerun); returns the summary."""
-    from robot_side.tasks.live import ConsoleTeacher, PublishingController, RecordingLink
+    from robot_side.tasks.console_link import TaskRobotLink
+    from robot_side.tasks.live import (
+        ConsoleTeacher,
+        PublishingController,
+        RecordingLink,
+    )
     from robot_side.tasks.obstacle.arbitrator import MODES as METHODS
     from robot_side.tasks.obstacle.arbitrator import (
         TRAINED_BY,
@@ -121,8 +119,8 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         ObstacleMRMC,
     )
     from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial, start_pose
-    from sim_bridge.field.world import FieldWorld
-    from teleop.console.robot_link import TaskRobotLink
+
+    FieldWorld = resolve(WORLDS["field"], what="world")
 
     if method not in METHODS:
         raise ValueError(f"--method {method!r}: one of {METHODS}")
@@ -136,7 +134,7 @@ def run_obstacle(session: Any, keys: Keys, *, mode: str = "train", method: str =
         dbs = None
         if mode == "train":
             dbs = stack.enter_context(ObstacleDatabases(db_dir))
-        elif db_dir.is_dir() and any(db_dir.glob("*.mrmcdemo")):
+        elif has_databases(db_dir, "obstacle"):
             dbs = stack.enter_context(ObstacleDatabases(db_dir, readonly=True))
         else:
             log.info("no databases in %s: models only", db_dir)
@@ -191,13 +189,17 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
                 field_log: Any = None) -> dict[str, Any]:
     """Dribbling episodes (table 5.1's cases) with every decision on the console (and, with
     ``field_log``, on the field in Rerun)."""
+    from robot_side.tasks.console_link import TaskRobotLink
     from robot_side.tasks.dribble.behaviour import DEFAULT_TIMEOUT_S, run_episode
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
-    from robot_side.tasks.live import ConsoleDribbleTeacher, PublishingDecider, RecordingLink
-    from sim_bridge.field.world import FieldWorld
-    from teleop.console.robot_link import TaskRobotLink
-    from tools.experiment_dribble import CASES
+    from robot_side.tasks.live import (
+        ConsoleDribbleTeacher,
+        PublishingDecider,
+        RecordingLink,
+    )
+
+    FieldWorld = resolve(WORLDS["field"], what="world")
 
     if method not in DRIBBLE_METHODS:
         raise ValueError(f"--method {method!r}: one of {DRIBBLE_METHODS}")
@@ -205,7 +207,7 @@ def run_dribble(session: Any, keys: Keys, *, mode: str = "train", method: str = 
     if case_name not in CASES:
         raise ValueError(f"--config {case_name!r}: one of {sorted(CASES)}")
     case = CASES[case_name]
-    db_path = Path(db_dir) / "dribble_corrections.demo"
+    db_path = Path(db_dir) / DRIBBLE_CORRECTION_FILE
     with ExitStack() as stack:
         corr = None
         if mode == "train" or method == "mc":
@@ -274,15 +276,14 @@ def main(args: argparse.Namespace) -> int:
         db_key = TRAINED_BY.get(method) or method
     db_dir = Path(args.db_dir or Path("task-databases") / f"{args.task}-{db_key}")
     session_id = args.session_id or time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-    listen = list(args.listen or ([] if args.connect else [loopback_endpoint(DEFAULT_PORT)]))
-    connect = list(args.connect or [])
+    listen, connect = session_endpoints(args, listens=True)
     try:
         zenoh_conf = command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
                                          default_listen=listen)
     except ZenohConfigError as exc:
         print(f"mrmc task: {exc}", file=sys.stderr)
         return 2
-    keys = Keys(args.prefix, args.robot)
+    keys = session_keys(args)
 
     def on_trial(row: dict[str, Any]) -> None:
         if not args.json:

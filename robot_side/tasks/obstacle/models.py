@@ -12,13 +12,13 @@ import math
 
 import numpy as np
 
-from robot_side.tasks.field_types import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.obstacle.resolutions import (
     DEST_DISTANCE_CM,
     HIGH,
-    LEVEL_SLOTS,
     LOW,
     MEDIUM,
+    RESOLUTION_SLOTS,
 )
 
 _GOAL_ANGLE = 2 * N_SLOTS + 1
@@ -29,13 +29,13 @@ class LowModel:
 
     The text says the algorithm "favors the left direction ... if the leftmost slot (slot
     number 4) is free", but the figure tests slot 0 first; we follow the figure. With
-    field_types' numbering (slot 0 rightmost) that prefers the right.
+    task_wire's numbering (slot 0 rightmost) that prefers the right.
     """
 
     level = LOW
 
     def pi_model(self, state: np.ndarray) -> np.ndarray:
-        occupied = np.asarray(state, dtype=float)[:LEVEL_SLOTS[LOW]] > 0.5
+        occupied = np.asarray(state, dtype=float)[:RESOLUTION_SLOTS[LOW]] > 0.5
         if not occupied[2]:
             slot = 2
         elif not occupied[0]:
@@ -53,7 +53,7 @@ class MediumModel:
     level = MEDIUM
 
     def pi_model(self, state: np.ndarray) -> np.ndarray:
-        n = LEVEL_SLOTS[MEDIUM]
+        n = RESOLUTION_SLOTS[MEDIUM]
         state = np.asarray(state, dtype=float)
         occupied = state[:n] > 0.5
         goal = int(state[n])

@@ -5,7 +5,7 @@ position of the opponent goal with respect to the robot) is the vector::
 
     [dist_0 .. dist_14 (cm), goal_0 .. goal_14 (0/1), goal_distance_cm, goal_angle_rad]
 
-slot 0 the rightmost (field_types). ``goal_angle_rad`` is the bearing of the opponent goal's
+slot 0 the rightmost (robot_side.task_wire). ``goal_angle_rad`` is the bearing of the opponent goal's
 centre from the believed pose (fig. 6.6's getGoalAngle), ``goal_distance_cm`` the believed
 distance to it (the occupancy threshold min(120, 0.7 x dist_goal)).
 
@@ -49,19 +49,21 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robot_side.tasks.field_types import (
+# The resolutions' indices, names and slot counts are the wire's (the console shows them).
+from robot_side.task_wire import (  # noqa: F401
+    HIGH,
+    LOW,
     MAX_FREE_DISTANCE_M,
+    MEDIUM,
     N_SLOTS,
     OPPONENT_GOAL_X_M,
+    RESOLUTION_NAMES,
+    RESOLUTION_SLOTS,
     SLOT_CENTRES_RAD,
     SLOT_WIDTH_RAD,
     Perception,
     Pose2D,
 )
-
-LOW, MEDIUM, HIGH = 0, 1, 2
-LEVEL_NAMES: tuple[str, ...] = ("low", "medium", "high")
-LEVEL_SLOTS: tuple[int, ...] = (5, 9, N_SLOTS)
 
 # Thesis 6.1.1: a slot is occupied below this average free distance...
 OCCUPANCY_THRESHOLD_CM = 120.0
@@ -96,15 +98,15 @@ FINEST_STATE_NAMES: tuple[str, ...] = (
 ACTION_NAMES: tuple[tuple[str, ...], ...] = (("slot",), ("slot",), ("angle_rad", "distance_cm"))
 
 
-def level_state_names(level: int) -> tuple[str, ...]:
+def resolution_state_names(level: int) -> tuple[str, ...]:
     if level == HIGH:
         return FINEST_STATE_NAMES
-    return tuple(f"occupied_{i}" for i in range(LEVEL_SLOTS[level])) + ("goal_slot",)
+    return tuple(f"occupied_{i}" for i in range(RESOLUTION_SLOTS[level])) + ("goal_slot",)
 
 
 def slot_centres_rad(level: int) -> np.ndarray:
     """Centre bearings of a level's slots, rightmost first, over the front 180 degrees."""
-    n = LEVEL_SLOTS[level]
+    n = RESOLUTION_SLOTS[level]
     width = math.pi / n
     return np.array([-math.pi / 2 + width * (i + 0.5) for i in range(n)])
 
@@ -123,7 +125,7 @@ def _overlap_weights(n: int) -> np.ndarray:
     return w
 
 
-_WEIGHTS: tuple[np.ndarray, np.ndarray] = (_overlap_weights(LEVEL_SLOTS[LOW]), _overlap_weights(LEVEL_SLOTS[MEDIUM]))
+_WEIGHTS: tuple[np.ndarray, np.ndarray] = (_overlap_weights(RESOLUTION_SLOTS[LOW]), _overlap_weights(RESOLUTION_SLOTS[MEDIUM]))
 _CENTRES: tuple[np.ndarray, ...] = tuple(slot_centres_rad(r) for r in range(3))
 
 
@@ -162,7 +164,7 @@ def make_finest_state(distances_cm, *, goal_angle_rad: float, goal_distance_cm: 
 
 def goal_slot(goal_angle: float, level: int) -> int:
     """The level slot whose arc holds ``goal_angle`` (clamped to the end slots if behind)."""
-    n = LEVEL_SLOTS[level]
+    n = RESOLUTION_SLOTS[level]
     k = int(math.floor((goal_angle + math.pi / 2) / (math.pi / n)))
     return min(max(k, 0), n - 1)
 
