@@ -19,11 +19,12 @@ Every magnitude is a field of :class:`UncertaintyConfig`; a level is a named ins
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
+
+from robot_side.validation import ConfigError, check_fields, ranged
 
 
 @dataclass(frozen=True)
@@ -89,52 +90,43 @@ class UncertaintyConfig:
             thermal current limit).
     """
 
-    accelerometer_noise_std_mps2: float = 0.0
-    gyroscope_noise_std_radps: float = 0.0
-    torso_angle_noise_std_rad: float = 0.0
-    joint_sensing_offset_std_rad: float = 0.0
-    joint_sensing_noise_std_rad: float = 0.0
-    joint_backlash_rad: float = 0.0
-    motor_strength_std: float = 0.0
-    floor_friction_mean: float = 0.9
-    floor_friction_std: float = 0.0
-    carpet_amplitude_m: float = 0.0
-    carpet_wavelength_m: float = 0.3
-    floor_slope_max_rad: float = 0.0
-    push_mean_interval_s: float = 0.0
-    push_impulse_ns: float = 0.0
-    robot_seed: int = 0
-    actuation_offset_std_rad: float = 0.0
-    torso_com_shift_std_m: float = 0.0
-    side_strength_std: float = 0.0
-    initial_warmth_max_k: float = 0.0
-    battery_factor_min: float = 1.0
-    carpet_stiffness_min_npm: float = 0.0
-    carpet_stiffness_max_npm: float = 0.0
-    carpet_damping_ratio: float = 1.0
-    roll_backlash_rad: float = 0.0
-    heating_time_constant_s: float = 30.0
-    heating_rise_at_max_effort_k: float = 0.0
-    stiffness_loss_per_k: float = 0.0
-    effort_loss_per_k: float = 0.0
+    accelerometer_noise_std_mps2: float = ranged(0.0, 0.0, None, "m/s^2")
+    gyroscope_noise_std_radps: float = ranged(0.0, 0.0, None, "rad/s")
+    torso_angle_noise_std_rad: float = ranged(0.0, 0.0, None, "rad")
+    joint_sensing_offset_std_rad: float = ranged(0.0, 0.0, None, "rad")
+    joint_sensing_noise_std_rad: float = ranged(0.0, 0.0, None, "rad")
+    joint_backlash_rad: float = ranged(0.0, 0.0, None, "rad")
+    motor_strength_std: float = ranged(0.0, 0.0, None, "fraction")
+    floor_friction_mean: float = ranged(0.9, 0.0, None, "friction coefficient")
+    floor_friction_std: float = ranged(0.0, 0.0, None, "friction coefficient")
+    carpet_amplitude_m: float = ranged(0.0, 0.0, None, "m")
+    carpet_wavelength_m: float = ranged(0.3, 0.0, None, "m, > 0", low_open=True)
+    floor_slope_max_rad: float = ranged(0.0, 0.0, None, "rad")
+    push_mean_interval_s: float = ranged(0.0, 0.0, None, "s; 0: no pushes")
+    push_impulse_ns: float = ranged(0.0, 0.0, None, "N s")
+    robot_seed: int = ranged(0, 0, None, "robot seed")
+    actuation_offset_std_rad: float = ranged(0.0, 0.0, None, "rad")
+    torso_com_shift_std_m: float = ranged(0.0, 0.0, None, "m")
+    side_strength_std: float = ranged(0.0, 0.0, None, "fraction")
+    initial_warmth_max_k: float = ranged(0.0, 0.0, None, "K")
+    battery_factor_min: float = ranged(1.0, 0.3, 1.0, "factor on effort")
+    carpet_stiffness_min_npm: float = ranged(0.0, 0.0, None, "N/m; 0: rigid")
+    carpet_stiffness_max_npm: float = ranged(0.0, 0.0, None, "N/m; 0: rigid")
+    carpet_damping_ratio: float = ranged(1.0, 0.0, None, "fraction of critical")
+    roll_backlash_rad: float = ranged(0.0, 0.0, None, "rad")
+    heating_time_constant_s: float = ranged(30.0, 1.0, None, "s")
+    heating_rise_at_max_effort_k: float = ranged(0.0, 0.0, None, "K")
+    stiffness_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
+    effort_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not np.isfinite(value) or value < 0.0:
-                raise ValueError(f"uncertainty {f.name} = {value!r}: must be finite and >= 0")
-        for name, low, high in (("carpet_wavelength_m", 1e-9, math.inf), ("battery_factor_min", 0.3, 1.0),
-                                ("heating_time_constant_s", 1.0, math.inf), ("stiffness_loss_per_k", 0.0, 0.02),
-                                ("effort_loss_per_k", 0.0, 0.02)):
-            value = getattr(self, name)
-            if not low <= value <= high:
-                raise ValueError(f"uncertainty {name} = {value!r}: allowed range [{low:g}, {high:g}]")
+        check_fields(self)
         if self.carpet_stiffness_max_npm < self.carpet_stiffness_min_npm:
-            raise ValueError("uncertainty carpet_stiffness_max_npm must be >= carpet_stiffness_min_npm")
+            raise ConfigError("UncertaintyConfig: carpet_stiffness_max_npm must be >= carpet_stiffness_min_npm")
         if self.carpet_stiffness_max_npm > 0.0 and self.carpet_stiffness_min_npm <= 0.0:
-            raise ValueError("uncertainty carpet_stiffness_min_npm must be > 0 when a carpet stiffness is drawn")
+            raise ConfigError("UncertaintyConfig: carpet_stiffness_min_npm must be > 0 when a carpet stiffness is drawn")
         if int(self.robot_seed) != self.robot_seed:
-            raise ValueError(f"uncertainty robot_seed = {self.robot_seed!r}: must be an integer")
+            raise ConfigError(f"UncertaintyConfig: robot_seed = {self.robot_seed!r}: must be an integer")
 
     @property
     def is_deterministic(self) -> bool:
