@@ -54,3 +54,12 @@ def test_too_few_corrections_are_refused_with_the_reason():
     log = _session(5, n=60)
     with pytest.raises(DelayEstimateError, match="at least"):
         estimate_reaction_delay(log)
+
+
+def test_fit_pairs_each_session_with_its_own_delay_and_reports_it():
+    from tools.fit_cli import compensate_delays
+
+    logs, report = compensate_delays([_session(10, seed=1), _session(20, seed=2)], None, 1.0)
+    assert [abs(r["lag_ticks"] - d) <= 1 for r, d in zip(report, (10, 20))] == [True, True]
+    assert len(logs[0]) == 1500 - report[0]["lag_ticks"] and len(logs[1]) == 1500 - report[1]["lag_ticks"]
+    assert all(r["explained_at_lag"] > r["explained_at_zero"] for r in report)
