@@ -126,7 +126,7 @@ class DaemonSummary:
         ticks: control ticks run.
         overruns: ticks more than a whole period late (pacer re-anchored).
         late: ticks whose deadline had passed (any amount).
-        corrected_ticks: ticks on which a teacher's correction was applied (intervening, due).
+        corrected_ticks: ticks on which a teacher's correction was applied (intervening, on an [correction] every_n_ticks tick).
         nonzero_corrected_ticks: of those, ticks with a non-zero correction.
         intervening_ticks: ticks with the teacher intervening (deadman held, stream fresh).
         rejected: correction messages rejected (all reasons).

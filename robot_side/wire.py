@@ -142,7 +142,29 @@ class TeacherCommand:
 
 @dataclass(frozen=True)
 class RobotState:
-    """The robot's broadcast each tick or decision: resolution, action, sensors."""
+    """The robot's broadcast each tick or decision: resolution, action, sensors.
+
+    The walk daemon (``robot_side.daemon``) fills it as its field names say; a task domain
+    reuses two fields for its own counters (documented here, named as the walk's):
+
+    Attributes:
+        sequence: this broadcast's number.
+        tick: walk: the daemon's control tick (50 Hz, from 0); task domains: the decision number.
+        walk_phase: walk: the phase t (0..T-1) of the model's action this tick (it stays where
+            the walk stopped while the robot holds its safe posture); task domains: the code of
+            the skill being run.
+        resolution: the resolution of ``action`` (0 for the walk, which has one).
+        action_code: a task domain's discrete action (0 for the walk).
+        intervening: the teacher is correcting this tick (deadman held, stream fresh, no stop).
+        fallen: the robot has fallen.
+        sensors: walk: the smoothed ``robot_side.vocabulary.MODEL_SENSOR_NAMES``; task domains:
+            their state vector.
+        action: walk: the correction applied this tick, in the daemon's correction space's
+            ``SIGNAL_NAMES`` (zeros when none); task domains: the action's parameters.
+        holder_id: the sender holding the control lease, None for none.
+        stopped / stopped_by: the emergency stop has latched, and who sent it.
+        senders: what the robot did with each recent sender's messages.
+    """
 
     sequence: int
     t_send_mono_ns: int

@@ -62,9 +62,6 @@ DEFAULT_BLEND_TICKS = 50
 # Who supplied the correction of a step (ControllerStep.source).
 SOURCES: tuple[str, ...] = ("teacher", "policy")
 
-# Kept for callers that read a frame's model sensors from here.
-sensor_vector = model_sensor_vector
-
 
 @dataclass(frozen=True)
 class ControllerStep:
@@ -188,8 +185,8 @@ class MCWalkController:
             (:func:`policy_reuse`).
         max_abs: clip of each policy correction component (rad or m) before it is applied.
         teacher_space: the space of the teacher's corrections ("joint" or "task").
-        teacher_every_n_ticks: m of fig. 4.15 (``timestep MOD correctioninterval = 0``): the
-            teacher's correction is applied on every m-th tick and is 0 on the others.
+        teacher_every_n_ticks: fig. 4.15's correction interval (``timestep MOD correctioninterval = 0``): the
+            teacher's correction is applied on every n-th tick and is 0 on the others.
         teacher_gain: robot-side factor on the teacher's values (teleop applied the teacher's gamma).
         teacher_max_abs: the teacher's values (after the gain) are clipped to +- this (None: not).
         start_posture_rad: (26,) posture to blend from; None: no blend.
