@@ -68,8 +68,14 @@ class Reuse(Protocol):
     """f_reuse: combine the model's action and the correction policy's answer.
 
     ``reuse`` returns the action and what happened; calling the object returns the action
-    only (the thesis's f_reuse(z, a_model, a_corr) -> a).
+    only (the thesis's f_reuse(z, a_model, a_corr) -> a). ``is_open`` says before the
+    correction policy is asked whether a correction would be reused at all (a gate's test;
+    always True for an ungated reuse), so a caller asks the policy only when it matters.
     """
+
+    def is_open(self, context: ReuseContext) -> bool:
+        """Whether this decision may reuse a correction (the gates' test)."""
+        ...
 
     def reuse(self, context: ReuseContext, a_model: Any, a_corr: Any | None) -> Reused:
         """The final action for this decision; ``a_corr`` None means no opinion."""
@@ -82,6 +88,10 @@ class Reuse(Protocol):
 class _CallMixin:
     def __call__(self, context: ReuseContext, a_model: Any, a_corr: Any | None) -> Any:
         return self.reuse(context, a_model, a_corr).action  # type: ignore[attr-defined]
+
+    def is_open(self, context: ReuseContext) -> bool:
+        # Ungated: every decision may reuse a correction (the gates override this).
+        return True
 
 
 class AdditiveReuse(_CallMixin):

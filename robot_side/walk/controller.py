@@ -160,11 +160,6 @@ def thesis_gate(policy: CorrectionPolicy | None) -> str:
     return "every_nth" if policy_space(policy) == "joint" else "anomaly"
 
 
-def _gate_open(reuse: Reuse, context: ReuseContext) -> bool:
-    is_open = getattr(reuse, "is_open", None)
-    return True if is_open is None else bool(is_open(context))
-
-
 def _bounded(correction: np.ndarray, max_abs: float | None) -> np.ndarray:
     return correction if max_abs is None else np.clip(correction, -max_abs, max_abs)
 
@@ -279,7 +274,7 @@ class MCWalkController:
             result = reuse.reuse(context, a_model, a_corr)
         elif self.policy is not None and frame_valid and smoothed is not None:
             source, reuse = "policy", self.policy_reuse
-            is_open = _gate_open(reuse, context)
+            is_open = reuse.is_open(context)
             if is_open:
                 # The policy is asked only when the gate is open: its answer is not needed otherwise.
                 answer = self.policy.correction(self._state(phase, smoothed))

@@ -90,3 +90,18 @@ def test_every_nth_tick_hold_keeps_the_last_correction_until_the_next_nth():
     assert [float(r.action[0]) for r in out] == [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 0.0, 0.0]
     assert [r.gate_open for r in out] == [True, False, False, True, False, False, True, False]
     assert out[4].applied and out[4].correction[0] == 2.0 and not out[7].applied
+
+
+def test_every_reuse_says_whether_its_gate_is_open():
+    """The controller asks ``is_open`` before it asks a policy: ungated reuse is always open,
+    the gates open on their own test."""
+    from robot_side.mc.reuse import AdditiveReuse, AnomalyGate, EveryNthTick, Reuse, ReuseContext, SubstitutionReuse
+
+    plain = AdditiveReuse()
+    assert plain.is_open(ReuseContext(tick=5)) and SubstitutionReuse(0.9).is_open(ReuseContext())
+    every = EveryNthTick(plain, 4)
+    assert [every.is_open(ReuseContext(tick=t)) for t in range(6)] == [True, False, False, False, True, False]
+    gate = AnomalyGate(plain, np.zeros(2), np.ones(2), 3.0)
+    assert not gate.is_open(ReuseContext(sensors=np.array([0.0, 2.9])))
+    assert gate.is_open(ReuseContext(sensors=np.array([0.0, 3.1])))
+    assert all(isinstance(r, Reuse) for r in (plain, every, gate, SubstitutionReuse()))
