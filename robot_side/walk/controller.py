@@ -266,24 +266,27 @@ class MCWalkController:
         phase = self.playback.phase
         a_model = self.playback.command()
         context = ReuseContext(tick=int(tick) - self.blend_ticks, phase=phase, sensors=smoothed)
-        a_corr, source = None, None
-        if teacher_correction is not None and frame_valid:
-            source, reuse = "teacher", self.teacher_reuse
+        # The teacher overrides the policy; a faulty frame gets neither (never control from it).
+        source = None
+        if frame_valid and teacher_correction is not None:
+            source = "teacher"
+        elif frame_valid and self.policy is not None and smoothed is not None:
+            source = "policy"
+        a_corr = None
+        if source is None:
+            is_open, result = False, Reused(a_model, applied=False, gate_open=False)
+        else:
+            reuse = self.teacher_reuse if source == "teacher" else self.policy_reuse
             is_open = reuse.is_open(context)
-            a_corr = self.teacher_values(teacher_correction)
-            result = reuse.reuse(context, a_model, a_corr)
-        elif self.policy is not None and frame_valid and smoothed is not None:
-            source, reuse = "policy", self.policy_reuse
-            is_open = reuse.is_open(context)
-            if is_open:
+            if source == "teacher":
+                a_corr = self.teacher_values(teacher_correction)
+            elif is_open:
                 # The policy is asked only when the gate is open: its answer is not needed otherwise.
                 answer = self.policy.correction(self._state(phase, smoothed))
                 if answer is not None:
                     a_corr = _bounded(np.asarray(answer, dtype=float), self.max_abs)
             # Reuse runs on every tick (a closed gate returns the model's action, or a held one).
             result = reuse.reuse(context, a_model, a_corr)
-        else:
-            is_open, result = False, Reused(a_model, applied=False, gate_open=False)
         self.playback.advance()
         command, applied = np.array(result.action, dtype=float), result.applied
         used = result.correction
