@@ -6,12 +6,14 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from robot_side.tasks.field_types import (
+from robot_side.task_wire import (
     MAX_FREE_DISTANCE_M,
     MAX_SPEED_MPS,
     SLOT_CENTRES_RAD,
     Obstacle,
     Pose2D,
+    goal_bearing_rad,
+    goal_flags,
 )
 from sim_bridge.field.world import (
     GOAL_AREA_DEPTH_M,
@@ -20,8 +22,6 @@ from sim_bridge.field.world import (
     ROBOT_RADIUS_M,
     FieldWorld,
     distort_obstacles,
-    goal_bearing_rad,
-    goal_flags,
 )
 
 
