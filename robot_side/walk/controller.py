@@ -62,9 +62,6 @@ DEFAULT_BLEND_TICKS = 50
 # Who supplied the correction of a step (ControllerStep.source).
 SOURCES: tuple[str, ...] = ("teacher", "policy")
 
-# Kept for callers that read a frame's model sensors from here.
-sensor_vector = model_sensor_vector
-
 
 @dataclass(frozen=True)
 class ControllerStep:
@@ -163,11 +160,6 @@ def thesis_gate(policy: CorrectionPolicy | None) -> str:
     return "every_nth" if policy_space(policy) == "joint" else "anomaly"
 
 
-def _gate_open(reuse: Reuse, context: ReuseContext) -> bool:
-    is_open = getattr(reuse, "is_open", None)
-    return True if is_open is None else bool(is_open(context))
-
-
 def _bounded(correction: np.ndarray, max_abs: float | None) -> np.ndarray:
     return correction if max_abs is None else np.clip(correction, -max_abs, max_abs)
 
@@ -188,8 +180,8 @@ class MCWalkController:
             (:func:`policy_reuse`).
         max_abs: clip of each policy correction component (rad or m) before it is applied.
         teacher_space: the space of the teacher's corrections ("joint" or "task").
-        teacher_every_n_ticks: m of fig. 4.15 (``timestep MOD correctioninterval = 0``): the
-            teacher's correction is applied on every m-th tick and is 0 on the others.
+        teacher_every_n_ticks: fig. 4.15's correction interval (``timestep MOD correctioninterval = 0``): the
+            teacher's correction is applied on every n-th tick and is 0 on the others.
         teacher_gain: robot-side factor on the teacher's values (teleop applied the teacher's gamma).
         teacher_max_abs: the teacher's values (after the gain) are clipped to +- this (None: not).
         start_posture_rad: (26,) posture to blend from; None: no blend.
@@ -274,24 +266,27 @@ class MCWalkController:
         phase = self.playback.phase
         a_model = self.playback.command()
         context = ReuseContext(tick=int(tick) - self.blend_ticks, phase=phase, sensors=smoothed)
-        a_corr, source = None, None
-        if teacher_correction is not None and frame_valid:
-            source, reuse = "teacher", self.teacher_reuse
+        # The teacher overrides the policy; a faulty frame gets neither (never control from it).
+        source = None
+        if frame_valid and teacher_correction is not None:
+            source = "teacher"
+        elif frame_valid and self.policy is not None and smoothed is not None:
+            source = "policy"
+        a_corr = None
+        if source is None:
+            is_open, result = False, Reused(a_model, applied=False, gate_open=False)
+        else:
+            reuse = self.teacher_reuse if source == "teacher" else self.policy_reuse
             is_open = reuse.is_open(context)
-            a_corr = self.teacher_values(teacher_correction)
-            result = reuse.reuse(context, a_model, a_corr)
-        elif self.policy is not None and frame_valid and smoothed is not None:
-            source, reuse = "policy", self.policy_reuse
-            is_open = _gate_open(reuse, context)
-            if is_open:
+            if source == "teacher":
+                a_corr = self.teacher_values(teacher_correction)
+            elif is_open:
                 # The policy is asked only when the gate is open: its answer is not needed otherwise.
                 answer = self.policy.correction(self._state(phase, smoothed))
                 if answer is not None:
                     a_corr = _bounded(np.asarray(answer, dtype=float), self.max_abs)
             # Reuse runs on every tick (a closed gate returns the model's action, or a held one).
             result = reuse.reuse(context, a_model, a_corr)
-        else:
-            is_open, result = False, Reused(a_model, applied=False, gate_open=False)
         self.playback.advance()
         command, applied = np.array(result.action, dtype=float), result.applied
         used = result.correction
