@@ -453,7 +453,9 @@ class NaoqiEndpoint:
         try:
             values = fut.value(int(max(1, timeout_ms)))
         except RuntimeError:
-            if not fut.isFinished():
+            # The wait gave up: unanswered in time, unless the call itself failed. (The answer
+            # may land between the timeout and this check: still a missed read, not a failure.)
+            if not (fut.isFinished() and fut.hasError()):
                 return None
             raise
         ms = (time.perf_counter_ns() - t0) / 1e6

@@ -59,7 +59,8 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path):
             if not line:
                 break
             seen.append(line)
-            if re.search(r"evaluation.*\b[1-5]/6", line):  # a run has finished, others are under way
+            # The evaluation's progress is per robot ("robot 0": the default robot seed).
+            if re.search(r"robot 0.*\b[1-5]/6", line):  # a run has finished, others are under way
                 break
         assert proc.poll() is None, "".join(seen)
         t0 = time.monotonic()
@@ -75,7 +76,7 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path):
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
     assert "INTERRUPTED" in stdout and "(a) OL" in stdout
     partial = json.loads((out / "partial_results.json").read_text())
-    assert partial["interrupted"]["stage"] == "evaluation"
+    assert partial["interrupted"]["stage"] == "robot 0"
     runs = partial["runs_finished"]
     assert 1 <= len(runs) < 6 and partial["cases"]["a"]["distances_m"] == [r["distance_m"] for r in runs]
     assert all(r["distance_m"] > 0 for r in runs)
