@@ -169,7 +169,15 @@ def _decode_robust(data: bytes, messages: list[tuple[int, int, int]], recovery: 
                 mid = len(part) // 2
                 return decode(part[:mid]) + decode(part[mid:])
 
-        return decode(others)
+        # Rerun's decoder can abort the process on some damage: a child tries each message alone
+        # first (tools.rrd_probe); only those that decode there are decoded here.
+        from tools.rrd_probe import probe_messages
+
+        bad = probe_messages(data, others, store_info)
+        for i in sorted(bad):
+            recovery.messages_dropped += 1
+            recovery.problems.append(f"message at byte {others[i][1]} does not decode: {bad[i]}")
+        return decode([m for i, m in enumerate(others) if i not in bad])
 
 
 def read_chunks(path: str | Path, *, entities: set[str] | None = None) -> tuple[list[tuple[Any, Any]], Recovery]:
