@@ -111,6 +111,14 @@ def _scan_messages(data: bytes, recovery: Recovery) -> list[tuple[int, int, int]
     return messages
 
 
+def rebuilt_rrd(data: bytes, messages: list[tuple[int, int, int]]) -> bytes:
+    """An .rrd's bytes made of ``data``'s file header and just ``messages`` (with their headers), in that order."""
+    out = bytearray(data[:_FILE_HEADER_BYTES])
+    for _, start, end in messages:
+        out += data[start - _MESSAGE_HEADER_BYTES:end]
+    return bytes(out)
+
+
 def message_spans(data: bytes) -> list[tuple[int, int, int]]:
     """(kind, payload start, payload end) of every complete message of an .rrd's bytes (kind 2: Arrow data)."""
     return _scan_messages(data, Recovery(Path("<bytes>")))
@@ -126,10 +134,7 @@ def _decode(data: bytes, messages: list[tuple[int, int, int]], tmpdir: Path,
     from rerun.chunk import RrdReader
 
     path = tmpdir / "part.rrd"
-    with path.open("wb") as fh:
-        fh.write(data[:_FILE_HEADER_BYTES])
-        for _, start, end in messages:
-            fh.write(data[start - _MESSAGE_HEADER_BYTES:end])
+    path.write_bytes(rebuilt_rrd(data, messages))
     import warnings
 
     with warnings.catch_warnings():
@@ -225,10 +230,7 @@ def repair_rrd(path: str | Path, out_path: str | Path) -> Recovery:
     if not recovery.damaged:
         out_path.write_bytes(data)
         return recovery
-    with out_path.open("wb") as fh:
-        fh.write(data[:_FILE_HEADER_BYTES])
-        for _, start, end in sorted(set(recovery.kept_messages), key=lambda m: m[1]):
-            fh.write(data[start - _MESSAGE_HEADER_BYTES:end])
+    out_path.write_bytes(rebuilt_rrd(data, sorted(set(recovery.kept_messages), key=lambda m: m[1])))
     return recovery
 
 

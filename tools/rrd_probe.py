@@ -19,17 +19,6 @@ import tempfile
 import warnings
 from pathlib import Path
 
-_FILE_HEADER_BYTES = 12
-_MESSAGE_HEADER_BYTES = 16
-
-
-def _part_bytes(data: bytes, messages: list[tuple[int, int, int]]) -> bytes:
-    out = bytearray(data[:_FILE_HEADER_BYTES])
-    for _, start, end in messages:
-        out += data[start - _MESSAGE_HEADER_BYTES:end]
-    return bytes(out)
-
-
 def probe_messages(data: bytes, messages: list[tuple[int, int, int]],
                    store_info: list[tuple[int, int, int]]) -> dict[int, str]:
     """Index -> reason of every message in ``messages`` that does not decode alone (or aborts the decoder)."""
@@ -62,6 +51,8 @@ def probe_messages(data: bytes, messages: list[tuple[int, int, int]],
 def _probe(src: Path, spec: Path, start: int) -> None:
     from rerun.chunk import RrdReader
 
+    from tools.log_reader import rebuilt_rrd
+
     data = src.read_bytes()
     d = json.loads(spec.read_text())
     messages = [tuple(m) for m in d["messages"]]
@@ -70,7 +61,7 @@ def _probe(src: Path, spec: Path, start: int) -> None:
         warnings.simplefilter("ignore")  # a rebuilt file has no footer: rerun warns every time
         part = Path(tmp) / "part.rrd"
         for i in range(start, len(messages)):
-            part.write_bytes(_part_bytes(data, store_info + [messages[i]]))
+            part.write_bytes(rebuilt_rrd(data, store_info + [messages[i]]))
             try:
                 try:
                     stream = RrdReader(part).stream()
