@@ -195,7 +195,11 @@ def main(argv: list[str] | None = None) -> int:
         unknown = (only or set()) - {c.name for c in CHECKS}
         if unknown:
             parser.error(f"--only: unknown check(s) {', '.join(sorted(unknown))}")
-        result = record(args.repo.resolve(), args.walk_uncertainty, only, args.out, args.update)
+        try:
+            result = record(args.repo.resolve(), args.walk_uncertainty, only, args.out, args.update)
+        except KeyboardInterrupt:
+            print(f"behaviour_check: interrupted; the checks finished so far are in {args.out}", file=sys.stderr)
+            return 130
         print(f"wrote {args.out}", file=sys.stderr)
         return 0 if all("error" not in c for c in result["checks"].values()) else 1
     try:
