@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.endpoint import FSR_NAMES
+from robot_side.log_columns import Rows
 from robot_side.nao_body import FOOT_HEIGHT_M, HIP_OFFSET_Y_M, HIP_OFFSET_Z_M, JOINT_INDEX, THIGH_LENGTH_M, TIBIA_LENGTH_M
 from robot_side.nao_model.kinematics import quaternion_from_rpy, quaternion_xyzw
 from robot_side.nao_model.params import ROOT_LINK, SOLE_LENGTH_M, SOLE_LINKS, SOLE_WIDTH_M
@@ -82,33 +83,13 @@ class _Arrow:
         return self.array
 
 
-class _Rows:
-    """One entity's rows waiting for its turn: ticks, times, and one value per tick."""
-
-    __slots__ = ("rows", "t_ns", "ticks")
-
-    def __init__(self) -> None:
-        self.ticks: list[int] = []
-        self.t_ns: list[int] = []
-        self.rows: list[Any] = []
-
-    def add(self, tick: int, t_ns: int, row: Any) -> None:
-        self.ticks.append(tick)
-        self.t_ns.append(t_ns)
-        self.rows.append(row)
-
-    def clear(self) -> None:
-        self.ticks.clear()
-        self.t_ns.clear()
-        self.rows.clear()
-
-
 class BodyLog:
     """Buffers one tick's body pose per :meth:`add`; each entity is sent columnar on its own turn.
 
-    ``sends`` lists the five sends (joint transforms, base, support frame, support-foot
-    scalar, correction arrows); :class:`~robot_side.logger.TickLogger` gives each a turn of its
-    round-robin so that no tick pays for more than one (each costs 0.2-0.5 ms).
+    ``sends`` lists the five entities' buffered rows with their send (joint transforms, base,
+    support frame, support-foot scalar, correction arrows); :class:`~robot_side.logger.TickLogger`
+    gives each a turn of its round-robin and hands the rows taken on that turn to its sender
+    thread (robot_side.log_columns), which calls the send with them.
 
     Args:
         rr: the ``rerun`` module. rec: the session's RecordingStream.
@@ -134,10 +115,11 @@ class BodyLog:
         # The support marker's box is static; only the frame it sits in changes per tick.
         rec.log(SUPPORT_PATH, rr.Boxes3D(half_sizes=[[SOLE_LENGTH_M / 2, SOLE_WIDTH_M / 2, 0.002]],
                                          centers=[[0.02, 0.0, 0.002]], colors=[(40, 200, 80, 200)]), static=True)
-        self._joints, self._base, self._support, self._support_foot, self._arrows = (_Rows() for _ in range(5))
+        self._joints, self._base, self._support, self._support_foot, self._arrows = (Rows() for _ in range(5))
         self._support_frame = SOLE_LINKS[0]
-        self.sends = (self.send_joints, self.send_base, self.send_support, self.send_support_foot,
-                      self.send_correction)
+        self.sends = ((self._joints, self.send_joints), (self._base, self.send_base),
+                      (self._support, self.send_support), (self._support_foot, self.send_support_foot),
+                      (self._arrows, self.send_correction))
 
     def close(self) -> None:
         self._dir.cleanup()
@@ -176,31 +158,23 @@ class BodyLog:
             self._arrows.add(tick, t_ns, (_HIPS_M + np.vstack([left, right]),
                                           ((c[0] * k, c[1] * k, 0.0), (c[2] * k, c[3] * k, 0.0))))
 
-    def send(self) -> None:
-        """Send everything buffered (at the end of a session)."""
-        for send in self.sends:
-            send()
-
     # -- the sends --------------------------------------------------------------------------
-    def _indexes(self, rows: _Rows, repeat: int = 1) -> list[Any]:
+    def _indexes(self, rows: Rows, repeat: int = 1) -> list[Any]:
         rr = self._rr
-        k = np.asarray(rows.ticks, dtype=np.int64)
-        t = np.asarray(rows.t_ns, dtype=np.int64)
+        k, t = rows.tick_array(), rows.duration_array()
         if repeat > 1:
             k, t = np.repeat(k, repeat), np.repeat(t, repeat)
-        return [rr.TimeColumn("tick", sequence=k), rr.TimeColumn("time", duration=t.astype("timedelta64[ns]"))]
+        return [rr.TimeColumn("tick", sequence=k), rr.TimeColumn("time", duration=t)]
 
     def _vectors(self, values: np.ndarray, width: int) -> Any:
         pa = self._pa
         return pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(values, dtype=np.float32).ravel()), width)
 
-    def _send(self, path: str, rows: _Rows, columns: list[Any], repeat: int = 1) -> None:
+    def _send(self, path: str, rows: Rows, columns: list[Any], repeat: int = 1) -> None:
         self._rec.send_columns(path, indexes=self._indexes(rows, repeat), columns=columns)
-        rows.clear()
 
-    def send_joints(self) -> None:
+    def send_joints(self, rows: Rows) -> None:
         """The joint transforms: one Rust call computes every row, its Arrow output is sent as it is."""
-        rows = self._joints
         n = len(rows.ticks)
         if n == 0:
             return
@@ -220,8 +194,7 @@ class BodyLog:
             rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(flat.field("child_frame"))),
         ], repeat=k)
 
-    def send_base(self) -> None:
-        rows = self._base
+    def send_base(self, rows: Rows) -> None:
         n = len(rows.ticks)
         if n == 0:
             return
@@ -233,24 +206,21 @@ class BodyLog:
             rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(pa.array([ROOT_LINK] * n, type=pa.utf8()))),
         ])
 
-    def send_support(self) -> None:
-        rows = self._support
+    def send_support(self, rows: Rows) -> None:
         if not rows.ticks:
             return
         rr, pa = self._rr, self._pa
         self._send(SUPPORT_PATH, rows, [rr.ComponentColumn(rr.CoordinateFrame.descriptor_frame(),
                                                            _Arrow(pa.array(rows.rows, type=pa.utf8())))])
 
-    def send_support_foot(self) -> None:
-        rows = self._support_foot
+    def send_support_foot(self, rows: Rows) -> None:
         if not rows.ticks:
             return
         rr, pa = self._rr, self._pa
         self._send(SUPPORT_FOOT_PATH, rows, [rr.ComponentColumn(
             rr.Scalars.descriptor_scalars(), _Arrow(pa.array(np.asarray(rows.rows, dtype=np.float64))))])
 
-    def send_correction(self) -> None:
-        rows = self._arrows
+    def send_correction(self, rows: Rows) -> None:
         n = len(rows.ticks)
         if n == 0:
             return

@@ -244,6 +244,9 @@ class LogConfig:
         file_flush_s: the .rrd file is flushed to the OS (``RecordingStream.flush``) at least
             this often, so a killed daemon's file holds everything logged up to about
             ``batch_ticks`` periods + ``flush_tick_s`` + this before the kill.
+        send_thread: the column chunks are built and sent by a thread of their own
+            (robot_side.log_columns), so the tick pays only for appending its rows; false sends
+            them from the tick itself (the same chunks, for comparison).
         min_free_disk_mb: below this much free space on the recording's disk the recording
             stops cleanly (the robot loop goes on); checked at start and every few seconds.
         warn_free_disk_mb: below this a warning is logged (once).
@@ -257,6 +260,7 @@ class LogConfig:
     body: bool = True
     batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
     file_flush_s: float = field(default=0.25, metadata=_rng(0.01, 60.0, "s"))
+    send_thread: bool = True
     min_free_disk_mb: float = field(default=100.0, metadata=_rng(0.0, 1e7, "MB"))
     warn_free_disk_mb: float = field(default=1000.0, metadata=_rng(0.0, 1e7, "MB"))
 

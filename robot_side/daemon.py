@@ -153,6 +153,8 @@ class DaemonSummary:
         safe_posture: what the failure path did to the robot (None without a failure).
         sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
         recording_stopped: why the recording stopped before the end (low disk), else None.
+        recording_sender: the recording's sender thread (robot_side.log_columns): chunks sent,
+            failed sends, the largest backlog, and the durations (ms) of its newest sends.
     """
 
     ticks: int
@@ -186,6 +188,7 @@ class DaemonSummary:
     sensor_faults: dict[str, int] = field(default_factory=dict)
     sensor_faulty_frames: int = 0
     recording_stopped: str | None = None
+    recording_sender: dict[str, Any] = field(default_factory=dict)
 
     @property
     def exit_code(self) -> int:
@@ -209,6 +212,9 @@ class DaemonSummary:
             "safe_posture": None if self.safe_posture is None else self.safe_posture.to_json(),
             "sensor_faults": dict(self.sensor_faults), "sensor_faulty_frames": self.sensor_faulty_frames,
             "recording_stopped": self.recording_stopped, "exit_code": self.exit_code,
+            "recording_sender": {**{k: v for k, v in self.recording_sender.items() if k != "send_ms"},
+                                 "send_ms": percentiles(np.asarray(self.recording_sender.get("send_ms", []),
+                                                                   dtype=float))},
             "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
             "tick_work_ms": percentiles(self.timings.tick_work_ms),
             "logging_ms": percentiles(self.timings.logging_ms),
@@ -716,6 +722,7 @@ class RobotDaemon:
             failure=self.failure, safe_posture=self.safe_posture_result,
             sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
             recording_stopped=None if self.logger is None else self.logger.stopped_reason,
+            recording_sender={} if self.logger is None else self.logger.sender_stats(),
         )
 
     def _stop_summary(self) -> dict[str, Any]:

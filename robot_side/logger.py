@@ -38,10 +38,12 @@ Timelines: "tick" (sequence = tick index) and "time" (duration since the session
 tick on the monotonic clock); the teacher samples use "teacher_time" (receipt time, same
 origin). "No correction" (an absent row) and "correction = 0" (a row of zeros) stay apart.
 
-Cost: a Python ``rr.log`` call costs ~30 us and a ``send_columns`` 0.1-0.5 ms whatever its row
+Cost: a Python ``rr.log`` call costs ~30 us and a ``send_columns`` 0.3-1 ms whatever its row
 count, so rows are buffered per entity and each entity is sent as one column chunk every
-``[log] batch_ticks`` ticks, the entities' turns spread round-robin over the ticks. Every
-tick still has its own row on the "tick" timeline; a live viewer sees the data
+``[log] batch_ticks`` ticks, the entities' turns spread round-robin over the ticks. The tick
+only appends its rows; building and sending the chunks is done by a thread of its own
+(robot_side.log_columns.ChunkSender, in hand-over order, while the tick thread sleeps).
+Every tick still has its own row on the "tick" timeline; a live viewer sees the data
 ``batch_ticks`` periods late. ``close()`` sends what is left.
 
 A recording is only created when it has a sink (a file, a spawned or a connected viewer, a
@@ -59,6 +61,7 @@ it). The disk's free space is checked at start and every few seconds
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass
@@ -71,6 +74,7 @@ from robot_side.body_log import BodyLog
 from robot_side.config import LogConfig
 from robot_side.disk_space import DiskSpaceCheck
 from robot_side.intake import TeacherBatch
+from robot_side.log_columns import ChunkSender, Rows
 from robot_side.nao_body import BODY_JOINT_NAMES
 from robot_side.viewer import ViewerOptions, live_sinks
 from robot_side.vocabulary import MODEL_SENSOR_NAMES, signal_names
@@ -132,24 +136,6 @@ class TickFrame:
     fsr_kg: np.ndarray | None = None
 
 
-class _Column:
-    """One entity's rows waiting to be sent as a column chunk."""
-
-    __slots__ = ("path", "rows", "t_ns", "ticks", "turn")
-
-    def __init__(self, path: str, *, turn: int) -> None:
-        self.path = path
-        self.turn = turn
-        self.ticks: list[int] = []
-        self.t_ns: list[int] = []
-        self.rows: list[Any] = []
-
-    def clear(self) -> None:
-        self.ticks.clear()
-        self.t_ns.clear()
-        self.rows.clear()
-
-
 class TickLogger:
     """Writes tick frames to an .rrd and/or a viewer; a no-op when it has no sink."""
 
@@ -172,8 +158,10 @@ class TickLogger:
         self.teacher_samples = 0
         self._rec = None
         self._batch_ticks = config.batch_ticks
-        self._columns: dict[str, _Column] = {}
+        self._columns: dict[str, Rows] = {}
+        self._turns: dict[str, int] = {}
         self._teacher: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._sender: ChunkSender | None = None
         self._teacher_turn = 0
         self._body: BodyLog | None = None
         self.stopped_reason: str | None = None
@@ -217,12 +205,13 @@ class TickLogger:
         if recording_name:
             self._rec.send_recording_name(recording_name)
         self._log_static()
+        self._sender = ChunkSender(threaded=config.send_thread)
         if config.body:
             self._body = BodyLog(rr, self._rec, correction_space=correction_space)
             # The body's sends take the last turns (the ~20 entities take 1, 2, ...).
             n = len(self._body.sends)
-            self._body_turns = {(self._batch_ticks - n + i) % self._batch_ticks: send
-                                for i, send in enumerate(self._body.sends)}
+            self._body_turns = {(self._batch_ticks - n + i) % self._batch_ticks: (rows, send)
+                                for i, (rows, send) in enumerate(self._body.sends)}
 
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
@@ -257,12 +246,13 @@ class TickLogger:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _column(self, path: str) -> _Column:
-        col = self._columns.get(path)
-        if col is None:
+    def _column(self, path: str) -> Rows:
+        rows = self._columns.get(path)
+        if rows is None:
+            rows = self._columns[path] = Rows()
             # Turn 0 is the teacher stream's; the entities take the next turns in order.
-            col = self._columns[path] = _Column(path, turn=(len(self._columns) + 1) % self._batch_ticks)
-        return col
+            self._turns[path] = len(self._columns) % self._batch_ticks
+        return rows
 
     def log_frame(self, frame: TickFrame) -> None:
         if self._rec is None:
@@ -307,31 +297,43 @@ class TickLogger:
         self._tick_done(k)
 
     def _add(self, path: str, tick: int, t_ns: int, row: Any) -> None:
-        col = self._columns.get(path) or self._column(path)
-        col.ticks.append(tick)
-        col.t_ns.append(t_ns)
-        col.rows.append(row)
+        (self._columns.get(path) or self._column(path)).add(tick, t_ns, row)
 
     def _tick_done(self, tick: int) -> None:
         turn = tick % self._batch_ticks
-        for col in self._columns.values():
-            if col.turn == turn and col.rows:
-                self._send(col)
-        if self._teacher and turn == self._teacher_turn:
-            self._send_teacher()
-        if self._body is not None:
-            send = self._body_turns.get(turn)
-            if send is not None:
-                send()
+        for path, rows in self._columns.items():
+            if self._turns[path] == turn:
+                self._hand_over(functools.partial(self._send, path), rows)
+        if turn == self._teacher_turn:
+            self._hand_over_teacher()
+        if self._body is not None and (body_turn := self._body_turns.get(turn)) is not None:
+            self._hand_over(body_turn[1], body_turn[0])
         if self.record_path is None:
             return
         now = time.monotonic()
         if now >= self._next_flush_s:
             self._next_flush_s = now + self.config.file_flush_s
-            assert self._rec is not None
-            self._rec.flush(timeout_sec=0.0)  # start it, do not wait (crash safety, see above)
+            # After the chunks handed over before it; started, not waited for (crash safety, see above).
+            self._sender.submit(functools.partial(self._rec.flush, timeout_sec=0.0))
         if self._disk is not None and (reason := self._disk.check(now)) is not None:
             self.stop_recording(reason)
+
+    def _hand_over(self, send: Any, rows: Rows) -> None:
+        """The rows buffered so far go to the sender (its thread builds and sends the chunk)."""
+        if rows:
+            self._sender.submit(functools.partial(send, rows.take()))
+
+    def _hand_over_teacher(self) -> None:
+        if self._teacher:
+            self._sender.submit(functools.partial(self._send_teacher, self._teacher))
+            self._teacher = []
+
+    def sender_stats(self) -> dict[str, Any]:
+        """The sender thread's counts and the durations of its last sends (ms), for the summary and benches."""
+        s = self._sender
+        if s is None:
+            return {"sent": 0, "failures": 0, "max_backlog": 0, "send_ms": []}
+        return {"sent": s.sent, "failures": s.failures, "max_backlog": s.max_backlog, "send_ms": list(s.send_ms)}
 
     def stop_recording(self, reason: str) -> None:
         """End the recording now, keeping what it holds (e.g. the disk is nearly full)."""
@@ -339,18 +341,15 @@ class TickLogger:
         self.stopped_reason = reason
         self.close()
 
-    def _send(self, col: _Column) -> None:
+    def _send(self, path: str, rows: Rows) -> None:
+        """One entity's rows as one column chunk (on the sender's thread)."""
         rr = self._rr
-        assert self._rec is not None
         self._rec.send_columns(
-            col.path,
-            indexes=[
-                rr.TimeColumn("tick", sequence=np.asarray(col.ticks, dtype=np.int64)),
-                rr.TimeColumn("time", duration=np.asarray(col.t_ns, dtype="timedelta64[ns]")),
-            ],
-            columns=rr.Scalars.columns(scalars=np.asarray(col.rows, dtype=float)),
+            path,
+            indexes=[rr.TimeColumn("tick", sequence=rows.tick_array()),
+                     rr.TimeColumn("time", duration=rows.duration_array())],
+            columns=rr.Scalars.columns(scalars=np.asarray(rows.rows, dtype=float)),
         )
-        col.clear()
 
     def log_teacher(self, batch: TeacherBatch, tick: int) -> None:
         """The raw samples of one tick: values, deadman, sender_id, admitted, on the receipt-time timeline."""
@@ -364,13 +363,11 @@ class TickLogger:
         self._teacher.append((batch.t_recv_mono_ns - t0, np.full(n, tick, dtype=np.int64), samples))
         self.teacher_samples += n
 
-    def _send_teacher(self) -> None:
+    def _send_teacher(self, batches: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
         rr = self._rr
-        assert self._rec is not None
-        t_ns = np.concatenate([b[0] for b in self._teacher])
-        ticks = np.concatenate([b[1] for b in self._teacher])
-        samples = np.vstack([b[2] for b in self._teacher])
-        self._teacher.clear()
+        t_ns = np.concatenate([b[0] for b in batches])
+        ticks = np.concatenate([b[1] for b in batches])
+        samples = np.vstack([b[2] for b in batches])
         self._rec.send_columns(
             "teacher/samples",
             indexes=[
@@ -386,13 +383,13 @@ class TickLogger:
             return
         t0 = time.perf_counter()
         try:
-            for col in self._columns.values():
-                if col.rows:
-                    self._send(col)
-            if self._teacher:
-                self._send_teacher()
+            for path, rows in self._columns.items():
+                self._hand_over(functools.partial(self._send, path), rows)
+            self._hand_over_teacher()
             if self._body is not None:
-                self._body.send()
+                for rows, send in self._body.sends:
+                    self._hand_over(send, rows)
+            self._sender.close()
             # Bounded: an unreachable viewer would otherwise block the exit forever.
             rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
         except RuntimeError as exc:
