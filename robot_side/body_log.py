@@ -37,7 +37,8 @@ from typing import Any
 import numpy as np
 
 from robot_side.endpoint import FSR_NAMES
-from robot_side.log_columns import Rows
+from robot_side.log_columns import Rows, time_columns
+from robot_side.vocabulary import MODEL_SENSOR_NAMES
 from robot_side.nao_body import FOOT_HEIGHT_M, HIP_OFFSET_Y_M, HIP_OFFSET_Z_M, JOINT_INDEX, THIGH_LENGTH_M, TIBIA_LENGTH_M
 from robot_side.nao_model.kinematics import quaternion_from_rpy, quaternion_xyzw
 from robot_side.nao_model.params import ROOT_LINK, SOLE_LENGTH_M, SOLE_LINKS, SOLE_WIDTH_M
@@ -58,6 +59,7 @@ CORRECTION_ARROW_GAIN = 20.0
 _LEG_LENGTH_M = THIGH_LENGTH_M + TIBIA_LENGTH_M
 _HIPS_M = np.array([[0.0, HIP_OFFSET_Y_M, -HIP_OFFSET_Z_M], [0.0, -HIP_OFFSET_Y_M, -HIP_OFFSET_Z_M]])
 _N_FSR = len(FSR_NAMES)
+_ANGLE_INDEX = [MODEL_SENSOR_NAMES.index("AngleX"), MODEL_SENSOR_NAMES.index("AngleY")]
 
 
 def support_foot(fsr_kg: np.ndarray | None) -> int:
@@ -84,12 +86,13 @@ class _Arrow:
 
 
 class BodyLog:
-    """Buffers one tick's body pose per :meth:`add`; each entity is sent columnar on its own turn.
+    """The body's five entities (joint transforms, base, support frame, support-foot scalar,
+    correction arrows), each sent columnar from the tick frames handed to it.
 
-    ``sends`` lists the five entities' buffered rows with their send (joint transforms, base,
-    support frame, support-foot scalar, correction arrows); :class:`~robot_side.logger.TickLogger`
-    gives each a turn of its round-robin and hands the rows taken on that turn to its sender
-    thread (robot_side.log_columns), which calls the send with them.
+    ``sends`` lists one send per entity, each taking ``[(t_ns, TickFrame), ...]``;
+    :class:`~robot_side.logger.TickLogger` gives each a turn of its round-robin and its sender
+    thread (robot_side.log_columns) calls it with the frames since the entity's last turn, in
+    order: the rows are computed there, not in the tick.
 
     Args:
         rr: the ``rerun`` module. rec: the session's RecordingStream.
@@ -115,66 +118,66 @@ class BodyLog:
         # The support marker's box is static; only the frame it sits in changes per tick.
         rec.log(SUPPORT_PATH, rr.Boxes3D(half_sizes=[[SOLE_LENGTH_M / 2, SOLE_WIDTH_M / 2, 0.002]],
                                          centers=[[0.02, 0.0, 0.002]], colors=[(40, 200, 80, 200)]), static=True)
-        self._joints, self._base, self._support, self._support_foot, self._arrows = (Rows() for _ in range(5))
         self._support_frame = SOLE_LINKS[0]
-        self.sends = ((self._joints, self.send_joints), (self._base, self.send_base),
-                      (self._support, self.send_support), (self._support_foot, self.send_support_foot),
-                      (self._arrows, self.send_correction))
+        self.sends = (self.send_joints, self.send_base, self.send_support, self.send_support_foot,
+                      self.send_correction)
 
     def close(self) -> None:
         self._dir.cleanup()
 
-    def __len__(self) -> int:
-        return max(len(b.ticks) for b in (self._joints, self._base, self._support, self._support_foot, self._arrows))
+    # -- one entity's row of a tick frame (None: no row on that tick) ---------------------------
+    @staticmethod
+    def _valid_joints(frame: Any) -> np.ndarray | None:
+        """The measured joints; None for a faulty frame (NaN joints leave the body where it was)."""
+        q = np.asarray(frame.measured_joints, dtype=float)
+        return q if np.all(np.isfinite(q)) else None
 
-    def add(self, *, tick: int, t_ns: int, measured_joints: np.ndarray, base_position_m: np.ndarray | None,
-            base_rpy_rad: np.ndarray | None, torso_angle_rad: np.ndarray, fsr_kg: np.ndarray | None,
-            applied_correction: np.ndarray) -> None:
-        q = np.asarray(measured_joints, dtype=float)
-        if np.all(np.isfinite(q)):
-            # A faulty frame (NaN joints) leaves the body where the last valid one put it.
-            self._joints.add(tick, t_ns, q[self._joint_index])
-            if base_position_m is not None and base_rpy_rad is not None:
-                self._base.add(tick, t_ns, (base_position_m, quaternion_from_rpy(base_rpy_rad)))
-            elif np.all(np.isfinite(torso_angle_rad)):
-                self._base.add(tick, t_ns, _pose_from_torso_angles(q, torso_angle_rad))
-        s = support_foot(fsr_kg)
-        self._support_foot.add(tick, t_ns, float(s))
+    def _joints_row(self, frame: Any) -> Any:
+        q = self._valid_joints(frame)
+        return None if q is None else q[self._joint_index]
+
+    def _base_row(self, frame: Any) -> Any:
+        q = self._valid_joints(frame)
+        if q is None:
+            return None
+        if frame.base_position_m is not None and frame.base_rpy_rad is not None:
+            return (frame.base_position_m, quaternion_from_rpy(frame.base_rpy_rad))
+        torso = frame.sensors_raw[_ANGLE_INDEX]
+        return _pose_from_torso_angles(q, torso) if np.all(np.isfinite(torso)) else None
+
+    def _support_row(self, frame: Any) -> str:
+        """The support sole's frame, kept while neither foot carries SUPPORT_MIN_KG (frames in order)."""
+        s = support_foot(frame.fsr_kg)
         if s:
             self._support_frame = SOLE_LINKS[0] if s > 0 else SOLE_LINKS[1]
-        self._support.add(tick, t_ns, self._support_frame)
-        c = applied_correction
-        if not np.all(np.isfinite(q)):
-            return
+        return self._support_frame
+
+    def _arrows_row(self, frame: Any) -> Any:
+        q = self._valid_joints(frame)
+        if q is None:
+            return None
+        c = frame.applied_correction
         if self.correction_space == "joint":
             # [C_roll_left, C_pitch_left, C_roll_right, C_pitch_right]: the ankle moves -pitch in x, roll in y.
             k = _LEG_LENGTH_M * CORRECTION_ARROW_GAIN
-            self._arrows.add(tick, t_ns, (_HIPS_M, ((-c[1] * k, c[0] * k, 0.0), (-c[3] * k, c[2] * k, 0.0))))
-        else:
-            from robot_side.walk.task_space import feet_positions
+            return (_HIPS_M, ((-c[1] * k, c[0] * k, 0.0), (-c[3] * k, c[2] * k, 0.0)))
+        from robot_side.walk.task_space import feet_positions
 
-            left, right = feet_positions(q)
-            k = CORRECTION_ARROW_GAIN
-            self._arrows.add(tick, t_ns, (_HIPS_M + np.vstack([left, right]),
-                                          ((c[0] * k, c[1] * k, 0.0), (c[2] * k, c[3] * k, 0.0))))
+        left, right = feet_positions(q)
+        k = CORRECTION_ARROW_GAIN
+        return (_HIPS_M + np.vstack([left, right]), ((c[0] * k, c[1] * k, 0.0), (c[2] * k, c[3] * k, 0.0)))
 
     # -- the sends --------------------------------------------------------------------------
-    def _indexes(self, rows: Rows, repeat: int = 1) -> list[Any]:
-        rr = self._rr
-        k, t = rows.tick_array(), rows.duration_array()
-        if repeat > 1:
-            k, t = np.repeat(k, repeat), np.repeat(t, repeat)
-        return [rr.TimeColumn("tick", sequence=k), rr.TimeColumn("time", duration=t)]
-
     def _vectors(self, values: np.ndarray, width: int) -> Any:
         pa = self._pa
         return pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(values, dtype=np.float32).ravel()), width)
 
     def _send(self, path: str, rows: Rows, columns: list[Any], repeat: int = 1) -> None:
-        self._rec.send_columns(path, indexes=self._indexes(rows, repeat), columns=columns)
+        self._rec.send_columns(path, indexes=time_columns(self._rr, rows.ticks, rows.t_ns, repeat), columns=columns)
 
-    def send_joints(self, rows: Rows) -> None:
+    def send_joints(self, frames: list[tuple[int, Any]]) -> None:
         """The joint transforms: one Rust call computes every row, its Arrow output is sent as it is."""
+        rows = Rows(frames, self._joints_row)
         n = len(rows.ticks)
         if n == 0:
             return
@@ -194,7 +197,8 @@ class BodyLog:
             rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(flat.field("child_frame"))),
         ], repeat=k)
 
-    def send_base(self, rows: Rows) -> None:
+    def send_base(self, frames: list[tuple[int, Any]]) -> None:
+        rows = Rows(frames, self._base_row)
         n = len(rows.ticks)
         if n == 0:
             return
@@ -206,21 +210,24 @@ class BodyLog:
             rr.ComponentColumn(t3.descriptor_child_frame(), _Arrow(pa.array([ROOT_LINK] * n, type=pa.utf8()))),
         ])
 
-    def send_support(self, rows: Rows) -> None:
+    def send_support(self, frames: list[tuple[int, Any]]) -> None:
+        rows = Rows(frames, self._support_row)
         if not rows.ticks:
             return
         rr, pa = self._rr, self._pa
         self._send(SUPPORT_PATH, rows, [rr.ComponentColumn(rr.CoordinateFrame.descriptor_frame(),
                                                            _Arrow(pa.array(rows.rows, type=pa.utf8())))])
 
-    def send_support_foot(self, rows: Rows) -> None:
+    def send_support_foot(self, frames: list[tuple[int, Any]]) -> None:
+        rows = Rows(frames, lambda f: float(support_foot(f.fsr_kg)))
         if not rows.ticks:
             return
         rr, pa = self._rr, self._pa
         self._send(SUPPORT_FOOT_PATH, rows, [rr.ComponentColumn(
             rr.Scalars.descriptor_scalars(), _Arrow(pa.array(np.asarray(rows.rows, dtype=np.float64))))])
 
-    def send_correction(self, rows: Rows) -> None:
+    def send_correction(self, frames: list[tuple[int, Any]]) -> None:
+        rows = Rows(frames, self._arrows_row)
         n = len(rows.ticks)
         if n == 0:
             return

@@ -1,12 +1,12 @@
 """Rows buffered per entity, and the thread that sends them to the recording as column chunks.
 
-The 50 Hz tick only appends a row per entity (a few microseconds each); turning the buffered
-rows into Arrow columns and handing them to Rerun (``send_columns``: 0.3-1 ms a call, measured
-with ``mrmc bench loop``) happens on :class:`ChunkSender`'s thread, in the order the tick
-handed them over, while the tick thread sleeps until its next deadline. So logging costs the
-tick only its appends, and the chunks reach the file in the same order and with the same
-content as when they were sent from the tick itself (``[log] send_thread = false`` does exactly
-that, for comparison: ``mrmc bench loop --compare-send``).
+The 50 Hz tick only appends its frame (:class:`PendingFrames`); picking each entity's rows out
+of the frames, turning them into Arrow columns and handing them to Rerun (``send_columns``:
+0.3-1 ms a call, measured with ``mrmc bench loop``) happens on :class:`ChunkSender`'s thread, in
+the order the tick handed them over, while the tick thread sleeps until its next deadline. So
+logging costs the tick one append and one hand-over, and the chunks reach the file with the same
+content as when they are built and sent from the tick itself (``[log] send_thread = false`` does
+exactly that, for comparison: ``mrmc bench loop --compare-send``).
 
 Failure: an exception in a send is logged (the first of each kind) and counted in
 :attr:`ChunkSender.failures`; the thread goes on with the next chunk, and the robot loop never
@@ -27,7 +27,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-# Chunks waiting beyond this many (about 10 s of the daemon's ~1 send per tick) mean the thread
+# Hand-overs waiting beyond this many (about 10 s of the daemon's one a tick) mean the thread
 # cannot keep up: warned once; nothing is dropped (a recording keeps every row).
 BACKLOG_WARNING = 500
 # The last this many sends' durations are kept for the benchmarks (a ring, not the whole session).
@@ -35,36 +35,63 @@ SEND_TIMING_WINDOW = 4096
 _STOP = object()
 
 
+class PendingFrames:
+    """The tick frames some entity has not sent yet; each entity takes, on its turn, the frames
+    since its own last turn (a list of references: no row is built on the tick's thread).
+
+    Args:
+        entities: how many entities take from it (numbered 0 ..).
+    """
+
+    def __init__(self, entities: int) -> None:
+        self._frames: list[Any] = []
+        self._base = 0  # the index, in the whole session, of self._frames[0]
+        self._taken = [0] * entities  # per entity: the session index of its first frame not taken
+
+    def append(self, frame: Any) -> None:
+        self._frames.append(frame)
+
+    def take(self, entity: int) -> list[Any]:
+        frames = self._frames[self._taken[entity] - self._base:]
+        self._taken[entity] = self._base + len(self._frames)
+        return frames
+
+    def trim(self) -> None:
+        """Forget the frames every entity has taken."""
+        low = min(self._taken)
+        if low > self._base:
+            del self._frames[:low - self._base]
+            self._base = low
+
+
 class Rows:
-    """One entity's rows waiting for their turn: ticks, times, and one value per tick."""
+    """One entity's rows picked out of some frames: ticks, times, and one value per row."""
 
     __slots__ = ("rows", "t_ns", "ticks")
 
-    def __init__(self) -> None:
+    def __init__(self, frames: list[tuple[int, Any]], row: Callable[[Any], Any]) -> None:
+        """``frames`` as ``(t_ns, frame)``; ``row(frame)`` is the entity's value, None for no row."""
         self.ticks: list[int] = []
         self.t_ns: list[int] = []
         self.rows: list[Any] = []
-
-    def add(self, tick: int, t_ns: int, row: Any) -> None:
-        self.ticks.append(tick)
-        self.t_ns.append(t_ns)
-        self.rows.append(row)
+        for t, frame in frames:
+            value = row(frame)
+            if value is not None:
+                self.ticks.append(frame.tick)
+                self.t_ns.append(t)
+                self.rows.append(value)
 
     def __len__(self) -> int:
         return len(self.ticks)
 
-    def take(self) -> Rows:
-        """The rows so far, as a new object; this one starts empty (no copy: the lists move)."""
-        taken = Rows()
-        taken.ticks, taken.t_ns, taken.rows = self.ticks, self.t_ns, self.rows
-        self.ticks, self.t_ns, self.rows = [], [], []
-        return taken
 
-    def tick_array(self) -> np.ndarray:
-        return np.asarray(self.ticks, dtype=np.int64)
-
-    def duration_array(self) -> np.ndarray:
-        return np.asarray(self.t_ns, dtype=np.int64).astype("timedelta64[ns]")
+def time_columns(rr: Any, ticks: Any, t_ns: Any, repeat: int = 1) -> list[Any]:
+    """The "tick" and "time" index columns of a chunk (each row ``repeat`` times)."""
+    k = np.asarray(ticks, dtype=np.int64)
+    t = np.asarray(t_ns, dtype=np.int64)
+    if repeat > 1:
+        k, t = np.repeat(k, repeat), np.repeat(t, repeat)
+    return [rr.TimeColumn("tick", sequence=k), rr.TimeColumn("time", duration=t.astype("timedelta64[ns]"))]
 
 
 class ChunkSender:
@@ -88,17 +115,18 @@ class ChunkSender:
             self._thread = threading.Thread(target=self._run, name="mrmc-log-sender", daemon=True)
             self._thread.start()
 
-    def submit(self, job: Callable[[], None]) -> None:
+    def submit(self, *jobs: Callable[[], None]) -> None:
+        """Run ``jobs`` in order after everything submitted before (one wake-up of the thread)."""
         if self._thread is None:
-            self._execute(job)
+            self._execute(jobs)
             return
-        self._queue.put(job)
+        self._queue.put(jobs)
         backlog = self._queue.qsize()
         if backlog > self.max_backlog:
             self.max_backlog = backlog
             if backlog > BACKLOG_WARNING and not self._warned_backlog:
                 self._warned_backlog = True
-                log.warning("the recording's sender is %d chunks behind the robot loop", backlog)
+                log.warning("the recording's sender is %d ticks behind the robot loop", backlog)
 
     def close(self, timeout_s: float = 10.0) -> None:
         """Send everything submitted so far, then stop the thread (at most ``timeout_s``)."""
@@ -113,21 +141,22 @@ class ChunkSender:
 
     def _run(self) -> None:
         while True:
-            job = self._queue.get()
-            if job is _STOP:
+            jobs = self._queue.get()
+            if jobs is _STOP:
                 return
-            self._execute(job)
+            self._execute(jobs)
 
-    def _execute(self, job: Callable[[], None]) -> None:
-        t0 = time.perf_counter_ns()
-        try:
-            job()
-            self.sent += 1
-        except Exception as exc:  # a failed chunk must never reach the robot loop
-            self.failures += 1
-            kind = type(exc).__name__
-            if kind not in self._failure_kinds:
-                self._failure_kinds.add(kind)
-                log.error("a recording chunk could not be sent (%s: %s); later %s failures are only counted",
-                          kind, exc, kind)
-        self.send_ms.append((time.perf_counter_ns() - t0) / 1e6)
+    def _execute(self, jobs: tuple[Callable[[], None], ...]) -> None:
+        for job in jobs:
+            t0 = time.perf_counter_ns()
+            try:
+                job()
+                self.sent += 1
+            except Exception as exc:  # a failed chunk must never reach the robot loop
+                self.failures += 1
+                kind = type(exc).__name__
+                if kind not in self._failure_kinds:
+                    self._failure_kinds.add(kind)
+                    log.error("a recording chunk could not be sent (%s: %s); later %s failures are only counted",
+                              kind, exc, kind)
+            self.send_ms.append((time.perf_counter_ns() - t0) / 1e6)

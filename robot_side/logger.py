@@ -66,6 +66,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -74,7 +75,7 @@ from robot_side.body_log import BodyLog
 from robot_side.config import LogConfig
 from robot_side.disk_space import DiskSpaceCheck
 from robot_side.intake import TeacherBatch
-from robot_side.log_columns import ChunkSender, Rows
+from robot_side.log_columns import ChunkSender, PendingFrames, Rows, time_columns
 from robot_side.nao_body import BODY_JOINT_NAMES
 from robot_side.viewer import ViewerOptions, live_sinks
 from robot_side.vocabulary import MODEL_SENSOR_NAMES, signal_names
@@ -91,7 +92,6 @@ BAND_SENSORS = ("AccelerometerX", "AccelerometerY", "AngleX", "AngleY")
 BAND_SERIES = ("smoothed", "model mean", "mean - std", "mean + std")
 _FLUSH_TIMEOUT_S = 3.0
 _BAND_INDEX = tuple(MODEL_SENSOR_NAMES.index(s) for s in BAND_SENSORS)
-_ANGLE_INDEX = [MODEL_SENSOR_NAMES.index("AngleX"), MODEL_SENSOR_NAMES.index("AngleY")]
 
 
 @dataclass(frozen=True)
@@ -136,6 +136,44 @@ class TickFrame:
     fsr_kg: np.ndarray | None = None
 
 
+def _band(i: int) -> Callable[[TickFrame], Any]:
+    def row(f: TickFrame) -> Any:
+        mu, sd = f.sensor_mean[i], f.sensor_std[i]
+        return (f.sensors_smoothed[i], mu, mu - sd, mu + sd)
+    return row
+
+
+def _flags(f: TickFrame) -> Any:
+    return (float(f.received), float(f.fresh), float(f.deadman), float(f.intervening), float(f.applied),
+            float(f.fallen), float(f.policy_applied))
+
+
+def _stop(f: TickFrame) -> Any:
+    return (float(f.stopped), float(f.stop_holding), -1.0 if f.stopped_by is None else float(f.stopped_by))
+
+
+# Each scalar entity and its row of a frame (None: no row this tick, e.g. no correction received).
+SCALAR_ENTITIES: tuple[tuple[str, Callable[[TickFrame], Any]], ...] = (
+    ("robot/timing", lambda f: (f.period_ms, f.period_error_ms, f.tick_work_ms, f.logging_ms)),
+    ("robot/walk/phase", lambda f: (float(f.walk_phase),)),
+    ("robot/sensors/raw", lambda f: f.sensors_raw),
+    ("robot/sensors/smoothed", lambda f: f.sensors_smoothed),
+    *((f"robot/sensors/band/{name}", _band(i)) for name, i in zip(BAND_SENSORS, _BAND_INDEX)),
+    ("robot/action/model", lambda f: f.model_action),
+    ("robot/action/command", lambda f: f.command),
+    ("robot/joints/measured", lambda f: f.measured_joints),
+    ("robot/correction/received", lambda f: f.received_values),
+    ("robot/correction/scaled", lambda f: f.scaled_values),
+    ("robot/correction/applied", lambda f: f.applied_correction),
+    ("robot/correction/joint_deltas", lambda f: f.joint_deltas),
+    ("robot/flags", _flags),
+    ("robot/intake/counters", lambda f: tuple(float(c) for c in f.counters)),
+    ("robot/lease", lambda f: (-1.0 if f.lease_holder is None else float(f.lease_holder),)),
+    ("robot/stop", _stop),
+    ("robot/intake/sample_age_ms", lambda f: None if f.sample_age_ms is None else (f.sample_age_ms,)),
+)
+
+
 class TickLogger:
     """Writes tick frames to an .rrd and/or a viewer; a no-op when it has no sink."""
 
@@ -158,11 +196,12 @@ class TickLogger:
         self.teacher_samples = 0
         self._rec = None
         self._batch_ticks = config.batch_ticks
-        self._columns: dict[str, Rows] = {}
-        self._turns: dict[str, int] = {}
-        self._teacher: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._teacher: list[tuple[int, int, TeacherBatch]] = []  # (tick, time origin, batch)
         self._sender: ChunkSender | None = None
-        self._teacher_turn = 0
+        # Per turn (tick % batch_ticks): the entities (their PendingFrames numbers) sent on it.
+        self._sends: list[Callable[[list[tuple[int, TickFrame]]], None]] = []
+        self._turns: dict[int, list[int]] = {}
+        self._pending: PendingFrames | None = None
         self._body: BodyLog | None = None
         self.stopped_reason: str | None = None
         self._disk: DiskSpaceCheck | None = None
@@ -206,12 +245,14 @@ class TickLogger:
             self._rec.send_recording_name(recording_name)
         self._log_static()
         self._sender = ChunkSender(threaded=config.send_thread)
+        self._sends = [functools.partial(self._send_scalars, path, row) for path, row in SCALAR_ENTITIES]
         if config.body:
             self._body = BodyLog(rr, self._rec, correction_space=correction_space)
-            # The body's sends take the last turns (the ~20 entities take 1, 2, ...).
-            n = len(self._body.sends)
-            self._body_turns = {(self._batch_ticks - n + i) % self._batch_ticks: (rows, send)
-                                for i, (rows, send) in enumerate(self._body.sends)}
+            self._sends.extend(self._body.sends)
+        # Turn 0 is the teacher stream's; the entities take the next turns in order.
+        for i in range(len(self._sends)):
+            self._turns.setdefault((i + 1) % self._batch_ticks, []).append(i)
+        self._pending = PendingFrames(len(self._sends))
 
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
@@ -246,87 +287,40 @@ class TickLogger:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _column(self, path: str) -> Rows:
-        rows = self._columns.get(path)
-        if rows is None:
-            rows = self._columns[path] = Rows()
-            # Turn 0 is the teacher stream's; the entities take the next turns in order.
-            self._turns[path] = len(self._columns) % self._batch_ticks
-        return rows
-
     def log_frame(self, frame: TickFrame) -> None:
+        """Hand this tick's frame over; each entity's rows are picked out of it on the sender's thread."""
         if self._rec is None:
             return
         if self._t0_ns is None:
             self._t0_ns = frame.t_mono_ns
             self._rec.log("robot/session", self._rr.AnyValues(start_mono_ns=frame.t_mono_ns), static=True)
-        k = frame.tick
-        t = frame.t_mono_ns - self._t0_ns
-        add = self._add
-        add("robot/timing", k, t, (frame.period_ms, frame.period_error_ms, frame.tick_work_ms, frame.logging_ms))
-        add("robot/walk/phase", k, t, (float(frame.walk_phase),))
-        add("robot/sensors/raw", k, t, frame.sensors_raw)
-        add("robot/sensors/smoothed", k, t, frame.sensors_smoothed)
-        for name, i in zip(BAND_SENSORS, _BAND_INDEX):
-            mu, sd = frame.sensor_mean[i], frame.sensor_std[i]
-            add(f"robot/sensors/band/{name}", k, t, (frame.sensors_smoothed[i], mu, mu - sd, mu + sd))
-        add("robot/action/model", k, t, frame.model_action)
-        add("robot/action/command", k, t, frame.command)
-        add("robot/joints/measured", k, t, frame.measured_joints)
-        if frame.received_values is not None:
-            add("robot/correction/received", k, t, frame.received_values)
-        if frame.scaled_values is not None:
-            add("robot/correction/scaled", k, t, frame.scaled_values)
-        add("robot/correction/applied", k, t, frame.applied_correction)
-        add("robot/correction/joint_deltas", k, t, frame.joint_deltas)
-        add("robot/flags", k, t, (float(frame.received), float(frame.fresh), float(frame.deadman),
-                                   float(frame.intervening), float(frame.applied), float(frame.fallen),
-                                   float(frame.policy_applied)))
-        add("robot/intake/counters", k, t, tuple(float(c) for c in frame.counters))
-        add("robot/lease", k, t, (-1.0 if frame.lease_holder is None else float(frame.lease_holder),))
-        add("robot/stop", k, t, (float(frame.stopped), float(frame.stop_holding),
-                                 -1.0 if frame.stopped_by is None else float(frame.stopped_by)))
-        if frame.sample_age_ms is not None:
-            add("robot/intake/sample_age_ms", k, t, (frame.sample_age_ms,))
-        if self._body is not None:
-            self._body.add(tick=k, t_ns=t, measured_joints=frame.measured_joints,
-                           base_position_m=frame.base_position_m, base_rpy_rad=frame.base_rpy_rad,
-                           torso_angle_rad=frame.sensors_raw[_ANGLE_INDEX], fsr_kg=frame.fsr_kg,
-                           applied_correction=frame.applied_correction)
+        self._pending.append((frame.t_mono_ns - self._t0_ns, frame))
         self.frames += 1
-        self._tick_done(k)
-
-    def _add(self, path: str, tick: int, t_ns: int, row: Any) -> None:
-        (self._columns.get(path) or self._column(path)).add(tick, t_ns, row)
+        self._tick_done(frame.tick)
 
     def _tick_done(self, tick: int) -> None:
         turn = tick % self._batch_ticks
-        for path, rows in self._columns.items():
-            if self._turns[path] == turn:
-                self._hand_over(functools.partial(self._send, path), rows)
-        if turn == self._teacher_turn:
-            self._hand_over_teacher()
-        if self._body is not None and (body_turn := self._body_turns.get(turn)) is not None:
-            self._hand_over(body_turn[1], body_turn[0])
-        if self.record_path is None:
-            return
-        now = time.monotonic()
-        if now >= self._next_flush_s:
-            self._next_flush_s = now + self.config.file_flush_s
-            # After the chunks handed over before it; started, not waited for (crash safety, see above).
-            self._sender.submit(functools.partial(self._rec.flush, timeout_sec=0.0))
-        if self._disk is not None and (reason := self._disk.check(now)) is not None:
-            self.stop_recording(reason)
-
-    def _hand_over(self, send: Any, rows: Rows) -> None:
-        """The rows buffered so far go to the sender (its thread builds and sends the chunk)."""
-        if rows:
-            self._sender.submit(functools.partial(send, rows.take()))
-
-    def _hand_over_teacher(self) -> None:
-        if self._teacher:
-            self._sender.submit(functools.partial(self._send_teacher, self._teacher))
+        jobs = [functools.partial(self._sends[i], self._pending.take(i)) for i in self._turns.get(turn, ())]
+        if turn == 0 and self._teacher:
+            jobs.append(functools.partial(self._send_teacher, self._teacher))
             self._teacher = []
+        self._pending.trim()
+        if self.record_path is not None:
+            now = time.monotonic()
+            if now >= self._next_flush_s:
+                self._next_flush_s = now + self.config.file_flush_s
+                # After the chunks handed over before it; started, not waited for (crash safety, see above).
+                jobs.append(functools.partial(self._rec.flush, timeout_sec=0.0))
+            if self._disk is not None and (reason := self._disk.check(now)) is not None:
+                self._hand_over(jobs)
+                self.stop_recording(reason)
+                return
+        self._hand_over(jobs)
+
+    def _hand_over(self, jobs: list[Callable[[], None]]) -> None:
+        """One hand-over a tick at most (each wakes the sender's thread)."""
+        if jobs:
+            self._sender.submit(*jobs)
 
     def sender_stats(self) -> dict[str, Any]:
         """The sender thread's counts and the durations of its last sends (ms), for the summary and benches."""
@@ -341,15 +335,13 @@ class TickLogger:
         self.stopped_reason = reason
         self.close()
 
-    def _send(self, path: str, rows: Rows) -> None:
-        """One entity's rows as one column chunk (on the sender's thread)."""
-        rr = self._rr
-        self._rec.send_columns(
-            path,
-            indexes=[rr.TimeColumn("tick", sequence=rows.tick_array()),
-                     rr.TimeColumn("time", duration=rows.duration_array())],
-            columns=rr.Scalars.columns(scalars=np.asarray(rows.rows, dtype=float)),
-        )
+    def _send_scalars(self, path: str, row: Callable[[TickFrame], Any], frames: list[tuple[int, TickFrame]]) -> None:
+        """One scalar entity's rows of ``frames`` as one column chunk (on the sender's thread)."""
+        rows = Rows(frames, row)
+        if not rows:
+            return
+        self._rec.send_columns(path, indexes=time_columns(self._rr, rows.ticks, rows.t_ns),
+                               columns=self._rr.Scalars.columns(scalars=np.asarray(rows.rows, dtype=float)))
 
     def log_teacher(self, batch: TeacherBatch, tick: int) -> None:
         """The raw samples of one tick: values, deadman, sender_id, admitted, on the receipt-time timeline."""
@@ -357,17 +349,14 @@ class TickLogger:
         if self._rec is None or n == 0 or not self.config.teacher_samples:
             return
         t0 = self._t0_ns if self._t0_ns is not None else int(batch.t_recv_mono_ns[0])
-        admitted = batch.admitted if batch.admitted is not None else np.ones(n, dtype=bool)
-        samples = np.hstack([batch.values, batch.deadman.astype(float).reshape(n, 1),
-                             batch.sender_id.astype(float).reshape(n, 1), admitted.astype(float).reshape(n, 1)])
-        self._teacher.append((batch.t_recv_mono_ns - t0, np.full(n, tick, dtype=np.int64), samples))
+        self._teacher.append((tick, t0, batch))
         self.teacher_samples += n
 
-    def _send_teacher(self, batches: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    def _send_teacher(self, batches: list[tuple[int, int, TeacherBatch]]) -> None:
         rr = self._rr
-        t_ns = np.concatenate([b[0] for b in batches])
-        ticks = np.concatenate([b[1] for b in batches])
-        samples = np.vstack([b[2] for b in batches])
+        t_ns = np.concatenate([b.t_recv_mono_ns - t0 for _, t0, b in batches])
+        ticks = np.concatenate([np.full(len(b), tick, dtype=np.int64) for tick, _, b in batches])
+        samples = np.vstack([_teacher_rows(b) for _, _, b in batches])
         self._rec.send_columns(
             "teacher/samples",
             indexes=[
@@ -383,12 +372,11 @@ class TickLogger:
             return
         t0 = time.perf_counter()
         try:
-            for path, rows in self._columns.items():
-                self._hand_over(functools.partial(self._send, path), rows)
-            self._hand_over_teacher()
-            if self._body is not None:
-                for rows, send in self._body.sends:
-                    self._hand_over(send, rows)
+            jobs = [functools.partial(send, self._pending.take(i)) for i, send in enumerate(self._sends)]
+            if self._teacher:
+                jobs.append(functools.partial(self._send_teacher, self._teacher))
+                self._teacher = []
+            self._hand_over(jobs)
             self._sender.close()
             # Bounded: an unreachable viewer would otherwise block the exit forever.
             rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
@@ -402,3 +390,11 @@ class TickLogger:
             # Disconnecting finishes the file sink (footer) so the .rrd is complete on return.
             rec.disconnect()
         log.debug("rerun recording closed in %.1f ms", (time.perf_counter() - t0) * 1e3)
+
+
+def _teacher_rows(batch: TeacherBatch) -> np.ndarray:
+    """(n, C + 3): the channel values, then deadman, sender_id and admitted as floats."""
+    n = len(batch)
+    admitted = batch.admitted if batch.admitted is not None else np.ones(n, dtype=bool)
+    return np.hstack([batch.values, batch.deadman.astype(float).reshape(n, 1),
+                      batch.sender_id.astype(float).reshape(n, 1), admitted.astype(float).reshape(n, 1)])

@@ -117,10 +117,17 @@ def test_serve_web_serves_the_web_viewer_and_the_recording_while_the_daemon_runs
                 page = urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2).read()
             except OSError:
                 time.sleep(0.2)
-        with socket.create_connection(("127.0.0.1", grpc_port), timeout=2):
-            pass
+        grpc_open = False
+        while time.monotonic() < deadline and not grpc_open:
+            # The gRPC server may come up a moment after the web page (seen under load).
+            try:
+                with socket.create_connection(("127.0.0.1", grpc_port), timeout=2):
+                    grpc_open = True
+            except OSError:
+                time.sleep(0.2)
     finally:
         stop.set()
         worker.join(timeout=30)
     assert b"Rerun" in page
+    assert grpc_open, f"nothing listens on the recording's gRPC port {grpc_port}"
     assert result["summary"].ticks > 0
