@@ -56,9 +56,30 @@ def test_shipped_cycle_is_reproducible_from_its_provenance():
     config = CaptureConfig(walks=prov["walks_requested"], seed=prov["seed"], seconds=prov["seconds_per_walk"],
                            skip_cycles=prov["skip_cycles"], uncertainty=level)
     again = capture_cycle(config, params, command_line=prov["command"])
-    np.testing.assert_array_equal(again.commands_rad, shipped.commands_rad)
-    np.testing.assert_array_equal(again.sensor_mean, shipped.sensor_mean)
-    np.testing.assert_array_equal(again.sensor_std, shipped.sensor_std)
+    _assert_same_capture(again, shipped, cycles=prov["cycles_used"])
     renamed = {"uncertainty", "uncertainty_config", "command"}
     assert {k: v for k, v in again.provenance.items() if k not in renamed} == {
         k: v for k, v in prov.items() if k not in renamed}
+
+
+# PyBullet's arithmetic is not the same on every CPU (the shipped file was captured on another
+# machine than this AMD EPYC, where the walks drift apart within seconds): where the capture
+# is not bit-identical, the played-back commands must agree within this, and each phase's
+# sensor mean within this many standard errors of the shipped mean (a two-sample difference,
+# Bonferroni over the 52 x 7 cells at 1 %: 4.19 * sqrt(2)). Measured on the EPYC: commands
+# 0.0038 rad, means 5.3 standard errors. The per-phase standard deviations are not compared
+# across CPUs: 66 cycles from 6 walks are too few independent samples to pin a spread.
+CROSS_CPU_COMMAND_TOLERANCE_RAD = 0.01
+CROSS_CPU_MEAN_STANDARD_ERRORS = 5.93
+
+
+def _assert_same_capture(again, shipped, *, cycles):
+    if (np.array_equal(again.commands_rad, shipped.commands_rad)
+            and np.array_equal(again.sensor_mean, shipped.sensor_mean)):
+        np.testing.assert_array_equal(again.sensor_std, shipped.sensor_std)
+        return
+    np.testing.assert_allclose(again.commands_rad, shipped.commands_rad, rtol=0,
+                               atol=CROSS_CPU_COMMAND_TOLERANCE_RAD)
+    standard_error = np.maximum(shipped.sensor_std / np.sqrt(cycles), 1e-9)
+    z = np.abs(again.sensor_mean - shipped.sensor_mean) / standard_error
+    assert z.max() <= CROSS_CPU_MEAN_STANDARD_ERRORS, (float(z.max()), np.unravel_index(z.argmax(), z.shape))
