@@ -88,6 +88,17 @@ class UncertaintyConfig:
             warm motor's constant falls): compliance grows as 1 / (1 - loss * warmth).
         effort_loss_per_k: fraction of a servo's effort cap lost per kelvin (the firmware's
             thermal current limit).
+        stance_ankle_compliance_factor: the ankle roll servos' sag per unit of rated effort as a
+            multiple of the other joints' (1: the same). Thesis 4.1, fig. 4.2: the stance ankle
+            cannot follow its trajectory under the body's weight (gearbox friction, play, a small
+            motor behind a long lever); a softer stance ankle lets the body roll out over the
+            foot a little more each step, so the sideways sway grows with it.
+        winding_share_of_rise: the part of the steady rise that sits across the winding itself,
+            which has little heat capacity and follows the load within seconds
+            (``winding_time_constant_s``); the rest builds up in the housing with
+            ``heating_time_constant_s`` (0: one thermal mass, as before). A servo that walks warm
+            for a while and then takes a larger load heats within a few steps.
+        winding_time_constant_s: the time constant of that fast part.
     """
 
     accelerometer_noise_std_mps2: float = ranged(0.0, 0.0, None, "m/s^2")
@@ -118,6 +129,9 @@ class UncertaintyConfig:
     heating_rise_at_max_effort_k: float = ranged(0.0, 0.0, None, "K")
     stiffness_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
     effort_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
+    stance_ankle_compliance_factor: float = ranged(1.0, 1.0, 50.0, "factor on the ankle roll's compliance")
+    winding_share_of_rise: float = ranged(0.0, 0.0, 1.0, "fraction of the steady rise")
+    winding_time_constant_s: float = ranged(3.0, 0.1, None, "s")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -152,6 +166,7 @@ SERVO_FIELDS: tuple[str, ...] = (
     "actuation_offset_std_rad", "torso_com_shift_std_m", "side_strength_std", "initial_warmth_max_k",
     "battery_factor_min", "carpet_stiffness_min_npm", "carpet_stiffness_max_npm", "carpet_damping_ratio",
     "roll_backlash_rad", "heating_rise_at_max_effort_k", "stiffness_loss_per_k", "effort_loss_per_k",
+    "stance_ankle_compliance_factor", "winding_share_of_rise",
 )
 
 NO_UNCERTAINTY = UncertaintyConfig()

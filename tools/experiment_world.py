@@ -12,11 +12,14 @@ here, in advance:
 - distances over the seeds: mean 1-4 m, coefficient of variation 0.3-0.5, max/mean 1.4-2, no run
   under 0.3 m, at most one at the cap; the black-box walk engine falls at a comparable distance
   (its mean within 0.5-2 x the open loop's);
-- visible: per cycle, the mean |z| of the smoothed AccX/AccY against the band of cold walks
-  (median and 1.4826 MAD per phase, first 10 s of walks with no initial warmth) grows over the last
-  3 cycles by the same rule (>= 75 % of falls); the K = 3 anomaly gate on that band opens at
-  least once between 10 s and 2 s before the fall (>= 75 % of falls) and on under 5 % of the ticks
-  of the first 10 s (over all walks);
+- visible: per cycle, the mean |z| of the smoothed AccX/AccY against the band of the band walks
+  (median and 1.4826 MAD per phase over their first 10 s) grows over the last 3 cycles by the same
+  rule (>= 75 % of falls); the K = 3 anomaly gate on that band opens at least once between 10 s
+  and 2 s before the fall (>= 75 % of falls) and on under 5 % of the ticks of the first 10 s (over
+  all walks). The band walks (``--band``) are either ``cold`` (the world with no initial warmth:
+  fresh servos) or ``warm-matched`` (the same world, each band walk's starting warmth, battery and
+  carpet drawn as the checked walks' are, on seeds of their own): the start state the walk
+  experiment's own gate band sees, since it is re-estimated from training walks of the same world;
 - predictable (with ``--teacher-sessions N``): a cross-validated regression (one linear model
   per eighth of the cycle, folds by session) of the scripted teacher's task-space corrections on
   <t, AccX, AccY> reaches R^2 >= 0.5 and within 0.15 of the same regression on <t, AngleX, AngleY>;
@@ -64,6 +67,8 @@ ANGLE_COLUMNS = (5, 6)  # AngleX, AngleY
 PHASE_BINS = 8
 R2_MIN = 0.5
 R2_GAP_MAX = 0.15
+# Which walks the gate's band is estimated from (see the module docstring).
+BAND_SOURCES = ("cold", "warm-matched")
 
 
 @dataclass(frozen=True)
@@ -267,7 +272,8 @@ def checks(walks: list[dict[str, Any]], engine: list[dict[str, Any]], cold: list
 
 
 def table_text(report: dict[str, Any]) -> str:
-    lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"]
+    lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"
+             + (f", gate band from {report['band_walks']} walks" if "band_walks" in report else "")]
     for name, c in report["checks"].items():
         if name == "smoothness_spearman":
             continue
@@ -318,17 +324,19 @@ def plot(report: dict[str, Any], walks: list[dict[str, Any]], path: Path) -> Pat
 
 def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first_seed: int, robots: list[int],
                max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path,
-               teacher_sessions: int = 0) -> dict[str, Any]:
+               teacher_sessions: int = 0, band: str = "cold") -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds)
             for r in robots for s in range(seeds)]
-    cold_world = replace(world, initial_warmth_max_k=0.0)
-    cold = [WalkJob(f"cold:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(cold_world, robot_seed=r),
+    if band not in BAND_SOURCES:
+        raise ValueError(f"band {band!r}: one of {', '.join(BAND_SOURCES)}")
+    band_world = world if band == "warm-matched" else replace(world, initial_warmth_max_k=0.0)
+    cold = [WalkJob(f"{band}:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(band_world, robot_seed=r),
                     COLD_SECONDS) for r in robots for s in range(cold_seeds)]
     eng = [WalkJob(f"engine:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds,
                    "engine") for r in robots for s in range(engine_seeds)]
-    cold_walks = runner.map(walk_job, cold, "cold walks")
+    cold_walks = runner.map(walk_job, cold, f"{band} band walks")
     walks = runner.map(walk_job, jobs, "open loop")
     engine = runner.map(walk_job, eng, "engine") if eng else []
     report = checks(walks, engine, cold_walks, max_seconds)
@@ -342,6 +350,7 @@ def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first
         report["checks"]["r2_gap_to_angles"] = {"value": r2_angle - r2_acc, "pass": bool(r2_angle - r2_acc <= R2_GAP_MAX)}
     report["plot"] = str(plot(report, walks, out / "world_checks.png"))
     report["world"] = world.to_dict()
+    report["band_walks"] = band
     report["robots"] = robots
     report["wall_s"] = time.monotonic() - t0
     report["walk_wall_s_median"] = float(np.median([w["wall_s"] for w in walks]))
@@ -357,7 +366,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--uncertainty", default="servo", help="the world: a level name or a JSON table")
     parser.add_argument("--max-seconds", type=float, default=60.0, help="walk cap (default 60)")
     parser.add_argument("--engine-seeds", type=int, default=4, help="engine walks per robot (default 4)")
-    parser.add_argument("--cold-seeds", type=int, default=6, help="cold walks per robot for the band (default 6)")
+    parser.add_argument("--cold-seeds", type=int, default=6, help="band walks per robot (default 6)")
+    parser.add_argument("--band", choices=BAND_SOURCES, default="cold",
+                        help="the gate band's walks: cold (no initial warmth; default) or warm-matched (the same "
+                             "world's start state, drawn as the checked walks')")
     parser.add_argument("--teacher-sessions", type=int, default=0,
                         help="task-space teaching sessions per robot for the predictability check (default 0: off)")
     parser.add_argument("--out", default="experiment_world", help="output folder")
@@ -384,7 +396,8 @@ def main(args: argparse.Namespace) -> int:
     result = run_command(runner, lambda r: run_checks(r, world=world, seeds=args.seeds, first_seed=args.seed,
                                                       robots=robots, max_seconds=args.max_seconds,
                                                       engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
-                                                      out=Path(args.out), teacher_sessions=args.teacher_sessions),
+                                                      out=Path(args.out), teacher_sessions=args.teacher_sessions,
+                                                      band=args.band),
                          lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
     if isinstance(result, int):
         return result
