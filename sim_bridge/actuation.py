@@ -65,12 +65,6 @@ class ServoActuation:
             # The right HipYawPitch follows the left through the linkage: one offset for both.
             self.offset_rad[hip_yaw_pitch_pair] = self.offset_rad[hip_yaw_pitch_pair[0]]
         self.warmth_k = np.full(len(body_of_pb), float(episode.initial_warmth_k))
-        # The warmth's two parts when the winding has its own (fast) share: the housing starts warm.
-        self.housing_k = self.warmth_k.copy()
-        self.winding_k = np.zeros(len(body_of_pb))
-        # The stance ankle's roll servos: softer than the rest (thesis fig. 4.2).
-        ankle_roll = np.array([n.endswith("AnkleRoll") for n in pb_joint_names])
-        self.compliance_factor = np.where(ankle_roll, config.stance_ankle_compliance_factor, 1.0)
         self.gear_rad = np.zeros(len(motor_strength))
         self.sag_rad = np.zeros(len(body_of_pb))
 
@@ -109,12 +103,10 @@ class ServoActuation:
 
     def compliance_rad(self) -> np.ndarray | float:
         """Sag per unit of rated effort: grows as the windings warm (stiffness falls)."""
-        compliance = self.compliance_rad_at_max_effort
-        if self.config.stance_ankle_compliance_factor != 1.0:
-            compliance = compliance * self.compliance_factor
         if self.servo_model and self.config.stiffness_loss_per_k:
-            return compliance / np.maximum(0.2, 1.0 - self.config.stiffness_loss_per_k * self.warmth_k)
-        return compliance
+            return self.compliance_rad_at_max_effort / np.maximum(
+                0.2, 1.0 - self.config.stiffness_loss_per_k * self.warmth_k)
+        return self.compliance_rad_at_max_effort
 
     def update(self, torques_nm: np.ndarray) -> None:
         """One tick's load: sag towards its new value, windings warm or cool."""
@@ -132,14 +124,7 @@ class ServoActuation:
         if self.servo_model and c.heating_rise_at_max_effort_k:
             load = np.minimum(1.0, np.abs(torques_nm) / self.max_force)
             steady = c.heating_rise_at_max_effort_k * load * load
-            if c.winding_share_of_rise > 0.0:
-                # Two thermal masses: the winding's rise follows the load fast, the housing's slowly.
-                share = c.winding_share_of_rise
-                self.winding_k += (self.period_s / c.winding_time_constant_s) * (share * steady - self.winding_k)
-                self.housing_k += (self.period_s / c.heating_time_constant_s) * ((1.0 - share) * steady - self.housing_k)
-                self.warmth_k = self.housing_k + self.winding_k
-            else:
-                self.warmth_k += (self.period_s / c.heating_time_constant_s) * (steady - self.warmth_k)
+            self.warmth_k += (self.period_s / c.heating_time_constant_s) * (steady - self.warmth_k)
 
 
 def _is_leg(name: str) -> bool:

@@ -12,6 +12,13 @@ Every magnitude is a field of :class:`UncertaintyConfig`; a level is a named ins
   how warm the robot starts, the battery, the carpet's give, friction, the clunk of the roll
   joints' gear play when the load changes sides) and *within an episode* (winding temperature
   following the squared load; stiffness and effort cap falling with it).
+* ``"stance_sag"`` (:data:`STANCE_SAG_UNCERTAINTY`): the servo world re-calibrated so that the
+  stance leg's sag, not the pitch chain, ends the walk: the servos lose stiffness faster as they
+  warm (the hip rolls, which hold the body sideways in single support, are the most loaded and
+  warm first), they start cooler, the thermal current limit is off (in ``servo`` it made the knees
+  give way and every fall went backwards), and the carpet gives a centimetre under the robot.
+  The sideways sway grows over several steps before most falls; see the level's comment for
+  what its calibration checks show (not all pass).
 * ``"pushes"`` (:data:`PUSH_UNCERTAINTY`): the previous world, in which every open-loop fall
   came from a random push; kept as a robustness condition and reproducing the numbers the
   previous ``"default"`` gave.
@@ -88,17 +95,6 @@ class UncertaintyConfig:
             warm motor's constant falls): compliance grows as 1 / (1 - loss * warmth).
         effort_loss_per_k: fraction of a servo's effort cap lost per kelvin (the firmware's
             thermal current limit).
-        stance_ankle_compliance_factor: the ankle roll servos' sag per unit of rated effort as a
-            multiple of the other joints' (1: the same). Thesis 4.1, fig. 4.2: the stance ankle
-            cannot follow its trajectory under the body's weight (gearbox friction, play, a small
-            motor behind a long lever); a softer stance ankle lets the body roll out over the
-            foot a little more each step, so the sideways sway grows with it.
-        winding_share_of_rise: the part of the steady rise that sits across the winding itself,
-            which has little heat capacity and follows the load within seconds
-            (``winding_time_constant_s``); the rest builds up in the housing with
-            ``heating_time_constant_s`` (0: one thermal mass, as before). A servo that walks warm
-            for a while and then takes a larger load heats within a few steps.
-        winding_time_constant_s: the time constant of that fast part.
     """
 
     accelerometer_noise_std_mps2: float = ranged(0.0, 0.0, None, "m/s^2")
@@ -129,9 +125,6 @@ class UncertaintyConfig:
     heating_rise_at_max_effort_k: float = ranged(0.0, 0.0, None, "K")
     stiffness_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
     effort_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
-    stance_ankle_compliance_factor: float = ranged(1.0, 1.0, 50.0, "factor on the ankle roll's compliance")
-    winding_share_of_rise: float = ranged(0.0, 0.0, 1.0, "fraction of the steady rise")
-    winding_time_constant_s: float = ranged(3.0, 0.1, None, "s")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -166,7 +159,6 @@ SERVO_FIELDS: tuple[str, ...] = (
     "actuation_offset_std_rad", "torso_com_shift_std_m", "side_strength_std", "initial_warmth_max_k",
     "battery_factor_min", "carpet_stiffness_min_npm", "carpet_stiffness_max_npm", "carpet_damping_ratio",
     "roll_backlash_rad", "heating_rise_at_max_effort_k", "stiffness_loss_per_k", "effort_loss_per_k",
-    "stance_ankle_compliance_factor", "winding_share_of_rise",
 )
 
 NO_UNCERTAINTY = UncertaintyConfig()
@@ -220,11 +212,36 @@ SERVO_UNCERTAINTY = replace(
 )
 DEFAULT_UNCERTAINTY = SERVO_UNCERTAINTY
 
+# The "stance_sag" level: the servo world with the magnitudes changed below, calibrated against the
+# open loop (case a) only, then frozen (session note i12b: 13 rounds of 16 walks). Measured there:
+# in ``servo`` every open-loop fall is backwards (the knees' thermal current limit and sag lean the
+# robot back while the sideways sway stays flat), and a softer hip roll alone on a rigid floor
+# locks into a large, stable rocking that walks backwards. Here the stiffness falls 1.5 %/K of a
+# steady rise of up to 250 K x (load / rated)^2 (the hip roll, mean squared load ~0.25, softens
+# first), with no thermal current limit, and a carpet of 6-12 kN/m (about 1 cm of sink under 5 kg,
+# 0.4 of critical damping) on which the growing sway ends in a fall. Its checks (``mrmc experiment
+# world --uncertainty stance_sag --band warm-matched``): the distance figures and the gate's lead
+# pass; the roll amplitude grows before only ~15 % of falls (the sway grows, then rocks 2-5 cycles
+# before the fall), the AccX/AccY z growth before ~50 %, and the gate is open on 7-8 % of the first
+# 10 s; so it is a named level, not the default.
+STANCE_SAG_UNCERTAINTY = replace(
+    SERVO_UNCERTAINTY,
+    actuation_offset_std_rad=0.002,
+    initial_warmth_max_k=15.0,
+    carpet_stiffness_min_npm=6.0e3,
+    carpet_stiffness_max_npm=1.2e4,
+    carpet_damping_ratio=0.4,
+    heating_rise_at_max_effort_k=250.0,
+    stiffness_loss_per_k=0.015,
+    effort_loss_per_k=0.0,
+)
+
 UNCERTAINTY_LEVELS: dict[str, UncertaintyConfig] = {
     "none": NO_UNCERTAINTY,
     "default": DEFAULT_UNCERTAINTY,
     "servo": SERVO_UNCERTAINTY,
     "pushes": PUSH_UNCERTAINTY,
+    "stance_sag": STANCE_SAG_UNCERTAINTY,
 }
 UNCERTAINTY_LEVEL_NAMES: tuple[str, ...] = tuple(UNCERTAINTY_LEVELS)
 

@@ -20,11 +20,6 @@ from sim_bridge.walk_uncertainty import UncertaintyConfig, resolve_uncertainty
 # The registered design of figure 4.17 on the servo world.
 FIG417_SERVO = Path(__file__).with_name("fig417_servo.toml")
 
-# World fields added after fig417_servo.toml was registered. A file may leave them out: their
-# defaults switch them off, which is the world that file registered (every later file writes them).
-LATER_WORLD_FIELDS: tuple[str, ...] = ("stance_ankle_compliance_factor", "winding_share_of_rise",
-                                       "winding_time_constant_s")
-
 
 class PreregistrationError(ValueError):
     """A pre-registration file that cannot be used: ``file: key: problem (allowed: ...)``."""
@@ -130,7 +125,7 @@ def load_preregistration(path: Path | str = FIG417_SERVO) -> Fig417Design:
         raise PreregistrationError(file, unknown[0], "unknown table", ", ".join(sections))
     world_table = dict(data["world"])
     known = {f.name for f in fields(UncertaintyConfig)}
-    missing = sorted(known - set(world_table) - {"robot_seed"} - set(LATER_WORLD_FIELDS))
+    missing = sorted(known - set(world_table) - {"robot_seed"})
     if missing:
         # The world's numbers are written out in full: a registered world must not follow later code.
         raise PreregistrationError(file, f"world.{missing[0]}", "missing (every UncertaintyConfig field is written out)")
