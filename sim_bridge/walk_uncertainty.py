@@ -13,10 +13,10 @@ Every magnitude is a field of :class:`UncertaintyConfig`; a level is a named ins
   joints' gear play when the load changes sides) and *within an episode* (winding temperature
   following the squared load; stiffness and effort cap falling with it).
 * ``"stance_sag"`` (:data:`STANCE_SAG_UNCERTAINTY`): the servo world re-calibrated so that the
-  stance leg's sag, not the pitch chain, ends the walk: the servos lose stiffness faster as they
-  warm (the hip rolls, which hold the body sideways in single support, are the most loaded and
-  warm first), they start cooler, the thermal current limit is off (in ``servo`` it made the knees
-  give way and every fall went backwards), and the carpet gives a centimetre under the robot.
+  stance leg's sag, not the pitch chain, ends the walk: the servos warm more under load (the hip
+  rolls, which hold the body sideways in single support, are the most loaded and soften first),
+  they start cooler, the thermal current limit is off (in ``servo`` it made the knees give way
+  and every fall went backwards), and the carpet is softer and less damped.
   The sideways sway grows over several steps before most falls; see the level's comment for
   what its calibration checks show (not all pass).
 * ``"pushes"`` (:data:`PUSH_UNCERTAINTY`): the previous world, in which every open-loop fall
@@ -216,10 +216,10 @@ DEFAULT_UNCERTAINTY = SERVO_UNCERTAINTY
 # open loop (case a) only, then frozen (session note i12b: 13 rounds of 16 walks). Measured there:
 # in ``servo`` every open-loop fall is backwards (the knees' thermal current limit and sag lean the
 # robot back while the sideways sway stays flat), and a softer hip roll alone on a rigid floor
-# locks into a large, stable rocking that walks backwards. Here the stiffness falls 1.5 %/K of a
-# steady rise of up to 250 K x (load / rated)^2 (the hip roll, mean squared load ~0.25, softens
-# first), with no thermal current limit, and a carpet of 6-12 kN/m (about 1 cm of sink under 5 kg,
-# 0.4 of critical damping) on which the growing sway ends in a fall. Its checks (``mrmc experiment
+# locks into a large, stable rocking that walks backwards. Here the stiffness falls 1.5 %/K (as in
+# servo) of a steady rise of up to 250 K x (load / rated)^2 (the hip roll, mean squared load ~0.25,
+# softens first), with no thermal current limit, and a carpet of 6-12 kN/m per contact point (about
+# 1 mm of sink standing, 0.4 of critical damping) on which the growing sway ends in a fall. Its checks (``mrmc experiment
 # world --uncertainty stance_sag --band warm-matched``): the distance figures and the gate's lead
 # pass; the roll amplitude grows before only ~15 % of falls (the sway grows, then rocks 2-5 cycles
 # before the fall), the AccX/AccY z growth before ~50 %, and the gate is open on 7-8 % of the first

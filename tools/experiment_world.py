@@ -322,6 +322,18 @@ def plot(report: dict[str, Any], walks: list[dict[str, Any]], path: Path) -> Pat
     return path
 
 
+def band_jobs(world: UncertaintyConfig, band: str, *, robots: list[int], first_seed: int,
+              per_robot: int) -> list[WalkJob]:
+    """The walks the gate's band is estimated from: ``cold`` (no initial warmth) or ``warm-matched``
+    (the checked world itself, warmth drawn per episode as in the checked walks), first 10 s each,
+    on seeds of their own (first_seed + 5000 ..)."""
+    if band not in BAND_SOURCES:
+        raise ValueError(f"band {band!r}: one of {', '.join(BAND_SOURCES)}")
+    band_world = world if band == "warm-matched" else replace(world, initial_warmth_max_k=0.0)
+    return [WalkJob(f"{band}:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(band_world, robot_seed=r),
+                    COLD_SECONDS) for r in robots for s in range(per_robot)]
+
+
 def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first_seed: int, robots: list[int],
                max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path,
                teacher_sessions: int = 0, band: str = "cold") -> dict[str, Any]:
@@ -329,11 +341,7 @@ def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first
     t0 = time.monotonic()
     jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds)
             for r in robots for s in range(seeds)]
-    if band not in BAND_SOURCES:
-        raise ValueError(f"band {band!r}: one of {', '.join(BAND_SOURCES)}")
-    band_world = world if band == "warm-matched" else replace(world, initial_warmth_max_k=0.0)
-    cold = [WalkJob(f"{band}:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(band_world, robot_seed=r),
-                    COLD_SECONDS) for r in robots for s in range(cold_seeds)]
+    cold = band_jobs(world, band, robots=robots, first_seed=first_seed, per_robot=cold_seeds)
     eng = [WalkJob(f"engine:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds,
                    "engine") for r in robots for s in range(engine_seeds)]
     cold_walks = runner.map(walk_job, cold, f"{band} band walks")

@@ -14,6 +14,7 @@ from sim_bridge.walk_uncertainty import (
     NO_UNCERTAINTY,
     PUSH_UNCERTAINTY,
     SERVO_UNCERTAINTY,
+    STANCE_SAG_UNCERTAINTY,
     resolve_uncertainty,
 )
 
@@ -76,8 +77,9 @@ def test_an_actuation_offset_moves_the_joint_while_its_sensor_reads_the_command(
         assert np.all(offsets[[JOINT_INDEX[n] for n in ("LKneePitch", "HeadYaw")]] == 0.0)
 
 
-def test_per_robot_draws_are_identical_across_episodes_of_one_robot():
-    world = replace(SERVO_UNCERTAINTY, robot_seed=7)
+@pytest.mark.parametrize("level", [SERVO_UNCERTAINTY, STANCE_SAG_UNCERTAINTY], ids=["servo", "stance_sag"])
+def test_per_robot_draws_are_identical_across_episodes_of_one_robot(level):
+    world = replace(level, robot_seed=7)
     with SimNaoEndpoint(seed=1, uncertainty=world) as a:
         robot_a, episode_a, drive_a = a.robot, a.servo_episode, a.servos.max_force.copy()
         a.reset(seed=2)
@@ -102,3 +104,48 @@ def test_the_push_world_is_a_named_level_without_servo_sources():
     assert custom.robot_seed == 3 and isinstance(custom.robot_seed, int)
     with pytest.raises(ValueError, match="battery_factor_min"):
         replace(SERVO_UNCERTAINTY, battery_factor_min=0.1)
+
+
+def test_stance_sag_is_a_named_level_that_changes_only_its_calibrated_magnitudes():
+    level = resolve_uncertainty("stance_sag")
+    assert level is STANCE_SAG_UNCERTAINTY and level.has_servo_model
+    assert resolve_uncertainty("default") is SERVO_UNCERTAINTY  # its checks do not all pass: not the default
+    changed = {k for k, v in level.to_dict().items() if SERVO_UNCERTAINTY.to_dict()[k] != v}
+    assert changed == {"actuation_offset_std_rad", "initial_warmth_max_k", "carpet_stiffness_min_npm",
+                       "carpet_stiffness_max_npm", "carpet_damping_ratio", "heating_rise_at_max_effort_k",
+                       "effort_loss_per_k"}
+    assert level.push_mean_interval_s == 0.0 and level.effort_loss_per_k == 0.0
+
+
+def test_a_warm_stance_sag_robot_keeps_its_effort_caps_and_sags_where_the_servo_world_caps_it():
+    caps, compliance = {}, {}
+    for name, level in (("servo", SERVO_UNCERTAINTY), ("stance_sag", STANCE_SAG_UNCERTAINTY)):
+        with SimNaoEndpoint(seed=0, uncertainty=level) as ep:
+            ep.servos.warmth_k[:] = 0.0
+            cold_caps = ep.servos.effort_caps_nm().copy()
+            ep.servos.warmth_k[:] = 40.0
+            caps[name] = ep.servos.effort_caps_nm() / np.where(cold_caps > 0, cold_caps, 1.0)
+            compliance[name] = float(np.max(ep.servos.compliance_rad()))
+    # No thermal current limit on stance_sag: the warm robot keeps its caps; servo loses 16 %.
+    assert np.allclose(caps["stance_sag"][caps["stance_sag"] > 0], 1.0)
+    assert np.all(caps["servo"][caps["servo"] > 0] < 0.9)
+    # ... while its stiffness falls as in servo: 40 K costs 60 % of it (2.5 x the sag).
+    assert compliance["stance_sag"] == pytest.approx(0.08 / (1.0 - 0.015 * 40.0))
+
+
+def _standing_torso_height_m(level, seed: int) -> float:
+    with SimNaoEndpoint(seed=seed, uncertainty=level) as ep:
+        _stand(ep, 25)
+        return float(ep.torso_pose()[0][2])
+
+
+def test_the_stance_sag_carpet_gives_under_the_robot():
+    # 6-12 kN/m against servo's 30-100 kN/m (per contact point in PyBullet): about a millimetre of
+    # sink standing, several times servo's.
+    rigid = replace(STANCE_SAG_UNCERTAINTY, carpet_stiffness_min_npm=0.0, carpet_stiffness_max_npm=0.0)
+    sink = _standing_torso_height_m(rigid, 3) - _standing_torso_height_m(STANCE_SAG_UNCERTAINTY, 3)
+    servo_sink = _standing_torso_height_m(rigid, 3) - _standing_torso_height_m(
+        replace(STANCE_SAG_UNCERTAINTY, carpet_stiffness_min_npm=3.0e4, carpet_stiffness_max_npm=1.0e5,
+                carpet_damping_ratio=1.0), 3)
+    assert 0.0004 < sink < 0.005
+    assert sink > 2.0 * servo_sink

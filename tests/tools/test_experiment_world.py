@@ -56,3 +56,37 @@ def test_the_regression_check_explains_corrections_that_follow_the_accelerometer
         sessions.append({"phase": phase, "sensors": sensors, "received": received, "cycle_length": 52})
     assert cross_validated_r2(sessions, ACC_COLUMNS) > 0.9
     assert cross_validated_r2(sessions, ANGLE_COLUMNS) < 0.1
+
+
+def test_the_warm_matched_band_walks_start_as_warm_as_the_checked_walks_and_cold_ones_do_not():
+    from dataclasses import replace
+
+    import pytest
+
+    from sim_bridge.walk_uncertainty import STANCE_SAG_UNCERTAINTY
+    from tools.experiment_world import COLD_SECONDS, band_jobs
+
+    world = replace(STANCE_SAG_UNCERTAINTY, robot_seed=0)
+    warm = band_jobs(world, "warm-matched", robots=[1, 2], first_seed=10, per_robot=3)
+    cold = band_jobs(world, "cold", robots=[1, 2], first_seed=10, per_robot=3)
+    assert [j.world.initial_warmth_max_k for j in warm] == [world.initial_warmth_max_k] * 6
+    assert [j.world.initial_warmth_max_k for j in cold] == [0.0] * 6
+    # Everything else is the checked world, per robot, on seeds of their own, for the first 10 s.
+    assert all(replace(j.world, initial_warmth_max_k=world.initial_warmth_max_k) == replace(world, robot_seed=j.world.robot_seed)
+               for j in cold)
+    assert [j.world.robot_seed for j in warm] == [1, 1, 1, 2, 2, 2]
+    assert [j.seed for j in warm] == [5010, 5011, 5012] * 2 and {j.max_seconds for j in warm} == {COLD_SECONDS}
+    with pytest.raises(ValueError, match="band"):
+        band_jobs(world, "hot", robots=[1], first_seed=0, per_robot=1)
+
+
+def test_tiny_world_checks_name_the_band_walks(tmp_path):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        rc = mrmc(["experiment", "world", "--uncertainty", "stance_sag", "--band", "warm-matched", "--seeds", "2",
+                   "--cold-seeds", "1", "--engine-seeds", "0", "--max-seconds", "2", "--workers", "1",
+                   "--out", str(tmp_path / "w"), "--json"])
+    assert rc == 0
+    result = json.loads(buf.getvalue())
+    assert result["band_walks"] == "warm-matched"
+    assert result["world"]["carpet_stiffness_max_npm"] == 1.2e4
