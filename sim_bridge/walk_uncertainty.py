@@ -220,8 +220,8 @@ DEFAULT_UNCERTAINTY = SERVO_UNCERTAINTY
 # servo) of a steady rise of up to 250 K x (load / rated)^2 (the hip roll, mean squared load ~0.25,
 # softens first), with no thermal current limit, and a carpet of 6-12 kN/m per contact point (about
 # 1 mm of sink standing, 0.4 of critical damping) on which the growing sway ends in a fall. Its checks (``mrmc experiment
-# world --uncertainty stance_sag --band warm-matched``): the distance figures and the gate's lead
-# pass; the roll amplitude grows over the last 3 cycles before only ~15 % of falls, the AccX/AccY
+# world --uncertainty stance_sag --band warm-matched``): on robot 1 the distance figures and the
+# gate's lead pass (robots 2 and 3: mean 0.99 m, one backward walker each); the roll amplitude grows over the last 3 cycles before only ~15 % of falls, the AccX/AccY
 # z growth before ~50 %, and the gate is open on 7-8 % of the first 10 s. Every fall still ends
 # backwards (16 of 16, robot 1): the sway grows to 0.2-0.46 rad before about half of them, then the
 # robot rocks 2-4 cycles and tips back; the rest tip back with no sway. So it is a named level, not
