@@ -5,7 +5,8 @@
 Two real processes on loopback: ``mrmc robot --record`` and a scripted ``mrmc teleop`` at
 1 kHz. Every ``--sample-s`` the daemon's resident memory (``/proc/PID/status`` VmRSS) and
 the .rrd's size are sampled. Reported: the resident-memory slope (MB/h, the Theil-Sen slope
-of the samples after the first fifth of the run, the warm-up), the .rrd's growth
+of the samples after the first fifth of the run, the warm-up; also over the last third, which
+tells a leak, whose slope stays, from an allocator's warm-up, whose slope falls), the .rrd's growth
 (MB/min), and from the daemon's own summary its overruns and period error (an overrun
 "beyond 2 periods" is a tick starting more than 40 ms late). With ``--out`` a plot of both
 series is written (``soak.png``). The machine's load average at start and end is reported,
@@ -126,6 +127,8 @@ def run(*, minutes: float = 10.0, endpoint: str = "sim", sample_s: float = 5.0, 
                    "max": float(rss.max()) if len(rss) else None},
         "rss_slope_mb_per_h": slope_per_hour(t_s[after], rss[after]),
         "rss_slope_mb_per_h_whole_run": slope_per_hour(t_s, rss),
+        # Whether the growth levels off: a leak keeps its slope, an allocator's warm-up loses it.
+        "rss_slope_mb_per_h_last_third": slope_per_hour(t_s[t_s >= seconds * 2 / 3], rss[t_s >= seconds * 2 / 3]),
         "rrd_mb_per_min": None if (s := slope_per_hour(t_s, rrd_mb)) is None else s / 60.0,
         "rrd_final_mb": final_rrd_mb,
         "ticks": summary.get("ticks"), "overruns": summary.get("overruns"),
@@ -162,7 +165,8 @@ def main(args: argparse.Namespace) -> int:
              f"period error max {fmt(pe.get('max'), '.1f')} ms (beyond 2 periods: {r['overruns_beyond_2_periods']})\n"
              f"resident memory {fmt(r['rss_mb']['first'], '.1f')} -> {fmt(r['rss_mb']['last'], '.1f')} MB, "
              f"slope {fmt(r['rss_slope_mb_per_h'], '.2f')} MB/h after the warm-up "
-             f"({fmt(r['rss_slope_mb_per_h_whole_run'], '.2f')} MB/h over the whole run)\n"
+             f"({fmt(r['rss_slope_mb_per_h_whole_run'], '.2f')} MB/h over the whole run, "
+             f"{fmt(r['rss_slope_mb_per_h_last_third'], '.2f')} MB/h over its last third)\n"
              f".rrd {fmt(r['rrd_mb_per_min'], '.2f')} MB/min, {fmt(r['rrd_final_mb'], '.1f')} MB at the end\n"
              f"load average {r['load_average_start'][0]:.2f} at start, {r['load_average_end'][0]:.2f} at end"
              + (f"\nthe daemon stopped itself: {r['failure']}" if r["failure"] else "")
