@@ -1,4 +1,4 @@
-"""Rows buffered per entity, and the thread that sends them to the recording as column chunks.
+"""The tick frames waiting for their entities' turns, and the thread that builds and sends them to the recording.
 
 The 50 Hz tick only appends its frame (:class:`PendingFrames`); picking each entity's rows out
 of the frames, turning them into Arrow columns and handing them to Rerun (``send_columns``:

@@ -26,7 +26,7 @@ def test_killed_or_hung_teleop_means_zero_correction_within_100_ms_then_resumes(
 
 def test_stalled_link_backlog_is_never_applied():
     r = link_stall(stall_s=2.0, endpoint="standin", before_s=0.5, after_s=1.0)
-    print({k: r[k] for k in ("backlog_samples", "backlog_applied", "applied_age_ms", "daemon_rejected_by_reason")})
+    print({k: r[k] for k in ("backlog_samples", "backlog_applied", "applied_age_ms", "daemon_rejected_by_reason", "daemon_intake")})
     assert r["backlog_applied"] == 0
     if r["daemon_overruns"] or r["daemon_exit_code"] != 0:
         # The promise holds while the loop keeps its rate; a machine starved this much breaks that
@@ -36,7 +36,15 @@ def test_stalled_link_backlog_is_never_applied():
     # Every correction the robot was seen applying was younger than the promise when seen.
     assert r["applied_ticks"] > 20 and r["applied_age_ms"]["max"] < PROMISE_MS
     assert r["intervening_during_stall"] == 0 and r["states_during_stall"] > 50
-    assert r["daemon_rejected_by_reason"]["late"] > 1000
+    # Every held-up sample is accounted for: refused as late when decoded, dropped unread past the
+    # per-tick drain limit (overflow), or never delivered (the sender's queue drops under back-pressure:
+    # sequence gaps). How the backlog splits depends on how fast the relay releases it (here, quiet:
+    # ~650 late, ~300 overflow, ~1300 lost; the previous machine: > 1000 late); the late check must
+    # have refused at least one full drain of it.
+    intake = r["daemon_intake"]
+    late = r["daemon_rejected_by_reason"].get("late", 0)
+    assert late >= 256
+    assert late + intake["overflow"] + intake["gaps"] >= r["backlog_samples"]
     assert r["resumed_after_ms"] is not None and r["resumed_after_ms"] < 1000.0  # fresh samples resume it
 
 
