@@ -102,7 +102,6 @@ class ChunkSender:
     """
 
     def __init__(self, *, threaded: bool = True) -> None:
-        self.threaded = threaded
         self.sent = 0
         self.failures = 0
         self.max_backlog = 0
