@@ -1,7 +1,8 @@
 """``mrmc bench reader SESSION.rrd``: what Rerun's own readers and this project's reader recover from damaged copies.
 
 The session is copied intact, truncated at ``--cut`` fractions of its size (default 0.35 and
-0.7), and with 6 bytes flipped in the middle of every 4th Arrow message of its middle half
+0.7; each moved into a message's payload by ``tools.log_reader.mid_message_cut``, as a crash
+mid-write leaves it), and with 6 bytes flipped in the middle of every 4th Arrow message of its middle half
 (the damage of ``tests/tools/test_walk_log.py``). For each copy it counts the ticks of
 ``robot/flags`` recovered by:
 
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from tools.log_reader import message_spans
+from tools.log_reader import message_spans, mid_message_cut
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +45,7 @@ def damaged_copies(path: Path, folder: Path, cuts: tuple[float, ...]) -> dict[st
     out["intact"].write_bytes(data)
     for c in cuts:
         p = folder / f"cut_{c:g}.rrd"
-        p.write_bytes(data[: int(len(data) * c)])
+        p.write_bytes(data[: mid_message_cut(data, int(len(data) * c))])
         out[f"cut_{c:g}"] = p
     arrow = [(start, end) for kind, start, end in message_spans(data) if kind == 2]
     flipped = bytearray(data)

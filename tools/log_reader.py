@@ -124,6 +124,18 @@ def message_spans(data: bytes) -> list[tuple[int, int, int]]:
     return _scan_messages(data, Recovery(Path("<bytes>")))
 
 
+def mid_message_cut(data: bytes, at: int) -> int:
+    """Where to truncate ``data`` near byte ``at`` as a crash mid-write does: ``at`` if it falls strictly
+    inside a message's payload, else the middle of the next payload. (``RrdReader`` reads a cut inside a
+    16-byte message header, or on a message boundary, as a clean end of file; measured.)"""
+    for _kind, start, end in message_spans(data):
+        if start < at < end:
+            return at
+        if at <= start:
+            return (start + end + 1) // 2
+    raise ValueError(f"no message payload at or after byte {at}")
+
+
 def _wanted(chunk: Any, entities: set[str] | None) -> bool:
     return entities is None or chunk.is_static or chunk.entity_path.lstrip("/") in entities
 

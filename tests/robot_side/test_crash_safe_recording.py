@@ -9,7 +9,7 @@ import pytest
 from robot_side.config import LogConfig
 from robot_side.daemon import run_daemon
 from tools.bench_faults import recording_kill, rerun_cli, ticks_covered
-from tools.log_reader import RrdLog, repair_rrd
+from tools.log_reader import RrdLog, mid_message_cut, repair_rrd
 
 
 def test_killed_daemons_rrd_is_read_by_rerun_up_to_within_1_5_s_of_the_kill():
@@ -26,7 +26,8 @@ def test_a_partly_written_last_message(tmp_path, daemon_config):
     run_daemon(daemon_config, seconds=1.0, record_path=rrd)
     whole = ticks_covered(rrd)
     cut = tmp_path / "cut.rrd"
-    cut.write_bytes(rrd.read_bytes()[:-3000])  # a kill in the middle of writing a message
+    data = rrd.read_bytes()
+    cut.write_bytes(data[: mid_message_cut(data, len(data) - 3000)])  # a kill in the middle of writing a message
     # Rerun's Python reader refuses the whole file ...
     with pytest.raises(RuntimeError, match="exceeds file size"):
         ticks_covered(cut)

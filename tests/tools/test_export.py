@@ -15,7 +15,7 @@ pq = pytest.importorskip("pyarrow.parquet")
 datasets = pytest.importorskip("datasets", reason="the export's tests need Hugging Face datasets (pip install datasets)")
 
 from tools.cli import main as mrmc
-from tools.log_reader import RrdLog
+from tools.log_reader import RrdLog, mid_message_cut
 
 
 def _values(seq):
@@ -143,7 +143,7 @@ def test_a_truncated_session_exports_its_intact_frames_with_a_warning(sessions, 
     rrd = sessions[0]
     data = rrd.read_bytes()
     cut = tmp_path / "cut.rrd"
-    cut.write_bytes(data[: int(len(data) * 0.7)])
+    cut.write_bytes(data[: mid_message_cut(data, int(len(data) * 0.7))])
     full_root, cut_root = tmp_path / "full", tmp_path / "cut"
     assert mrmc(["export", str(rrd), "-o", str(full_root)]) == 0
     with caplog.at_level(logging.WARNING):

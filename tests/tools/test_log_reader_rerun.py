@@ -52,3 +52,21 @@ def test_the_catalog_reader_recovers_a_truncation_but_not_a_damaged_payload(copi
     assert error is None and ticks == ticks_mrmc_rows(copies["cut_0.7"])[0] < 100  # the same rows as ours
     ticks, error = ticks_catalog(copies["flipped"])
     assert ticks == 0 and error
+
+
+def test_rrd_reader_takes_a_cut_in_a_message_header_for_a_clean_end(copies, tmp_path):
+    """Why the damaged copies cut inside a payload (tools.log_reader.mid_message_cut): a cut in the
+    16-byte header before a payload reads as an intact, shorter file; one byte into the payload fails."""
+    from tools.log_reader import message_spans, mid_message_cut
+
+    data = copies["intact"].read_bytes()
+    _kind, start, end = message_spans(data)[len(message_spans(data)) // 2]
+    in_header, in_payload = tmp_path / "in_header.rrd", tmp_path / "in_payload.rrd"
+    in_header.write_bytes(data[: start - 8])
+    in_payload.write_bytes(data[: start + 1])
+    ticks, error = ticks_rrd_reader(in_header)
+    assert error is None and 0 < ticks < 100
+    ticks, error = ticks_rrd_reader(in_payload)
+    assert ticks == 0 and "exceeds file size" in error
+    assert mid_message_cut(data, start - 8) == (start + end + 1) // 2
+    assert mid_message_cut(data, start + 1) == start + 1

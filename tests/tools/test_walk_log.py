@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES
-from tools.log_reader import NotAnRrdError, RrdLog, message_spans
+from tools.log_reader import NotAnRrdError, RrdLog, message_spans, mid_message_cut
 from tools.walk_log import (
     WalkLogError,
     WalkSessionLog,
@@ -69,7 +69,7 @@ def test_truncated_file_yields_the_intact_frames_with_a_warning(session_rrd, tmp
     seen = []
     for frac in (0.35, 0.6, 0.9, 0.999):
         cut = tmp_path / f"cut_{frac}.rrd"
-        cut.write_bytes(data[: int(len(data) * frac)])
+        cut.write_bytes(data[: mid_message_cut(data, int(len(data) * frac))])
         caplog.clear()
         with caplog.at_level(logging.WARNING, logger="tools.walk_log"):
             part = read_walk_log(cut)
@@ -194,7 +194,7 @@ def test_repaired_copy_reads_with_rerun_itself(session_rrd, tmp_path):
     start, end = arrow[len(arrow) // 2]
     data[(start + end) // 2:(start + end) // 2 + 6] = b"\xff" * 6
     damaged = tmp_path / "damaged.rrd"
-    damaged.write_bytes(bytes(data[: int(len(data) * 0.8)]))
+    damaged.write_bytes(bytes(data[: mid_message_cut(bytes(data), int(len(data) * 0.8))]))
     with pytest.raises(RuntimeError):  # rerun alone gives up on the truncated file
         list(RrdReader(damaged).stream())
     recovery = repair_rrd(damaged, tmp_path / "repaired.rrd")
