@@ -250,6 +250,9 @@ class LogConfig:
         min_free_disk_mb: below this much free space on the recording's disk the recording
             stops cleanly (the robot loop goes on); checked at start and every few seconds.
         warn_free_disk_mb: below this a warning is logged (once).
+        allocator_purge_delay_ms: Rerun's native allocator (mimalloc) gives freed memory back to
+            the system after this long (robot_side.native_allocator); 0 keeps the daemon's resident
+            memory from ratcheting up with each burst of recording work; -1 leaves mimalloc's default.
     """
 
     application_id: str = "mrmc"
@@ -263,6 +266,7 @@ class LogConfig:
     send_thread: bool = True
     min_free_disk_mb: float = field(default=100.0, metadata=_rng(0.0, 1e7, "MB"))
     warn_free_disk_mb: float = field(default=1000.0, metadata=_rng(0.0, 1e7, "MB"))
+    allocator_purge_delay_ms: int = field(default=0, metadata=_rng(-1, 60_000, "ms"))
 
 
 @dataclass(frozen=True)

@@ -154,7 +154,8 @@ class DaemonSummary:
         sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
         recording_stopped: why the recording stopped before the end (low disk), else None.
         recording_sender: the recording's sender thread (robot_side.log_columns): chunks sent,
-            failed sends, the largest backlog, and the durations (ms) of its newest sends.
+            failed sends, the largest backlog, the durations (ms) of its newest sends, and the
+            purge setting of Rerun's native allocator in effect (robot_side.native_allocator).
     """
 
     ticks: int

@@ -77,6 +77,7 @@ from robot_side.disk_space import DiskSpaceCheck
 from robot_side.intake import TeacherBatch
 from robot_side.log_columns import ChunkSender, PendingFrames, Rows, time_columns
 from robot_side.nao_body import BODY_JOINT_NAMES
+from robot_side.native_allocator import set_purge_delay
 from robot_side.viewer import ViewerOptions, live_sinks
 from robot_side.vocabulary import MODEL_SENSOR_NAMES, signal_names
 
@@ -204,6 +205,8 @@ class TickLogger:
         self._pending: PendingFrames | None = None
         self._body: BodyLog | None = None
         self.stopped_reason: str | None = None
+        # The purge setting of Rerun's native allocator in effect (robot_side.native_allocator).
+        self.native_allocator: dict[str, object] = {}
         self._disk: DiskSpaceCheck | None = None
         self._next_flush_s = 0.0
         if self.record_path is not None:
@@ -218,6 +221,7 @@ class TickLogger:
                 self.enabled = viewer.any
         if not self.enabled:
             return
+        self.native_allocator = set_purge_delay(config.allocator_purge_delay_ms)  # before rerun loads
         import rerun as rr
 
         from robot_side.blueprint import default_blueprint
@@ -326,8 +330,9 @@ class TickLogger:
         """The sender thread's counts and the durations of its last sends (ms), for the summary and benches."""
         s = self._sender
         if s is None:
-            return {"sent": 0, "failures": 0, "max_backlog": 0, "send_ms": []}
-        return {"sent": s.sent, "failures": s.failures, "max_backlog": s.max_backlog, "send_ms": list(s.send_ms)}
+            return {"sent": 0, "failures": 0, "max_backlog": 0, "send_ms": [], "native_allocator": self.native_allocator}
+        return {"sent": s.sent, "failures": s.failures, "max_backlog": s.max_backlog, "send_ms": list(s.send_ms),
+                "native_allocator": self.native_allocator}
 
     def stop_recording(self, reason: str) -> None:
         """End the recording now, keeping what it holds (e.g. the disk is nearly full)."""

@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.walk.controller import DEFAULT_BLEND_TICKS
 from sim_bridge.walk_uncertainty import UNCERTAINTY_LEVEL_NAMES, UncertaintyConfig, resolve_uncertainty
 from tools import significance
 from tools.jobs import Interrupted, JobRunner, add_runner_arguments, run_command
@@ -81,7 +82,6 @@ TEST_PAIRS: tuple[tuple[str, str], ...] = (
 ALPHA = significance.ALPHA
 EVERY_N_TICKS = 26
 K_SIGMA = 3.0
-BLEND_TICKS = 50
 
 TRAIN_JOINT_SEED = 10000
 ADVICE_SEED = 20000
@@ -189,7 +189,7 @@ def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, ou
     def evaluate(path: Path, label: str, record: bool = False) -> list[dict[str, Any]]:
         cycle = load_cycle(path)
         jobs = [EpisodeJob(key=f"{label}:{s}", seed=s, cycle=cycle, world=world, max_seconds=cfg.advice_seconds,
-                           blend_ticks=BLEND_TICKS, record_sensors=record) for s in seeds]
+                           blend_ticks=DEFAULT_BLEND_TICKS, record_sensors=record) for s in seeds]
         return runner.map(run_episode_job, jobs, f"advice {label}"[:14])
 
     base = evaluate(best_path, "base", record=True)
@@ -512,7 +512,7 @@ def run_robot(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Pa
     seeds = [cfg.seed + i for i in range(cfg.runs)]
     jobs = [EpisodeJob(key=f"robot{robot_seed}:{c}:{s}", seed=s, cycle=specs[c][0], world=world,
                        max_seconds=cfg.max_seconds, policy=specs[c][1], gate=specs[c][2] if specs[c][1] else None,
-                       every_n_ticks=cfg.every_n_ticks, hold=cfg.hold, k_sigma=cfg.k_sigma, blend_ticks=BLEND_TICKS)
+                       every_n_ticks=cfg.every_n_ticks, hold=cfg.hold, k_sigma=cfg.k_sigma, blend_ticks=DEFAULT_BLEND_TICKS)
             for s in seeds for c in CASES if c in run]
     results = runner.map(run_episode_job, jobs, f"robot {robot_seed}")
     cases, tests, paired = summarise(results, run)
