@@ -42,8 +42,8 @@ def _session(path, *, send_thread, ticks=83, correction_space="joint"):
             lg.log_teacher(TeacherBatch(t_recv_mono_ns=t, t_send_mono_ns=t, sequence=np.arange(n) + 10 * k,
                                         sender_id=np.full(n, 7), deadman=np.ones(n, bool),
                                         values=rng.normal(size=(n, 4)), admitted=np.arange(n) % 2 == 0), k)
-        stats = lg.sender_stats()
-    return stats
+    # After close, which sends everything handed over (inside the block the thread may not have run yet).
+    return lg.sender_stats()
 
 
 def _rows(path):
