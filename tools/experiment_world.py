@@ -24,7 +24,10 @@ here, in advance:
   per eighth of the cycle, folds by session) of the scripted teacher's task-space corrections on
   <t, AccX, AccY> reaches R^2 >= 0.5 and within 0.15 of the same regression on <t, AngleX, AngleY>;
 - smoothness (reported, no threshold): Spearman's rho of distance against the initial warmth, the
-  battery factor and the carpet stiffness drawn per episode.
+  battery factor and the carpet stiffness drawn per episode;
+- fall directions (reported, no threshold): each fall as sideways (the torso's roll at the fall is
+  the larger tilt), backwards or forwards (its pitch), since a gradual failure in the thesis's
+  sense is a sway in the frontal plane.
 
 The teacher's feasibility checks are their own commands (``mrmc experiment teacher``). Outputs in
 ``--out``: ``world_checks.png`` (distances, per-cycle roll amplitude and |z| before each fall,
@@ -138,7 +141,7 @@ class WalkJob:
 
 
 def walk_job(job: WalkJob) -> dict[str, Any]:
-    """Walk, recording per tick the phase, smoothed AccX/AccY and the true torso roll."""
+    """Walk, recording per tick the phase, smoothed AccX/AccY and the true torso roll and pitch."""
     from robot_side.walk.cycle import default_cycle_path, load_cycle
     from robot_side.smoothing import RunningMean
     from sim_bridge.episodes import make_controller, run_episode
@@ -146,11 +149,11 @@ def walk_job(job: WalkJob) -> dict[str, Any]:
     cycle = load_cycle(default_cycle_path())
     ctl = make_controller(job.controller, cycle=cycle)
     smooth = RunningMean(2, window=5)
-    rows: list[tuple[float, float, float]] = []
+    rows: list[tuple[float, float, float, float]] = []
 
     def observer(tick: int, frame: Any, command: np.ndarray, truth: Any) -> None:
         acc = smooth.update(np.asarray(frame.accelerometer_mps2[:2], dtype=float))
-        rows.append((float(acc[0]), float(acc[1]), float(truth.base_rpy_rad[0])))
+        rows.append((float(acc[0]), float(acc[1]), float(truth.base_rpy_rad[0]), float(truth.base_rpy_rad[1])))
 
     captured: dict[str, Any] = {}
 
@@ -165,9 +168,9 @@ def walk_job(job: WalkJob) -> dict[str, Any]:
 
     with SimNaoEndpoint(seed=job.seed, uncertainty=job.world) as ep:  # the draws of this episode
         grab(ep)
-    a = np.array(rows, dtype=float).reshape(-1, 3)
+    a = np.array(rows, dtype=float).reshape(-1, 4)
     return {"key": job.key, "seed": job.seed, "distance_m": res.distance_m, "fell": res.fell, "time_s": res.time_s,
-            "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6, "acc": a[:, :2], "roll": a[:, 2],
+            "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6, "acc": a[:, :2], "roll": a[:, 2], "pitch": a[:, 3],
             "cycle_length": cycle.length, "blend_ticks": 50, "wall_s": time.perf_counter() - t0, **captured}
 
 
@@ -189,6 +192,15 @@ def cold_band(walks: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
             med = np.median(pick, axis=0)
             mu[t], sd[t] = med, np.maximum(1.4826 * np.median(np.abs(pick - med), axis=0), 1e-3)
     return mu, sd
+
+
+def fall_direction(roll_rad: float, pitch_rad: float) -> str:
+    """Which way the torso went down, from its tilt at the fall: ``sideways`` where the roll is the
+    larger, else ``backwards`` (pitch < 0: the torso tips back, measured against the walk's travel)
+    or ``forwards``."""
+    if abs(roll_rad) >= abs(pitch_rad):
+        return "sideways"
+    return "backwards" if pitch_rad < 0 else "forwards"
 
 
 def grows(values: np.ndarray) -> bool:
@@ -222,6 +234,7 @@ def analyse_walk(w: dict[str, Any], mu: np.ndarray, sd: np.ndarray, period_s: fl
         hi = max(0, n - int(round(GATE_LEAD_S[0] / period_s)))
         opened = np.flatnonzero(open_[lo:hi])
         out.update(gradual=grows(roll_amp), visible=grows(z_mean), gate_early=bool(len(opened)),
+                   fall_direction=fall_direction(float(w["roll"][-1]), float(w["pitch"][-1])),
                    gate_lead_s=float((n - (lo + opened[0])) * period_s) if len(opened) else 0.0)
     return out
 
@@ -266,6 +279,9 @@ def checks(walks: list[dict[str, Any]], engine: list[dict[str, Any]], cold: list
         smooth[key] = {"rho": float(rho.statistic) if rho else float("nan"),
                        "p": float(rho.pvalue) if rho else float("nan")}
     result["smoothness_spearman"] = smooth
+    # Reported, no threshold: the thesis's falls build up in the frontal plane (a sway it cannot hold).
+    result["fall_directions"] = {d: sum(p["fall_direction"] == d for p in falls)
+                                 for d in ("sideways", "backwards", "forwards")}
     return {"checks": result, "per_walk": per, "falls": len(falls), "walks": len(walks),
             "distances_m": d.tolist(), "engine_distances_m": [w["distance_m"] for w in engine],
             "cap_s": max_seconds, "band": {"mean": mu.tolist(), "std": sd.tolist()}}
@@ -275,12 +291,14 @@ def table_text(report: dict[str, Any]) -> str:
     lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"
              + (f", gate band from {report['band_walks']} walks" if "band_walks" in report else "")]
     for name, c in report["checks"].items():
-        if name == "smoothness_spearman":
+        if name in ("smoothness_spearman", "fall_directions"):
             continue
         verdict = "reported" if c["pass"] is None else ("PASS" if c["pass"] else "FAIL")
         lines.append(f"  {name:<24} {c['value']:8.3f}   {verdict}")
     for key, s in report["checks"]["smoothness_spearman"].items():
         lines.append(f"  distance vs {key:<12} Spearman rho {s['rho']:+.2f} (p {s['p']:.3f})   reported")
+    lines.append("  falls by direction       " + ", ".join(f"{d} {n}" for d, n in
+                                                          report["checks"]["fall_directions"].items()) + "   reported")
     return "\n".join(lines)
 
 

@@ -9,7 +9,16 @@ from contextlib import redirect_stdout
 import numpy as np
 
 from tools.cli import main as mrmc
-from tools.experiment_world import ACC_COLUMNS, ANGLE_COLUMNS, cross_validated_r2, grows, per_cycle, phase_of
+from tools.experiment_world import (
+    ACC_COLUMNS,
+    ANGLE_COLUMNS,
+    checks,
+    cross_validated_r2,
+    fall_direction,
+    grows,
+    per_cycle,
+    phase_of,
+)
 
 
 def test_growth_needs_three_rising_cycles_and_a_real_rise():
@@ -41,6 +50,27 @@ def test_tiny_world_checks_print_every_check_and_write_the_plot(tmp_path):
     # 3 s walks never fall: both are at the cap, which the check counts against the world.
     assert result["checks"]["capped_runs"]["value"] == 2 and not result["checks"]["capped_runs"]["pass"]
     assert (out / "world_checks.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert result["checks"]["fall_directions"] == {"sideways": 0, "backwards": 0, "forwards": 0}  # no falls
+
+
+def test_a_fall_is_named_by_its_larger_tilt_and_counted():
+    assert fall_direction(-0.9, -0.2) == "sideways" and fall_direction(0.3, -0.88) == "backwards"
+    assert fall_direction(0.1, 0.8) == "forwards"
+    rng = np.random.default_rng(0)
+
+    def walk(seed, roll_end, pitch_end, fell=True):
+        n = 50 + 52 * 6
+        roll = 0.05 * np.sin(np.arange(n) * 2 * np.pi / 52)
+        pitch = np.full(n, -0.03)
+        roll[-1], pitch[-1] = roll_end, pitch_end
+        return {"seed": seed, "distance_m": 1.0 + seed, "fell": fell, "capped": not fell, "acc": rng.normal(size=(n, 2)),
+                "roll": roll, "pitch": pitch, "cycle_length": 52, "blend_ticks": 50, "warmth_k": float(seed),
+                "battery": 1.0, "carpet_npm": 1e4}
+
+    walks = [walk(0, 0.2, -0.9), walk(1, -0.8, 0.1), walk(2, 0.1, -0.85), walk(3, 0.0, -0.03, fell=False)]
+    report = checks(walks, [], walks[:2], 60.0)
+    assert report["checks"]["fall_directions"] == {"sideways": 1, "backwards": 2, "forwards": 0}
+    assert [p.get("fall_direction") for p in report["per_walk"]] == ["backwards", "sideways", "backwards", None]
 
 
 def test_the_regression_check_explains_corrections_that_follow_the_accelerometer_and_not_noise():
