@@ -327,12 +327,12 @@ class TickLogger:
             self._sender.submit(*jobs)
 
     def sender_stats(self) -> dict[str, Any]:
-        """The sender thread's counts and the durations of its last sends (ms), for the summary and benches."""
+        """The sender thread's counts, the durations of its last sends (ms) and the native allocator's
+        purge setting in effect, for the summary and benches."""
         s = self._sender
-        if s is None:
-            return {"sent": 0, "failures": 0, "max_backlog": 0, "send_ms": [], "native_allocator": self.native_allocator}
-        return {"sent": s.sent, "failures": s.failures, "max_backlog": s.max_backlog, "send_ms": list(s.send_ms),
-                "native_allocator": self.native_allocator}
+        counts = ({"sent": 0, "failures": 0, "max_backlog": 0, "send_ms": []} if s is None else
+                  {"sent": s.sent, "failures": s.failures, "max_backlog": s.max_backlog, "send_ms": list(s.send_ms)})
+        return {**counts, "native_allocator": self.native_allocator}
 
     def stop_recording(self, reason: str) -> None:
         """End the recording now, keeping what it holds (e.g. the disk is nearly full)."""
