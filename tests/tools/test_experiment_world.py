@@ -120,3 +120,25 @@ def test_tiny_world_checks_name_the_band_walks(tmp_path):
     result = json.loads(buf.getvalue())
     assert result["band_walks"] == "warm-matched"
     assert result["world"]["carpet_stiffness_max_npm"] == 1.2e4
+
+
+def test_a_negative_pitch_at_the_fall_is_the_torso_going_back():
+    """The sign behind "backwards": a stance_sag open-loop fall (robot 1, seed 0: ~20 s simulated, ~3 s
+    here) ends with pitch < 0 while the torso moves against its heading in its last second."""
+    from dataclasses import replace
+
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from sim_bridge.episodes import make_controller, run_episode
+    from sim_bridge.walk_uncertainty import resolve_uncertainty
+
+    rows = []
+    world = replace(resolve_uncertainty("stance_sag"), robot_seed=1)
+    res = run_episode(make_controller("openloop", cycle=load_cycle(default_cycle_path())), seed=0, uncertainty=world,
+                      max_seconds=60.0, observer=lambda tick, frame, command, truth:
+                      rows.append((*truth.base_position_m[:2], *truth.base_rpy_rad)))
+    a = np.array(rows)
+    assert res.fell
+    roll, pitch, yaw = a[-1, 2:]
+    heading = np.array([np.cos(yaw), np.sin(yaw)])
+    moved_m = float((a[-1, :2] - a[-50, :2]) @ heading)
+    assert fall_direction(roll, pitch) == "backwards" and pitch < 0 and moved_m < -0.02
