@@ -4,6 +4,7 @@ import json
 
 from robot_side.transport import loopback_endpoint
 from tools.cli import main
+from tools.scripted_session import free_tcp_port
 
 
 def test_bad_config_exits_2_naming_the_file(tmp_path, capsys):
@@ -34,9 +35,13 @@ def test_unreachable_robot_is_a_one_line_error_and_exit_3(tcp_port, capsys):
     import pytest
 
     pytest.importorskip("qi")
-    # Nothing listens on this port: the endpoint cannot start.
+    # Nothing listens on tcp_port: the endpoint cannot start. The daemon listens on a port of its own
+    # (a free one: tcp_port + 1 was once taken in CI, and a session that cannot listen exits 2).
+    listen_port = free_tcp_port()
+    while listen_port == tcp_port:
+        listen_port = free_tcp_port()
     rc = main(["robot", "--endpoint", f"naoqi://127.0.0.1:{tcp_port}", "--seconds", "1",
-               "--listen", loopback_endpoint(tcp_port + 1 if tcp_port < 65535 else tcp_port - 1)])
+               "--listen", loopback_endpoint(listen_port)])
     err = capsys.readouterr().err
-    assert rc == 3
+    assert rc == 3, err
     assert "cannot reach NAOqi" in err and "Traceback" not in err
