@@ -14,6 +14,8 @@ hands are not motors). What a Nao servo does between ALMotion's command and the 
   on the side the load pushes it to, so it clunks across when the weight changes feet;
 * heating (``heating_*``): each winding's warmth above ambient follows its squared load with
   a time constant of tens of seconds; stiffness and the effort cap fall with warmth;
+* softer roll servos (per robot, ``roll_compliance_factor``): the hip and ankle rolls sag that
+  many times more per unit of load;
 * effort caps: rated effort times the episode's motor strength, the robot's side strength and
   the battery, minus the thermal limit.
 
@@ -54,6 +56,8 @@ class ServoActuation:
         self.max_force = rated_effort_nm * motor_strength[body_of_pb]
         self.offset_rad = np.zeros(len(body_of_pb))
         self.roll_play_rad = np.zeros(len(body_of_pb))
+        # Softer roll servos (per robot): a factor on their compliance, None where all are as rated.
+        self.compliance_factor: np.ndarray | None = None
         if self.servo_model:
             left = np.array([n.startswith("L") and _is_leg(n) for n in pb_joint_names])
             right = np.array([n.startswith("R") and _is_leg(n) for n in pb_joint_names])
@@ -62,6 +66,8 @@ class ServoActuation:
             self.offset_rad = robot.actuation_offset_rad[body_of_pb].copy()
             roll = np.array([n.endswith(("HipRoll", "AnkleRoll")) for n in pb_joint_names])
             self.roll_play_rad = np.where(roll, episode.roll_backlash_rad, 0.0)
+            if config.roll_compliance_factor != 1.0:
+                self.compliance_factor = np.where(roll, config.roll_compliance_factor, 1.0)
             # The right HipYawPitch follows the left through the linkage: one offset for both.
             self.offset_rad[hip_yaw_pitch_pair] = self.offset_rad[hip_yaw_pitch_pair[0]]
         self.warmth_k = np.full(len(body_of_pb), float(episode.initial_warmth_k))
@@ -102,11 +108,14 @@ class ServoActuation:
         return caps
 
     def compliance_rad(self) -> np.ndarray | float:
-        """Sag per unit of rated effort: grows as the windings warm (stiffness falls)."""
+        """Sag per unit of rated effort: grows as the windings warm (stiffness falls), and is
+        larger on softer roll servos."""
+        compliance: np.ndarray | float = self.compliance_rad_at_max_effort
         if self.servo_model and self.config.stiffness_loss_per_k:
-            return self.compliance_rad_at_max_effort / np.maximum(
-                0.2, 1.0 - self.config.stiffness_loss_per_k * self.warmth_k)
-        return self.compliance_rad_at_max_effort
+            compliance = compliance / np.maximum(0.2, 1.0 - self.config.stiffness_loss_per_k * self.warmth_k)
+        if self.compliance_factor is not None:
+            compliance = compliance * self.compliance_factor
+        return compliance
 
     def update(self, torques_nm: np.ndarray) -> None:
         """One tick's load: sag towards its new value, windings warm or cool."""

@@ -95,6 +95,10 @@ class UncertaintyConfig:
             warm motor's constant falls): compliance grows as 1 / (1 - loss * warmth).
         effort_loss_per_k: fraction of a servo's effort cap lost per kelvin (the firmware's
             thermal current limit).
+        roll_compliance_factor: per robot, the hip and ankle roll servos' compliance (sag per
+            unit of rated effort) as a multiple of the other servos' (worn roll gearboxes, a
+            softer servo batch); 1: as rated. Added after ``fig417_servo.toml``; at 1 the
+            servo model is the one registered there, operation for operation.
     """
 
     accelerometer_noise_std_mps2: float = ranged(0.0, 0.0, None, "m/s^2")
@@ -125,6 +129,7 @@ class UncertaintyConfig:
     heating_rise_at_max_effort_k: float = ranged(0.0, 0.0, None, "K")
     stiffness_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
     effort_loss_per_k: float = ranged(0.0, 0.0, 0.02, "1/K")
+    roll_compliance_factor: float = ranged(1.0, 0.0, 20.0, "x rated compliance", low_open=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -159,7 +164,12 @@ SERVO_FIELDS: tuple[str, ...] = (
     "actuation_offset_std_rad", "torso_com_shift_std_m", "side_strength_std", "initial_warmth_max_k",
     "battery_factor_min", "carpet_stiffness_min_npm", "carpet_stiffness_max_npm", "carpet_damping_ratio",
     "roll_backlash_rad", "heating_rise_at_max_effort_k", "stiffness_loss_per_k", "effort_loss_per_k",
+    "roll_compliance_factor",
 )
+
+# Fields added after a pre-registration file was written, with the value that reproduces the
+# world registered before them exactly: such a file may leave them out.
+LATER_FIELDS_NEUTRAL: dict[str, float] = {"roll_compliance_factor": 1.0}
 
 NO_UNCERTAINTY = UncertaintyConfig()
 

@@ -27,7 +27,10 @@ here, in advance:
   battery factor and the carpet stiffness drawn per episode;
 - fall directions (reported, no threshold): each fall as sideways (the torso's roll at the fall is
   the larger tilt), backwards or forwards (its pitch), since a gradual failure in the thesis's
-  sense is a sway in the frontal plane.
+  sense is a sway in the frontal plane;
+- late sway (reported, no threshold): each walk's median per-cycle roll amplitude over its last
+  5 cycles (median and max over the walks), and how many walks end behind their start: a walk
+  that rocks in place to the cap, which the falls do not show.
 
 The teacher's feasibility checks are their own commands (``mrmc experiment teacher``). Outputs in
 ``--out``: ``world_checks.png`` (distances, per-cycle roll amplitude and |z| before each fall,
@@ -58,6 +61,8 @@ GROWTH_FACTOR = 1.25
 PASS_FRACTION = 0.75
 COLD_SECONDS = 10.0
 GATE_LEAD_S = (2.0, 10.0)
+# Reported, no threshold: a walk's late sway is the median per-cycle roll amplitude of its last cycles.
+LATE_SWAY_CYCLES = 5
 FIRST_SECONDS_OPEN_MAX = 0.05
 DISTANCE_MEAN_M = (1.0, 4.0)
 DISTANCE_CV = (0.3, 0.5)
@@ -226,7 +231,9 @@ def analyse_walk(w: dict[str, Any], mu: np.ndarray, sd: np.ndarray, period_s: fl
     roll_amp = per_cycle(w["roll"], phases, np.ptp)
     z_mean = per_cycle(z, phases, np.mean)
     first = int(round(COLD_SECONDS / period_s))
+    late = roll_amp[-LATE_SWAY_CYCLES:]
     out = {"roll_amplitude_per_cycle": roll_amp.tolist(), "z_per_cycle": z_mean.tolist(),
+           "late_sway_rad": float(np.median(late)) if len(late) else float("nan"),
            "first_10s_open": int(open_[:first][valid[:first]].sum()), "first_10s_ticks": int(valid[:first].sum())}
     if w["fell"]:
         n = len(phases)
@@ -282,6 +289,13 @@ def checks(walks: list[dict[str, Any]], engine: list[dict[str, Any]], cold: list
     # Reported, no threshold: the thesis's falls build up in the frontal plane (a sway it cannot hold).
     result["fall_directions"] = {d: sum(p["fall_direction"] == d for p in falls)
                                  for d in ("sideways", "backwards", "forwards")}
+    # Reported, no threshold: how large the sway is late in each walk (a walk that rocks without
+    # falling shows here, not in the falls), and how many walks end behind where they started.
+    sway = np.array([p["late_sway_rad"] for p in per], dtype=float)
+    sway = sway[np.isfinite(sway)]
+    result["late_sway"] = {"median_rad": float(np.median(sway)) if len(sway) else float("nan"),
+                           "max_rad": float(sway.max()) if len(sway) else float("nan"),
+                           "walked_backwards": int(np.sum(d < 0.0))}
     return {"checks": result, "per_walk": per, "falls": len(falls), "walks": len(walks),
             "distances_m": d.tolist(), "engine_distances_m": [w["distance_m"] for w in engine],
             "cap_s": max_seconds, "band": {"mean": mu.tolist(), "std": sd.tolist()}}
@@ -291,7 +305,7 @@ def table_text(report: dict[str, Any]) -> str:
     lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"
              + (f", gate band from {report['band_walks']} walks" if "band_walks" in report else "")]
     for name, c in report["checks"].items():
-        if name in ("smoothness_spearman", "fall_directions"):
+        if name in ("smoothness_spearman", "fall_directions", "late_sway"):
             continue
         verdict = "reported" if c["pass"] is None else ("PASS" if c["pass"] else "FAIL")
         lines.append(f"  {name:<24} {c['value']:8.3f}   {verdict}")
@@ -299,6 +313,9 @@ def table_text(report: dict[str, Any]) -> str:
         lines.append(f"  distance vs {key:<12} Spearman rho {s['rho']:+.2f} (p {s['p']:.3f})   reported")
     lines.append("  falls by direction       " + ", ".join(f"{d} {n}" for d, n in
                                                           report["checks"]["fall_directions"].items()) + "   reported")
+    sway = report["checks"]["late_sway"]
+    lines.append(f"  late sway (roll p-p, last {LATE_SWAY_CYCLES} cycles) median {sway['median_rad']:.3f} rad, max "
+                 f"{sway['max_rad']:.3f}; {sway['walked_backwards']} walks end behind their start   reported")
     return "\n".join(lines)
 
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robot_side.nao_body import JOINT_INDEX
+from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX
 from sim_bridge.sim_endpoint import SimNaoEndpoint
 from sim_bridge.walk_uncertainty import (
     CALIBRATED_JOINTS,
@@ -149,3 +149,41 @@ def test_the_stance_sag_carpet_gives_under_the_robot():
                 carpet_damping_ratio=1.0), 3)
     assert 0.0004 < sink < 0.005
     assert sink > 2.0 * servo_sink
+
+
+def test_softer_roll_servos_sag_more_at_the_same_load_and_only_the_rolls_do():
+    sags = {}
+    for factor in (1.0, 4.0):
+        world = replace(NO_UNCERTAINTY, stiffness_loss_per_k=0.015, roll_compliance_factor=factor)
+        with SimNaoEndpoint(uncertainty=world) as ep:
+            assert ep.uncertainty.has_servo_model
+            load = 0.5 * ep.servos.max_force  # half of every servo's effort, held
+            for _ in range(200):
+                ep.servos.update(load)
+            sags[factor] = ep.servos.sag_rad.copy()
+            names = [BODY_JOINT_NAMES[b] for b in ep._body_of_pb]
+    roll = np.array([n.endswith(("HipRoll", "AnkleRoll")) for n in names])
+    knee = np.array([n.endswith("KneePitch") for n in names])
+    assert np.allclose(sags[4.0][roll], 4.0 * sags[1.0][roll]) and np.all(np.abs(sags[1.0][roll]) > 0.01)
+    assert np.allclose(sags[4.0][knee], sags[1.0][knee], rtol=0, atol=1e-6)  # (the settling left ~1e-9)
+    with pytest.raises(ValueError, match="roll_compliance_factor"):
+        replace(NO_UNCERTAINTY, roll_compliance_factor=0.0)
+
+
+def test_very_soft_roll_servos_tip_the_open_loop_sideways_at_the_start():
+    # The frontal-plane map of the README: at 9 x the rated compliance the robot cannot even start
+    # walking (it goes over sideways in its first steps); as rated it walks on.
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from sim_bridge.episodes import make_controller, run_episode
+
+    cycle = load_cycle(default_cycle_path())
+    ends = {}
+    for factor in (1.0, 9.0):
+        world = replace(STANCE_SAG_UNCERTAINTY, robot_seed=1, stiffness_loss_per_k=0.0, roll_compliance_factor=factor)
+        last = []
+        res = run_episode(make_controller("openloop", cycle=cycle), seed=0, uncertainty=world, max_seconds=4.0,
+                          observer=lambda tick, frame, command, truth: last.append(truth.base_rpy_rad[:2]))
+        ends[factor] = (res.fell, last[-1])
+    assert not ends[1.0][0]
+    fell, (roll, pitch) = ends[9.0]
+    assert fell and abs(roll) > abs(pitch) and abs(roll) > 0.6

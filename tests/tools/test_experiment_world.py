@@ -7,6 +7,7 @@ import json
 from contextlib import redirect_stdout
 
 import numpy as np
+import pytest
 
 from tools.cli import main as mrmc
 from tools.experiment_world import (
@@ -18,6 +19,7 @@ from tools.experiment_world import (
     grows,
     per_cycle,
     phase_of,
+    table_text,
 )
 
 
@@ -142,3 +144,22 @@ def test_a_negative_pitch_at_the_fall_is_the_torso_going_back():
     heading = np.array([np.cos(yaw), np.sin(yaw)])
     moved_m = float((a[-1, :2] - a[-50, :2]) @ heading)
     assert fall_direction(roll, pitch) == "backwards" and pitch < 0 and moved_m < -0.02
+
+
+def test_late_sway_reports_a_walk_that_rocks_to_the_cap_and_walks_backwards():
+    rng = np.random.default_rng(2)
+
+    def walk(seed, sway_rad, distance_m):
+        n = 50 + 52 * 8
+        roll = 0.5 * sway_rad * np.sin(np.arange(n) * 2 * np.pi / 52)
+        return {"seed": seed, "distance_m": distance_m, "fell": False, "capped": True, "acc": rng.normal(size=(n, 2)),
+                "roll": roll, "pitch": np.full(n, -0.03), "cycle_length": 52, "blend_ticks": 50,
+                "warmth_k": float(seed), "battery": 1.0, "carpet_npm": 1e4}
+
+    walks = [walk(0, 0.08, 3.1), walk(1, 0.40, -0.4), walk(2, 0.10, 2.9)]
+    report = checks(walks, [], walks[:1], 60.0)
+    sway = report["checks"]["late_sway"]
+    assert sway["median_rad"] == pytest.approx(0.10, abs=0.005) and sway["max_rad"] == pytest.approx(0.40, abs=0.01)
+    assert sway["walked_backwards"] == 1
+    assert [round(p["late_sway_rad"], 2) for p in report["per_walk"]] == [0.08, 0.40, 0.10]
+    assert "1 walks end behind their start" in table_text(report)

@@ -63,6 +63,15 @@ def test_a_missing_world_number_names_the_file_and_key(tmp_path):
         load_preregistration(path)
 
 
+def test_a_field_added_after_the_file_takes_the_value_that_reproduces_the_registered_world(tmp_path):
+    # roll_compliance_factor came after fig417_servo.toml: left out, it is neutral (1); written, it is read.
+    assert "roll_compliance_factor" not in FIG417_SERVO.read_text()
+    assert load_preregistration(FIG417_SERVO).world.roll_compliance_factor == 1.0
+    path = tmp_path / "later.toml"
+    path.write_text(FIG417_SERVO.read_text().replace("[world]\n", "[world]\nroll_compliance_factor = 3.0\n", 1))
+    assert load_preregistration(path).world.roll_compliance_factor == 3.0
+
+
 def test_the_experiment_takes_its_design_from_the_file_and_refuses_other_design_options(tmp_path):
     path = _repo_with(tmp_path)
     parser = argparse.ArgumentParser()

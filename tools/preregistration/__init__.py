@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from sim_bridge.walk_uncertainty import UncertaintyConfig, resolve_uncertainty
+from sim_bridge.walk_uncertainty import LATER_FIELDS_NEUTRAL, UncertaintyConfig, resolve_uncertainty
 
 # The registered design of figure 4.17 on the servo world.
 FIG417_SERVO = Path(__file__).with_name("fig417_servo.toml")
@@ -125,12 +125,12 @@ def load_preregistration(path: Path | str = FIG417_SERVO) -> Fig417Design:
         raise PreregistrationError(file, unknown[0], "unknown table", ", ".join(sections))
     world_table = dict(data["world"])
     known = {f.name for f in fields(UncertaintyConfig)}
-    missing = sorted(known - set(world_table) - {"robot_seed"})
+    missing = sorted(known - set(world_table) - {"robot_seed"} - set(LATER_FIELDS_NEUTRAL))
     if missing:
         # The world's numbers are written out in full: a registered world must not follow later code.
         raise PreregistrationError(file, f"world.{missing[0]}", "missing (every UncertaintyConfig field is written out)")
     try:
-        world = resolve_uncertainty({"level": "none", **world_table})
+        world = resolve_uncertainty({"level": "none", **LATER_FIELDS_NEUTRAL, **world_table})
     except ValueError as exc:
         raise PreregistrationError(file, "world", str(exc)) from None
     robots = data["robots"].get("robot_seeds")
