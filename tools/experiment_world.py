@@ -3,7 +3,7 @@
     mrmc experiment world --seeds 16 --robots 1 --out runs/world --workers 2 --json
 
 The calibration checks of the walking world (issue 12, thesis 4.1 around figs. 4.2 and 4.6), all
-on case (a), the shipped cycle played open loop, never on a corrected case. Thresholds are fixed
+on case (a), the shipped cycle (or ``--cycle``) played open loop, never on a corrected case. Thresholds are fixed
 here, in advance:
 
 - gradual: before each fall the per-cycle roll amplitude (peak to peak of the torso roll over one
@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.walk.cycle import CycleFileError, cycle_path_argument
 from sim_bridge.walk_uncertainty import UncertaintyConfig, resolve_uncertainty
 from tools.jobs import JobRunner, add_runner_arguments, run_command
 from tools.report import print_report
@@ -87,22 +88,29 @@ class TeachingJob:
     seed: int
     world: UncertaintyConfig
     max_seconds: float
+    cycle_path: str = ""  # "": the shipped cycle
+
+
+def _cycle(path: str) -> Any:
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    return load_cycle(path or default_cycle_path())
 
 
 def teaching_job(job: TeachingJob) -> dict[str, Any]:
     from dataclasses import replace as _replace
 
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
     from teleop.teachers.walk_teacher import WalkTeacherConfig
     from tools.teaching_episode import run_teaching_session
 
-    res = run_teaching_session(load_cycle(default_cycle_path()), seed=job.seed,
+    cycle = _cycle(job.cycle_path)
+    res = run_teaching_session(cycle, seed=job.seed,
                                config=_replace(WalkTeacherConfig(), space="task"), max_seconds=job.max_seconds,
                                uncertainty=job.world)
     lg = res.log
     has = lg.has_correction
     return {"key": job.key, "phase": lg.phase[has], "sensors": lg.sensors_smoothed[has], "received": lg.received[has],
-            "cycle_length": load_cycle(default_cycle_path()).length}
+            "cycle_length": cycle.length}
 
 
 def cross_validated_r2(sessions: list[dict[str, Any]], columns: tuple[int, ...]) -> float:
@@ -143,15 +151,15 @@ class WalkJob:
     world: UncertaintyConfig
     max_seconds: float
     controller: str = "openloop"  # or "engine"
+    cycle_path: str = ""  # "": the shipped cycle
 
 
 def walk_job(job: WalkJob) -> dict[str, Any]:
     """Walk, recording per tick the phase, smoothed AccX/AccY and the true torso roll and pitch."""
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
     from robot_side.smoothing import RunningMean
     from sim_bridge.episodes import make_controller, run_episode
 
-    cycle = load_cycle(default_cycle_path())
+    cycle = _cycle(job.cycle_path)
     ctl = make_controller(job.controller, cycle=cycle)
     smooth = RunningMean(2, window=5)
     rows: list[tuple[float, float, float, float]] = []
@@ -303,7 +311,8 @@ def checks(walks: list[dict[str, Any]], engine: list[dict[str, Any]], cold: list
 
 def table_text(report: dict[str, Any]) -> str:
     lines = [f"world checks on the open loop (case a): {report['walks']} walks, {report['falls']} falls"
-             + (f", gate band from {report['band_walks']} walks" if "band_walks" in report else "")]
+             + (f", gate band from {report['band_walks']} walks" if "band_walks" in report else "")
+             + (f", cycle {report['cycle']['path']}" if "cycle" in report else "")]
     for name, c in report["checks"].items():
         if name in ("smoothness_spearman", "fall_directions", "late_sway"):
             continue
@@ -358,7 +367,7 @@ def plot(report: dict[str, Any], walks: list[dict[str, Any]], path: Path) -> Pat
 
 
 def band_jobs(world: UncertaintyConfig, band: str, *, robots: list[int], first_seed: int,
-              per_robot: int) -> list[WalkJob]:
+              per_robot: int, cycle_path: str = "") -> list[WalkJob]:
     """The walks the gate's band is estimated from: ``cold`` (no initial warmth) or ``warm-matched``
     (the checked world itself, warmth drawn per episode as in the checked walks), first 10 s each,
     on seeds of their own (first_seed + 5000 ..)."""
@@ -366,17 +375,17 @@ def band_jobs(world: UncertaintyConfig, band: str, *, robots: list[int], first_s
         raise ValueError(f"band {band!r}: one of {', '.join(BAND_SOURCES)}")
     band_world = world if band == "warm-matched" else replace(world, initial_warmth_max_k=0.0)
     return [WalkJob(f"{band}:{r}:{first_seed + 5000 + s}", first_seed + 5000 + s, replace(band_world, robot_seed=r),
-                    COLD_SECONDS) for r in robots for s in range(per_robot)]
+                    COLD_SECONDS, cycle_path=cycle_path) for r in robots for s in range(per_robot)]
 
 
 def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first_seed: int, robots: list[int],
                max_seconds: float, engine_seeds: int, cold_seeds: int, out: Path,
-               teacher_sessions: int = 0, band: str = "cold") -> dict[str, Any]:
+               teacher_sessions: int = 0, band: str = "cold", cycle_path: str = "") -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds)
-            for r in robots for s in range(seeds)]
-    cold = band_jobs(world, band, robots=robots, first_seed=first_seed, per_robot=cold_seeds)
+    jobs = [WalkJob(f"a:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds,
+                    cycle_path=cycle_path) for r in robots for s in range(seeds)]
+    cold = band_jobs(world, band, robots=robots, first_seed=first_seed, per_robot=cold_seeds, cycle_path=cycle_path)
     eng = [WalkJob(f"engine:{r}:{first_seed + s}", first_seed + s, replace(world, robot_seed=r), max_seconds,
                    "engine") for r in robots for s in range(engine_seeds)]
     cold_walks = runner.map(walk_job, cold, f"{band} band walks")
@@ -385,7 +394,8 @@ def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first
     report = checks(walks, engine, cold_walks, max_seconds)
     if teacher_sessions:
         teach = [TeachingJob(f"teach:{r}:{first_seed + 30000 + s}", first_seed + 30000 + s,
-                             replace(world, robot_seed=r), max_seconds) for r in robots for s in range(teacher_sessions)]
+                             replace(world, robot_seed=r), max_seconds, cycle_path)
+                 for r in robots for s in range(teacher_sessions)]
         sessions = [t for t in runner.map(teaching_job, teach, "teacher") if len(t["phase"])]
         r2_acc, r2_angle = cross_validated_r2(sessions, ACC_COLUMNS), cross_validated_r2(sessions, ANGLE_COLUMNS)
         report["checks"]["r2_acc"] = {"value": r2_acc, "pass": bool(r2_acc >= R2_MIN)}
@@ -393,6 +403,8 @@ def run_checks(runner: JobRunner, *, world: UncertaintyConfig, seeds: int, first
         report["checks"]["r2_gap_to_angles"] = {"value": r2_angle - r2_acc, "pass": bool(r2_angle - r2_acc <= R2_GAP_MAX)}
     report["plot"] = str(plot(report, walks, out / "world_checks.png"))
     report["world"] = world.to_dict()
+    cycle = _cycle(cycle_path)
+    report["cycle"] = {"path": cycle_path or "default", "made_by": cycle.provenance.get("command", "")}
     report["band_walks"] = band
     report["robots"] = robots
     report["wall_s"] = time.monotonic() - t0
@@ -415,6 +427,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "world's start state, drawn as the checked walks')")
     parser.add_argument("--teacher-sessions", type=int, default=0,
                         help="task-space teaching sessions per robot for the predictability check (default 0: off)")
+    parser.add_argument("--cycle", default="default",
+                        help="the walk cycle played open loop: default (the shipped one) or a cycle file "
+                             "(e.g. one `mrmc walk capture` made on the checked world)")
     parser.add_argument("--out", default="experiment_world", help="output folder")
     add_runner_arguments(parser, workers_default=2)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -425,7 +440,10 @@ def main(args: argparse.Namespace) -> int:
         world = resolve_uncertainty(json.loads(args.uncertainty) if args.uncertainty.lstrip().startswith("{")
                                     else args.uncertainty)
         robots = [int(x) for x in args.robots.split(",") if x.strip()]
-    except (ValueError, TypeError) as exc:
+        cycle_path = "" if args.cycle == "default" else str(cycle_path_argument(args.cycle))
+        if cycle_path:
+            _cycle(cycle_path)  # a missing or damaged file is an error here, not in every job
+    except (ValueError, TypeError, OSError, CycleFileError) as exc:
         log.error("%s", exc)
         return 2
     if args.seeds < 2 or args.cold_seeds < 1 or args.engine_seeds < 0 or args.max_seconds <= 0 or not robots:
@@ -440,7 +458,7 @@ def main(args: argparse.Namespace) -> int:
                                                       robots=robots, max_seconds=args.max_seconds,
                                                       engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
                                                       out=Path(args.out), teacher_sessions=args.teacher_sessions,
-                                                      band=args.band),
+                                                      band=args.band, cycle_path=cycle_path),
                          lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
     if isinstance(result, int):
         return result

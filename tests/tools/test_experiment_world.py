@@ -163,3 +163,27 @@ def test_late_sway_reports_a_walk_that_rocks_to_the_cap_and_walks_backwards():
     assert sway["walked_backwards"] == 1
     assert [round(p["late_sway_rad"], 2) for p in report["per_walk"]] == [0.08, 0.40, 0.10]
     assert "1 walks end behind their start" in table_text(report)
+
+
+def test_the_checks_play_a_cycle_captured_on_the_checked_robot(tmp_path):
+    cycle = tmp_path / "sag_r1.npz"
+    world = '{"level": "stance_sag", "robot_seed": 1}'
+    assert mrmc(["walk", "capture", "--walks", "1", "--seconds", "5", "--skip-cycles", "1", "--uncertainty", world,
+                 "-o", str(cycle)]) == 0
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        rc = mrmc(["experiment", "world", "--seeds", "2", "--cold-seeds", "1", "--engine-seeds", "0", "--max-seconds", "3",
+                   "--workers", "1", "--uncertainty", world, "--cycle", str(cycle), "--out", str(tmp_path / "w"), "--json"])
+    assert rc == 0
+    report = json.loads(buf.getvalue())
+    assert report["cycle"]["path"] == str(cycle) and "stance_sag" in report["cycle"]["made_by"]
+    assert report["walks"] == 2
+
+
+def test_a_bad_cycle_or_world_is_refused_before_any_walk(tmp_path):
+    (tmp_path / "junk.npz").write_bytes(b"not a cycle")
+    assert mrmc(["experiment", "world", "--cycle", str(tmp_path / "junk.npz"), "--out", str(tmp_path / "w")]) == 2
+    assert mrmc(["experiment", "world", "--cycle", str(tmp_path / "none.npz"), "--out", str(tmp_path / "w")]) == 2
+    assert mrmc(["walk", "capture", "--uncertainty", '{"level": "servo", "no_such_key": 1}',
+                 "-o", str(tmp_path / "c.npz")]) == 2
+    assert not (tmp_path / "c.npz").exists()
