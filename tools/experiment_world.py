@@ -51,6 +51,7 @@ import numpy as np
 
 from robot_side.walk.cycle import CycleFileError, cycle_path_argument
 from sim_bridge.walk_uncertainty import UncertaintyConfig, resolve_uncertainty
+from tools import world_sweep
 from tools.jobs import JobRunner, add_runner_arguments, run_command
 from tools.report import print_report
 
@@ -430,6 +431,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycle", default="default",
                         help="the walk cycle played open loop: default (the shipped one) or a cycle file "
                              "(e.g. one `mrmc walk capture` made on the checked world)")
+    parser.add_argument("--sweep", metavar="FIELD=V1,V2,...",
+                        help="run the checks for each value of one world number and map how the walks end "
+                             "(e.g. roll_compliance_factor=1,3,5,7,9; see tools/world_sweep.py)")
     parser.add_argument("--out", default="experiment_world", help="output folder")
     add_runner_arguments(parser, workers_default=2)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -443,6 +447,9 @@ def main(args: argparse.Namespace) -> int:
         cycle_path = "" if args.cycle == "default" else str(cycle_path_argument(args.cycle))
         if cycle_path:
             _cycle(cycle_path)  # a missing or damaged file is an error here, not in every job
+        sweep = world_sweep.parse_sweep(args.sweep) if args.sweep else None
+        if sweep:
+            world_sweep.sweep_worlds(world, *sweep)  # every swept world is valid before any walk
     except (ValueError, TypeError, OSError, CycleFileError) as exc:
         log.error("%s", exc)
         return 2
@@ -454,15 +461,24 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         log.error("%s", exc)
         return 2
-    result = run_command(runner, lambda r: run_checks(r, world=world, seeds=args.seeds, first_seed=args.seed,
-                                                      robots=robots, max_seconds=args.max_seconds,
-                                                      engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
-                                                      out=Path(args.out), teacher_sessions=args.teacher_sessions,
-                                                      band=args.band, cycle_path=cycle_path),
-                         lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
+
+    def checks_of(r: JobRunner, w: UncertaintyConfig, out: Path) -> dict[str, Any]:
+        return run_checks(r, world=w, seeds=args.seeds, first_seed=args.seed, robots=robots,
+                          max_seconds=args.max_seconds, engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
+                          out=out, teacher_sessions=args.teacher_sessions, band=args.band, cycle_path=cycle_path)
+
+    def run(r: JobRunner) -> dict[str, Any]:
+        if sweep:
+            return world_sweep.run_sweep(lambda w, out: checks_of(r, w, out), world, *sweep, Path(args.out))
+        return checks_of(r, world, Path(args.out))
+
+    result = run_command(runner, run, lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
     if isinstance(result, int):
         return result
-    print_report(table_text(result), {k: v for k, v in result.items() if k != "band"}, as_json=args.json)
+    if sweep:
+        print_report(world_sweep.table_text(result), result, as_json=args.json)
+    else:
+        print_report(table_text(result), {k: v for k, v in result.items() if k != "band"}, as_json=args.json)
     if not args.json:
         print(f"plot: {result['plot']}")
     return 0

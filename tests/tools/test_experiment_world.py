@@ -187,3 +187,30 @@ def test_a_bad_cycle_or_world_is_refused_before_any_walk(tmp_path):
     assert mrmc(["walk", "capture", "--uncertainty", '{"level": "servo", "no_such_key": 1}',
                  "-o", str(tmp_path / "c.npz")]) == 2
     assert not (tmp_path / "c.npz").exists()
+
+
+def test_a_sweep_maps_how_the_walks_end_across_one_world_number(tmp_path):
+    out = tmp_path / "map"
+    buf = io.StringIO()
+    world = '{"level": "stance_sag", "robot_seed": 1, "stiffness_loss_per_k": 0}'
+    with redirect_stdout(buf):
+        rc = mrmc(["experiment", "world", "--seeds", "2", "--cold-seeds", "1", "--engine-seeds", "0",
+                   "--max-seconds", "4", "--workers", "1", "--uncertainty", world,
+                   "--sweep", "roll_compliance_factor=1,9", "--out", str(out), "--json"])
+    assert rc == 0
+    result = json.loads(buf.getvalue())
+    soft, rated = result["rows"][1], result["rows"][0]
+    assert [r["roll_compliance_factor"] for r in result["rows"]] == [1.0, 9.0]
+    # As rated the open loop walks on; at 9 x the roll servos' compliance it goes over sideways at once.
+    assert rated["falls"] == 0 and rated["capped"] == 2 and rated["distance_mean_m"] > 0.2
+    assert soft["sideways"] >= 1 and soft["falls"] == soft["sideways"] + soft["backwards"] + soft["forwards"]
+    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "roll_compliance_factor=9" / "world_checks.json").exists()
+    assert json.loads((out / "sweep.json").read_text())["rows"] == result["rows"]
+
+
+def test_a_sweep_of_an_unknown_field_or_a_bad_value_is_refused_before_any_walk(tmp_path):
+    for bad in ("no_such_field=1,2", "roll_compliance_factor=1", "roll_compliance_factor=1,x",
+                "roll_compliance_factor=1,-2", "roll_compliance_factor"):
+        assert mrmc(["experiment", "world", "--sweep", bad, "--out", str(tmp_path / "w")]) == 2, bad
+    assert not (tmp_path / "w").exists()
