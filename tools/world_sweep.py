@@ -74,15 +74,22 @@ def run_sweep(run_checks: Callable[[UncertaintyConfig, Path], dict[str, Any]], w
     return result
 
 
+# The table's columns: (header, row key, format).
+TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("walks", "walks", "5d"), ("falls", "falls", "5d"), ("side", "sideways", "4d"), ("back", "backwards", "4d"),
+    ("fwd", "forwards", "3d"), ("capped", "capped", "6d"), ("gradual", "gradual_fraction", "7.2f"),
+    ("sway_med", "late_sway_median_rad", "8.3f"), ("sway_max", "late_sway_max_rad", "8.3f"),
+    ("behind", "walked_backwards", "6d"), ("mean_m", "distance_mean_m", "6.2f"),
+)
+
+
 def table_text(result: dict[str, Any]) -> str:
     name = result["sweep"]
+    header = " ".join(f"{h:>{len(format(0, f))}}" for h, _, f in TABLE_COLUMNS)
     lines = [f"open loop (case a) across {name}: falls by direction, gradual share of falls, late sway "
              "(median per-cycle roll p-p of each walk's last 5 cycles), walks ending behind their start",
-             f"  {name:>24} walks falls side back fwd capped gradual sway_med sway_max behind mean_m"]
-    for r in result["rows"]:
-        lines.append(f"  {r[name]:>24g} {r['walks']:5d} {r['falls']:5d} {r['sideways']:4d} {r['backwards']:4d} "
-                     f"{r['forwards']:3d} {r['capped']:6d} {r['gradual_fraction']:7.2f} {r['late_sway_median_rad']:8.3f} "
-                     f"{r['late_sway_max_rad']:8.3f} {r['walked_backwards']:6d} {r['distance_mean_m']:6.2f}")
+             f"  {name:>24} {header}"]
+    lines += [f"  {r[name]:>24g} " + " ".join(format(r[key], f) for _, key, f in TABLE_COLUMNS) for r in result["rows"]]
     return "\n".join(lines)
 
 
@@ -105,18 +112,17 @@ def plot(result: dict[str, Any], path: Path) -> Path:
     ax.set_ylabel("walks")
     ax.set_title("how each walk ended")
     ax.legend(fontsize=8)
-    ax = axes[1]
-    ax.plot(x, [r["late_sway_median_rad"] for r in rows], "o-", label="median over walks")
-    ax.plot(x, [r["late_sway_max_rad"] for r in rows], "s--", label="max over walks")
-    ax.set_ylabel("late sway: roll p-p per cycle (rad)")
-    ax.set_title("sway late in each walk")
-    ax.legend(fontsize=8)
-    ax = axes[2]
-    ax.plot(x, [r["distance_mean_m"] for r in rows], "o-", label="mean distance (m)")
-    ax.plot(x, [r["gradual_fraction"] for r in rows], "s--", label="gradual share of falls")
-    ax.axhline(0.0, color="grey", lw=0.5)
-    ax.set_title("distance, gradual falls")
-    ax.legend(fontsize=8)
+    panels = ((axes[1], "sway late in each walk", "late sway: roll p-p per cycle (rad)",
+               (("late_sway_median_rad", "o-", "median over walks"), ("late_sway_max_rad", "s--", "max over walks"))),
+              (axes[2], "distance, gradual falls", "",
+               (("distance_mean_m", "o-", "mean distance (m)"), ("gradual_fraction", "s--", "gradual share of falls"))))
+    for ax, title, ylabel, series in panels:
+        for key, style, label in series:
+            ax.plot(x, [r[key] for r in rows], style, label=label)
+        ax.set_title(title)
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8)
+    axes[2].axhline(0.0, color="grey", lw=0.5)
     for ax in axes:
         ax.set_xticks(x, labels)
         ax.set_xlabel(name)
