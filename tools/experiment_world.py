@@ -32,6 +32,10 @@ here, in advance:
   5 cycles (median and max over the walks), and how many walks end behind their start: a walk
   that rocks in place to the cap, which the falls do not show.
 
+``--sweep FIELD=V1,V2,...`` runs these checks once per value of one world number and maps how
+the walks end (``tools/world_sweep.py``); ``--cycle FILE`` plays another cycle than the shipped one
+(e.g. one ``mrmc walk capture`` made on the checked robot).
+
 The teacher's feasibility checks are their own commands (``mrmc experiment teacher``). Outputs in
 ``--out``: ``world_checks.png`` (distances, per-cycle roll amplitude and |z| before each fall,
 distance against the draws) and ``world_checks.json``; the table on stderr (stdout without --json).
