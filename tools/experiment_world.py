@@ -471,12 +471,20 @@ def main(args: argparse.Namespace) -> int:
                           max_seconds=args.max_seconds, engine_seeds=args.engine_seeds, cold_seeds=args.cold_seeds,
                           out=out, teacher_sessions=args.teacher_sessions, band=args.band, cycle_path=cycle_path)
 
+    done: list[dict[str, Any]] = []  # a sweep's rows so far
+
     def run(r: JobRunner) -> dict[str, Any]:
         if sweep:
-            return world_sweep.run_sweep(lambda w, out: checks_of(r, w, out), world, *sweep, Path(args.out))
+            return world_sweep.run_sweep(lambda w, out: checks_of(r, w, out), world, *sweep, Path(args.out), done)
         return checks_of(r, world, Path(args.out))
 
-    result = run_command(runner, run, lambda stop: ("interrupted", {}), out=Path(args.out), as_json=args.json)
+    def partial(stop: Any) -> tuple[str, dict[str, Any]]:
+        if not sweep:
+            return "interrupted", {}
+        so_far = {"sweep": sweep[0], "values": sweep[1], "rows": done}
+        return world_sweep.table_text(so_far), so_far
+
+    result = run_command(runner, run, partial, out=Path(args.out), as_json=args.json)
     if isinstance(result, int):
         return result
     if sweep:

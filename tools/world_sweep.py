@@ -62,10 +62,11 @@ def summary_row(name: str, value: float, report: dict[str, Any]) -> dict[str, An
 
 
 def run_sweep(run_checks: Callable[[UncertaintyConfig, Path], dict[str, Any]], world: UncertaintyConfig,
-              name: str, values: list[float], out: Path) -> dict[str, Any]:
-    """``run_checks(world, out)`` for each value; the rows, the table and the plot."""
+              name: str, values: list[float], out: Path, rows: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """``run_checks(world, out)`` for each value; the rows, the table and the plot. ``rows`` (if
+    given) gets each value's row as soon as it is done: what a Ctrl-C reports."""
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows = [] if rows is None else rows
     for value, w in zip(values, sweep_worlds(world, name, values)):
         rows.append(summary_row(name, value, run_checks(w, out / f"{name}={value:g}")))
     result = {"sweep": name, "values": values, "rows": rows, "world": world.to_dict()}

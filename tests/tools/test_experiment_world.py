@@ -214,3 +214,38 @@ def test_a_sweep_of_an_unknown_field_or_a_bad_value_is_refused_before_any_walk(t
                 "roll_compliance_factor=1,-2", "roll_compliance_factor"):
         assert mrmc(["experiment", "world", "--sweep", bad, "--out", str(tmp_path / "w")]) == 2, bad
     assert not (tmp_path / "w").exists()
+
+
+def test_one_ctrl_c_stops_a_sweep_with_the_values_done_so_far(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "map"
+    cmd = [sys.executable, "-m", "tools.cli", "experiment", "world", "--seeds", "2", "--cold-seeds", "1",
+           "--engine-seeds", "0", "--max-seconds", "20", "--workers", "1", "--sweep", "roll_compliance_factor=1,1.5",
+           "--uncertainty", '{"level": "stance_sag", "stiffness_loss_per_k": 0}', "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first = out / "roll_compliance_factor=1" / "world_checks.json"
+        deadline = time.monotonic() + 180
+        while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(1.0)  # into the second value's walks (each takes seconds)
+        assert proc.poll() is None, proc.communicate()[1]
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+        exit_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, stderr
+    assert exit_s < 2.0, f"exit took {exit_s:.2f} s"
+    assert "Traceback" not in stderr, stderr
+    assert "INTERRUPTED" in stdout and "roll_compliance_factor" in stdout
+    partial = json.loads((out / "partial_results.json").read_text())
+    assert [r["roll_compliance_factor"] for r in partial["rows"]] == [1.0]
+    assert partial["rows"][0]["walks"] == 2
