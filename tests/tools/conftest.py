@@ -1,8 +1,12 @@
-"""A real daemon session on the stand-in robot, taught over real Zenoh, recorded to an .rrd."""
+"""A real daemon session on the stand-in robot, taught over real Zenoh, recorded to an .rrd; a
+terminal's Ctrl-C sent to an experiment's process group."""
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
+import subprocess
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -68,3 +72,23 @@ def record_taught_session(rrd: Path, *, bursts_s: Sequence[float],
 def taught_session():
     """``record_taught_session`` for tests (conftest modules are not importable here)."""
     return record_taught_session
+
+
+def send_ctrl_c(proc: subprocess.Popen, timeout_s: float = 30.0) -> tuple[str, str, float]:
+    """SIGINT to ``proc``'s process group (started with ``start_new_session``), as a terminal's
+    Ctrl-C reaches the driver and its workers at once; its stdout, stderr and seconds to exit.
+    A process still running after ``timeout_s`` is killed (and the test fails on its exit code)."""
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout_s)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return stdout, stderr, time.monotonic() - t0
+
+
+@pytest.fixture
+def ctrl_c():
+    """``send_ctrl_c`` for tests."""
+    return send_ctrl_c

@@ -216,7 +216,7 @@ def test_a_sweep_of_an_unknown_field_or_a_bad_value_is_refused_before_any_walk(t
     assert not (tmp_path / "w").exists()
 
 
-def test_one_ctrl_c_stops_a_sweep_with_the_values_done_so_far(tmp_path):
+def test_one_ctrl_c_stops_a_sweep_with_the_values_done_so_far(tmp_path, ctrl_c):
     import os
     import signal
     import subprocess
@@ -235,10 +235,7 @@ def test_one_ctrl_c_stops_a_sweep_with_the_values_done_so_far(tmp_path):
             time.sleep(0.2)
         time.sleep(1.0)  # into the second value's walks (each takes seconds)
         assert proc.poll() is None, proc.communicate()[1]
-        t0 = time.monotonic()
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=30)
-        exit_s = time.monotonic() - t0
+        stdout, stderr, exit_s = ctrl_c(proc)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

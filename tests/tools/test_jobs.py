@@ -45,7 +45,7 @@ def test_interrupted_keeps_the_finished_runs_per_stage():
     assert "3 finished runs" in str(stop)
 
 
-def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path):
+def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path, ctrl_c):
     out = tmp_path / "walk"
     cmd = [sys.executable, "-m", "tools.cli", "experiment", "walk", "--workers", "2", "--cases", "a", "--runs", "6",
            "--max-seconds", "20", "--out", str(out)]
@@ -63,10 +63,7 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path):
             if re.search(r"robot 0.*\b[1-5]/6", line):  # a run has finished, others are under way
                 break
         assert proc.poll() is None, "".join(seen)
-        t0 = time.monotonic()
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=30)
-        exit_s = time.monotonic() - t0
+        stdout, stderr, exit_s = ctrl_c(proc)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
