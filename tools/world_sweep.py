@@ -17,7 +17,7 @@ Each value's full checks go to ``--out/<field>=<value>/``; ``--out/sweep.json`` 
 from __future__ import annotations
 
 import json
-from dataclasses import fields, replace
+from dataclasses import fields
 from pathlib import Path
 from typing import Any, Callable
 
@@ -48,8 +48,7 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
 
 def sweep_worlds(world: UncertaintyConfig, name: str, values: list[float]) -> list[UncertaintyConfig]:
     """The world with ``name`` set to each value, validated before anything runs."""
-    return [resolve_uncertainty({**world.to_dict(), name: v, "level": "none"})
-            for v in values]
+    return [resolve_uncertainty({**world.to_dict(), name: v, "level": "none"}) for v in values]
 
 
 def summary_row(name: str, value: float, report: dict[str, Any]) -> dict[str, Any]:
