@@ -3,11 +3,11 @@
     mrmc robot --endpoint standin|sim|naoqi://HOST|lola[:///PATH] [--config FILE] [--seconds T]
                [--record OUT.rrd] [--spawn] [--rerun-url URL] [--serve-web [--bind HOST]]
                [--listen ENDPOINT] [--json]
-    mrmc robot check --endpoint ... [--yes] [--dry-run]     (robot_side.bringup_check)
+    mrmc robot check --endpoint ... [--yes] [--dry-run]     (robot_side.endpoints.bringup_check)
 
 SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
 recording are released before it exits. With ``--json`` the session summary is the one
-JSON object on stdout. Exit codes (``robot_side.failure``): 0 a full run, 2 bad config,
+JSON object on stdout. Exit codes (``robot_side.safety.failure``): 0 a full run, 2 bad config,
 3 robot lost, 4 sensor fault, 5 error in a tick, 6 overruns in a row, 7 loop stalled past
 the guard's timeout (or past the staleness timeout while something else rested the robot),
 8 fallen (or not upright at the start); every failure ends in the safe posture before
@@ -23,24 +23,23 @@ import logging
 import sys
 
 from robot_side.config import ConfigError, load_config
-from robot_side.endpoint import EndpointError
-from robot_side.endpoints import url_forms
-from robot_side.failure import EXIT_CODES, EXIT_CONFIG
-from robot_side.naoqi_auth import EndpointRefused
-from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import (
+from robot_side.endpoints.protocol import EndpointError
+from robot_side.endpoints.table import url_forms
+from robot_side.safety.failure import EXIT_CODES, EXIT_CONFIG
+from robot_side.endpoints.naoqi.auth import EndpointRefused
+from robot_side.link.stop_signals import stop_on_signals
+from robot_side.link.transport import (
     ZenohConfigError,
     add_zenoh_config_argument,
     zenoh_endpoint_argument,
 )
-from robot_side.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
+from robot_side.recording.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
 
 log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from robot_side import bringup_check
-
+    from robot_side.endpoints import bringup_check
     sub = parser.add_subparsers(dest="robot_command", metavar="{check}",
                                 help="check: a guided first hour on a real Nao (mrmc robot check --help)")
     check = sub.add_parser("check", help="a guided first hour on a real Nao, step by step",
@@ -63,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     if getattr(args, "robot_command", None) == "check":
-        from robot_side.bringup_check import main as check_main
+        from robot_side.endpoints.bringup_check import main as check_main
 
         return check_main(args)
     from robot_side.daemon import RobotDaemon

@@ -15,22 +15,22 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from robot_side.endpoints import (
+from robot_side.endpoints.table import (
     ENDPOINTS,
     create_endpoint,
     endpoint_options,
     scheme_of,
     url_forms,
 )
-from robot_side.transport import (
+from robot_side.link.transport import (
     DEFAULT_PREFIX,
     DEFAULT_ROBOT,
     ZENOH_MODES,
     check_zenoh_endpoint,
 )
-from robot_side.validation import ConfigError, convert_value, range_metadata
+from robot_side.common.validation import ConfigError, convert_value, range_metadata
 
-# The one validation pattern (robot_side.validation): ranges in the fields, checked on load.
+# The one validation pattern (robot_side.common.validation): ranges in the fields, checked on load.
 _rng = range_metadata
 
 
@@ -55,7 +55,7 @@ class EndpointConfig:
     """Which robot to drive.
 
     Attributes:
-        url: a scheme from ``robot_side.endpoints.ENDPOINTS`` ("sim", "standin"), optionally
+        url: a scheme from ``robot_side.endpoints.table.ENDPOINTS`` ("sim", "standin"), optionally
             with "://host:port" for endpoints that take one.
         options: keyword arguments for the endpoint class (the TOML table [endpoint.options]).
     """
@@ -77,7 +77,7 @@ class IntakeConfig:
         require_deadman: a correction counts only while the teacher holds the deadman.
         queue_capacity: samples buffered between two ticks (1 kHz stream -> ~20 per tick);
             the oldest are dropped beyond it, and the drop shows up as sequence gaps.
-        lease_release_grace_ms: the control lease (one teacher at a time, robot_side.lease)
+        lease_release_grace_ms: the control lease (one teacher at a time, robot_side.link.lease)
             ends when its holder has let go of the deadman this long (or its stream is stale
             past the staleness timeout); then another teacher may take it.
         max_drain_per_tick: messages decoded per tick at most (the newest); the rest are
@@ -136,10 +136,10 @@ class SafetyConfig:
             in the safe posture (exit code 6).
         estop_heartbeat_ms: 0 = off; else the robot holds its safe posture until an E-stop
             endpoint (``mrmc estop``) checks in, and stops (latched) when none has checked in
-            for this long (robot_side.emergency_stop).
+            for this long (robot_side.safety.emergency_stop).
         start_speed_radps: before the walk's first tick the robot moves to the walk's start
             posture, every joint in step, no leg joint faster than this
-            (robot_side.start_posture).
+            (robot_side.walk.start_posture).
         start_tolerance_rad: a robot whose leg joints are all within this of the start
             posture starts walking at once.
     """
@@ -196,7 +196,7 @@ class ZenohConfig:
         robot: the robot's name in key expressions.
         listen: endpoints the daemon listens on (teleop connects here).
         connect: endpoints the daemon connects to.
-        lowlatency: Zenoh's low-latency transport (see ``robot_side.transport.make_config``);
+        lowlatency: Zenoh's low-latency transport (see ``robot_side.link.transport.make_config``);
             every peer of the daemon must agree.
         mode: "peer" (teleop connects to the daemon) or "client" (through a Zenoh router
             named in ``connect``).
@@ -217,7 +217,7 @@ class ZenohConfig:
 
 @dataclass(frozen=True)
 class GuardConfig:
-    """The guard beside the daemon (``mrmc guard``, ``robot_side.guard``).
+    """The guard beside the daemon (``mrmc guard``, ``robot_side.safety.guard``).
 
     Attributes:
         enabled: ``mrmc robot`` starts a guard process for NAOqi endpoints (others ignore it).
@@ -244,7 +244,7 @@ class LogConfig:
             +0.3 MB per 1000 chunks; the daemon writes ~40 chunks/s, so tens of MB per hour),
             and a killed daemon's file has none anyway. Every reader here reads files without.
         teacher_samples: also log the raw 1 kHz teacher samples.
-        body: also log the Nao in 3D (URDF, joint transforms, base pose: robot_side.body_log).
+        body: also log the Nao in 3D (URDF, joint transforms, base pose: robot_side.recording.body_log).
         batch_ticks: rows an entity buffers before it is sent as one column chunk (each send
             costs 0.1-0.5 ms whatever its size; the ~20 entities take turns, so with 25 at most
             one is sent per tick). A live viewer sees data this many periods late.
@@ -252,13 +252,13 @@ class LogConfig:
             this often, so a killed daemon's file holds everything logged up to about
             ``batch_ticks`` periods + ``flush_tick_s`` + this before the kill.
         send_thread: the column chunks are built and sent by a thread of their own
-            (robot_side.log_columns), so the tick pays only for appending its rows; false sends
+            (robot_side.recording.columns), so the tick pays only for appending its rows; false sends
             them from the tick itself (the same chunks, for comparison).
         min_free_disk_mb: below this much free space on the recording's disk the recording
             stops cleanly (the robot loop goes on); checked at start and every few seconds.
         warn_free_disk_mb: below this a warning is logged (once).
         allocator_purge_delay_ms: Rerun's native allocator (mimalloc) gives freed memory back to
-            the system after this long (robot_side.native_allocator); 0 keeps the daemon's resident
+            the system after this long (robot_side.recording.allocator); 0 keeps the daemon's resident
             memory from ratcheting up with each burst of recording work; -1 leaves mimalloc's default.
     """
 
@@ -360,7 +360,7 @@ def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig
 def check_endpoint(endpoint: EndpointConfig, *, url_where: str, options_where: str) -> None:
     """The URL and options checked against the endpoint class's own parameters and checks.
 
-    The class is imported (lazily, from ``robot_side.endpoints.ENDPOINTS``) and built, not
+    The class is imported (lazily, from ``robot_side.endpoints.table.ENDPOINTS``) and built, not
     entered: its constructor validates its arguments and opens nothing, so a typo such as
     ``stifness`` or ``mode = "dcmm"`` is a config error here rather than a traceback later.
     """

@@ -18,14 +18,14 @@ wraps it for ``mrmc robot``. The endpoint, the Zenoh session and the recording a
 in ``finally`` whatever happens.
 
 Before the walk's first tick (and again after the E-stop heartbeat's wait) the robot is
-brought to the walk's start posture, every joint in step (``robot_side.start_posture``); a
+brought to the walk's start posture, every joint in step (``robot_side.walk.start_posture``); a
 robot that is not upright at the start is not driven at all.
 
-Failures (``robot_side.failure``): a faulty sensor frame is never controlled from
-(``robot_side.sensor_faults``); too many in a row, an exception inside a tick, too many
+Failures (``robot_side.safety.failure``): a faulty sensor frame is never controlled from
+(``robot_side.safety.sensor_faults``); too many in a row, an exception inside a tick, too many
 overruns in a row, a loop that stood still longer than the guard's heartbeat timeout, or a
 fall (once the crouch is held) end the run: the safe posture first
-(``robot_side.safe_posture``), then release, then a summary naming the failure, whose
+(``robot_side.safety.safe_posture``), then release, then a summary naming the failure, whose
 ``exit_code`` ``mrmc robot`` returns. A loop that stood still longer than the staleness
 timeout (SIGSTOP, a hung call) asks the endpoint, before it commands anything, whether the
 robot was rested meanwhile by something else (a hand-run ``mrmc guard``, the robot itself):
@@ -47,10 +47,10 @@ from typing import Any
 
 import numpy as np
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
-from robot_side.emergency_stop import EmergencyStop, StopState
-from robot_side.endpoint import (
+from robot_side.safety.emergency_stop import EmergencyStop, StopState
+from robot_side.endpoints.protocol import (
     EndpointError,
     EndpointStalled,
     GroundTruthSource,
@@ -59,24 +59,24 @@ from robot_side.endpoint import (
     SensorFrame,
     SteppedEndpoint,
 )
-from robot_side.endpoints import create_endpoint
-from robot_side.failure import EXIT_OK, Failure, StopDriving
-from robot_side.intake import CorrectionIntake, IntakeReading
-from robot_side.logger import TickFrame, TickLogger
-from robot_side.pacing import RatePacer
-from robot_side.safe_posture import (
+from robot_side.endpoints.table import create_endpoint
+from robot_side.safety.failure import EXIT_OK, Failure, StopDriving
+from robot_side.link.intake import CorrectionIntake, IntakeReading
+from robot_side.recording.logger import TickFrame, TickLogger
+from robot_side.common.pacing import RatePacer
+from robot_side.safety.safe_posture import (
     RestingEndpoint,
     SafePostureResult,
     enter_safe_posture,
 )
-from robot_side.safety import CommandLimiter, FallDetector, safe_posture
-from robot_side.sensor_faults import SensorFaultError, SensorFaultMonitor
-from robot_side.start_posture import StartApproach, why_not_upright
-from robot_side.stats import TimingRing, percentiles
-from robot_side.transport import Keys, config_file_from, make_config, open_session
-from robot_side.truth_wire import encode_truth, truth_key
-from robot_side.viewer import ViewerOptions
-from robot_side.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
+from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
+from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
+from robot_side.walk.start_posture import StartApproach, why_not_upright
+from robot_side.common.stats import TimingRing, percentiles
+from robot_side.link.transport import Keys, config_file_from, make_config, open_session
+from robot_side.link.truth_wire import encode_truth, truth_key
+from robot_side.recording.viewer import ViewerOptions
+from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
 from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.controller import ControllerStep, MCWalkController
 from robot_side.walk.cycle import WalkCycle, default_cycle_path, load_cycle
@@ -90,7 +90,7 @@ WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JO
 
 def resolve_cycle(config: DaemonConfig) -> WalkCycle:
     """The walk cycle ``[walk] cycle`` names (see :class:`robot_side.config.WalkConfig`)."""
-    from robot_side.standin_endpoint import standing_cycle
+    from robot_side.endpoints.standin import standing_cycle
 
     name = config.walk.cycle
     if name == "standing":
@@ -160,14 +160,14 @@ class DaemonSummary:
         lease: the control lease: grants, refused samples, and every change of holder.
         stop: the emergency stop: whether it latched, its cause, who sent it, the tick and
             the robot's monotonic time, and its message counters.
-        failure: why the run ended early (``robot_side.failure``), None for a full run.
+        failure: why the run ended early (``robot_side.safety.failure``), None for a full run.
         safe_posture: what the failure path did to the robot (None without a failure).
         sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
         recording_stopped: why the recording stopped before the end (low disk), else None.
-        recording_sender: the recording's sender thread (robot_side.log_columns): chunks sent,
+        recording_sender: the recording's sender thread (robot_side.recording.columns): chunks sent,
             failed sends, the largest backlog, the durations (ms) of its newest sends, and the
-            purge setting of Rerun's native allocator in effect (robot_side.native_allocator).
-        start_posture: each way to the walk's start posture (robot_side.start_posture): the
+            purge setting of Rerun's native allocator in effect (robot_side.recording.allocator).
+        start_posture: each way to the walk's start posture (robot_side.walk.start_posture): the
             tick it arrived, its ticks and seconds, its largest leg-joint move; its ticks are
             counted in ``ticks`` but not against ``--seconds``.
     """
@@ -220,7 +220,7 @@ class DaemonSummary:
 
     @property
     def exit_code(self) -> int:
-        """``mrmc robot``'s exit code for this run (``robot_side.failure``)."""
+        """``mrmc robot``'s exit code for this run (``robot_side.safety.failure``)."""
         return EXIT_OK if self.failure is None else self.failure.exit_code
 
     def to_json(self) -> dict[str, Any]:
@@ -328,16 +328,16 @@ class RobotDaemon:
         # An emergency stop on an endpoint with its own rest (NAOqi rest(): crouch, stiffness
         # off) rests it once; nothing is commanded after that.
         self._rested_for_stop = False
-        # Set while a guard watches this daemon's heartbeat (robot_side.guard): a loop that stood
+        # Set while a guard watches this daemon's heartbeat (robot_side.safety.guard): a loop that stood
         # still longer than this must not resume driving a robot the guard has rested.
         self.guard_timeout_ms: float | None = None
         self._guard: Any = None
         self._reconnects_seen = 0
         # A gap this long between two joint commands is a resume: the robot is asked first
-        # whether something else rested it meanwhile (robot_side.endpoint.RestWatch).
+        # whether something else rested it meanwhile (robot_side.endpoints.protocol.RestWatch).
         self._resume_after_ns = int(config.intake.staleness_timeout_ms * 1e6)
         self._last_command_ns: int | None = None
-        # On the way to the walk's start posture (robot_side.start_posture), and done so.
+        # On the way to the walk's start posture (robot_side.walk.start_posture), and done so.
         self._approach: StartApproach | None = None
         self._walking = False
         self.approach_ticks = 0
@@ -415,12 +415,12 @@ class RobotDaemon:
 
     def _start_guard(self) -> None:
         """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
-        from robot_side.endpoints import scheme_of
+        from robot_side.endpoints.table import scheme_of
 
         if not self.config.guard.enabled or scheme_of(self.config.endpoint.url) not in ("naoqi", "naoqis") \
                 or self._endpoint_given is not None:
             return
-        from robot_side.guard import start_guard_process
+        from robot_side.safety.guard import start_guard_process
 
         self._guard = start_guard_process(self.config, listen=self._listen)
         self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
@@ -444,7 +444,7 @@ class RobotDaemon:
     def _stop_guard(self) -> None:
         guard, self._guard = self._guard, None
         if guard is not None:
-            from robot_side.guard import stop_guard_process
+            from robot_side.safety.guard import stop_guard_process
 
             stop_guard_process(guard)
 
@@ -885,7 +885,7 @@ def run_daemon(
         seconds: run ``round(seconds * rate_hz)`` ticks; None runs until ``stop_event``.
         record_path: write the session's .rrd here (None: no recording unless a viewer).
         stop_event: set it (from another thread or a signal handler) to stop after the tick.
-        viewer: live viewers to stream to besides the file (robot_side.viewer.ViewerOptions).
+        viewer: live viewers to stream to besides the file (robot_side.recording.viewer.ViewerOptions).
         endpoint: an endpoint object to use instead of ``config.endpoint`` (not yet entered).
         session: an open Zenoh session to use instead of opening one from ``config.zenoh``
             (the caller keeps ownership and closes it).

@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from robot_side.endpoint import GroundTruth, SensorFrame
+from robot_side.endpoints.protocol import GroundTruth, SensorFrame
 from robot_side.walk.cycle import WalkCycle
 from robot_side.walk.controller import DEFAULT_BLEND_TICKS, MCWalkController
 

@@ -51,13 +51,13 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from robot_side.endpoint import (
+from robot_side.endpoints.protocol import (
     STANDARD_GRAVITY_MPS2,
     EndpointError,
     GroundTruth,
     SensorFrame,
 )
-from robot_side.nao_body import (
+from robot_side.nao_model.body import (
     BODY_JOINT_NAMES,
     BODY_JOINTS,
     JOINT_INDEX,
@@ -65,7 +65,7 @@ from robot_side.nao_body import (
 )
 from robot_side.nao_model import params
 from robot_side.nao_model.urdf import write_urdf
-from robot_side.viewer import has_display
+from robot_side.recording.viewer import has_display
 from sim_bridge.actuation import ServoActuation
 from sim_bridge.sim_sensors import ACCELEROMETER_SCALES, SensorSynthesis, fsr_kg, rotation
 from sim_bridge.walk_uncertainty import (

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from robot_side.endpoint import STANDARD_GRAVITY_MPS2, v2_accelerometer_counts
+from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2, v2_accelerometer_counts
 from robot_side.nao_model import params
 from sim_bridge.walk_uncertainty import UncertaintyConfig
 

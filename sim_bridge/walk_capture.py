@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.endpoint import GroundTruth, SensorFrame
-from robot_side.vocabulary import model_sensor_vector
+from robot_side.endpoints.protocol import GroundTruth, SensorFrame
+from robot_side.link.vocabulary import model_sensor_vector
 from robot_side.walk.cycle import WalkCycle
 from sim_bridge.episodes import run_episode
 from sim_bridge.walk_uncertainty import resolve_uncertainty

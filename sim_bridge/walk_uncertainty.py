@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.validation import ConfigError, check_fields, ranged
+from robot_side.common.validation import ConfigError, check_fields, ranged
 
 
 @dataclass(frozen=True)
@@ -200,7 +200,7 @@ PUSH_UNCERTAINTY = UncertaintyConfig(
 # per-robot offsets, 0.01 rad, put some robots into a rocking sway that walks backwards without
 # falling; weaker heating never fell in 60 s). The hip roll, the most loaded servo, warms by
 # about 200 K x 0.33 (its mean squared load) at steady state; stiffness 1.5 %/K. The
-# pre-registration file (tools/preregistration/fig417_servo.toml) repeats every number;
+# pre-registration file (tools/experiments/preregistration/fig417_servo.toml) repeats every number;
 # ``mrmc experiment world`` prints the calibration checks.
 SERVO_UNCERTAINTY = replace(
     PUSH_UNCERTAINTY,

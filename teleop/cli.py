@@ -23,8 +23,8 @@ import logging
 import sys
 import threading
 
-from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import Keys, ZenohConfigError
+from robot_side.link.stop_signals import stop_on_signals
+from robot_side.link.transport import Keys, ZenohConfigError
 from teleop.conditioning import SIGNAL_NAMES
 from teleop.devices import DEVICES, DeviceError, create_device
 from teleop.devices.protocol import UsesKeys

@@ -17,12 +17,12 @@ import math
 import re
 from dataclasses import dataclass, field
 
-from robot_side.vocabulary import signal_names
-from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
+from robot_side.link.vocabulary import signal_names
+from robot_side.link.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.devices.protocol import ORIENTATION_ANGLES, DeviceReading
 from teleop.filters import LowPass
 
-# The signals of each correction space, in the wire's order (robot_side.vocabulary).
+# The signals of each correction space, in the wire's order (robot_side.link.vocabulary).
 SIGNAL_NAMES: dict[CorrectionSpace, tuple[str, ...]] = {space: signal_names(space.name.lower())
                                                         for space in CorrectionSpace}
 

@@ -18,9 +18,9 @@ import sys
 import threading
 import time
 
-from robot_side.stop_signals import stop_on_signals
-from robot_side.transport import ZenohConfigError, open_session
-from robot_side.wire import StopCause
+from robot_side.link.stop_signals import stop_on_signals
+from robot_side.link.transport import ZenohConfigError, open_session
+from robot_side.link.wire import StopCause
 from teleop.link_args import add_link_arguments, link_config, link_keys
 from teleop.stop_sender import StopSender
 

@@ -7,7 +7,7 @@ import argparse
 
 import zenoh
 
-from robot_side.transport import (
+from robot_side.link.transport import (
     ZENOH_MODES,
     Keys,
     add_session_arguments,
@@ -19,7 +19,7 @@ from robot_side.transport import (
 
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
-    """The shared session options (robot_side.transport.add_session_arguments) and the
+    """The shared session options (robot_side.link.transport.add_session_arguments) and the
     teacher's own two: the transport and the session mode."""
     add_session_arguments(parser, listens=False, overrides="--mode and --no-lowlatency")
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",

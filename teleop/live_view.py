@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
-from robot_side.wire import AdviceStep
+from robot_side.link.wire import AdviceStep
 from teleop.conditioning import Conditioned
 from teleop.devices import pygame_host
 from teleop.devices.protocol import DeviceReading
@@ -24,7 +24,7 @@ def robot_says(link: LinkState) -> str:
     """What the robot reports about this teacher, in words ('' when all is well)."""
     if link.robot_stopped:
         return "EMERGENCY STOPPED"
-    # Why nothing applies though nothing is wrong with this teacher (robot_side.wire flags).
+    # Why nothing applies though nothing is wrong with this teacher (robot_side.link.wire flags).
     said = why_nothing_applies(link.state)
     if said:
         return said

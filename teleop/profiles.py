@@ -14,7 +14,7 @@ are stored in a config file ... multiple config files"). The shipped ones live i
     button = 5
 
     [stop]
-    button = 1                          # emergency STOP (robot_side.emergency_stop): pressing it
+    button = 1                          # emergency STOP (robot_side.safety.emergency_stop): pressing it
                                         # sends STOP; every shipped profile has one
 
     [signals.C_roll_left]               # one table per signal of the space, all of them
@@ -28,7 +28,7 @@ are stored in a config file ... multiple config files"). The shipped ones live i
 
 Loading validates everything; an error names the file, the key and what is allowed.
 
-Signal names are ``robot_side.vocabulary``'s: joint space ``C_roll_left, C_pitch_left,
+Signal names are ``robot_side.link.vocabulary``'s: joint space ``C_roll_left, C_pitch_left,
 C_roll_right, C_pitch_right`` (rad), task space ``C_x_left, C_y_left, C_x_right, C_y_right`` (m).
 Profiles written before the names were one say ``x_left, y_left, x_right, y_right`` for the task
 space; those load as the ``C_`` names (``x_left`` -> ``C_x_left``, and so on).
@@ -42,8 +42,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robot_side.vocabulary import current_signal_name
-from robot_side.wire import MAX_CORRECTION_ABS, CorrectionSpace
+from robot_side.link.vocabulary import current_signal_name
+from robot_side.link.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.conditioning import (
     SIGNAL_NAMES,
     SOURCE_FORMS,
@@ -137,7 +137,7 @@ def _unknown(file: str, where: str, table: dict[str, Any], allowed: tuple[str, .
 
 
 def _current_signal_names(file: str, tables: dict[str, Any]) -> dict[str, Any]:
-    """The signal tables under today's names: an old name (``x_left``, robot_side.vocabulary's
+    """The signal tables under today's names: an old name (``x_left``, robot_side.link.vocabulary's
     OLD_SIGNAL_NAMES) reads as its current one (``C_x_left``); both in one file is an error."""
     out: dict[str, Any] = {}
     written_as: dict[str, str] = {}

@@ -3,7 +3,7 @@ leave ~50 Hz at the robot).
 
 Every tick: poll the device, hand the newest robot state to devices that react to it, run
 the profile's conditioning, publish one CorrectionSample, then wait for the next deadline on
-the shared :class:`robot_side.pacing.RatePacer`. The loop runs in the calling thread, which
+the shared :class:`robot_side.common.pacing.RatePacer`. The loop runs in the calling thread, which
 is the thread that owns pygame for the pygame devices.
 
 ``main(conf, keys, device=..., profile=...)`` is the typed entry point tests call directly
@@ -22,9 +22,9 @@ from typing import Protocol, runtime_checkable
 
 import zenoh
 
-from robot_side.pacing import RatePacer
-from robot_side.transport import Keys, declare_correction_publisher, has_link, open_session
-from robot_side.wire import (
+from robot_side.common.pacing import RatePacer
+from robot_side.link.transport import Keys, declare_correction_publisher, has_link, open_session
+from robot_side.link.wire import (
     AdviceStep,
     CorrectionSample,
     RobotState,
@@ -92,7 +92,7 @@ class PublisherStats:
         held_by_other_ticks: ticks on which the robot's newest state said another teacher
             holds the control lease ("robot held by another teacher").
         robot_status: what the robot last reported doing with this teacher's samples
-            (robot_side.wire.SENDER_STATUSES), None if it never mentioned this sender.
+            (robot_side.link.wire.SENDER_STATUSES), None if it never mentioned this sender.
         robot_rejections: robot states that reported a rejection of this teacher, by reason.
         robot_stopped: the robot reported an emergency stop.
         link_warnings: what went wrong with the link, in words (also logged while running).
@@ -136,7 +136,7 @@ class LinkState:
     robot_fallen: bool
     # The newest robot state broadcast (phase, smoothed sensors, applied correction), if any.
     state: RobotState | None = None
-    # The lease and what the robot says of this teacher's samples (robot_side.lease, wire v2).
+    # The lease and what the robot says of this teacher's samples (robot_side.link.lease, wire v2).
     held_by_other: bool = False
     holder_id: int | None = None
     robot_status: str | None = None
@@ -264,7 +264,7 @@ class RobotLinkWatch:
 
 
 def _why(status: str, state: RobotState | None) -> str:
-    """A refusal reason (robot_side.wire.SENDER_STATUSES) in words."""
+    """A refusal reason (robot_side.link.wire.SENDER_STATUSES) in words."""
     if status == "not_lease_holder":
         holder = "" if state is None or state.holder_id is None else f" (sender {state.holder_id:08x})"
         return f"another teacher holds the robot{holder}"

@@ -17,7 +17,7 @@ import logging
 import sys
 import time
 
-from robot_side.transport import ZenohConfigError, has_link, open_session
+from robot_side.link.transport import ZenohConfigError, has_link, open_session
 from teleop.link_args import add_link_arguments, link_config, link_keys
 from teleop.stop_sender import StopSender
 

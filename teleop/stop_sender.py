@@ -1,4 +1,4 @@
-"""Sending an emergency STOP and E-stop check-ins (robot_side.emergency_stop), for ``mrmc stop``,
+"""Sending an emergency STOP and E-stop check-ins (robot_side.safety.emergency_stop), for ``mrmc stop``,
 ``mrmc estop`` and the teacher console."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import secrets
 import time
 from typing import Any
 
-from robot_side.transport import Keys
-from robot_side.wire import (
+from robot_side.link.transport import Keys
+from robot_side.link.wire import (
     EstopCheckin,
     StopCause,
     StopMessage,

@@ -1,9 +1,15 @@
-"""Suite-wide settings: headless pygame, and a free-port helper for real Zenoh sessions."""
+"""Suite-wide settings and fixtures: headless pygame, free ports, real Zenoh sessions on loopback,
+a daemon config, the simulated Nao's NAOqi server with a daemon on it."""
 
+import dataclasses
 import os
 import socket
 
 import pytest
+import zenoh
+
+from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
+from robot_side.link.transport import loopback_endpoint, make_config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -29,7 +35,7 @@ def wait_for_robot_states():
 
     import zenoh
 
-    from robot_side.transport import Keys, make_config
+    from robot_side.link.transport import Keys, make_config
 
     def wait(proc, endpoint: str, n: int, timeout_s: float = 20.0) -> int:
         states = []
@@ -54,3 +60,100 @@ def lola_socket_path():
     folder = Path(tempfile.mkdtemp(prefix="mrmc-lola-"))
     yield folder / "robocup"
     shutil.rmtree(folder, ignore_errors=True)
+
+
+
+@pytest.fixture
+def robot_session(tcp_port):
+    """A session listening on 127.0.0.1:<free port>, as the daemon's would."""
+    with zenoh.open(make_config(listen=[loopback_endpoint(tcp_port)])) as session:
+        yield session
+
+
+@pytest.fixture
+def connect_teacher(tcp_port):
+    """Open teacher-side sessions that connect to the free port; all closed at teardown."""
+    sessions = []
+
+    def _open():
+        s = zenoh.open(make_config(connect=[loopback_endpoint(tcp_port)]))
+        sessions.append(s)
+        return s
+
+    yield _open
+    for s in sessions:
+        s.close()
+
+
+@pytest.fixture
+def daemon_config(tcp_port):
+    """The default config on a free port with the synthetic standing cycle and the stand-in."""
+    config = load_config()
+    return dataclasses.replace(
+        config,
+        zenoh=ZenohConfig(config.zenoh.prefix, "testbot", (loopback_endpoint(tcp_port),), ()),
+        walk=WalkConfig(cycle="standing"),
+        endpoint=EndpointConfig(url="standin"),
+    )
+
+
+@pytest.fixture
+def naoqi_daemon(wait_for_robot_states, tmp_path):
+    """``start(n_states, hand_guard=False) -> (daemon, truth)``: `mrmc sim naoqi` and `mrmc robot
+    --endpoint naoqi://` as real processes, the daemon ticking (``n_states`` state broadcasts seen),
+    and the simulated Nao's ``MrmcSimTruth`` service; with ``hand_guard`` the daemon's own guard is
+    off (``[guard] enabled = false``) and a `mrmc guard` is run by hand beside it, as the README
+    suggests. At teardown the session closes, a stopped daemon is resumed and killed, the guard
+    and the server stop."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from sim_bridge.servers.naoqi import connect_session, start_server_process, stop_server_process
+
+    repo = Path(__file__).resolve().parents[1]
+    started: list = []
+
+    env = dict(os.environ, PYTHONPATH=str(repo))
+
+    def start(n_states: int, *, hand_guard: bool = False):
+        from robot_side.safety.guard import READY_LINE
+
+        port, zport = free_tcp_port(), free_tcp_port()
+        server = start_server_process(port)
+        extra = []
+        if hand_guard:
+            config = tmp_path / f"no-guard-{zport}.toml"
+            config.write_text("[guard]\nenabled = false\n")
+            extra = ["--config", str(config)]
+        daemon = subprocess.Popen(
+            [sys.executable, "-m", "tools.cli", "robot", "--endpoint", f"naoqi://127.0.0.1:{port}",
+             "--listen", f"tcp/127.0.0.1:{zport}", "--seconds", "60", "--json", *extra],
+            cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started.append([server, daemon, None, None])
+        if hand_guard:
+            guard = started[-1][3] = subprocess.Popen(
+                [sys.executable, "-m", "tools.cli", "guard", "--endpoint", f"naoqi://127.0.0.1:{port}",
+                 "--connect", f"tcp/127.0.0.1:{zport}"],
+                cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            assert guard.stdout.readline().strip() == READY_LINE
+        seen = wait_for_robot_states(daemon, f"tcp/127.0.0.1:{zport}", n_states, timeout_s=40)
+        assert seen >= n_states, "the daemon never ticked"
+        session = started[-1][2] = connect_session(f"tcp://127.0.0.1:{port}", services=("MrmcSimTruth",))
+        return daemon, session.service("MrmcSimTruth")
+
+    yield start
+    for server, daemon, session, guard in started:
+        if session is not None:
+            session.close()
+        if daemon.poll() is None:
+            os.kill(daemon.pid, signal.SIGCONT)
+            daemon.kill()
+        daemon.communicate()
+        if guard is not None:
+            if guard.poll() is None:
+                guard.terminate()
+            guard.communicate(timeout=10)
+        stop_server_process(server)

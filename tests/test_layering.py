@@ -7,7 +7,7 @@
 Module-level and function-level imports alike (the whole syntax tree is walked), relative
 imports resolved, and ``importlib.import_module("...")`` / ``__import__("...")`` with a literal
 name count as imports. A lazy ``"module:Class"`` string in a table is not an import: nothing is
-loaded until a run picks it (robot_side.lazy).
+loaded until a run picks it (robot_side.common.lazy).
 """
 
 from __future__ import annotations
@@ -17,25 +17,20 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 
 FORBIDDEN: dict[str, tuple[str, ...]] = {
     "robot_side": ("teleop", "sim_bridge", "tools"),
     "sim_bridge": ("teleop", "tools"),
     "teleop": ("tools", "sim_bridge"),
 }
-# What teleop may use of robot_side: the wire schemas, the vocabulary, the transport and the
-# small shared helpers. Beyond the issue's list, two dependency-free helpers every package
-# shares: robot_side.lazy (the one "module:Class" resolver: the devices table, the console's
-# sample robot) and robot_side.validation (the one config pattern: the device configs).
-TELEOP_MAY_USE: tuple[str, ...] = (
-    "robot_side.wire", "robot_side.task_wire", "robot_side.vocabulary", "robot_side.truth_wire",
-    "robot_side.transport", "robot_side.pacing", "robot_side.stats", "robot_side.stop_signals",
-    "robot_side.lazy", "robot_side.validation",
-)
+# What teleop may use of robot_side: the link folder (wire schemas, vocabulary, transport, stop
+# signals: the daemon's public interface) and the dependency-free helpers every package shares
+# (robot_side.common: the lazy "module:Class" resolver, the one config pattern, pacing, stats).
+TELEOP_MAY_USE: tuple[str, ...] = ("robot_side.link", "robot_side.common")
 
 # Known violations in files another issue is still moving, until it lands: (file, imported
-# module). Empty since i11a's teaching harness (tools/teaching_episode.py) and vocabulary
+# module). Empty since i11a's teaching harness (tools/experiments/teaching_episode.py) and vocabulary
 # landed; it may only shrink (test_the_allow_list_only_names_live_violations fails on a
 # stale entry).
 ALLOWED_UNTIL_MERGED: frozenset[tuple[str, str]] = frozenset()
@@ -93,7 +88,7 @@ def violation(package: str, imported: str) -> bool:
     if any(_within(imported, f) for f in FORBIDDEN[package]):
         return True
     if package == "teleop" and _within(imported, "robot_side") and imported != "robot_side":
-        # ``from robot_side import wire`` is recorded as "robot_side" and "robot_side.wire".
+        # ``from robot_side import wire`` is recorded as "robot_side" and "robot_side.link.wire".
         return not any(_within(imported, ok) for ok in TELEOP_MAY_USE)
     return False
 
@@ -128,13 +123,15 @@ def test_the_allow_list_only_names_live_violations():
     # A function-level import is an import.
     ("robot_side", "def f():\n    from sim_bridge.field.world import FieldWorld\n", ["sim_bridge.field.world"]),
     ("sim_bridge", "import tools.cli as c\n", ["tools.cli"]),
-    ("teleop", "from robot_side import wire, daemon\n", ["robot_side.daemon"]),
+    ("teleop", "from robot_side import config, daemon\n", ["robot_side.config", "robot_side.daemon"]),
+    ("teleop", "from robot_side.recording.logger import SessionLogger\n", ["robot_side.recording.logger"]),
     ("teleop", "from robot_side.walk.advice import ADVICE_KEYS\n", ["robot_side.walk.advice"]),
     ("teleop", "import importlib\nm = importlib.import_module('sim_bridge.world')\n", ["sim_bridge.world"]),
     # Allowed: the boundary, a lazy table (a string, not an import), the lower layers.
-    ("teleop", "from robot_side import task_wire as tw\nfrom robot_side.wire import RobotState\n", []),
+    ("teleop", "from robot_side.link import task_wire as tw\nfrom robot_side.link.wire import RobotState\n", []),
+    ("teleop", "from robot_side.common.validation import ranged\n", []),
     ("robot_side", "WORLDS = {'field': 'sim_bridge.field.world:FieldWorld'}\n", []),
-    ("sim_bridge", "from robot_side.task_wire import Pose2D\n", []),
+    ("sim_bridge", "from robot_side.link.task_wire import Pose2D\n", []),
 ])
 def test_the_checker_sees_every_kind_of_import(package, source, expected):
     got = [m for _, m in imported_modules(source, f"{package}.mod") if violation(package, m)]

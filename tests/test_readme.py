@@ -361,7 +361,7 @@ def test_every_table_renders_as_one_table():
 
 
 def test_every_readme_command_runs_at_a_tiny_size_or_says_what_it_needs(tmp_path):
-    from tools.demo import run_demo
+    from tools.ops.demo import run_demo
 
     # A task-space session taught by the scripted walk teacher (as the README's task block does),
     # recorded while the demo records a joint-space one.

@@ -33,8 +33,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from robot_side.lazy import resolve
-from robot_side.npz_record import NpzRecordError, read_npz_record
+from robot_side.common.lazy import resolve
+from robot_side.recording.npz_record import NpzRecordError, read_npz_record
 
 POLICY_FORMAT = "mrmc.correction_policy"
 POLICY_VERSION = 1

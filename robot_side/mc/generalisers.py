@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.lazy import ResolveError, resolve
+from robot_side.common.lazy import ResolveError, resolve
 
 
 def _names(names: Sequence[str], width: int, what: str) -> tuple[str, ...]:

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from robot_side.nao_body import JOINT_INDEX
+from robot_side.nao_model.body import JOINT_INDEX
 from robot_side.nao_model.params import LINKS, ROOT_LINK
 
 

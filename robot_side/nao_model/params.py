@@ -5,7 +5,7 @@ are derived from the ros-naoqi ``nao_description`` URDF for the V5 (BSD licence;
 is in ``LICENSE-nao-description.txt`` beside this file and must stay with this table).
 They were extracted once by a small script and written out here, so the project depends
 on no external file. Joint limits, efforts and velocities are NOT repeated here: they come
-from :mod:`robot_side.nao_body`, the one joint table every endpoint shares.
+from :mod:`robot_side.nao_model.body`, the one joint table every endpoint shares.
 
 What differs from the reference on purpose:
 

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from robot_side.nao_body import BODY_JOINTS
+from robot_side.nao_model.body import BODY_JOINTS
 from robot_side.nao_model.params import LINKS, SHAPES, Shape
 
 ROBOT_NAME = "nao_h25_v5_mrmc"

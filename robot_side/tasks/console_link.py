@@ -1,6 +1,6 @@
 """The robot's end of the teacher console: broadcast each decision, take the teacher's commands.
 
-The console (``teleop.console``) and this module speak :mod:`robot_side.task_wire`; the
+The console (``teleop.console``) and this module speak :mod:`robot_side.link.task_wire`; the
 databases are the task domains' own, in the one layout of :mod:`robot_side.tasks.databases`.
 
 A task robot calls :meth:`TaskRobotLink.publish` at every decision (and may again while it
@@ -34,11 +34,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from robot_side import task_wire as tw
-from robot_side import wire
+from robot_side.link import task_wire as tw
+from robot_side.link import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.databases import database_paths
-from robot_side.transport import Keys
+from robot_side.link.transport import Keys
 
 log = logging.getLogger(__name__)
 
@@ -375,7 +375,7 @@ def sample_decision(task: str, *, resolution: int = tw.LOW, decision_seq: int = 
                     pose: tuple[float, float, float] = (-1.6, 0.35, -0.15)) -> tw.DecisionState:
     """A plausible decision (an obstacle ahead-left, the goal ahead) for demos and tests;
     its action is a simple 'free slot nearest straight ahead', not the task's model."""
-    from robot_side.task_wire import (
+    from robot_side.link.task_wire import (
         GOAL_WIDTH_M,
         MAX_FREE_DISTANCE_M,
         OPPONENT_GOAL_X_M,

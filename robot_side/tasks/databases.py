@@ -25,7 +25,7 @@ import logging
 from pathlib import Path
 
 from robot_side.mc.demonstrations import DemonstrationFileError
-from robot_side.task_wire import RESOLUTION_NAMES
+from robot_side.link.task_wire import RESOLUTION_NAMES
 
 log = logging.getLogger(__name__)
 

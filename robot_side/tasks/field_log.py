@@ -1,6 +1,6 @@
 """The soccer field in Rerun, one frame per decision of a task domain (obstacles, dribbling).
 
-Field frame (``robot_side.task_wire``): origin at the centre spot, x towards the
+Field frame (``robot_side.link.task_wire``): origin at the centre spot, x towards the
 opponent goal, metres; everything lies on z = 0. Timelines: "decision" (sequence: every
 decision state logged, a teacher's correction of a decision is a new one) and "field_time"
 (the world's simulated time, when known).
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,
@@ -36,7 +36,7 @@ from robot_side.task_wire import (
     Perception,
     Pose2D,
 )
-from robot_side.viewer import LiveSinks, ViewerOptions, live_sinks
+from robot_side.recording.viewer import LiveSinks, ViewerOptions, live_sinks
 
 SOURCE_COLOURS = {"model": (70, 130, 255), "correction": (255, 150, 30), "teacher": (40, 200, 80)}
 _UNKNOWN_SOURCE = (200, 200, 200)
@@ -70,7 +70,7 @@ class FieldLog:
 
     Args:
         record_path: the .rrd to write (None: none).
-        viewer: live viewers (``robot_side.viewer``).
+        viewer: live viewers (``robot_side.recording.viewer``).
         application_id: the Rerun application id.
     """
 

@@ -3,9 +3,9 @@
 Obstacle avoidance (table 6.1 / fig. 6.9: an empty field, one obstacle on the centre, three
 around the centre circle; fig. 7.3: two configurations of three obstacles each) and ball
 dribbling (table 5.1's three cases: obstacles, the ball and the robot's start). Robots are
-0.3 m squares, boxes larger; field frame of :mod:`robot_side.task_wire`, metres.
+0.3 m squares, boxes larger; field frame of :mod:`robot_side.link.task_wire`, metres.
 
-The experiments (``tools.experiment_obstacle``, ``tools.experiment_dribble``), ``mrmc task``
+The experiments (``tools.experiments.obstacle``, ``tools.experiments.dribble``), ``mrmc task``
 and the tests all take their setups from here; a world is then built from a setup by the
 caller (``sim_bridge.field.world.FieldWorld``, named in a lazy table on the robot's side).
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_side.task_wire import Obstacle, Pose2D
+from robot_side.link.task_wire import Obstacle, Pose2D
 
 
 def _robot(x: float, y: float) -> Obstacle:

@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from robot_side import task_wire as tw
+from robot_side.link import task_wire as tw
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.task_wire import SLOT_CENTRES_RAD, Perception
+from robot_side.link.task_wire import SLOT_CENTRES_RAD, Perception
 from robot_side.tasks.console_link import ReceivedCommand, TaskRobotLink
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback

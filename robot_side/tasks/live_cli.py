@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.lazy import resolve
+from robot_side.common.lazy import resolve
 from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, has_databases
 from robot_side.tasks.field_log import FieldLog
 from robot_side.tasks.field_setups import CASES, OBSTACLE_CONFIGS
-from robot_side.transport import (
+from robot_side.link.transport import (
     Keys,
     ZenohConfigError,
     add_session_arguments,
@@ -38,7 +38,7 @@ from robot_side.transport import (
     session_endpoints,
     session_keys,
 )
-from robot_side.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
+from robot_side.recording.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
 
 log = logging.getLogger(__name__)
 

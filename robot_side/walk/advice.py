@@ -17,7 +17,7 @@ O = {ScaleSwing, ChangeFeetDistance, ChangeArms}; each f_o(X_o, wc) returns a ne
   shoulder roll moves each arm away from the body by ``angle_rad`` (LShoulderRoll + angle,
   RShoulderRoll - angle), clipped to the joint limits.
 
-On the wire an operator is named by its index in ``robot_side.wire.ADVICE_OPERATORS``; the
+On the wire an operator is named by its index in ``robot_side.link.wire.ADVICE_OPERATORS``; the
 teacher's views bind keys to advice steps (``teleop.live_view.ADVICE_KEYS``).
 """
 
@@ -29,10 +29,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from robot_side.nao_body import JOINT_INDEX, LOWER_RAD, UPPER_RAD
+from robot_side.nao_model.body import JOINT_INDEX, LOWER_RAD, UPPER_RAD
 from robot_side.walk.cycle import WalkCycle
 from robot_side.walk.task_space import feet_positions, with_feet_positions
-from robot_side.wire import ADVICE_OPERATORS
+from robot_side.link.wire import ADVICE_OPERATORS
 
 
 def _now_utc() -> str:

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.config import AdviceConfig
-from robot_side.nao_body import LOWER_RAD, UPPER_RAD
+from robot_side.nao_model.body import LOWER_RAD, UPPER_RAD
 from robot_side.walk.advice import (
     AdviceOperator,
     ChangeArms,

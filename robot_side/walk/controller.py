@@ -7,7 +7,7 @@ One object for every caller -- the robot daemon (live teacher, or the learned po
 
 Per tick (figs. 4.15 and 4.16):
 
-1. smooth the model sensors (:mod:`robot_side.smoothing`, the thesis's window);
+1. smooth the model sensors (:mod:`robot_side.walk.smoothing`, the thesis's window);
 2. during the start blend (the first ``blend_ticks``): the blend from the start posture into
    wc(0), nothing applied;
 3. the model's action wc(t) (:class:`~robot_side.walk.playback.OpenLoopPlayback`);
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_side.endpoint import SensorFrame
+from robot_side.endpoints.protocol import SensorFrame
 from robot_side.mc.correction import CorrectionPolicy, load_policy
 from robot_side.mc.reuse import (
     AdditiveReuse,
@@ -43,8 +43,8 @@ from robot_side.mc.reuse import (
     ReuseContext,
     Reused,
 )
-from robot_side.smoothing import SMOOTHING_WINDOW, RunningMean
-from robot_side.vocabulary import CORRECTION_SPACES, MODEL_SENSOR_NAMES, model_sensor_vector, signal_names
+from robot_side.walk.smoothing import SMOOTHING_WINDOW, RunningMean
+from robot_side.link.vocabulary import CORRECTION_SPACES, MODEL_SENSOR_NAMES, model_sensor_vector, signal_names
 from robot_side.walk.cycle import WalkCycle, load_cycle
 from robot_side.walk.joint_space import joint_space_deltas
 from robot_side.walk.playback import OpenLoopPlayback, blend_in

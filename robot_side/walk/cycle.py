@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.nao_body import BODY_JOINT_NAMES
-from robot_side.npz_record import NpzRecordError, read_npz_record
+from robot_side.nao_model.body import BODY_JOINT_NAMES
+from robot_side.recording.npz_record import NpzRecordError, read_npz_record
 
 # The sensors of the normal model, in this order, and their units (re-exported for cycle users).
-from robot_side.vocabulary import MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS  # noqa: F401
+from robot_side.link.vocabulary import MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS  # noqa: F401
 
 CYCLE_FORMAT = "mrmc.walk_cycle"
 CYCLE_VERSION = 1

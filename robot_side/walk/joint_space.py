@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX
-from robot_side.vocabulary import JOINT_SIGNAL_NAMES as SIGNAL_NAMES  # rad
+from robot_side.nao_model.body import BODY_JOINT_NAMES, JOINT_INDEX
+from robot_side.link.vocabulary import JOINT_SIGNAL_NAMES as SIGNAL_NAMES  # rad
 
 # (hip joint, ankle joint) that each signal drives, in SIGNAL_NAMES order.
 SIGNAL_JOINTS: tuple[tuple[str, str], ...] = (

@@ -9,7 +9,7 @@ fitting (from logs) and the controller (per tick) compute exactly the same state
   in NAOqi units;
 - ``"AccelerometerX_counts"`` / ``"..Y_counts"`` / ``"..Z_counts"``: the smoothed accelerometer
   on the Nao V2 integer scale of the thesis, -128..127 for -2 g..2 g
-  (:func:`robot_side.endpoint.v2_accelerometer_counts`).
+  (:func:`robot_side.endpoints.protocol.v2_accelerometer_counts`).
 
 The three policies of figure 4.17:
 
@@ -29,7 +29,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robot_side.endpoint import v2_accelerometer_counts
+from robot_side.endpoints.protocol import v2_accelerometer_counts
 from robot_side.mc.correction import CorrectionPolicy
 from robot_side.mc.generalisers import (
     LinearCoupling,

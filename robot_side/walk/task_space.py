@@ -1,6 +1,6 @@
 """Task-space correction (thesis 4.3.3): feet offsets through leg FK and the simplified IK.
 
-Frames and signs are NAOqi's (``robot_side.nao_body`` / the URDF): the torso frame has x
+Frames and signs are NAOqi's (``robot_side.nao_model.body`` / the URDF): the torso frame has x
 forward, y left, z up; each leg is HipRoll (about +x) then HipPitch, KneePitch, AnklePitch
 (about +y) then AnkleRoll (about +x), thigh and tibia hanging along -z. KneePitch > 0 bends
 the knee (the knee goes forward), HipPitch < 0 swings the leg forward, LHipRoll > 0 moves the
@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from robot_side.nao_body import (
+from robot_side.nao_model.body import (
     BODY_JOINT_NAMES,
     HIP_OFFSET_Y_M,
     HIP_OFFSET_Z_M,
@@ -43,7 +43,7 @@ from robot_side.nao_body import (
     TIBIA_LENGTH_M,
 )
 # The task-space correction signals (m): thesis 4.1.3, <C_X^left, C_Y^left, C_X^right, C_Y^right>.
-from robot_side.vocabulary import TASK_SIGNAL_NAMES
+from robot_side.link.vocabulary import TASK_SIGNAL_NAMES
 
 LEG_JOINTS: tuple[str, ...] = ("HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
 SIDES: tuple[str, ...] = ("L", "R")

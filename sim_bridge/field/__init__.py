@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_side.lazy import resolve
+from robot_side.common.lazy import resolve
 
 _EXPORTS = {
     "FieldWorld": "sim_bridge.field.world",

@@ -1,6 +1,6 @@
 """The field's solid geometry (thesis appendix A): goals, walls, obstacles as axis-aligned boxes.
 
-Field frame of :mod:`robot_side.task_wire`. A 6 x 4 m field inside a 7.4 x 5.4 m carpet, goals
+Field frame of :mod:`robot_side.link.task_wire`. A 6 x 4 m field inside a 7.4 x 5.4 m carpet, goals
 1.4 m wide (inner post to inner post) at x = +-3 m with 0.1 m square posts, a 0.4 m deep goal
 frame, low walls at the carpet edge; obstacles are 0.5 m tall boxes (a standing robot is a
 0.3 x 0.3 m one). :func:`clearance_m` is the one distance-to-solids every contact test uses
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,

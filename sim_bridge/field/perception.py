@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pybullet as p
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     MAX_FREE_DISTANCE_M,
     N_SLOTS,
     SLOT_CENTRES_RAD,

@@ -13,7 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle, Wedge
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     MAX_FREE_DISTANCE_M,

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     MAX_FREE_DISTANCE_M,

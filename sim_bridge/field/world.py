@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     MAX_SPEED_MPS,
     FieldTruth,
     FreeSpace,

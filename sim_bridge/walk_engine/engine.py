@@ -18,8 +18,8 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from robot_side.endpoint import SensorFrame
-from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX, clamp_to_limits
+from robot_side.endpoints.protocol import SensorFrame
+from robot_side.nao_model.body import BODY_JOINT_NAMES, JOINT_INDEX, clamp_to_limits
 from sim_bridge.walk_engine.footsteps import FootstepPlan, GaitParams
 from sim_bridge.walk_engine.leg_ik import leg_ik, leg_indices, rot_y
 from sim_bridge.walk_engine.lipm_preview import LipmPreviewController, preview_gains

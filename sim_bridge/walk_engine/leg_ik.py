@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_side.nao_body import (
+from robot_side.nao_model.body import (
     FOOT_HEIGHT_M,
     HIP_OFFSET_Y_M,
     HIP_OFFSET_Z_M,

@@ -1,8 +1,8 @@
 """The teacher console app (thesis 6.1.4, fig. 6.7): robot state in, teacher commands out.
 
 It subscribes to ``Keys(...).state``, decodes each decision broadcast
-(:mod:`robot_side.task_wire`), draws at ~30 Hz and, on a click, publishes a
-:class:`~robot_side.wire.TeacherCommand` on ``Keys(...).command`` naming the decision shown.
+(:mod:`robot_side.link.task_wire`), draws at ~30 Hz and, on a click, publishes a
+:class:`~robot_side.link.wire.TeacherCommand` on ``Keys(...).command`` naming the decision shown.
 Clicks: Elaborate (obstacle, low/medium); a radio button (obstacle: a correct command with
 that direction, five enabled at low, nine at medium, none at high; dribble: choose the
 dribble direction); the field (obstacle, high only: the destination point); Shoot / Dribble
@@ -22,9 +22,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from robot_side import task_wire as tw
-from robot_side import wire
-from robot_side.transport import Keys
+from robot_side.link import task_wire as tw
+from robot_side.link import wire
+from robot_side.link.transport import Keys
 from teleop.console.view import (
     ConsoleLayout,
     ViewModel,
@@ -276,7 +276,7 @@ class ConsoleApp:
         return cmd
 
     def emergency_stop(self) -> None:
-        """Emergency STOP (robot_side.emergency_stop): the robot's safe posture until restarted.
+        """Emergency STOP (robot_side.safety.emergency_stop): the robot's safe posture until restarted.
         Sent whatever the decision state: a STOP never waits for anything."""
         if self._stopper is not None:
             self._stopper.stop()

@@ -19,9 +19,9 @@ import sys
 import tempfile
 from contextlib import ExitStack
 
-from robot_side import task_wire as tw
-from robot_side.lazy import resolve
-from robot_side.transport import (
+from robot_side.link import task_wire as tw
+from robot_side.common.lazy import resolve
+from robot_side.link.transport import (
     DEFAULT_PORT,
     ZenohConfigError,
     add_session_arguments,
@@ -34,7 +34,7 @@ from robot_side.transport import (
 log = logging.getLogger("teleop.console")
 
 # The sample robot of --demo is the robot side's; named, not imported, so the console depends
-# on the task domains only through robot_side.task_wire.
+# on the task domains only through robot_side.link.task_wire.
 SAMPLE_ROBOT = "robot_side.tasks.console_link:SampleRobot"
 
 

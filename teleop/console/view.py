@@ -17,8 +17,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from robot_side import task_wire as tw
-from robot_side.task_wire import (
+from robot_side.link import task_wire as tw
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,

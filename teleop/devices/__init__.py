@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_side.lazy import resolve
+from robot_side.common.lazy import resolve
 from teleop.devices.protocol import (
     DeviceError,
     DeviceReading,

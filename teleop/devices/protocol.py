@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from robot_side.wire import RobotState
+from robot_side.link.wire import RobotState
 
 # Controller -> {"roll": rad, "pitch": rad}; the angle names a profile may refer to.
 ORIENTATION_ANGLES = ("roll", "pitch")

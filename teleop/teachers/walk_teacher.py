@@ -33,7 +33,7 @@ In task space (measured the same way) a backward lean is answered with both feet
 (negative x gain) and a roll > 0 with both feet towards +y (positive y gain).
 
 The teacher is a pure object: :meth:`WalkTeacher.step` takes the time and what it sees and
-returns a :class:`TeacherOutput`. The in-process runner (``tools.teaching_episode``)
+returns a :class:`TeacherOutput`. The in-process runner (``tools.experiments.teaching_episode``)
 feeds it from an episode observer; the live device (``teleop.devices.scripted.
 walk_teacher_device``) feeds it from ground truth received over Zenoh.
 """
@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.vocabulary import CORRECTION_SPACES as TEACHER_SPACES, signal_names
+from robot_side.link.vocabulary import CORRECTION_SPACES as TEACHER_SPACES, signal_names
 
 SIGN_NOTES = (
     "joint space: C_roll = +roll_gain * torso roll (roll_gain > 0 helps, < 0 falls at once); "
@@ -373,7 +373,7 @@ class WalkTeacher:
 
 
 def observation_from_truth(t_s: float, truth: Any) -> TiltObservation:
-    """A :class:`TiltObservation` from a ``robot_side.endpoint.GroundTruth``-like object."""
+    """A :class:`TiltObservation` from a ``robot_side.endpoints.protocol.GroundTruth``-like object."""
     rpy = np.asarray(truth.base_rpy_rad, dtype=float)
     com = np.asarray(truth.com_position_m, dtype=float)
     base = np.asarray(truth.base_position_m, dtype=float)

@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 import zenoh
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.config import EndpointConfig, ZenohConfig
 from robot_side.daemon import run_daemon
-from robot_side.logger import FLAG_SERIES
-from robot_side.nao_body import JOINT_INDEX
-from robot_side.safety import safe_posture
-from robot_side.standin_endpoint import standing_cycle
-from robot_side.transport import Keys, loopback_endpoint, make_config
-from tools.log_reader import RrdLog
+from robot_side.recording.logger import FLAG_SERIES
+from robot_side.nao_model.body import JOINT_INDEX
+from robot_side.safety.limits import safe_posture
+from robot_side.endpoints.standin import standing_cycle
+from robot_side.link.transport import Keys, loopback_endpoint, make_config
+from tools.logs.reader import RrdLog
 
 REPO = Path(__file__).resolve().parents[2]
 V = (0.04, -0.02, 0.03, 0.01)
@@ -171,7 +171,7 @@ def test_from_a_crouch_the_walk_starts_after_an_in_step_approach(tmp_path, daemo
     """From the crouch (the safe posture) to the walk's start posture: every joint in step, no leg
     joint faster than [safety] start_speed_radps, the walk's phase 0 only once arrived."""
     from robot_side.walk.cycle import default_cycle_path, load_cycle
-    from robot_side.start_posture import LEG_JOINTS
+    from robot_side.walk.start_posture import LEG_JOINTS
 
     config = dataclasses.replace(daemon_config, walk=dataclasses.replace(daemon_config.walk, cycle="default"),
                                  endpoint=EndpointConfig("standin", {"start": "crouched"}))

@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.daemon import RobotDaemon
-from robot_side.transport import Keys
+from robot_side.link.transport import Keys
 from robot_side.walk.advice import (
     ChangeArms,
     ChangeFeetDistance,

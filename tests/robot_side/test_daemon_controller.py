@@ -9,15 +9,15 @@ import time
 
 import numpy as np
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.config import EndpointConfig, load_config
 from robot_side.daemon import RobotDaemon
 from robot_side.mc import save_policy
 from robot_side.mc.generalisers import LinearCoupling
-from robot_side.transport import loopback_endpoint
-from robot_side.vocabulary import JOINT_SIGNAL_NAMES
+from robot_side.link.transport import loopback_endpoint
+from robot_side.link.vocabulary import JOINT_SIGNAL_NAMES
 from robot_side.walk.controller import DEFAULT_EVERY_N_TICKS, MCWalkController
-from tools.scripted_session import free_tcp_port
+from tools.ops.scripted_session import free_tcp_port
 
 # Exact in float32 (the wire carries float32 values), so the teacher's correction arrives as the policy's.
 C = (0.03125, -0.015625, 0.0078125, 0.0234375)

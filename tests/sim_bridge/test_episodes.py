@@ -2,7 +2,7 @@ import json
 
 import numpy as np
 
-from robot_side.endpoint import SensorFrame
+from robot_side.endpoints.protocol import SensorFrame
 from sim_bridge.episodes import (
     WalkController,
     engine_stand_pose_rad,

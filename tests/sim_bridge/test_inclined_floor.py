@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robot_side.endpoint import STANDARD_GRAVITY_MPS2 as G
+from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2 as G
 from sim_bridge.sim_endpoint import FALLEN_TORSO_HEIGHT_M, SimNaoEndpoint
 from sim_bridge.walk_uncertainty import DEFAULT_UNCERTAINTY, NO_UNCERTAINTY, draw_episode
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robot_side.nao_body import BODY_JOINT_NAMES, JOINT_INDEX
+from robot_side.nao_model.body import BODY_JOINT_NAMES, JOINT_INDEX
 from sim_bridge.sim_endpoint import SimNaoEndpoint
 from sim_bridge.walk_uncertainty import (
     CALIBRATED_JOINTS,

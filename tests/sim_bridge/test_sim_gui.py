@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from robot_side.transport import loopback_endpoint
+from robot_side.link.transport import loopback_endpoint
 from tests.conftest import free_tcp_port
 from tools.cli import main
 

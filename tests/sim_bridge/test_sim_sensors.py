@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.endpoint import STANDARD_GRAVITY_MPS2 as G
+from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2 as G
 from sim_bridge.sim_endpoint import SimNaoEndpoint
 from sim_bridge.walk_uncertainty import (
     DEFAULT_UNCERTAINTY,
@@ -16,7 +16,7 @@ from sim_bridge.walk_uncertainty import (
     UncertaintyConfig,
     resolve_uncertainty,
 )
-from tools.bench_sim import stepping_motion
+from tools.bench.sim import stepping_motion
 
 FRAME_FIELDS = ("accelerometer_mps2", "gyroscope_radps", "torso_angle_rad", "joint_positions_rad", "fsr_kg")
 
@@ -158,7 +158,7 @@ def test_reset_starts_a_new_episode_at_the_origin():
 
 
 def test_bench_reports_rtf_and_step_time():
-    from tools.bench_sim import run_bench
+    from tools.bench.sim import run_bench
 
     result = run_bench(seconds=0.5, uncertainty="default")
     assert set(result) >= {"rtf", "physics_hz", "step_us_p50"}
@@ -189,7 +189,7 @@ def test_reset_with_a_seed_reproduces_a_fresh_episode():
 def _hip_yaw_pitch_after_loading_the_right_leg(torque_nm: float) -> tuple[float, float]:
     import pybullet as p
 
-    from robot_side.nao_body import JOINT_INDEX
+    from robot_side.nao_model.body import JOINT_INDEX
 
     with SimNaoEndpoint(seed=0, uncertainty="none") as ep:
         ep.hold_torso((0.0, 0.0, 0.6), (0.0, 0.0, 0.0))

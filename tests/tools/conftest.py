@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from robot_side import wire
+from robot_side.link import wire
 from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
 from robot_side.daemon import run_daemon
-from robot_side.transport import Keys, loopback_endpoint, make_config
-from tools.scripted_session import free_tcp_port
+from robot_side.link.transport import Keys, loopback_endpoint, make_config
+from tools.ops.scripted_session import free_tcp_port
 
 
 def _teach(port: int, stop: threading.Event, bursts_s: Sequence[float],

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from robot_side.transport import loopback_endpoint, make_config
+from robot_side.link.transport import loopback_endpoint, make_config
 
 _LOG_LINE = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d")
 

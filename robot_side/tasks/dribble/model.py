@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.task_wire import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.link.task_wire import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.dribble.state import DribbleState
-from robot_side.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, ranged
 
 # First-level actions A_first = {Shoot, Dribble}, as codes in the database's action vectors.
 SHOOT = 0

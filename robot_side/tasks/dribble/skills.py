@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     N_SLOTS,
     FieldTruth,
     Perception,

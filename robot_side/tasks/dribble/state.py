@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     N_SLOTS,
     OPPONENT_GOAL_X_M,
     SLOT_CENTRES_RAD,

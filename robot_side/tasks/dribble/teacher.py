@@ -1,6 +1,6 @@
 """A scripted dribbling teacher that plays the human of thesis 5.6.1 with privileged knowledge.
 
-It sees the field's ground truth (:class:`~robot_side.task_wire.FieldTruth`: the
+It sees the field's ground truth (:class:`~robot_side.link.task_wire.FieldTruth`: the
 true obstacles, ball and robot pose), which the robot never does, and judges each decision:
 
 - Shoot is right when the straight line from the ball to the goal centre passes every true
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     N_SLOTS,
@@ -39,7 +39,7 @@ from robot_side.task_wire import (
 )
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision
-from robot_side.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, ranged
 
 ACTION_LEVEL = "action"
 DIRECTION_LEVEL = "direction"

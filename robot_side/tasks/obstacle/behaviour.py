@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.task_wire import (
+from robot_side.link.task_wire import (
     OPPONENT_GOAL_X_M,
     FieldTruth,
     Perception,
@@ -27,7 +27,7 @@ from robot_side.task_wire import (
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
 from robot_side.tasks.obstacle.planner import GOAL_CENTRE_XY_M, GOAL_REACHED_M
-from robot_side.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, ranged
 
 OUTCOMES: tuple[str, ...] = ("reached", "collision", "timeout")
 ACTION_KINDS: tuple[str, ...] = tuple(f"{lvl}_{src}" for lvl in R.RESOLUTION_NAMES for src in ("model", "correction"))

@@ -5,7 +5,7 @@ position of the opponent goal with respect to the robot) is the vector::
 
     [dist_0 .. dist_14 (cm), goal_0 .. goal_14 (0/1), goal_distance_cm, goal_angle_rad]
 
-slot 0 the rightmost (robot_side.task_wire). ``goal_angle_rad`` is the bearing of the opponent goal's
+slot 0 the rightmost (robot_side.link.task_wire). ``goal_angle_rad`` is the bearing of the opponent goal's
 centre from the believed pose (fig. 6.6's getGoalAngle), ``goal_distance_cm`` the believed
 distance to it (the occupancy threshold min(120, 0.7 x dist_goal)).
 
@@ -50,7 +50,7 @@ from collections.abc import Callable
 import numpy as np
 
 # The resolutions' indices, names and slot counts are the wire's (the console shows them).
-from robot_side.task_wire import (  # noqa: F401
+from robot_side.link.task_wire import (  # noqa: F401
     HIGH,
     LOW,
     MAX_FREE_DISTANCE_M,

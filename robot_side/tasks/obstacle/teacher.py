@@ -52,7 +52,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.task_wire import FieldTruth, Obstacle, Perception, Pose2D
+from robot_side.link.task_wire import FieldTruth, Obstacle, Perception, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
 from robot_side.tasks.obstacle.models import model_for
@@ -65,7 +65,7 @@ from robot_side.tasks.obstacle.planner import (  # noqa: F401
     goal_reached,
 )
 from robot_side.tasks.obstacle.valuation import end_point, situation_values, walk_value
-from robot_side.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, ranged
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_side.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, ranged
 
 
 @dataclass(frozen=True)

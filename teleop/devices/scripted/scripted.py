@@ -6,8 +6,8 @@ import math
 import time
 from collections import deque
 
-from robot_side.vocabulary import MODEL_SENSOR_NAMES
-from robot_side.wire import RobotState
+from robot_side.link.vocabulary import MODEL_SENSOR_NAMES
+from robot_side.link.wire import RobotState
 from teleop.devices.protocol import DeviceReading
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
 

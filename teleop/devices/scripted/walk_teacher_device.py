@@ -1,7 +1,7 @@
 """The scripted walk teacher as a live teleop device (``mrmc teleop --device walk_teacher``).
 
 It subscribes to the ground truth a simulated robot's daemon broadcasts on
-``Keys(...).state + "/truth"`` (see ``robot_side.truth_wire``), feeds each new message to
+``Keys(...).state + "/truth"`` (see ``robot_side.link.truth_wire``), feeds each new message to
 :class:`teleop.teachers.walk_teacher.WalkTeacher` as what the person sees, and reports the
 teacher's controller tilts as four axes in [-1, 1] (tilt / saturation tilt) with button 0 =
 the deadman. The profile (``walk_teacher_joint`` / ``walk_teacher_task``) scales them into
@@ -16,14 +16,14 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from robot_side.transport import (
+from robot_side.link.transport import (
     DEFAULT_PORT,
     Keys,
     command_line_config,
     loopback_endpoint,
     open_session,
 )
-from robot_side.truth_wire import TruthWireError, decode_truth, truth_key
+from robot_side.link.truth_wire import TruthWireError, decode_truth, truth_key
 from teleop.devices.protocol import DeviceReading
 from teleop.teachers.walk_teacher import (
     WalkTeacher,

@@ -10,8 +10,8 @@ import pygame
 import pytest
 import zenoh
 
-from robot_side import task_wire as tw
-from robot_side import wire
+from robot_side.link import task_wire as tw
+from robot_side.link import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.console_link import (
     TaskRobotLink,
@@ -20,7 +20,7 @@ from robot_side.tasks.console_link import (
     sample_decision,
 )
 from robot_side.tasks.obstacle import resolutions as res
-from robot_side.transport import Keys, loopback_endpoint, make_config
+from robot_side.link.transport import Keys, loopback_endpoint, make_config
 from teleop.console.app import ConsoleApp
 
 _robots = itertools.count()
@@ -228,7 +228,7 @@ def test_commands_for_another_decision_are_refused(rig_factory):
 
 def test_space_sends_an_emergency_stop_the_robot_side_latches(sessions, rig_factory):
     """The console's STOP key reaches the robot side's emergency stop over real Zenoh."""
-    from robot_side.emergency_stop import EmergencyStop
+    from robot_side.safety.emergency_stop import EmergencyStop
 
     robot_session, _ = sessions
     rig = rig_factory(tw.TASK_OBSTACLE)

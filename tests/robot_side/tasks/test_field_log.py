@@ -5,12 +5,12 @@ import json
 
 import numpy as np
 
-from robot_side.task_wire import MAX_FREE_DISTANCE_M, N_SLOTS
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M, N_SLOTS
 from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
-from robot_side.transport import loopback_endpoint
+from robot_side.link.transport import loopback_endpoint
 from tests.conftest import free_tcp_port
 from tools.cli import main
-from tools.log_reader import read_chunks
+from tools.logs.reader import read_chunks
 
 
 def _rows(path, entity, column):

@@ -1,0 +1,1 @@
+"""Dependency-free helpers every package shares: lazy tables, config validation, timing percentiles, loop pacing."""

@@ -1,0 +1,1 @@
+"""Simulated robots' own servers: NAOqi (``qi``) and LoLA, over the PyBullet Nao."""

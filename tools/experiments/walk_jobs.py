@@ -1,0 +1,123 @@
+"""The walk experiment's jobs: one typed, picklable description per episode, run in any worker.
+
+A job carries what it needs (the cycle and policy objects themselves, the world), so a worker
+loads nothing from disk and keeps no cache between jobs; the same job gives the same episode in
+this process, on a local pool or on a cluster.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robot_side.walk.cycle import WalkCycle
+from sim_bridge.walk_uncertainty import UncertaintyConfig
+
+# The running-mean window of the smoothed sensors (rows recorded for the sensor model).
+SENSOR_COLUMNS = 7
+# Ticks dropped before a fall when recording the sensor model (2 s): it is of walking without
+# balance loss.
+DROP_BEFORE_FALL_TICKS = 100
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One evaluation or advice-search episode.
+
+    Attributes:
+        key: ``"<case>:<seed>"`` (or a search label), how the driver finds the result again.
+        seed: the episode seed (floor, friction, initial warmth, noise).
+        cycle: the walk cycle played.
+        world: the simulated world, robot seed included.
+        max_seconds: the episode cap.
+        policy: the correction policy (None: open loop).
+        gate: ``"every_nth"`` or ``"anomaly"`` (with a policy).
+        every_n_ticks: N of the fixed-interval gate.
+        hold: the fixed-interval gate holds the N-th tick's correction until the next.
+        k_sigma: K of the anomaly gate.
+        band: which sensors the anomaly gate's band is of (``"raw"`` or ``"smoothed"``).
+        blend_ticks: the start blend from the stand pose into the cycle.
+        record_sensors: return the smoothed sensors per phase (for a sensor model).
+    """
+
+    key: str
+    seed: int
+    cycle: WalkCycle
+    world: UncertaintyConfig
+    max_seconds: float
+    policy: Any | None = None
+    gate: str | None = None
+    every_n_ticks: int = 26
+    hold: bool = True
+    k_sigma: float = 3.0
+    band: str = "raw"
+    blend_ticks: int = 50
+    record_sensors: bool = False
+
+
+@dataclass(frozen=True)
+class TeachingJob:
+    """One in-process teaching session of the scripted teacher."""
+
+    key: str
+    seed: int
+    cycle: WalkCycle
+    world: UncertaintyConfig
+    space: str
+    max_seconds: float
+    teacher: dict[str, Any] = field(default_factory=dict)
+
+
+def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
+    """Run one :class:`EpisodeJob`; its distance, fall, time, cap, applied ticks (and sensors)."""
+    from robot_side.walk.controller import MCWalkController
+    from sim_bridge.episodes import engine_stand_pose_rad, run_episode
+
+    posture = engine_stand_pose_rad()
+    options: dict[str, Any] = {}
+    if job.policy is not None:
+        options["gate"] = job.gate
+        if job.gate == "every_nth":
+            options.update(every_n_ticks=job.every_n_ticks, hold=job.hold)
+        elif job.gate == "anomaly":
+            options.update(k_sigma=job.k_sigma, band=job.band)
+    ctl = MCWalkController(job.cycle, job.policy, start_posture_rad=posture, blend_ticks=job.blend_ticks, **options)
+    rows: list[tuple[int, np.ndarray]] = []
+    applied = [0]
+
+    def observer(tick: int, frame: Any, command: np.ndarray, truth: Any) -> None:
+        step = ctl.last_step
+        if step is not None and step.applied:
+            applied[0] += 1
+        if job.record_sensors and step is not None and step.phase >= 0:
+            # The smoothed sensors: what the anomaly gate and the selection rule compare.
+            rows.append((step.phase, np.array(step.sensors, dtype=float)))
+
+    t0 = time.perf_counter()
+    res = run_episode(ctl, seed=job.seed, uncertainty=job.world, max_seconds=job.max_seconds,
+                      initial_posture_rad=posture, observer=observer)
+    out = {"key": job.key, "seed": res.seed, "distance_m": res.distance_m, "fell": res.fell,
+           "time_s": res.time_s, "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6,
+           "applied_ticks": applied[0], "wall_s": time.perf_counter() - t0}
+    if job.record_sensors:
+        keep = len(rows) - (DROP_BEFORE_FALL_TICKS if res.fell else 0)
+        rows = rows[: max(0, keep)]
+        out["phases"] = np.array([r[0] for r in rows], dtype=np.int64)
+        out["sensors"] = np.array([r[1] for r in rows], dtype=float).reshape(-1, SENSOR_COLUMNS)
+    return out
+
+
+def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
+    """Run one :class:`TeachingJob`: the session's summary and its log."""
+    from dataclasses import replace
+
+    from tools.experiments.teaching_episode import run_teaching_session
+    from teleop.teachers.walk_teacher import WalkTeacherConfig
+
+    cfg = replace(WalkTeacherConfig(), space=job.space, **job.teacher)
+    res = run_teaching_session(job.cycle, seed=job.seed, config=cfg, max_seconds=job.max_seconds,
+                               uncertainty=job.world)
+    return {"key": job.key, "summary": res.summary(), "log": res.log}

@@ -1,0 +1,1 @@
+"""Fitting a correction policy from session logs: the library and its ``mrmc fit`` command."""
