@@ -12,7 +12,7 @@ from robot_side.mc.demonstrations import DemonstrationDatabase
 from robot_side.walk.controller import load_controller
 from robot_side.walk.cycle import WalkCycle
 from tools import cli
-from tools.fit.cli import FitError, fit_policy, parse_session_range
+from tools.fit.correction_policy import FitError, fit_policy, parse_session_range
 from tools.logs.selection import select
 from tools.logs.walk_log import WalkSessionLog, write_walk_rrd
 
@@ -139,7 +139,7 @@ def test_fit_time_scales_to_a_ten_minute_session(tmp_path, capsys):
 
 def test_cycle_length_from_wrapping_phases_or_the_default_cycle(caplog):
     from robot_side.walk.cycle import default_cycle_path, load_cycle
-    from tools.fit.cli import cycle_length_of
+    from tools.fit.correction_policy import cycle_length_of
 
     assert cycle_length_of([_session(n=100)], None) == T  # the phase wrapped: whole cycles ran
     short = _session(n=100).slice(slice(0, 15))  # fell in the first cycle: T is not visible

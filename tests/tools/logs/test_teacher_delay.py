@@ -57,7 +57,7 @@ def test_too_few_corrections_are_refused_with_the_reason():
 
 
 def test_fit_pairs_each_session_with_its_own_delay_and_reports_it():
-    from tools.fit.cli import compensate_delays
+    from tools.fit.correction_policy import compensate_delays
 
     logs, report = compensate_delays([_session(10, seed=1), _session(20, seed=2)], None, 1.0)
     assert [abs(r["lag_ticks"] - d) <= 1 for r, d in zip(report, (10, 20))] == [True, True]
