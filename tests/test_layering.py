@@ -144,3 +144,74 @@ def test_relative_imports_are_resolved():
         "robot_side.daemon", "robot_side.tasks.live"]
     assert imported_modules("from .world import FieldWorld\n", "sim_bridge.field", is_package=True)[0][1] == \
         "sim_bridge.field.world"
+
+
+PACKAGES: tuple[str, ...] = ("robot_side", "sim_bridge", "teleop", "tools")
+
+
+def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    """Module -> the project's modules it imports (any import, module- or function-level)."""
+    graph: dict[str, set[str]] = {}
+    for package in PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            module = _module_name(path, root)
+            found = imported_modules(path.read_text(encoding="utf-8"), module, is_package=path.name == "__init__.py")
+            graph[module] = {m for _, m in found if m.split(".")[0] in PACKAGES and m != module}
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every strongly connected group of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in graph:
+                continue  # a package's name ("robot_side") or a lazy target that is not a file here
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                circles.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return circles
+
+
+def test_no_two_modules_import_each_other_even_through_others():
+    circles = import_circles(import_graph())
+    assert not circles, "import circles:\n" + "\n".join("  " + " -> ".join(c) for c in circles)
+
+
+def test_the_circle_finder_sees_a_circle_through_a_third_module():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert import_circles(graph) == [["a", "b", "c"]]
+    assert import_circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_boundary_teleop_uses_imports_nothing_else_of_robot_side():
+    """link/ and common/ stand alone: what teleop may import brings none of the daemon with it."""
+    graph = import_graph()
+    leaks = sorted((m, d) for m, deps in graph.items() if any(_within(m, ok) for ok in TELEOP_MAY_USE)
+                   for d in deps if _within(d, "robot_side") and d != "robot_side"
+                   and not any(_within(d, ok) for ok in TELEOP_MAY_USE))
+    assert not leaks, "the boundary imports the rest of robot_side:\n" + "\n".join(f"  {m}: {d}" for m, d in leaks)
