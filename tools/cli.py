@@ -124,7 +124,12 @@ def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Ar
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser, chosen = _build_parser(argv)
+    try:
+        parser, chosen = _build_parser(argv)
+    except KeyboardInterrupt:
+        # A Ctrl-C while the command's module still loads (a slow machine, a group's SIGINT that
+        # reaches a child as it starts): the same quiet exit as a Ctrl-C while it runs.
+        return 130
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         # The subcommand's own usage, not the top level's: `mrmc demo --bogus` shows demo's options.

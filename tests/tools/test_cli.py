@@ -48,3 +48,19 @@ def test_every_option_has_help_and_no_text_has_rst_markup(path):
         name = "/".join(action.option_strings) or action.dest
         assert action.help and action.help != argparse.SUPPRESS, f"mrmc {' '.join(path)} {name} has no help text"
         assert not _RST.search(action.help), f"mrmc {' '.join(path)} {name}: RST markup in {action.help!r}"
+
+
+def test_a_ctrl_c_while_the_command_still_loads_exits_130_quietly(monkeypatch, capsys):
+    """A group's Ctrl-C can reach a child (the demo's teleop) while it is still importing its
+    command: that is an interrupted run (130), not a traceback."""
+    def interrupted(name):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli.importlib, "import_module", interrupted)
+    try:
+        code = cli.main(["demo", "--seconds", "1"])
+    except KeyboardInterrupt:
+        pytest.fail("the Ctrl-C escaped mrmc's main: a traceback on the terminal")
+    assert code == 130
+    captured = capsys.readouterr()
+    assert captured.out == "" and "Traceback" not in captured.err
