@@ -1,14 +1,9 @@
-"""The task domains' side of the wire: the field frame, the resolutions and the decision schema.
+"""The task domains' side of the wire: the free-space model, the resolutions and the decision schema.
 
 Everything here is what a task robot and the teacher console both speak; it imports nothing
-but :mod:`robot_side.link.wire`, so the console (teleop) depends on the task domains through this
-module only (tests/test_layering.py).
-
-**The field frame** (SPL, thesis appendix A): origin at the centre spot, x towards the
-opponent goal, y to the left, metres and radians; a heading of 0 faces the opponent goal.
-Free-space slots (thesis 5.2.1): 15 slots of 12 degrees over the 180 degrees in front of
-the robot; slot 0 is the rightmost (bearings -90..-78 deg), slot 14 the leftmost
-(+78..+90 deg), so slot i's centre bearing is ``SLOT_CENTRES_RAD[i]``.
+but :mod:`robot_side.link.wire` and :mod:`robot_side.link.field_geometry` (the field frame,
+the slots' bearings, poses), so the console (teleop) depends on the task domains through
+these modules only (tests/test_layering.py).
 
 **The resolutions** of MRM+C obstacle avoidance (thesis 6.1.1-6.1.3): low (5 slots),
 medium (9), high (the 15 finest); ``robot_side.tasks.obstacle.resolutions`` holds what
@@ -76,31 +71,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robot_side.link import wire
-# -- the field frame ----------------------------------------------------------------------
-FIELD_LENGTH_M = 6.0
-FIELD_WIDTH_M = 4.0
-GOAL_WIDTH_M = 1.4
-OPPONENT_GOAL_X_M = FIELD_LENGTH_M / 2
-OWN_GOAL_X_M = -FIELD_LENGTH_M / 2
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD, Pose2D
 
-N_SLOTS = 15
-SLOT_WIDTH_RAD = math.radians(12.0)
-SLOT_CENTRES_RAD = np.array([math.radians(-84.0 + 12.0 * i) for i in range(N_SLOTS)])
+# -- the free-space model and perception -----------------------------------------------
 # The visual sonar sees no farther than this; a free slot reads this distance.
 MAX_FREE_DISTANCE_M = 3.0
 
 # The robot as in thesis 7.1: a holonomic base no faster than this.
 MAX_SPEED_MPS = 0.10
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    x_m: float
-    y_m: float
-    theta_rad: float
-
-    def as_array(self) -> np.ndarray:
-        return np.array([self.x_m, self.y_m, self.theta_rad])
 
 
 @dataclass(frozen=True)
@@ -136,57 +114,6 @@ class Perception:
     free_space: FreeSpace
     believed_pose: Pose2D
     ball_relative: tuple[float, float] | None
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A box or a standing robot on the field (a robot is a 0.3 x 0.3 m footprint)."""
-
-    x_m: float
-    y_m: float
-    size_x_m: float = 0.3
-    size_y_m: float = 0.3
-    kind: str = "robot"
-
-
-@dataclass(frozen=True)
-class FieldTruth:
-    """Ground truth for metrics and scripted teachers; controllers never read it."""
-
-    robot_pose: Pose2D
-    ball_xy_m: tuple[float, float]
-    obstacles: tuple[Obstacle, ...]
-    ball_in_opponent_goal: bool
-    ball_in_own_goal: bool
-    ball_out: bool
-    collided: bool
-
-
-def wrap_angle(theta_rad: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (theta_rad + math.pi) % (2 * math.pi) - math.pi
-
-
-def goal_bearing_rad(pose: Pose2D) -> float:
-    """Bearing of the opponent goal centre from ``pose``, relative to its heading."""
-    return wrap_angle(math.atan2(-pose.y_m, OPPONENT_GOAL_X_M - pose.x_m) - pose.theta_rad)
-
-
-def goal_distance_m(pose: Pose2D) -> float:
-    """Distance from ``pose`` to the opponent goal centre."""
-    return math.hypot(OPPONENT_GOAL_X_M - pose.x_m, pose.y_m)
-
-
-def goal_flags(pose: Pose2D) -> np.ndarray:
-    """(15,) bool: slot i's 12-degree arc intersects the opponent goal mouth seen from ``pose``."""
-    half = GOAL_WIDTH_M / 2
-    a_right = math.atan2(-half - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m)
-    a_left = math.atan2(half - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m)
-    lo = wrap_angle(a_right - pose.theta_rad)
-    hi = lo + (a_left - a_right) % (2 * math.pi)
-    slot_lo = SLOT_CENTRES_RAD - SLOT_WIDTH_RAD / 2
-    slot_hi = SLOT_CENTRES_RAD + SLOT_WIDTH_RAD / 2
-    return (slot_hi > lo) & (slot_lo < hi)
 
 
 # -- the resolutions (thesis 6.1.1-6.1.3) ---------------------------------------------------

@@ -35,6 +35,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from robot_side.link import task_wire as tw
+from robot_side.link.field_geometry import N_SLOTS
 from robot_side.link import wire
 from robot_side.mc import CORRECT, ELABORATE, DemonstrationDatabase
 from robot_side.tasks.databases import database_paths
@@ -115,7 +116,7 @@ class DribbleRecording:
         if cmd.action_code not in (tw.ACTION_SHOOT, tw.ACTION_DRIBBLE):
             raise ValueError(f"action code {cmd.action_code} is neither shoot nor dribble")
         slot = tw.dribble_direction_slot(cmd)
-        if slot is not None and not 0 <= slot < tw.N_SLOTS:
+        if slot is not None and not 0 <= slot < N_SLOTS:
             raise ValueError(f"dribble direction slot {slot} out of range")
         return np.array([float(cmd.action_code), float(self._corr.LEAVE_TO_MODEL if slot is None else slot)])
 
@@ -375,20 +376,18 @@ def sample_decision(task: str, *, resolution: int = tw.LOW, decision_seq: int = 
                     pose: tuple[float, float, float] = (-1.6, 0.35, -0.15)) -> tw.DecisionState:
     """A plausible decision (an obstacle ahead-left, the goal ahead) for demos and tests;
     its action is a simple 'free slot nearest straight ahead', not the task's model."""
-    from robot_side.link.task_wire import (
+    from robot_side.link.field_geometry import (
         GOAL_WIDTH_M,
-        MAX_FREE_DISTANCE_M,
         OPPONENT_GOAL_X_M,
         SLOT_CENTRES_RAD,
         SLOT_WIDTH_RAD,
-        FreeSpace,
-        Perception,
         Pose2D,
     )
+    from robot_side.link.task_wire import MAX_FREE_DISTANCE_M, FreeSpace, Perception
 
     p = Pose2D(*pose)
     # An obstacle 0.9 m ahead slightly left; free elsewhere out to the sonar's range.
-    dist = np.full(tw.N_SLOTS, MAX_FREE_DISTANCE_M)
+    dist = np.full(N_SLOTS, MAX_FREE_DISTANCE_M)
     dist[[6, 7, 8, 9]] = [0.95, 0.75, 0.8, 1.3]
     dist[[0, 1]] = [1.4, 1.6]  # the field's side line on the right
     bearings = []

@@ -27,15 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from robot_side.link.task_wire import (
+from robot_side.link.field_geometry import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,
     SLOT_CENTRES_RAD,
     FieldTruth,
-    Perception,
     Pose2D,
 )
+from robot_side.link.task_wire import Perception
 from robot_side.recording.viewer import LiveSinks, ViewerOptions, live_sinks
 
 SOURCE_COLOURS = {"model": (70, 130, 255), "correction": (255, 150, 30), "teacher": (40, 200, 80)}

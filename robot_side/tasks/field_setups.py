@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_side.link.task_wire import Obstacle, Pose2D
+from robot_side.link.field_geometry import Obstacle, Pose2D
 
 
 def _robot(x: float, y: float) -> Obstacle:

@@ -33,7 +33,8 @@ import numpy as np
 
 from robot_side.link import task_wire as tw
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.link.task_wire import SLOT_CENTRES_RAD, Perception
+from robot_side.link.field_geometry import SLOT_CENTRES_RAD
+from robot_side.link.task_wire import Perception
 from robot_side.tasks.console_link import ReceivedCommand, TaskRobotLink
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback

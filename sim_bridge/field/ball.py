@@ -13,13 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import (
-    FIELD_LENGTH_M,
-    FIELD_WIDTH_M,
-    GOAL_WIDTH_M,
-    Pose2D,
-    wrap_angle,
-)
+from robot_side.link.field_geometry import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M, Pose2D, wrap_angle
 from sim_bridge.field.uncertainty_levels import UncertaintyLevel
 
 BALL_RADIUS_M = 0.0325

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import MAX_SPEED_MPS, Pose2D, wrap_angle
+from robot_side.link.field_geometry import Pose2D, wrap_angle
+from robot_side.link.task_wire import MAX_SPEED_MPS
 from sim_bridge.field.geometry import ROBOT_RADIUS_M, clearance_m
 from sim_bridge.field.uncertainty_levels import UncertaintyLevel, noisy_displacement
 

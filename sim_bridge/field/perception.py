@@ -14,14 +14,8 @@ import math
 import numpy as np
 import pybullet as p
 
-from robot_side.link.task_wire import (
-    MAX_FREE_DISTANCE_M,
-    N_SLOTS,
-    SLOT_CENTRES_RAD,
-    SLOT_WIDTH_RAD,
-    Pose2D,
-    wrap_angle,
-)
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD, SLOT_WIDTH_RAD, Pose2D, wrap_angle
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M
 from sim_bridge.field.geometry import ROBOT_RADIUS_M
 from sim_bridge.field.uncertainty_levels import UncertaintyLevel
 

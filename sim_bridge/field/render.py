@@ -13,14 +13,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle, Wedge
 
-from robot_side.link.task_wire import (
-    FIELD_LENGTH_M,
-    FIELD_WIDTH_M,
-    MAX_FREE_DISTANCE_M,
-    SLOT_CENTRES_RAD,
-    SLOT_WIDTH_RAD,
-    Perception,
-)
+from robot_side.link.field_geometry import FIELD_LENGTH_M, FIELD_WIDTH_M, SLOT_CENTRES_RAD, SLOT_WIDTH_RAD
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M, Perception
 from sim_bridge.field.world import (
     BALL_RADIUS_M,
     CARPET_HALF_LENGTH_M,

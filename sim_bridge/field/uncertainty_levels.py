@@ -25,13 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import (
-    FIELD_LENGTH_M,
-    FIELD_WIDTH_M,
-    MAX_FREE_DISTANCE_M,
-    Pose2D,
-    wrap_angle,
-)
+from robot_side.link.field_geometry import FIELD_LENGTH_M, FIELD_WIDTH_M, Pose2D, wrap_angle
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M
 
 
 @dataclass(frozen=True)

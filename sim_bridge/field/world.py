@@ -23,16 +23,8 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
-from robot_side.link.task_wire import (
-    MAX_SPEED_MPS,
-    FieldTruth,
-    FreeSpace,
-    Obstacle,
-    Perception,
-    Pose2D,
-    goal_distance_m,
-    goal_flags,
-)
+from robot_side.link.field_geometry import FieldTruth, Obstacle, Pose2D, goal_distance_m, goal_flags
+from robot_side.link.task_wire import MAX_SPEED_MPS, FreeSpace, Perception
 from sim_bridge.field import ball as _ball
 from sim_bridge.field import motion as _motion
 from sim_bridge.field import perception as _perception

@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from robot_side.link import task_wire as tw
-from robot_side.link.task_wire import (
+from robot_side.link.field_geometry import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     GOAL_WIDTH_M,
-    MAX_FREE_DISTANCE_M,
     OPPONENT_GOAL_X_M,
     OWN_GOAL_X_M,
 )
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M
 from teleop.console.widgets import Button, RadioArc, Rect
 
 # The carpet around the lines (SPL: the field plus a border), for clicks near the lines.

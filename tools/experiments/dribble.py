@@ -279,7 +279,7 @@ def write_plots(obj: dict[str, Any], episodes: dict[str, dict[str, list[Any]]], 
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from robot_side.link.task_wire import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M
+    from robot_side.link.field_geometry import FIELD_LENGTH_M, FIELD_WIDTH_M, GOAL_WIDTH_M
     from robot_side.tasks.dribble.behaviour import FAILURE_KINDS
 
     out_dir.mkdir(parents=True, exist_ok=True)

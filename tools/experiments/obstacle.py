@@ -104,7 +104,8 @@ def field_view(world):
     the scripted teacher's knowledge of the field (its look-alike situations). It reads the
     world's noiseless sonar from that pose and draws nothing from the world's random streams,
     so the trial itself is unchanged."""
-    from robot_side.link.task_wire import FreeSpace, Perception, goal_distance_m, goal_flags
+    from robot_side.link.field_geometry import goal_distance_m, goal_flags
+    from robot_side.link.task_wire import FreeSpace, Perception
 
     def view(pose):
         fs = FreeSpace(distances_m=world.sonar(pose), goal_flags=goal_flags(pose), goal_distance_m=goal_distance_m(pose))

@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from robot_side.link.task_wire import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
+from robot_side.link.field_geometry import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
 from robot_side.tasks.dribble.correction import DribbleCorrections
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision, DribbleMC

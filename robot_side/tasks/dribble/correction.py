@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_side.mc import CORRECT, DemonstrationDatabase, MostSimilarState
-from robot_side.link.task_wire import N_SLOTS
+from robot_side.link.field_geometry import N_SLOTS
 from robot_side.tasks.databases import layout_path
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.similarity import SIMILARITY_NAME

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.dribble.state import DribbleState
 from robot_side.common.validation import check_fields, ranged
 

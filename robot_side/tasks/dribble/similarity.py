@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from robot_side.link.task_wire import N_SLOTS
+from robot_side.link.field_geometry import N_SLOTS
 
 K = 5.0
 CM_PER_M = 100.0

@@ -21,13 +21,8 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.link.task_wire import (
-    N_SLOTS,
-    FieldTruth,
-    Perception,
-    goal_bearing_rad,
-    wrap_angle,
-)
+from robot_side.link.field_geometry import N_SLOTS, FieldTruth, goal_bearing_rad, wrap_angle
+from robot_side.link.task_wire import Perception
 
 # The head scan before each look and before a decision (5.4: "pans its head one more time").
 SCAN_TIME_S = 2.0

@@ -13,12 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import (
-    N_SLOTS,
-    OPPONENT_GOAL_X_M,
-    SLOT_CENTRES_RAD,
-    Perception,
-)
+from robot_side.link.field_geometry import N_SLOTS, OPPONENT_GOAL_X_M, SLOT_CENTRES_RAD
+from robot_side.link.task_wire import Perception
 
 STATE_DIM = 2 * N_SLOTS
 STATE_NAMES: tuple[str, ...] = tuple(f"dist_{i + 1}_cm" for i in range(N_SLOTS)) + tuple(

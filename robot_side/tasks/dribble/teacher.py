@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.task_wire import (
+from robot_side.link.field_geometry import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
     N_SLOTS,

@@ -18,12 +18,8 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.link.task_wire import (
-    OPPONENT_GOAL_X_M,
-    FieldTruth,
-    Perception,
-    Pose2D,
-)
+from robot_side.link.field_geometry import OPPONENT_GOAL_X_M, FieldTruth, Pose2D
+from robot_side.link.task_wire import Perception
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
 from robot_side.tasks.obstacle.planner import GOAL_CENTRE_XY_M, GOAL_REACHED_M

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from robot_side.link.task_wire import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.obstacle.resolutions import (
     DEST_DISTANCE_CM,
     HIGH,

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robot_side.link.task_wire import Obstacle, Pose2D
+from robot_side.link.field_geometry import Obstacle, Pose2D
 
 GOAL_CENTRE_XY_M = (3.0, 0.0)
 # Thesis 6.1: the task is done within 1 m of the opponent goal.

@@ -49,20 +49,22 @@ from collections.abc import Callable
 
 import numpy as np
 
+from robot_side.link.field_geometry import (  # noqa: F401
+    N_SLOTS,
+    OPPONENT_GOAL_X_M,
+    SLOT_CENTRES_RAD,
+    SLOT_WIDTH_RAD,
+    Pose2D,
+)
 # The resolutions' indices, names and slot counts are the wire's (the console shows them).
 from robot_side.link.task_wire import (  # noqa: F401
     HIGH,
     LOW,
     MAX_FREE_DISTANCE_M,
     MEDIUM,
-    N_SLOTS,
-    OPPONENT_GOAL_X_M,
     RESOLUTION_NAMES,
     RESOLUTION_SLOTS,
-    SLOT_CENTRES_RAD,
-    SLOT_WIDTH_RAD,
     Perception,
-    Pose2D,
 )
 
 # Thesis 6.1.1: a slot is occupied below this average free distance...

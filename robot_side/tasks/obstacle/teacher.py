@@ -52,7 +52,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.link.task_wire import FieldTruth, Obstacle, Perception, Pose2D
+from robot_side.link.field_geometry import FieldTruth, Obstacle, Pose2D
+from robot_side.link.task_wire import Perception
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import Feedback
 from robot_side.tasks.obstacle.models import model_for

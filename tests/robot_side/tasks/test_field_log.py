@@ -5,7 +5,8 @@ import json
 
 import numpy as np
 
-from robot_side.link.task_wire import MAX_FREE_DISTANCE_M, N_SLOTS
+from robot_side.link.field_geometry import N_SLOTS
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M
 from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
 from robot_side.link.transport import loopback_endpoint
 from tests.conftest import free_tcp_port

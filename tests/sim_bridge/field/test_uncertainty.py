@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import Obstacle, Pose2D
+from robot_side.link.field_geometry import Obstacle, Pose2D
 from sim_bridge.field.uncertainty_levels import (
     UNCERTAINTY_LEVEL_NAMES,
     UNCERTAINTY_LEVELS,

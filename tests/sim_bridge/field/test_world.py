@@ -6,15 +6,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from robot_side.link.task_wire import (
-    MAX_FREE_DISTANCE_M,
-    MAX_SPEED_MPS,
-    SLOT_CENTRES_RAD,
-    Obstacle,
-    Pose2D,
-    goal_bearing_rad,
-    goal_flags,
-)
+from robot_side.link.field_geometry import SLOT_CENTRES_RAD, Obstacle, Pose2D, goal_bearing_rad, goal_flags
+from robot_side.link.task_wire import MAX_FREE_DISTANCE_M, MAX_SPEED_MPS
 from sim_bridge.field.world import (
     GOAL_AREA_DEPTH_M,
     GOAL_AREA_HALF_WIDTH_M,

@@ -48,7 +48,7 @@ def test_offline_view_keeps_the_path_and_keys_send_commands(tmp_path):
     import dataclasses
 
     from robot_side.link import wire
-    from robot_side.link.task_wire import Pose2D
+    from robot_side.link.field_geometry import Pose2D
     from teleop.console.app import ConsoleApp
     from teleop.console.view import PATH
 

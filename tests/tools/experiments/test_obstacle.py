@@ -49,7 +49,7 @@ def test_training_cycles_through_the_uncertainty_levels_with_all():
 def test_the_teachers_field_view_is_the_noiseless_perception_from_a_pose():
     import numpy as np
 
-    from robot_side.link.task_wire import Obstacle, Pose2D
+    from robot_side.link.field_geometry import Obstacle, Pose2D
     from sim_bridge.field.world import FieldWorld
     from tools.experiments.obstacle import field_view
 

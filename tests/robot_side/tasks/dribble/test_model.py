@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import N_SLOTS, FreeSpace, Perception, Pose2D
+from robot_side.link.field_geometry import N_SLOTS, Pose2D
+from robot_side.link.task_wire import FreeSpace, Perception
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT, DribbleModel
 from robot_side.tasks.dribble.state import DribbleState, from_perception, split_vector
 

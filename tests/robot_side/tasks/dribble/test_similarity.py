@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import N_SLOTS
+from robot_side.link.field_geometry import N_SLOTS
 from robot_side.tasks.dribble.correction import (
     LEVEL_ACTION,
     LEVEL_DIRECTION,

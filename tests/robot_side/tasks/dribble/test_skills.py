@@ -7,12 +7,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import (
-    MAX_SPEED_MPS,
-    SLOT_CENTRES_RAD,
-    Obstacle,
-    Pose2D,
-)
+from robot_side.link.field_geometry import SLOT_CENTRES_RAD, Obstacle, Pose2D
+from robot_side.link.task_wire import MAX_SPEED_MPS
 from robot_side.tasks.dribble.skills import (
     SEARCH,
     SELECT_ACTION,

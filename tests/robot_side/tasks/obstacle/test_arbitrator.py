@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robot_side.mc import DemonstrationDatabase
-from robot_side.link.task_wire import N_SLOTS
+from robot_side.link.field_geometry import N_SLOTS
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import (
     DB_FILES,

@@ -2,7 +2,7 @@
 
 import math
 
-from robot_side.link.task_wire import Obstacle, Pose2D
+from robot_side.link.field_geometry import Obstacle, Pose2D
 from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
 from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
 from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial

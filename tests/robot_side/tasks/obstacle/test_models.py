@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.models import HighModel, LowModel, MediumModel
 

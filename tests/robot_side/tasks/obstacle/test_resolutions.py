@@ -5,13 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from robot_side.link.task_wire import (
-    N_SLOTS,
-    SLOT_CENTRES_RAD,
-    FreeSpace,
-    Perception,
-    Pose2D,
-)
+from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD, Pose2D
+from robot_side.link.task_wire import FreeSpace, Perception
 from robot_side.tasks.obstacle import resolutions as R
 
 

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from robot_side.link.task_wire import N_SLOTS, Obstacle, Pose2D
+from robot_side.link.field_geometry import N_SLOTS, Obstacle, Pose2D
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import (
     FreeSpaceReuse,
