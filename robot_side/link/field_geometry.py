@@ -80,8 +80,9 @@ def wrap_angle(theta_rad: float) -> float:
     One formula, ``(theta + pi) mod 2 pi - pi`` (Python's float modulo; a numpy float or array
     works alike). Its rounding, documented because tests pin it: an angle within an ulp of an
     odd multiple of pi may land on the other end (``pi - 4.4e-16`` gives -pi, ``-pi - 4.4e-16``
-    gives +pi), so every result lies in [-pi, pi]; ``2 * math.pi`` is not 2 pi exactly, so a
-    large angle carries an error of about ``abs(theta) * 4e-17`` (1e6 rad: 4e-11 rad).
+    gives +pi), so every result lies in [-pi, pi]; ``theta + pi`` rounds to theta's ulp and
+    ``2 * math.pi`` is not 2 pi exactly, so a large angle carries an error of up to about
+    ``abs(theta) * 2e-16`` (1e6 rad: 2e-10 rad).
     """
     return (theta_rad + math.pi) % (2 * math.pi) - math.pi
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from robot_side.link.field_geometry import wrap_angle
 from robot_side.nao_model.body import (
     FOOT_HEIGHT_M,
     HIP_OFFSET_Y_M,
@@ -65,7 +66,7 @@ def leg_ik(side: str, sole_position_m: np.ndarray, sole_rotation: np.ndarray | N
     knee = float(np.arccos(np.clip(cos_knee, -1.0, 1.0)))
     u_x, u_z = -l2 * np.sin(knee), -l1 - l2 * np.cos(knee)
     hip_pitch = np.arctan2(v[0], v[2]) - np.arctan2(u_x, u_z)
-    hip_pitch = (hip_pitch + np.pi) % (2.0 * np.pi) - np.pi
+    hip_pitch = wrap_angle(hip_pitch)
     m = rot_y(-(hip_pitch + knee)) @ rot_x(-hip_roll) @ r
     ankle_roll = np.arctan2(-m[1, 2], m[1, 1])
     ankle_pitch = np.arctan2(-m[2, 0], m[0, 0])

@@ -13,17 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_side.link.field_geometry import N_SLOTS, OPPONENT_GOAL_X_M, SLOT_CENTRES_RAD
+from robot_side.link.field_geometry import N_SLOTS, OPPONENT_GOAL_X_M, SLOT_CENTRES_RAD, wrap_angle
 from robot_side.link.task_wire import Perception
 
 STATE_DIM = 2 * N_SLOTS
 STATE_NAMES: tuple[str, ...] = tuple(f"dist_{i + 1}_cm" for i in range(N_SLOTS)) + tuple(
     f"goal_{i + 1}" for i in range(N_SLOTS))
-
-
-def wrap_angle(a_rad: float) -> float:
-    """a in (-pi, pi]."""
-    return math.atan2(math.sin(a_rad), math.cos(a_rad))
 
 
 @dataclass(frozen=True)
@@ -35,7 +30,7 @@ class DribbleState:
         goal_flags: (15,) bool, the slot points at the opponent goal.
         goal_distance_cm: believed distance to the opponent goal centre (getGoalDist()).
         goal_angle_rad: believed bearing of the goal centre from the robot's heading,
-            in (-pi, pi] (getGoalAngle()); 0 is straight ahead, positive to the left.
+            in [-pi, pi) (getGoalAngle(); ``wrap_angle``); 0 is straight ahead, positive to the left.
     """
 
     distances_cm: np.ndarray

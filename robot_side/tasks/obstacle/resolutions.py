@@ -55,6 +55,7 @@ from robot_side.link.field_geometry import (  # noqa: F401
     SLOT_CENTRES_RAD,
     SLOT_WIDTH_RAD,
     Pose2D,
+    wrap_angle,
 )
 # The resolutions' indices, names and slot counts are the wire's (the console shows them).
 from robot_side.link.task_wire import (  # noqa: F401
@@ -132,9 +133,8 @@ _CENTRES: tuple[np.ndarray, ...] = tuple(slot_centres_rad(r) for r in range(3))
 
 
 def goal_angle_rad(pose: Pose2D) -> float:
-    """Bearing of the opponent goal's centre from ``pose``, wrapped to (-pi, pi]."""
-    a = math.atan2(0.0 - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m) - pose.theta_rad
-    return math.atan2(math.sin(a), math.cos(a))
+    """Bearing of the opponent goal's centre from ``pose``, wrapped to [-pi, pi)."""
+    return wrap_angle(math.atan2(0.0 - pose.y_m, OPPONENT_GOAL_X_M - pose.x_m) - pose.theta_rad)
 
 
 def finest_state(perception: Perception) -> np.ndarray:
@@ -232,8 +232,7 @@ def destination(pose: Pose2D, finest_action: np.ndarray) -> tuple[float, float]:
 def relative_action(pose: Pose2D, x_m: float, y_m: float) -> np.ndarray:
     """A field point as the high resolution's (angle_rad, distance_cm) from ``pose``."""
     dx, dy = x_m - pose.x_m, y_m - pose.y_m
-    a = math.atan2(dy, dx) - pose.theta_rad
-    return np.array([math.atan2(math.sin(a), math.cos(a)), 100.0 * math.hypot(dx, dy)])
+    return np.array([wrap_angle(math.atan2(dy, dx) - pose.theta_rad), 100.0 * math.hypot(dx, dy)])
 
 
 # High-resolution correction reuse (f_reuse, thesis 3.5.4: the reuse may combine the
