@@ -131,7 +131,7 @@ TASK_CODES: dict[str, int] = {TASK_OBSTACLE: 1, TASK_DRIBBLE: 2}
 TASKS = tuple(TASK_CODES)
 
 
-# The dribble codes are robot_side.tasks.dribble.model's SHOOT / DRIBBLE.
+# The dribble codes (robot_side.tasks.dribble.model's SHOOT / DRIBBLE are these).
 ACTION_SHOOT = 0
 ACTION_DRIBBLE = 1
 ACTION_NONE = 0xFFFE
@@ -352,6 +352,45 @@ def occupancy(d: DecisionState) -> np.ndarray | None:
     if d.level_state.size in (n, n + 1):  # [occupied..., goal_slot] of the obstacle f_state
         return d.level_state[:n] > 0.5
     return occupancy_from_free_space(d.perception.free_space, d.resolution)
+
+
+# -- what a teacher says, in process --------------------------------------------------------
+# A teacher's word on an obstacle action (fig. 3.3 line 6), as the demonstration databases
+# store it (robot_side.mc takes these kinds from here).
+CORRECT = "correct"
+ELABORATE = "elaborate"
+
+
+@dataclass(frozen=True)
+class ObstacleFeedback:
+    """The teacher's word on one obstacle action: ``kind`` CORRECT with the substitute
+    ``action`` at the current level, or ELABORATE (``action`` None)."""
+
+    kind: str
+    action: np.ndarray | None = None
+
+
+# The dribble teacher corrects at the first level (Shoot / Dribble) or the second (direction).
+ACTION_LEVEL = "action"
+DIRECTION_LEVEL = "direction"
+
+
+@dataclass(frozen=True)
+class DribbleFeedback:
+    """One dribbling correction (thesis 5.6.1).
+
+    Attributes:
+        level: ACTION_LEVEL (first level) or DIRECTION_LEVEL (second level).
+        action: ACTION_SHOOT or ACTION_DRIBBLE (the action the robot must execute).
+        direction: the dribble direction slot; None with a Dribble at the action level means
+            "left to the model's direction selection".
+        mistake: the teacher erred on purpose (for statistics only; the robot cannot know).
+    """
+
+    level: str
+    action: int
+    direction: int | None = None
+    mistake: bool = False
 
 
 # -- console actions -> teacher commands --------------------------------------------------

@@ -35,14 +35,15 @@ from typing import Any
 
 import numpy as np
 
+# A demonstration's kinds are a teacher's words (the task wire names them).
+from robot_side.link.task_wire import CORRECT, ELABORATE
+
 log = logging.getLogger(__name__)
 
 DEMO_FORMAT = "mrmc.demonstrations"
 DEMO_VERSION = 1
 MAGIC = b"MRMCDEMO"
 
-CORRECT = "correct"
-ELABORATE = "elaborate"
 KINDS: tuple[str, ...] = (CORRECT, ELABORATE)
 _KIND_CODE = {k: i for i, k in enumerate(KINDS)}
 

@@ -285,7 +285,7 @@ def _dribble_decision(seq: int, perception: Perception, action: int, direction: 
 class ConsoleDribbleTeacher:
     """The human at the console as the dribbling teacher (``behaviour.run_episode``'s
     ``teacher``): Shoot / Dribble (+ direction) is a first-level correction
-    (``dribble.teacher.Feedback(level="action", ...)``); ``run_episode`` stores it once
+    (``task_wire.DribbleFeedback(level=ACTION_LEVEL, ...)``); ``run_episode`` stores it once
     in the correction database through ``apply_feedback``.
 
     Args:
@@ -308,9 +308,7 @@ class ConsoleDribbleTeacher:
     def new_episode(self) -> None:
         self.episode += 1
 
-    def review(self, truth: Any, decision: Any) -> Any | None:
-        from robot_side.tasks.dribble.teacher import Feedback as DribbleFeedback
-
+    def review(self, decision: Any) -> tw.DribbleFeedback | None:
         perception = self.world.last_perception
         self.decision_seq += 1
         self.counters.decisions += 1
@@ -324,7 +322,7 @@ class ConsoleDribbleTeacher:
         else:
             code, slot = int(rc.action[0]), int(rc.action[1])
             direction = None if slot < 0 or code != tw.ACTION_DRIBBLE else slot
-            fb = DribbleFeedback(level="action", action=code, direction=direction)
+            fb = tw.DribbleFeedback(level=tw.ACTION_LEVEL, action=code, direction=direction)
             self.counters.feedback[f"{CORRECT}_action"] += 1
             self.link.publish(_dribble_decision(self.decision_seq, perception, code, direction, source="teacher",
                                                 episode=self.episode))

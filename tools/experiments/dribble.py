@@ -17,7 +17,7 @@ and the ball lies at (-0.4, 0), 3.4 m from the goal (within the strong shoot's r
   the right).
 
 Procedure: a training session (thesis 5.6.1) in which the scripted teacher of
-:mod:`robot_side.tasks.dribble.teacher` (privileged: true obstacles) watches M+C run on
+:mod:`teleop.teachers.dribble_teacher` (privileged: true obstacles) watches M+C run on
 ``--train-trials`` trials per case and corrects wrong decisions at both levels, building
 one common correction database (as the thesis's 42 + 21 points from all three cases); then
 evaluation on held-out seeds: ``--trials`` trials per case of the Model alone and of M+C
@@ -78,6 +78,8 @@ def _episode(case: DribbleCase, seed: int, decider: Any, *, uncertainty: str, ti
 
     with FieldWorld(seed=seed, uncertainty=uncertainty, obstacles=case.obstacles, robot_pose=case.robot_pose,
                     ball_xy_m=case.ball_xy_m) as world:
+        if teacher is not None:
+            teacher.watch = world.truth  # the teacher sees this field as a person standing there would
         return run_episode(world, decider, teacher=teacher, corrections=corrections, timeout_s=timeout_s)
 
 
@@ -179,7 +181,7 @@ def run_experiment(*, trials: int = 100, train_trials: int = 200, seed: int = 0,
     from robot_side.tasks.databases import DRIBBLE_CORRECTION_FILE, LEGACY_NAMES
     from robot_side.tasks.dribble.correction import DribbleCorrections
     from robot_side.tasks.dribble.reuse import DribbleMC
-    from robot_side.tasks.dribble.teacher import ScriptedDribbleTeacher, TeacherConfig
+    from teleop.teachers.dribble_teacher import ScriptedDribbleTeacher, TeacherConfig
 
     wall0 = time.perf_counter()
     tmp = None

@@ -20,7 +20,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from robot_side.link.field_geometry import FIELD_LENGTH_M, SLOT_CENTRES_RAD, FieldTruth
+from robot_side.link.field_geometry import FIELD_LENGTH_M, SLOT_CENTRES_RAD
+from robot_side.link.task_wire import ACTION_LEVEL, DribbleFeedback
 from robot_side.tasks.dribble.correction import DribbleCorrections
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision, DribbleMC
@@ -43,9 +44,11 @@ MAX_MISSED_KICKS = 5
 
 
 class DribbleTeacher(Protocol):
-    """Reviews one decision with privileged knowledge; None means no correction."""
+    """Reviews one decision; None means no correction. The teacher sees the field itself (a
+    scripted one is given its view by whoever runs the session): the robot hands it only
+    the decision."""
 
-    def review(self, truth: FieldTruth, decision: DribbleDecision) -> Any | None: ...
+    def review(self, decision: DribbleDecision) -> DribbleFeedback | None: ...
 
 
 @dataclass(frozen=True)
@@ -92,14 +95,14 @@ class EpisodeResult:
         return [self.decisions[0].ball_before_xy_m] + [d.ball_after_xy_m for d in self.decisions]
 
 
-def apply_feedback(decision: DribbleDecision, feedback: Any, state: DribbleState, decider: DribbleMC,
+def apply_feedback(decision: DribbleDecision, feedback: DribbleFeedback, state: DribbleState, decider: DribbleMC,
                    corrections: DribbleCorrections | None, *, tick: int, t_ns: int) -> DribbleDecision:
     """Replace the decision with the teacher's correction and store it (thesis 5.6.1).
 
-    ``feedback`` has ``level`` ("action"/"direction"), ``action`` and ``direction`` (None
-    with a Dribble at the action level: left to the direction selection).
+    ``feedback`` has ``level`` (ACTION_LEVEL / DIRECTION_LEVEL), ``action`` and ``direction``
+    (None with a Dribble at the action level: left to the direction selection).
     """
-    if feedback.level == "action":
+    if feedback.level == ACTION_LEVEL:
         if corrections is not None:
             corrections.record_action(state, feedback.action,
                                       feedback.direction if feedback.action == DRIBBLE else None, t_ns=t_ns, tick=tick)
@@ -156,7 +159,7 @@ def run_episode(world: BallWorld, decider: DribbleMC, *, teacher: DribbleTeacher
         decision = decider.decide(state, tick=tick)
         corrected = None
         if teacher is not None:
-            fb = teacher.review(world.truth(), decision)
+            fb = teacher.review(decision)
             if fb is not None:
                 decision = apply_feedback(decision, fb, state, decider, corrections, tick=tick,
                                           t_ns=int((world.time_s - t0) * 1e9))

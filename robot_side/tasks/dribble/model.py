@@ -19,12 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_side.link.field_geometry import N_SLOTS, SLOT_CENTRES_RAD
+from robot_side.link.task_wire import ACTION_DRIBBLE, ACTION_SHOOT
 from robot_side.tasks.dribble.state import DribbleState
 from robot_side.common.validation import check_fields, ranged
 
 # First-level actions A_first = {Shoot, Dribble}, as codes in the database's action vectors.
-SHOOT = 0
-DRIBBLE = 1
+SHOOT = ACTION_SHOOT
+DRIBBLE = ACTION_DRIBBLE
 ACTION_NAMES = {SHOOT: "shoot", DRIBBLE: "dribble"}
 
 # The thesis's coefficient for the free distance relative to the goal distance.

@@ -8,7 +8,7 @@ import pytest
 
 from robot_side.config import IntakeConfig
 from robot_side.tasks.dribble.model import DribbleModel
-from robot_side.tasks.dribble.teacher import TeacherConfig as DribbleTeacherConfig
+from teleop.teachers.dribble_teacher import TeacherConfig as DribbleTeacherConfig
 from robot_side.tasks.obstacle.behaviour import TrialConfig
 from robot_side.tasks.obstacle.teacher import TeacherConfig as ObstacleTeacherConfig
 from robot_side.common.validation import ConfigError, load_section, load_toml_section

@@ -1,7 +1,8 @@
 """A scripted dribbling teacher that plays the human of thesis 5.6.1 with privileged knowledge.
 
-It sees the field's ground truth (:class:`~robot_side.link.task_wire.FieldTruth`: the
-true obstacles, ball and robot pose), which the robot never does, and judges each decision:
+It watches the field as a person standing there does (:attr:`ScriptedDribbleTeacher.watch`:
+the field's ground truth, :class:`~robot_side.link.field_geometry.FieldTruth`, the true
+obstacles, ball and robot pose, which the robot never sees) and judges each decision:
 
 - Shoot is right when the straight line from the ball to the goal centre passes every true
   obstacle with ``shot_clearance_m`` to spare and the goal is within ``shot_range_m``.
@@ -19,15 +20,23 @@ goes wrong (half of them it misses, half it corrects to a random wrong action or
 direction); of the decisions it should leave alone, a fraction ``spurious_rate`` (default
 ``mistake_rate / 5``: a watching human rarely presses a button for a decision that looks
 right) gets a spurious random correction. Every wrong correction is stored like a right one.
+
+Like the walk teacher it is the teacher's side of the link: it imports only
+``robot_side.link`` and ``robot_side.common``; whoever runs the session (an experiment)
+gives it its eyes on the field (``watch``), the robot's behaviour asks it for its word
+(``review``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, ranged
 from robot_side.link.field_geometry import (
     FIELD_LENGTH_M,
     FIELD_WIDTH_M,
@@ -37,12 +46,22 @@ from robot_side.link.field_geometry import (
     FieldTruth,
     Obstacle,
 )
-from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
-from robot_side.tasks.dribble.reuse import DribbleDecision
-from robot_side.common.validation import check_fields, ranged
+from robot_side.link.task_wire import ACTION_DRIBBLE as DRIBBLE
+from robot_side.link.task_wire import ACTION_LEVEL, DIRECTION_LEVEL, DribbleFeedback
+from robot_side.link.task_wire import ACTION_SHOOT as SHOOT
 
-ACTION_LEVEL = "action"
-DIRECTION_LEVEL = "direction"
+
+class Decision(Protocol):
+    """What the teacher reads of a dribbling decision (robot_side.tasks.dribble.reuse's DribbleDecision)."""
+
+    @property
+    def action(self) -> int: ...
+
+    @property
+    def direction(self) -> int | None: ...
+
+    @property
+    def model_direction(self) -> int: ...
 
 
 @dataclass(frozen=True)
@@ -84,24 +103,6 @@ class TeacherConfig:
         return self.mistake_rate / 5 if self.spurious_rate is None else self.spurious_rate
 
 
-@dataclass(frozen=True)
-class Feedback:
-    """One teacher correction.
-
-    Attributes:
-        level: ``"action"`` (first level) or ``"direction"`` (second level).
-        action: SHOOT or DRIBBLE (the action the robot must execute).
-        direction: the dribble direction slot; None with a Dribble at the action level means
-            "left to the model's direction selection".
-        mistake: the teacher erred on purpose (for statistics only; the robot cannot know).
-    """
-
-    level: str
-    action: int
-    direction: int | None = None
-    mistake: bool = False
-
-
 def _segment_rect_distance(p0: np.ndarray, p1: np.ndarray, ob: Obstacle) -> float:
     """Shortest distance from segment p0-p1 to the obstacle's axis-aligned footprint."""
     hx, hy = ob.size_x_m / 2, ob.size_y_m / 2
@@ -116,12 +117,22 @@ def _segment_rect_distance(p0: np.ndarray, p1: np.ndarray, ob: Obstacle) -> floa
 
 
 class ScriptedDribbleTeacher:
-    """The teacher: ``review(truth, decision)`` -> a :class:`Feedback` or None (no correction)."""
+    """The teacher: ``review(decision)`` -> a :class:`~robot_side.link.task_wire.DribbleFeedback`
+    or None (no correction), judged on what ``watch()`` shows of the field now.
 
-    def __init__(self, config: TeacherConfig | None = None, *, seed: int = 0) -> None:
+    Args:
+        config: how it judges.
+        seed: its random stream (mistakes, spurious corrections).
+        watch: what a person at the field sees now (e.g. a simulated world's ``truth``); whoever
+            runs the session sets it per episode.
+    """
+
+    def __init__(self, config: TeacherConfig | None = None, *, seed: int = 0,
+                 watch: Callable[[], FieldTruth] | None = None) -> None:
         self.config = config or TeacherConfig()
         self.rng = np.random.default_rng(seed)
         self.goal = np.array([OPPONENT_GOAL_X_M, 0.0])
+        self.watch = watch
 
     # -- judgement on ground truth ------------------------------------------------------
 
@@ -174,8 +185,15 @@ class ScriptedDribbleTeacher:
 
     # -- the correction -----------------------------------------------------------------
 
-    def review(self, truth: FieldTruth, decision: DribbleDecision) -> Feedback | None:
-        """The teacher's correction of ``decision`` (None: no correction)."""
+    def review(self, decision: Decision) -> DribbleFeedback | None:
+        """The teacher's correction of ``decision`` on the field as it sees it now (None: no
+        correction)."""
+        if self.watch is None:
+            raise RuntimeError("the teacher has no view of the field: set watch before review()")
+        return self.correction(self.watch(), decision)
+
+    def correction(self, truth: FieldTruth, decision: Decision) -> DribbleFeedback | None:
+        """The teacher's correction of ``decision`` on ``truth`` (None: no correction)."""
         wanted, ratings = self.wanted(truth)
         right = self._right_feedback(wanted, ratings, decision)
         if right is not None:
@@ -187,21 +205,21 @@ class ScriptedDribbleTeacher:
             return self._random_feedback(decision)
         return None
 
-    def _right_feedback(self, wanted: int, ratings: np.ndarray, d: DribbleDecision) -> Feedback | None:
+    def _right_feedback(self, wanted: int, ratings: np.ndarray, d: Decision) -> DribbleFeedback | None:
         if d.action != wanted:
             if wanted == SHOOT:
-                return Feedback(ACTION_LEVEL, SHOOT)
+                return DribbleFeedback(ACTION_LEVEL, SHOOT)
             if self.acceptable(ratings, d.model_direction):
-                return Feedback(ACTION_LEVEL, DRIBBLE, None)
-            return Feedback(ACTION_LEVEL, DRIBBLE, self.best_direction(ratings))
+                return DribbleFeedback(ACTION_LEVEL, DRIBBLE, None)
+            return DribbleFeedback(ACTION_LEVEL, DRIBBLE, self.best_direction(ratings))
         if d.action == DRIBBLE and d.direction is not None and not self.acceptable(ratings, d.direction):
-            return Feedback(DIRECTION_LEVEL, DRIBBLE, self.best_direction(ratings))
+            return DribbleFeedback(DIRECTION_LEVEL, DRIBBLE, self.best_direction(ratings))
         return None
 
-    def _random_feedback(self, d: DribbleDecision) -> Feedback:
+    def _random_feedback(self, d: Decision) -> DribbleFeedback:
         if d.action == DRIBBLE and self.rng.random() < 0.5:
             others = [j for j in range(N_SLOTS) if j != d.direction]
-            return Feedback(DIRECTION_LEVEL, DRIBBLE, int(self.rng.choice(others)), mistake=True)
+            return DribbleFeedback(DIRECTION_LEVEL, DRIBBLE, int(self.rng.choice(others)), mistake=True)
         if d.action == SHOOT:
-            return Feedback(ACTION_LEVEL, DRIBBLE, int(self.rng.integers(N_SLOTS)), mistake=True)
-        return Feedback(ACTION_LEVEL, SHOOT, mistake=True)
+            return DribbleFeedback(ACTION_LEVEL, DRIBBLE, int(self.rng.integers(N_SLOTS)), mistake=True)
+        return DribbleFeedback(ACTION_LEVEL, SHOOT, mistake=True)

@@ -1,4 +1,4 @@
-"""The scripted teacher on hand-built ground truth, and the behaviour on the real field world."""
+"""The scripted dribbling teacher on hand-built ground truth, and the behaviour it teaches on the real field world."""
 
 import math
 
@@ -20,11 +20,8 @@ from robot_side.tasks.dribble.correction import (
 from robot_side.tasks.dribble.model import DRIBBLE, SHOOT
 from robot_side.tasks.dribble.reuse import DribbleDecision, DribbleMC
 from robot_side.tasks.dribble.state import DribbleState
-from robot_side.tasks.dribble.teacher import (
-    Feedback,
-    ScriptedDribbleTeacher,
-    TeacherConfig,
-)
+from robot_side.link.task_wire import DribbleFeedback as Feedback
+from teleop.teachers.dribble_teacher import ScriptedDribbleTeacher, TeacherConfig
 
 
 def truth(ball=(0.0, 0.0), heading=0.0, obstacles=()):
@@ -40,9 +37,9 @@ def test_open_shot_wanted_and_model_dribble_corrected():
     t = ScriptedDribbleTeacher()
     tr = truth()
     assert t.wanted(tr)[0] == SHOOT
-    fb = t.review(tr, decision(DRIBBLE, 7))
+    fb = t.correction(tr, decision(DRIBBLE, 7))
     assert fb == Feedback("action", SHOOT)
-    assert t.review(tr, decision(SHOOT)) is None
+    assert t.correction(tr, decision(SHOOT)) is None
 
 
 def test_blocked_shot_wants_dribble_round_the_blocker():
@@ -53,13 +50,13 @@ def test_blocked_shot_wants_dribble_round_the_blocker():
     assert not np.isfinite(ratings[7])          # straight into the blocker: not allowed
     best = t.best_direction(ratings)
     assert best != 7 and np.isfinite(ratings[best])
-    fb = t.review(tr, decision(SHOOT, model_direction=7))
+    fb = t.correction(tr, decision(SHOOT, model_direction=7))
     assert fb.level == "action" and fb.action == DRIBBLE and fb.direction == best
     # A model direction the teacher accepts is left to the model.
-    fb = t.review(tr, decision(SHOOT, model_direction=best))
+    fb = t.correction(tr, decision(SHOOT, model_direction=best))
     assert fb == Feedback("action", DRIBBLE, None)
     # A right Dribble in a bad direction is corrected at the second level.
-    fb = t.review(tr, decision(DRIBBLE, 7, model_direction=7))
+    fb = t.correction(tr, decision(DRIBBLE, 7, model_direction=7))
     assert fb.level == "direction" and fb.direction == best
 
 
@@ -79,11 +76,11 @@ def test_symmetric_tie_goes_left():
 def test_mistakes():
     tr = truth()
     always_wrong = ScriptedDribbleTeacher(TeacherConfig(mistake_rate=1.0, spurious_rate=0.0), seed=1)
-    outs = [always_wrong.review(tr, decision(DRIBBLE, 7)) for _ in range(40)]
+    outs = [always_wrong.correction(tr, decision(DRIBBLE, 7)) for _ in range(40)]
     assert any(o is None for o in outs) and all(o is None or o.mistake for o in outs)
     assert all(o is None or o != Feedback("action", SHOOT) for o in outs)
     spurious = ScriptedDribbleTeacher(TeacherConfig(mistake_rate=0.0, spurious_rate=1.0), seed=1)
-    fb = spurious.review(tr, decision(SHOOT))
+    fb = spurious.correction(tr, decision(SHOOT))
     assert fb is not None and fb.mistake and fb.action == DRIBBLE
     with pytest.raises(ValueError):
         TeacherConfig(mistake_rate=1.5)
@@ -127,6 +124,7 @@ def test_episode_on_the_field_world(tmp_path):
         for seed in range(2):
             with FieldWorld(seed=seed, uncertainty="low", obstacles=obstacles, robot_pose=Pose2D(-2.0, 0.0, 0.0),
                             ball_xy_m=(-0.4, 0.0)) as w:
+                teacher.watch = w.truth
                 r = run_episode(w, mc, teacher=teacher, corrections=c, timeout_s=300.0)
             assert r.outcome in (SCORED,) + FAILURE_KINDS
             assert r.decisions and r.time_s > 0
@@ -134,3 +132,18 @@ def test_episode_on_the_field_world(tmp_path):
             total += r.corrections
         # The blocked start makes the teacher correct at least once; every correction is stored.
         assert total >= 1 and sum(c.counts().values()) == total
+
+
+def test_review_judges_the_field_the_teacher_watches():
+    seen = [truth(), truth(obstacles=[Obstacle(1.0, 0.0)])]
+    t = ScriptedDribbleTeacher(watch=lambda: seen[0])
+    # Open shot in view: a Dribble is corrected to Shoot; with the blocker in view, a Shoot to Dribble.
+    assert t.review(decision(DRIBBLE, 7)) == Feedback("action", SHOOT)
+    seen.pop(0)
+    fb = t.review(decision(SHOOT, model_direction=7))
+    assert fb.action == DRIBBLE and fb.direction != 7
+
+
+def test_review_without_a_view_of_the_field_says_so():
+    with pytest.raises(RuntimeError, match="no view of the field"):
+        ScriptedDribbleTeacher().review(decision(SHOOT))
