@@ -34,6 +34,10 @@ GOAL_WIDTH_M = 1.4
 OPPONENT_GOAL_X_M = FIELD_LENGTH_M / 2
 OWN_GOAL_X_M = -FIELD_LENGTH_M / 2
 
+# The obstacle-avoidance task's target area (thesis 6.1): within 1 m of the opponent goal's centre.
+GOAL_CENTRE_XY_M = (OPPONENT_GOAL_X_M, 0.0)
+GOAL_REACHED_M = 1.0
+
 # -- the free-space slots -----------------------------------------------------------------
 N_SLOTS = 15
 SLOT_WIDTH_RAD = math.radians(12.0)
@@ -107,3 +111,8 @@ def goal_flags(pose: Pose2D) -> np.ndarray:
     slot_lo = SLOT_CENTRES_RAD - SLOT_WIDTH_RAD / 2
     slot_hi = SLOT_CENTRES_RAD + SLOT_WIDTH_RAD / 2
     return (slot_hi > lo) & (slot_lo < hi)
+
+
+def goal_reached(pose: Pose2D) -> bool:
+    """``pose`` is inside the obstacle task's target area."""
+    return math.hypot(pose.x_m - GOAL_CENTRE_XY_M[0], pose.y_m - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M

@@ -6,7 +6,7 @@
   publishes the decision (perception, believed pose, resolution, chosen action, destination)
   through a :class:`~robot_side.tasks.console_link.TaskRobotLink` and waits up to ``wait_s`` for
   the teacher's command for that decision. An accepted CORRECT becomes a correct
-  ``Feedback`` at that level, an accepted ELABORATE an elaborate one; no command in time
+  ``ObstacleFeedback`` at that level, an accepted ELABORATE an elaborate one; no command in time
   lets the robot's action stand. ``ObstacleMRMC.train_decision`` then stores the
   demonstration and goes finer exactly as with the scripted teacher.
 - :class:`ConsoleDribbleTeacher` is the same for dribbling (a Shoot/Dribble correction is a
@@ -32,12 +32,10 @@ from typing import Any
 import numpy as np
 
 from robot_side.link import task_wire as tw
-from robot_side.mc.demonstrations import CORRECT, ELABORATE
 from robot_side.link.field_geometry import SLOT_CENTRES_RAD
-from robot_side.link.task_wire import Perception
+from robot_side.link.task_wire import CORRECT, ELABORATE, ObstacleFeedback, Perception
 from robot_side.tasks.console_link import ReceivedCommand, TaskRobotLink
 from robot_side.tasks.obstacle import resolutions as R
-from robot_side.tasks.obstacle.arbitrator import Feedback
 
 log = logging.getLogger(__name__)
 
@@ -168,15 +166,16 @@ class ConsoleTeacher:
     def new_episode(self) -> None:
         self.episode += 1
 
-    def observe(self, truth: Any, perception: Perception) -> None:
-        """A new decision (``behaviour.run_trial`` calls this before each one); the human
-        sees the robot's believed pose and perception, not the truth."""
+    def observe(self, perception: Perception) -> None:
+        """A new decision (``behaviour.run_trial`` calls this before each one); the console
+        shows the robot's believed pose and perception (what the human sees of the field
+        beyond that, it sees for itself)."""
         self._perception = perception
         self.decision_seq += 1
         self.counters.decisions += 1
 
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> Feedback | None:
+               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> ObstacleFeedback | None:
         if self._perception is None:
             raise RuntimeError("review before observe: the teacher has not seen the decision")
         perception = self._perception
@@ -189,15 +188,15 @@ class ConsoleTeacher:
             return None
 
         rc = _wait_accepted(self.link, d, self.wait_s, self.counters, accept)
-        fb: Feedback | None = None
+        fb: ObstacleFeedback | None = None
         if rc is None:
             self.counters.timeouts += 1
         elif rc.kind == ELABORATE:
-            fb = Feedback(ELABORATE)
+            fb = ObstacleFeedback(ELABORATE)
         else:
             # The link's action is the level's: [slot] at low/medium, (angle_rad, distance_cm)
             # relative to the believed pose at high (from the clicked field point).
-            fb = Feedback(CORRECT, np.asarray(rc.action, dtype=float).copy())
+            fb = ObstacleFeedback(CORRECT, np.asarray(rc.action, dtype=float).copy())
             # Show what the robot now does (source "teacher", the corrected destination).
             shown = _obstacle_decision(self.decision_seq, level, perception, level_state, fb.action,
                                        source="teacher", episode=self.episode)

@@ -94,9 +94,22 @@ def _run(controller, *, config: str, distorted: bool, seed: int, uncertainty: st
 
     obstacles, pose = _setup(config, distorted, seed)
     with FieldWorld(seed=seed, uncertainty=uncertainty, obstacles=obstacles, robot_pose=pose) as world:
-        if teacher is not None and hasattr(teacher, "field_view"):
+        if teacher is not None:
+            # The teacher sees this field as a person standing there would.
+            teacher.watch = world.truth
             teacher.field_view = field_view(world)
         return run_trial(world, controller, teacher=teacher, session=session)
+
+
+def scripted_teacher(config=None, *, seed: int = 0):
+    """The scripted obstacle teacher (teleop.teachers.obstacle_teacher) handed the robot's
+    algorithms it simulates (the resolutions and models of robot_side.tasks.obstacle); its
+    view of a field is set per trial (``_run``)."""
+    from robot_side.tasks.obstacle import resolutions
+    from robot_side.tasks.obstacle.models import model_for
+    from teleop.teachers.obstacle_teacher import RobotAlgorithms, ScriptedObstacleTeacher, TeacherConfig
+
+    return ScriptedObstacleTeacher(config or TeacherConfig(), robot=RobotAlgorithms(resolutions, model_for), seed=seed)
 
 
 def field_view(world):
@@ -125,14 +138,14 @@ TRAINED_KEYS = ("low_mc", "med_mc", "high_mc", "mrmc")
 def train_job(job: dict[str, Any]) -> dict[str, Any]:
     """One fig. 3.3 training session into its own databases (``job["key"]``'s folder)."""
     from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
-    from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
+    from teleop.teachers.obstacle_teacher import TeacherConfig
 
     key, folder, configs = job["key"], Path(job["folder"]), tuple(job["configs"])
     seed, uncertainty, trials_per_config = job["seed"], job["uncertainty"], job["trials_per_config"]
     for f in folder.glob("*.mrmcdemo"):
         f.unlink()  # a fresh session each run: the files are append-only
-    teacher = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=job["mistake_rate"]),
-                                      seed=_trial_seed(seed, 77, TRAINED_KEYS.index(key)))
+    teacher = scripted_teacher(TeacherConfig(mistake_rate=job["mistake_rate"]),
+                               seed=_trial_seed(seed, 77, TRAINED_KEYS.index(key)))
     outcomes: Counter = Counter()
     with ObstacleDatabases(folder) as dbs:
         controller = ObstacleMRMC(key, dbs)

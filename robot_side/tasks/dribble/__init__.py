@@ -7,5 +7,6 @@
 - :mod:`.correction`: the correction database for both decision levels.
 - :mod:`.reuse`: substitution above tau = 0.9 (fig. 5.7) at both levels: :class:`DribbleMC`.
 - :mod:`.behaviour`: the dribbling behaviour (FSM of fig. 5.3) on the field world's skills.
-- :mod:`.teacher`: a scripted teacher with privileged knowledge of the field.
+
+The scripted teacher that trains it is the teacher's side's (teleop.teachers.dribble_teacher).
 """

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 from robot_side.link.field_geometry import FIELD_LENGTH_M, SLOT_CENTRES_RAD
 from robot_side.link.task_wire import ACTION_LEVEL, DribbleFeedback

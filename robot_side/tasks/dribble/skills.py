@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.link.field_geometry import N_SLOTS, FieldTruth, goal_bearing_rad, wrap_angle
+from robot_side.link.field_geometry import N_SLOTS, goal_bearing_rad, wrap_angle
 from robot_side.link.task_wire import Perception
 
 # The head scan before each look and before a decision (5.4: "pans its head one more time").
@@ -58,6 +58,27 @@ class Kicked(Protocol):
     def outcome(self) -> str: ...
 
 
+class BallReferee(Protocol):
+    """What the dribbling behaviour reads of the world's truth to score an episode, as a
+    referee at the field would: where the ball really is, goal, out, a collision (never the
+    obstacles, never for a decision; a teacher sees the field for itself)."""
+
+    @property
+    def ball_xy_m(self) -> tuple[float, float]: ...
+
+    @property
+    def ball_in_opponent_goal(self) -> bool: ...
+
+    @property
+    def ball_in_own_goal(self) -> bool: ...
+
+    @property
+    def ball_out(self) -> bool: ...
+
+    @property
+    def collided(self) -> bool: ...
+
+
 class BallWorld(Protocol):
     """What ball handling needs of the world (as ``ObstacleWorld`` is for obstacle avoidance).
 
@@ -75,7 +96,7 @@ class BallWorld(Protocol):
 
     def perceive(self) -> Perception: ...
 
-    def truth(self) -> FieldTruth: ...
+    def truth(self) -> BallReferee: ...
 
     def move_relative(self, dx_m: float, dy_m: float, dtheta_rad: float) -> Moved: ...
 
@@ -158,7 +179,7 @@ class BallHandlingFSM:
 
         None if the ball was not found within ``max_search_s`` (or is in a goal), or could
         not be reached within ``4 * max_search_s`` (stuck against an obstacle); the caller
-        tells these apart with ``world.truth()``."""
+        tells these apart with ``world.truth()`` (the referee's facts)."""
         t0 = self.world.time_s
         while True:
             if self.world.time_s - t0 > 4 * self.max_search_s:

@@ -29,14 +29,13 @@ substituted destination is clipped to the current free space (:class:`FreeSpaceR
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
 from robot_side.mc import DemonstrationDatabase, MostSimilarState
-from robot_side.mc.demonstrations import CORRECT, ELABORATE
+from robot_side.link.task_wire import CORRECT, ELABORATE, ObstacleFeedback
 from robot_side.mc.multires import (
     Arbitrator,
     Decision,
@@ -170,21 +169,12 @@ class FreeSpaceReuse:
         return R.clip_to_free_space(state, action)
 
 
-@dataclass(frozen=True)
-class Feedback:
-    """The teacher's word on one action (fig. 3.3 line 6): ``kind`` "correct" with the
-    substitute ``action`` at the current level, or "elaborate" (``action`` None)."""
-
-    kind: str
-    action: np.ndarray | None = None
-
-
 class Teacher(Protocol):
     """Whoever watches training: the scripted teacher, or the console's human."""
 
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> Feedback | None:
-        """None to let the action stand, else a correct or elaborate :class:`Feedback`.
+               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> ObstacleFeedback | None:
+        """None to let the action stand, else a correct or elaborate :class:`ObstacleFeedback`.
         ``reused``: the action is a reused correction, not the model's (at execution a
         correction at this level is found before any elaboration, fig. 3.4, so only a new
         correction replaces it)."""
@@ -266,11 +256,11 @@ class ReplayTeacher:
     """A Teacher that gives recorded feedback in order (None entries let the action stand);
     it also logs what it was shown, ``(level, level_action)`` per review (tests, replays)."""
 
-    def __init__(self, feedback: list[Feedback | None]) -> None:
+    def __init__(self, feedback: list[ObstacleFeedback | None]) -> None:
         self.feedback = list(feedback)
         self.shown: list[tuple[int, np.ndarray]] = []
 
     def review(self, level: int, level_state: np.ndarray, level_action: np.ndarray,
-               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> Feedback | None:
+               finest_action: np.ndarray, *, can_elaborate: bool, reused: bool = False) -> ObstacleFeedback | None:
         self.shown.append((level, np.asarray(level_action, dtype=float).copy()))
         return self.feedback.pop(0) if self.feedback else None

@@ -18,15 +18,26 @@ from typing import Protocol
 
 import numpy as np
 
-from robot_side.link.field_geometry import OPPONENT_GOAL_X_M, FieldTruth, Pose2D
+from robot_side.link.field_geometry import GOAL_CENTRE_XY_M, GOAL_REACHED_M, OPPONENT_GOAL_X_M, Pose2D
 from robot_side.link.task_wire import Perception
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import ObstacleMRMC
-from robot_side.tasks.obstacle.planner import GOAL_CENTRE_XY_M, GOAL_REACHED_M
 from robot_side.common.validation import check_fields, ranged
 
 OUTCOMES: tuple[str, ...] = ("reached", "collision", "timeout")
 ACTION_KINDS: tuple[str, ...] = tuple(f"{lvl}_{src}" for lvl in R.RESOLUTION_NAMES for src in ("model", "correction"))
+
+
+class Referee(Protocol):
+    """What a trial reads of the world's truth to score itself, as a referee at the field
+    would: where the robot really is and whether it touched anything (never the obstacles,
+    never for a decision; a teacher sees the field for itself)."""
+
+    @property
+    def robot_pose(self) -> Pose2D: ...
+
+    @property
+    def collided(self) -> bool: ...
 
 
 class ObstacleWorld(Protocol):
@@ -37,7 +48,7 @@ class ObstacleWorld(Protocol):
 
     def perceive(self) -> Perception: ...
 
-    def truth(self) -> FieldTruth: ...
+    def truth(self) -> Referee: ...
 
     def wait(self, dt_s: float) -> None: ...
 
@@ -114,7 +125,8 @@ def run_trial(world: ObstacleWorld, controller: ObstacleMRMC, *, config: TrialCo
         finest = R.finest_state(perception)
         tick0 = time.perf_counter_ns()
         if teacher is not None:
-            teacher.observe(truth, perception)
+            # The teacher sees the field for itself; the robot shows it what it perceives.
+            teacher.observe(perception)
             decision = controller.train_decision(finest, teacher, session=session, t_ns=time.monotonic_ns(),
                                                  tick=res.decisions)
         else:

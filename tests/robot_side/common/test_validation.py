@@ -10,7 +10,7 @@ from robot_side.config import IntakeConfig
 from robot_side.tasks.dribble.model import DribbleModel
 from teleop.teachers.dribble_teacher import TeacherConfig as DribbleTeacherConfig
 from robot_side.tasks.obstacle.behaviour import TrialConfig
-from robot_side.tasks.obstacle.teacher import TeacherConfig as ObstacleTeacherConfig
+from teleop.teachers.obstacle_teacher import TeacherConfig as ObstacleTeacherConfig
 from robot_side.common.validation import ConfigError, load_section, load_toml_section
 from teleop.devices.gamepad.configuration_gamepad import GamepadConfig
 from teleop.devices.orientation.configuration_orientation import OrientationConfig

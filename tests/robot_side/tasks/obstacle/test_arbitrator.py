@@ -7,11 +7,11 @@ import pytest
 
 from robot_side.mc import DemonstrationDatabase
 from robot_side.link.field_geometry import N_SLOTS
+from robot_side.link.task_wire import ObstacleFeedback as Feedback
 from robot_side.tasks.obstacle import resolutions as R
 from robot_side.tasks.obstacle.arbitrator import (
     DB_FILES,
     ELABORATION_FILE,
-    Feedback,
     ObstacleDatabases,
     ObstacleMRMC,
     ReplayTeacher,

@@ -6,12 +6,10 @@ from robot_side.link.field_geometry import Obstacle, Pose2D
 from robot_side.tasks.field_setups import OBSTACLE_CONFIGS
 from robot_side.tasks.obstacle.arbitrator import ObstacleDatabases, ObstacleMRMC
 from robot_side.tasks.obstacle.behaviour import TrialConfig, run_trial
-from robot_side.tasks.obstacle.teacher import (
-    FieldPlanner,
-    ScriptedObstacleTeacher,
-    TeacherConfig,
-)
 from sim_bridge.field.world import FieldWorld
+from teleop.teachers.obstacle_planner import FieldPlanner
+from teleop.teachers.obstacle_teacher import TeacherConfig
+from tools.experiments.obstacle import scripted_teacher
 
 
 def test_high_model_crosses_the_empty_field():
@@ -51,10 +49,11 @@ def test_planner_cost_goes_around_obstacles():
 
 def test_scripted_teacher_elaborates_on_an_invisible_obstacle_and_training_records_it(tmp_path):
     box = (Obstacle(-1.3, 0.2, 0.3, 0.3, "robot"),)
-    teacher = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0), seed=0)
+    teacher = scripted_teacher(TeacherConfig(mistake_rate=0.0), seed=0)
     with ObstacleDatabases(tmp_path) as dbs, \
             FieldWorld(seed=1, uncertainty="none", obstacles=box, robot_pose=Pose2D(-2.5, 0.0, 0.0)) as w:
         c = ObstacleMRMC("mrmc", dbs)
+        teacher.watch = w.truth
         r = run_trial(w, c, teacher=teacher, session="t")
         assert teacher.interventions["elaborate"] >= 1
         assert dbs.counts()["elaborate_low"] >= 1

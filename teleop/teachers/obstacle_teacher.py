@@ -1,10 +1,11 @@
 """A scripted obstacle-avoidance teacher's review policy: plays the human of thesis 6.1.4 / 7.1.
 
 It has privileged knowledge (what the thesis's modified console shows the teacher: the true
-obstacle positions and the robot's true pose) and a path planner on the field
-(:mod:`~robot_side.tasks.obstacle.planner`: the true cost-to-go around the inflated
+obstacle positions and the robot's true pose), seen through :attr:`ScriptedObstacleTeacher.watch`
+as a person at the field sees it, and a path planner on the field
+(:mod:`~teleop.teachers.obstacle_planner`: the true cost-to-go around the inflated
 obstacles). It values an action on the truth with
-:func:`~robot_side.tasks.obstacle.valuation.walk_value`: where the robot will really end,
+:func:`~teleop.teachers.obstacle_valuation.walk_value`: where the robot will really end,
 whether the straight walk there is clear, and the drop in cost-to-go it makes (a walk that
 touches an obstacle is worth ``-collision_cost_m``). This module decides what to say:
 
@@ -41,6 +42,12 @@ touches an obstacle is worth ``-collision_cost_m``). This module decides what to
 
 With probability ``mistake_rate`` per correction it presses a wrong (random) button of the
 current resolution instead, as a human teacher sometimes does.
+
+Like the walk teacher it is the teacher's side of the link: it imports only ``robot_side.link``
+and ``robot_side.common``. Whoever runs the session hands it the robot's algorithms, which it
+simulates (:class:`~teleop.teachers.obstacle_valuation.RobotAlgorithms`), and its view of the
+field (``watch``, ``field_view``); the robot's trial loop hands it only its perception and the
+decisions to review.
 """
 
 from __future__ import annotations
@@ -51,22 +58,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from robot_side.mc.demonstrations import CORRECT, ELABORATE
-from robot_side.link.field_geometry import FieldTruth, Obstacle, Pose2D
-from robot_side.link.task_wire import Perception
-from robot_side.tasks.obstacle import resolutions as R
-from robot_side.tasks.obstacle.arbitrator import Feedback
-from robot_side.tasks.obstacle.models import model_for
-
-# GOAL_* and FieldPlanner are also read from here (behaviour, tests).
-from robot_side.tasks.obstacle.planner import (  # noqa: F401
-    GOAL_CENTRE_XY_M,
-    GOAL_REACHED_M,
-    FieldPlanner,
-    goal_reached,
-)
-from robot_side.tasks.obstacle.valuation import end_point, situation_values, walk_value
 from robot_side.common.validation import check_fields, ranged
+from robot_side.link.field_geometry import GOAL_CENTRE_XY_M, FieldTruth, Obstacle, Pose2D, goal_reached
+from robot_side.link.task_wire import CORRECT, ELABORATE, HIGH, LOW, MEDIUM, RESOLUTION_SLOTS, Perception
+from robot_side.link.task_wire import ObstacleFeedback as Feedback
+from teleop.teachers.obstacle_planner import FieldPlanner
+from teleop.teachers.obstacle_valuation import RobotAlgorithms, end_point, situation_values, walk_value
 
 
 @dataclass(frozen=True)
@@ -157,8 +154,13 @@ def _spread(items: list, n: int) -> list:
 class ScriptedObstacleTeacher:
     """The scripted teacher (module docstring); ``observe`` before each decision's ``review``."""
 
-    def __init__(self, config: TeacherConfig = TeacherConfig(), *, seed: int = 0) -> None:
+    def __init__(self, config: TeacherConfig = TeacherConfig(), *, robot: RobotAlgorithms, seed: int = 0,
+                 watch: Callable[[], FieldTruth] | None = None) -> None:
         self.config = config
+        self.robot = robot
+        # What a person at the field sees now (a simulated world's ``truth``); set per trial by
+        # whoever runs training, read once per decision (``observe``).
+        self.watch = watch
         self.rng = np.random.default_rng(seed)
         self._planners: dict[tuple[Obstacle, ...], FieldPlanner] = {}
         self._truth: FieldTruth | None = None
@@ -187,17 +189,21 @@ class ScriptedObstacleTeacher:
             self._planners[key] = FieldPlanner(key, inflate_m=c.robot_radius_m + c.clearance_m, cell_m=c.cell_m)
         return self._planners[key]
 
-    def observe(self, truth: FieldTruth, perception: Perception) -> None:
-        self._truth, self._perception = truth, perception
+    def observe(self, perception: Perception) -> None:
+        """A new decision point: the robot's ``perception`` (what it shows the teacher) and the
+        field as the teacher sees it now (``watch``)."""
+        if self.watch is None:
+            raise RuntimeError("the teacher has no view of the field: set watch before observe()")
+        self._truth, self._perception = self.watch(), perception
 
     # -- judgement -------------------------------------------------------------------------
     def _end_point(self, finest_action: np.ndarray) -> tuple[float, float]:
-        return end_point(self._truth, finest_action)
+        return end_point(self.robot, self._truth, finest_action)
 
     def progress(self, finest_action: np.ndarray, *, waypoint: bool = False, ends_in_target: bool = False) -> float:
-        """:func:`~robot_side.tasks.obstacle.valuation.walk_value` of the walk in the current situation."""
-        return walk_value(self.planner(self._truth.obstacles), self._truth, finest_action, config=self.config,
-                          waypoint=waypoint, ends_in_target=ends_in_target)
+        """:func:`~teleop.teachers.obstacle_valuation.walk_value` of the walk in the current situation."""
+        return walk_value(self.robot, self.planner(self._truth.obstacles), self._truth, finest_action,
+                          config=self.config, waypoint=waypoint, ends_in_target=ends_in_target)
 
     def best_progress(self, length_cm: float) -> float:
         """The best progress any walk of this length could make (36 bearings)."""
@@ -229,7 +235,8 @@ class ScriptedObstacleTeacher:
         be clicked on, as bearings relative to the believed heading, kept inside the free
         space the robot sees (a corrected destination is a waypoint it can see is safe, so
         that the stored action is reused unchanged where the free space looks the same)."""
-        if level == R.HIGH:
+        R = self.robot.resolutions
+        if level == HIGH:
             z = R.high_state(R.finest_state(self._perception))
             out = []
             for a in np.linspace(-math.pi / 2, math.pi / 2, 31):
@@ -238,12 +245,13 @@ class ScriptedObstacleTeacher:
                     if d <= room:
                         out.append(np.array([a, d]))
             return out
-        return [np.array([float(s)]) for s in range(R.RESOLUTION_SLOTS[level])]
+        return [np.array([float(s)]) for s in range(RESOLUTION_SLOTS[level])]
 
     def _situations(self, level: int, level_state: np.ndarray) -> list[tuple[FieldTruth, Perception]]:
         """The remembered situations in which a correction given now would be reused: those
         whose state at ``level`` is similar above the level's correction threshold (at medium
         that includes states one slot apart), up to ``memory`` per state."""
+        R = self.robot.resolutions
         keys = [k for k in self._seen if k[0] == level]
         if not keys:
             return []
@@ -262,6 +270,7 @@ class ScriptedObstacleTeacher:
         footprint, not already in the target area), facing the goal as every walk ends and
         every trial starts, perceiving without noise. With their states at low and medium.
         Cached per obstacle set."""
+        R = self.robot.resolutions
         key = self._truth.obstacles
         if key not in self._field_cache:
             pl = self.planner(key)
@@ -275,7 +284,7 @@ class ScriptedObstacleTeacher:
                         continue
                     out.append((replace(self._truth, robot_pose=pose, collided=False), self.field_view(pose)))
             states = {lvl: np.array([R.f_state(lvl)(R.finest_state(p)) for _, p in out]).reshape(len(out), -1)
-                      for lvl in (R.LOW, R.MEDIUM)}
+                      for lvl in (LOW, MEDIUM)}
             if len(self._field_cache) > 64:
                 self._field_cache.clear()
                 self._lookalike_cache.clear()
@@ -287,6 +296,7 @@ class ScriptedObstacleTeacher:
         enough to ``level_state`` for a correction given now to be reused there: the same
         test as fig. 3.4's reuse (above the level's correction threshold). Empty without a
         ``field_view``."""
+        R = self.robot.resolutions
         if self.field_view is None:
             return []
         situations, states = self._field_situations()
@@ -311,7 +321,7 @@ class ScriptedObstacleTeacher:
         akey = None if level_action is None else tuple(np.asarray(level_action, dtype=float).ravel())
         if akey not in rec["values"]:
             if level_action is None:
-                rec["values"][akey] = self.values(R.HIGH, None, rec["situations"], reuse=lambda p, a: None,
+                rec["values"][akey] = self.values(HIGH, None, rec["situations"], reuse=lambda p, a: None,
                                                   ends_in_target=True)
             else:
                 rec["values"][akey] = self.values(level, level_action, rec["situations"], ends_in_target=True)
@@ -340,7 +350,7 @@ class ScriptedObstacleTeacher:
         cost = self.config.collision_cost_m
         v = self.lookalike_values(level, level_state, level_action)
         v_finer = self.lookalike_values(level, level_state, None)
-        v_model = self.lookalike_values(level, level_state, model_for(level).pi_model(level_state))
+        v_model = self.lookalike_values(level, level_state, self.robot.model_for(level).pi_model(level_state))
         hit, hit_finer = float(np.mean(v <= -cost)), float(np.mean(v_finer <= -cost))
         return (hit <= hit_finer + self.config.lookalike_collision_slack
                 and float(v.mean()) >= float(v_model.mean()) + self.config.min_gain_m)
@@ -356,7 +366,7 @@ class ScriptedObstacleTeacher:
         correction will be reused in each of them). ``reuse(perception, action)`` gives the
         action as reuse would execute it there (None: the model acts there instead, valued
         as such). ``ends_in_target``: see :meth:`progress`."""
-        return situation_values(level, level_action, situations, planner=self.planner, config=self.config,
+        return situation_values(self.robot, level, level_action, situations, planner=self.planner, config=self.config,
                                 reuse=reuse, ends_in_target=ends_in_target)
 
     def mean_value(self, level: int, level_action: np.ndarray | None,
@@ -382,6 +392,7 @@ class ScriptedObstacleTeacher:
         such action. ``here_only=False``: any action, clear here or not (weighing a reused
         correction again, the teacher goes by all the situations, not the latest one).
         ``admissible``: only level actions it accepts are tried."""
+        R = self.robot.resolutions
         model_v = self.mean_value(level, model_action, situations)
         f_act = R.f_action(level)
         here = []
@@ -391,7 +402,7 @@ class ScriptedObstacleTeacher:
                 here.append((v, a))
         # At high, only the most promising points here are tried on the other situations.
         here.sort(key=lambda t: -t[0])
-        if level == R.HIGH:
+        if level == HIGH:
             here = here[:self.config.high_candidates]
         best, best_v = None, -math.inf
         for _, a in here:
@@ -412,7 +423,7 @@ class ScriptedObstacleTeacher:
         if self.watching_only:
             self._remember_decision()
             return None
-        if level < R.HIGH:
+        if level < HIGH:
             # A reused correction is weighed again on all the situations it is reused in (the
             # teacher sees which correction the robot reuses); a model action on this one.
             fb = None if self.is_good(finest_action) else self._review_coarse(
@@ -426,11 +437,12 @@ class ScriptedObstacleTeacher:
         """Remember this decision point at every resolution (the teacher sees the robot's
         whole state, so it knows how it looks at each level, whichever one acts): a later
         correction at any level is weighed on every situation it could be reused in."""
+        R = self.robot.resolutions
         if self._remembered is self._perception:
             return
         self._remembered = self._perception
         finest = R.finest_state(self._perception)
-        for level in (R.LOW, R.MEDIUM):
+        for level in (LOW, MEDIUM):
             self._remember(level, R.f_state(level)(finest))
         self._seen_high.append((R.high_state(finest), self._truth, self._perception))
 
@@ -438,21 +450,22 @@ class ScriptedObstacleTeacher:
         """At high the teacher clicks the point that does best, as reuse would execute it
         (clipped to each situation's free space), over the remembered situations similar
         enough for the correction to be reused there and the current one."""
+        R = self.robot.resolutions
         similar = []
         if self._seen_high:
             sim = R.high_similarity(level_state, np.array([z for z, _, _ in self._seen_high]))
-            similar = [(t, p) for (_, t, p), v in zip(self._seen_high, sim) if v > R.CORRECTION_THRESHOLDS[R.HIGH]]
+            similar = [(t, p) for (_, t, p), v in zip(self._seen_high, sim) if v > R.CORRECTION_THRESHOLDS[HIGH]]
         similar = _spread(similar, self.config.high_memory)
         situations = similar + [(self._truth, self._perception)]
 
         def reuse(perception: Perception, action: np.ndarray) -> np.ndarray | None:
             return R.clip_to_free_space(R.high_state(R.finest_state(perception)), action)
 
-        best = self.best_correction(R.HIGH, level_state, level_action, situations, reuse=reuse)
+        best = self.best_correction(HIGH, level_state, level_action, situations, reuse=reuse)
         if best is None:
             self.interventions["withheld"] += 1
             return None
-        return self._correct(R.HIGH, best)
+        return self._correct(HIGH, best)
 
     def _review_coarse(self, level: int, level_state: np.ndarray, level_action: np.ndarray, *,
                        can_elaborate: bool, reused: bool = False) -> Feedback | None:
@@ -473,7 +486,7 @@ class ScriptedObstacleTeacher:
             old_v = self.mean_value(level, level_action, situations)
             best = self.best_correction(level, level_state, level_action, situations, here_only=False,
                                         min_gain_m=self.config.replace_gain_m)
-            model_action = model_for(level).pi_model(level_state)
+            model_action = self.robot.model_for(level).pi_model(level_state)
             model_v = self.mean_value(level, model_action, situations)
             if model_v > old_v + self.config.replace_gain_m and (
                     best is None or model_v >= self.mean_value(level, best, situations)):
@@ -524,10 +537,10 @@ class ScriptedObstacleTeacher:
           gains over MRTE (at execution it is found before any elaboration, fig. 3.4)."""
         v_fix = self.values(level, correction, situations)
         if self.config.coarse_agreement > 0.0:
-            v_model = self.values(level, model_for(level).pi_model(level_state), situations)
+            v_model = self.values(level, self.robot.model_for(level).pi_model(level_state), situations)
             if float(np.mean(v_fix >= v_model - self.config.min_gain_m)) < self.config.coarse_agreement:
                 return False
-        finer_v = self.mean_value(R.HIGH, None, situations, reuse=lambda p, a: None)
+        finer_v = self.mean_value(HIGH, None, situations, reuse=lambda p, a: None)
         return float(v_fix.mean()) >= finer_v - self.config.coarse_slack_m
 
     def _correct(self, level: int, best: np.ndarray) -> Feedback:
@@ -539,6 +552,6 @@ class ScriptedObstacleTeacher:
         return Feedback(CORRECT, best)
 
     def _random_action(self, level: int) -> np.ndarray:
-        if level == R.HIGH:
+        if level == HIGH:
             return np.array([self.rng.uniform(-math.pi / 2, math.pi / 2), self.rng.uniform(40.0, 200.0)])
-        return np.array([float(self.rng.integers(R.RESOLUTION_SLOTS[level]))])
+        return np.array([float(self.rng.integers(RESOLUTION_SLOTS[level]))])

@@ -13,9 +13,9 @@ from robot_side.tasks.obstacle.arbitrator import (
     ObstacleMRMC,
 )
 from robot_side.tasks.obstacle.models import LowModel, model_for
-from robot_side.tasks.obstacle.teacher import ScriptedObstacleTeacher, TeacherConfig
+from teleop.teachers.obstacle_teacher import TeacherConfig
 from sim_bridge.field.world import FieldWorld
-from tools.experiments.obstacle import field_view
+from tools.experiments.obstacle import field_view, scripted_teacher
 
 # A robot 1.05 m ahead, a little left: the average of the middle low slot stays above 120 cm,
 # so the low state shows nothing, and the low model's 120 cm forward walk touches it.
@@ -23,9 +23,10 @@ _HIDDEN = (Obstacle(-1.3, 0.2, 0.3, 0.3, "robot"),)
 
 
 def _teacher_at(world, config=None):
-    t = ScriptedObstacleTeacher(config or TeacherConfig(mistake_rate=0.0), seed=0)
+    t = scripted_teacher(config or TeacherConfig(mistake_rate=0.0), seed=0)
+    t.watch = world.truth
     perception = world.perceive()
-    t.observe(world.truth(), perception)
+    t.observe(perception)
     return t, R.finest_state(perception)
 
 
@@ -138,7 +139,7 @@ def _stub_values(teacher, table):
 
 
 def test_coarse_correction_by_default_must_do_about_as_well_as_elaborating():
-    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0), seed=0)
+    t = scripted_teacher(TeacherConfig(mistake_rate=0.0), seed=0)
     state = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
     situations = [None] * 10
     # No agreement test by default: slot 3's mean 0.9 is within coarse_slack_m (0.1) of the
@@ -150,7 +151,7 @@ def test_coarse_correction_by_default_must_do_about_as_well_as_elaborating():
 
 
 def test_a_coarse_correction_where_it_could_elaborate_must_patch_a_systematic_error():
-    t = ScriptedObstacleTeacher(TeacherConfig(mistake_rate=0.0, coarse_agreement=0.9, coarse_slack_m=0.0), seed=0)
+    t = scripted_teacher(TeacherConfig(mistake_rate=0.0, coarse_agreement=0.9, coarse_slack_m=0.0), seed=0)
     state = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])  # all free, goal ahead: the model goes forward (slot 2)
     situations = [None] * 10
     # Forward is right in 8 of the 10 situations and collides in 2; slot 3 is clear in all

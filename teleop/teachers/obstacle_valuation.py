@@ -1,35 +1,51 @@
-"""What a walk is worth to the scripted teacher: a pure function of the situation and the action.
+"""What a walk is worth to the scripted obstacle teacher: a pure function of the situation and the action.
 
 The teacher simulates an action on the truth with its planner
-(:mod:`~robot_side.tasks.obstacle.planner`): where the robot will really end (the relative
+(:mod:`~teleop.teachers.obstacle_planner`): where the robot will really end (the relative
 action executed from the true pose), whether the straight walk there is clear, and the drop in
 cost-to-go it makes; a walk that touches an obstacle is worth ``-collision_cost_m``. The same
 function values a correction in every situation it would be reused in
 (:func:`situation_values`); nothing here keeps state.
+
+Simulating the robot needs its algorithms (how a level's state, action and model are
+computed): the teacher's side imports nothing of the robot's task code, so whoever runs the
+session hands them over as a :class:`RobotAlgorithms`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from robot_side.link.field_geometry import FieldTruth, Obstacle, Pose2D
+from robot_side.link.field_geometry import FieldTruth, Obstacle, Pose2D, goal_reached
 from robot_side.link.task_wire import Perception
-from robot_side.tasks.obstacle import resolutions as R
-from robot_side.tasks.obstacle.models import model_for
-from robot_side.tasks.obstacle.planner import (
-    FieldPlanner,
-    goal_reached,
-    into_target_area,
-)
+from teleop.teachers.obstacle_planner import FieldPlanner, into_target_area
 
 Situation = tuple[FieldTruth, Perception]
 
 
-def end_point(truth: FieldTruth, finest_action: np.ndarray) -> tuple[float, float]:
+@dataclass(frozen=True)
+class RobotAlgorithms:
+    """How the obstacle robot decides, for the teacher to simulate it.
+
+    Attributes:
+        resolutions: the resolutions' functions and constants (``robot_side.tasks.obstacle.
+            resolutions``: f_state, f_action, finest_state, high_state, destination,
+            free_distance_cm, clip_to_free_space, boolean_similarity, high_similarity,
+            CORRECTION_THRESHOLDS, REUSE_MARGIN_CM).
+        model_for: a level's model (``robot_side.tasks.obstacle.models.model_for``; its
+            ``pi_model(level_state)`` is the model's level action).
+    """
+
+    resolutions: Any
+    model_for: Callable[[int], Any]
+
+
+def end_point(robot: RobotAlgorithms, truth: FieldTruth, finest_action: np.ndarray) -> tuple[float, float]:
     """Where the robot really ends (without motion noise): the destination is planned
     from the belief, but the walk to it is commanded in the robot's own frame
     (``walk_to``), so the relative action (bearing, distance) is executed from the *true*
@@ -37,11 +53,11 @@ def end_point(truth: FieldTruth, finest_action: np.ndarray) -> tuple[float, floa
     instead would turn every walk by the heading error, up to 14 degrees at heavy
     uncertainty: the teacher would accept and give actions for a walk the robot does
     not make.)"""
-    return R.destination(truth.robot_pose, finest_action)
+    return robot.resolutions.destination(truth.robot_pose, finest_action)
 
 
-def walk_value(planner: FieldPlanner, truth: FieldTruth, finest_action: np.ndarray, *, config: Any,
-               waypoint: bool = False, ends_in_target: bool = False) -> float:
+def walk_value(robot: RobotAlgorithms, planner: FieldPlanner, truth: FieldTruth, finest_action: np.ndarray, *,
+               config: Any, waypoint: bool = False, ends_in_target: bool = False) -> float:
     """What the walk is worth, simulated on ``truth`` with ``planner`` (its obstacles): the drop in
     true cost-to-go (m) when the straight walk to where the robot will really end is clear,
     ``-collision_cost_m`` when it touches an obstacle (the trial would end there).
@@ -56,7 +72,7 @@ def walk_value(planner: FieldPlanner, truth: FieldTruth, finest_action: np.ndarr
     collision_cost_m, waypoint_clearance_m, waypoint_cost_m)."""
     pl = planner
     true = truth.robot_pose
-    x1, y1 = end_point(truth, finest_action)
+    x1, y1 = end_point(robot, truth, finest_action)
     if ends_in_target:
         x1, y1 = into_target_area(true.x_m, true.y_m, x1, y1)
     radius = config.robot_radius_m + config.clearance_m
@@ -74,7 +90,8 @@ def walk_value(planner: FieldPlanner, truth: FieldTruth, finest_action: np.ndarr
     return value
 
 
-def situation_values(level: int, level_action: np.ndarray | None, situations: Sequence[Situation], *,
+def situation_values(robot: RobotAlgorithms, level: int, level_action: np.ndarray | None,
+                     situations: Sequence[Situation], *,
                      planner: Callable[[Sequence[Obstacle]], FieldPlanner], config: Any,
                      reuse: Callable[[Perception, np.ndarray | None], np.ndarray | None] | None = None,
                      ends_in_target: bool = False) -> np.ndarray:
@@ -83,12 +100,13 @@ def situation_values(level: int, level_action: np.ndarray | None, situations: Se
     reuse would execute it there (None: the model acts there instead, valued as such);
     ``level_action`` None without ``reuse``: the level's model. ``planner(obstacles)`` gives
     the planner of a situation's field."""
+    R = robot.resolutions
     out = np.empty(len(situations))
     for k, (truth, perception) in enumerate(situations):
         a = level_action if reuse is None else reuse(perception, level_action)
         if a is None:
             z = R.f_state(level)(R.finest_state(perception))
-            a = model_for(level).pi_model(z)
-        out[k] = walk_value(planner(truth.obstacles), truth, R.f_action(level)(a), config=config, waypoint=True,
-                            ends_in_target=ends_in_target)
+            a = robot.model_for(level).pi_model(z)
+        out[k] = walk_value(robot, planner(truth.obstacles), truth, R.f_action(level)(a), config=config,
+                            waypoint=True, ends_in_target=ends_in_target)
     return out

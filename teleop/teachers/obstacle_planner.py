@@ -1,4 +1,4 @@
-"""The scripted teacher's path planner (privileged): the true cost-to-go to the goal area.
+"""The scripted obstacle teacher's path planner (privileged): the true cost-to-go to the goal area.
 
 A grid Dijkstra from the target area (within ``GOAL_REACHED_M`` of the opponent goal's centre,
 thesis 6.1) around the true obstacles and the goal posts, inflated by the robot's radius plus
@@ -13,11 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robot_side.link.field_geometry import Obstacle, Pose2D
-
-GOAL_CENTRE_XY_M = (3.0, 0.0)
-# Thesis 6.1: the task is done within 1 m of the opponent goal.
-GOAL_REACHED_M = 1.0
+from robot_side.link.field_geometry import GOAL_CENTRE_XY_M, GOAL_REACHED_M, Obstacle
 
 # Where the teacher lets the robot go: inside the carpet with room to spare, short of the
 # goal frame (the target area lies in front of it anyway).
@@ -84,10 +80,6 @@ class FieldPlanner:
         xs, ys = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
         inside = ((xs >= _X_RANGE_M[0]) & (xs <= _X_RANGE_M[1]) & (ys >= _Y_RANGE_M[0]) & (ys <= _Y_RANGE_M[1]))
         return bool(inside.all() and (self.clearance(xs, ys) >= radius_m).all())
-
-
-def goal_reached(pose: Pose2D) -> bool:
-    return math.hypot(pose.x_m - GOAL_CENTRE_XY_M[0], pose.y_m - GOAL_CENTRE_XY_M[1]) < GOAL_REACHED_M
 
 
 def into_target_area(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
