@@ -2,7 +2,7 @@
 
     mrmc robot --endpoint standin|sim|naoqi://HOST|lola[:///PATH] [--config FILE] [--seconds T]
                [--record OUT.rrd] [--spawn] [--rerun-url URL] [--serve-web [--bind HOST]]
-               [--listen ENDPOINT] [--json]
+               [--listen ENDPOINT] [--robot NAME] [--json]
     mrmc robot check --endpoint ... [--yes] [--dry-run]     (robot_side.endpoints.bringup_check)
 
 SIGINT / SIGTERM stop it after the current tick; the endpoint, the Zenoh session and the
@@ -31,6 +31,7 @@ from robot_side.link.stop_signals import stop_on_signals
 from robot_side.link.transport import (
     ZenohConfigError,
     add_zenoh_config_argument,
+    robot_name_argument,
     zenoh_endpoint_argument,
 )
 from robot_side.recording.viewer import ViewerOptionError, add_viewer_arguments, viewer_options
@@ -55,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Zenoh endpoint to listen on, overrides [zenoh] listen and a Zenoh config file's "
                              "listen/endpoints (repeatable)")
     add_zenoh_config_argument(parser, overrides="[zenoh] config_file")
+    parser.add_argument("--robot", metavar="NAME", default=None, type=robot_name_argument,
+                        help="the robot's name in the key expressions, overrides [zenoh] robot (several robots "
+                             "through one router each need their own)")
     parser.add_argument("--policy", metavar="POLICY.npz",
                         help="run autonomously: the model plus this correction policy (mrmc fit); a teacher overrides it")
     parser.add_argument("--json", action="store_true", help="print the session summary as one JSON object")
@@ -71,6 +75,8 @@ def main(args: argparse.Namespace) -> int:
         config = load_config(args.config, endpoint_url=args.endpoint or None)
         if args.zenoh_config:
             config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, config_file=args.zenoh_config))
+        if args.robot is not None:
+            config = dataclasses.replace(config, zenoh=dataclasses.replace(config.zenoh, robot=args.robot))
         if args.seconds is not None and not args.seconds > 0:
             raise ConfigError(f"--seconds {args.seconds}: must be > 0")
         # Build (not yet enter) the daemon here so a bad config or policy file exits 2 before anything starts.

@@ -67,6 +67,22 @@ class Keys:
         return f"{self.prefix}/{self.robot}/safety/estop"
 
 
+def check_robot_name(name: str) -> str:
+    """``name`` when it can stand as one chunk of a key expression (``<prefix>/<robot>/...``);
+    else ValueError: a '/' or a wildcard would name other robots' keys."""
+    if not name or any(c in name for c in "/*$?#"):
+        raise ValueError(f"robot name {name!r}: one key-expression chunk, without '/', '*', '$', '?' or '#'")
+    return name
+
+
+def robot_name_argument(text: str) -> str:
+    """argparse ``type=`` for ``--robot``: a bad name is a usage error (rc 2)."""
+    try:
+        return check_robot_name(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def loopback_endpoint(port: int = DEFAULT_PORT) -> str:
     return f"tcp/127.0.0.1:{port}"
 
@@ -262,7 +278,8 @@ def add_session_arguments(parser: Any, *, listens: bool, overrides: str | None =
     ``--zenoh-config``. ``listens``: the command listens on loopback port DEFAULT_PORT by
     default (a task robot); otherwise it connects there (a teacher, the console)."""
     loopback = loopback_endpoint(DEFAULT_PORT)
-    parser.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
+    parser.add_argument("--robot", default=DEFAULT_ROBOT, type=robot_name_argument,
+                        help=f"robot name in the key expressions (default {DEFAULT_ROBOT})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key expression prefix (default {DEFAULT_PREFIX})")
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", type=zenoh_endpoint_argument,
                         help=connect_help or ("Zenoh endpoint to connect to (repeatable; default none)" if listens else
