@@ -45,6 +45,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str]] = {
     ("bench", "viewer"): ("tools.bench.viewer", "a live Rerun viewer: tick frames received and wall-time cost"),
     ("bench", "reader"): ("tools.bench.reader", "what Rerun's readers and mrmc's recover from damaged .rrd copies"),
     ("bench", "soak"): ("tools.bench.soak", "the daemon for N minutes: resident-memory slope, .rrd growth"),
+    ("bench", "fleet"): ("tools.bench.fleet", "a team through one router: N daemons, N 1 kHz teachers, loss, latency, wrong-teacher ticks"),
     ("bench", "faults"): ("tools.bench.faults", "teacher loss, a stalled link, hostile bytes: measured from outside"),
     ("experiment", "dribble"): ("tools.experiments.dribble", "reproduce thesis table 5.1: M vs M+C dribbling"),
     ("experiment", "obstacle"): ("tools.experiments.obstacle", "reproduce thesis table 6.1, figure 7.4 and table 7.1"),

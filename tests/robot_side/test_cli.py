@@ -45,3 +45,28 @@ def test_unreachable_robot_is_a_one_line_error_and_exit_3(tcp_port, capsys):
     err = capsys.readouterr().err
     assert rc == 3, err
     assert "cannot reach NAOqi" in err and "Traceback" not in err
+
+
+def test_robot_names_its_keys_and_refuses_a_name_that_is_not_one_chunk(tcp_port, capsys):
+    import threading
+
+    import pytest
+    import zenoh
+
+    from robot_side.link.transport import make_config
+
+    endpoint = loopback_endpoint(tcp_port)
+    seen: list[str] = []
+    daemon = threading.Thread(target=main, args=(["robot", "--endpoint", "standin", "--robot", "nao7", "--seconds",
+                                                  "2", "--listen", endpoint],))
+    conf = make_config(connect=[endpoint])
+    conf.insert_json5("connect/retry", "{period_init_ms: 50, period_max_ms: 200, period_increase_factor: 2}")
+    with zenoh.open(conf) as session:
+        sub = session.declare_subscriber("mrmc/*/state", lambda s: seen.append(str(s.key_expr)))
+        daemon.start()
+        daemon.join()
+        sub.undeclare()
+    assert seen and set(seen) == {"mrmc/nao7/state"}
+    with pytest.raises(SystemExit) as exc:
+        main(["robot", "--endpoint", "standin", "--robot", "nao/*"])
+    assert exc.value.code == 2 and "one key-expression chunk" in capsys.readouterr().err

@@ -104,6 +104,10 @@ class MrmcProcess:
     def send(self, sig: int) -> None:
         os.kill(self.proc.pid, sig)
 
+    def cpu_s(self) -> float:
+        """CPU seconds it has used so far (user + system, all its threads; 0 once it is gone)."""
+        return process_cpu_s(self.proc.pid)
+
     def stop(self, sig: int = signal.SIGINT, *, timeout_s: float = 60.0) -> tuple[int, str, str]:
         """Signal it (SIGCONT first, in case it was stopped), wait; (rc, stdout, stderr)."""
         if self.proc.poll() is None:
@@ -125,6 +129,19 @@ class MrmcProcess:
     def json_summary(self, out: str) -> dict[str, Any] | None:
         lines = [ln for ln in out.splitlines() if ln.startswith("{")]
         return json.loads(lines[-1]) if lines else None
+
+
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system, every thread) process ``pid`` used so far, from ``/proc/PID/stat``
+    (0.0 when it is gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            stat = fh.read()
+    except OSError:
+        return 0.0
+    # Fields after the command name (which may hold spaces): state is field 3, utime 14, stime 15.
+    fields = stat[stat.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def start_daemon(port: int, *, endpoint: str = "standin", seconds: float | None = None,

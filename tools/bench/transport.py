@@ -127,12 +127,14 @@ def run_sender(*, zenoh_port: int, udp_port: int, rate_hz: float, seconds: float
 
 
 @dataclass
-class _Received:
+class Received:
+    """What a stamping subscription received: receipt times (this host's monotonic clock) and payloads."""
+
     t_recv_ns: list[int]
     payloads: list[bytes]
 
 
-def _latency_stats(rx: _Received) -> tuple[dict[str, float], set[int]]:
+def _latency_stats(rx: Received) -> tuple[dict[str, float], set[int]]:
     lat_ms, seqs = [], set()
     for t_ns, data in zip(rx.t_recv_ns, rx.payloads):
         msg = wire.decode_correction(data)
@@ -141,7 +143,9 @@ def _latency_stats(rx: _Received) -> tuple[dict[str, float], set[int]]:
     return percentiles(lat_ms), seqs
 
 
-def _stamper(rx: _Received):
+def stamper(rx: Received):
+    """A Zenoh callback that only stamps and stores into ``rx`` (decoding comes after the run)."""
+
     def on_sample(sample: zenoh.Sample) -> None:
         # Hand over only: stamp and store.
         rx.t_recv_ns.append(time.monotonic_ns())
@@ -154,13 +158,13 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0, zenoh_config: str | N
     zenoh_port, udp_port = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
     key = Keys(robot=robot).correction
     expected = int(rate_hz * seconds)
-    zrx, urx, crx = _Received([], []), _Received([], []), _Received([], [])
+    zrx, urx, crx = Received([], []), Received([], []), Received([], [])
     cfg_port = _free_port(socket.SOCK_STREAM) if zenoh_config is not None else None
     cfg_session = cfg_endpoint = None
     if zenoh_config is not None:
         cfg_conf, cfg_endpoint = configured_link(zenoh_config, port=cfg_port, side="listen")
         cfg_session = zenoh.open(cfg_conf)
-        cfg_sub = cfg_session.declare_subscriber(key, zenoh.handlers.Callback(_stamper(crx), indirect=False))
+        cfg_sub = cfg_session.declare_subscriber(key, zenoh.handlers.Callback(stamper(crx), indirect=False))
 
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
@@ -188,7 +192,7 @@ def run(*, rate_hz: float = 1000.0, seconds: float = 10.0, zenoh_config: str | N
             # Stamp in Zenoh's own receive thread (indirect=False): the default indirect callback
             # adds a hop to a Python thread that no part of the stack uses (the daemon's intake
             # reads a RingChannel), and it is the latency of the transport that is measured here.
-            sub = session.declare_subscriber(key, zenoh.handlers.Callback(_stamper(zrx), indirect=False))
+            sub = session.declare_subscriber(key, zenoh.handlers.Callback(stamper(zrx), indirect=False))
             log.info("sending %d samples at %.0f Hz over Zenoh and over UDP, in alternating %.1f s blocks",
                      expected, rate_hz, BLOCK_S)
             child = subprocess.Popen(cmd, stderr=sys.stderr, stdout=subprocess.DEVNULL)
