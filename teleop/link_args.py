@@ -25,8 +25,13 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-lowlatency", dest="lowlatency", action="store_false",
                         help="Zenoh's default transport instead of the low-latency one (must match the robot's "
                              "[zenoh] lowlatency)")
+    add_mode_argument(parser)
+
+
+def add_mode_argument(parser: argparse.ArgumentParser) -> None:
+    """``--mode peer|client``: straight to the robot, or through a Zenoh router (a team's)."""
     parser.add_argument("--mode", choices=ZENOH_MODES, default="peer",
-                        help="Zenoh session mode: peer (connect to the daemon, the default) or client "
+                        help="Zenoh session mode: peer (connect to the robot, the default) or client "
                              "(through a Zenoh router given with --connect)")
 
 

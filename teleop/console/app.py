@@ -9,6 +9,10 @@ dribble direction); the field (obstacle, high only: the destination point); Shoo
 (dribble). Keys: E elaborate, 1-9 radio buttons, S shoot, D dribble, SPACE emergency STOP
 (on `<prefix>/<robot>/safety/stop`, whatever the decision state), Esc quit.
 
+A team of robots through one router: the console follows the one robot its ``keys`` name
+(``mrmc console --robot nao2``), shows that name, and lists the other robots whose state it
+hears on ``<prefix>/*/state``, so a teacher who typed another name sees which are there.
+
 Headless with ``SDL_VIDEODRIVER=dummy`` (tests post pygame events or call
 :meth:`ConsoleApp.handle_event`); :meth:`ConsoleApp.save_screenshot` writes a PNG.
 """
@@ -96,7 +100,9 @@ class ConsoleApp:
             "dribble": Button("dribble", "Dribble", L.dribble_rect, visible=task == tw.TASK_DRIBBLE),
         }
         self.radio = L.make_radio_arc(task)
-        self._sub = self._pub = None
+        self._sub = self._pub = self._roll = None
+        # The robots whose state broadcasts this console hears (a team through one router).
+        self.robots_heard: set[str] = set()
         self._stopper: StopSender | None = None
         self._pg = pygame_host.acquire()
         pg = self._pg
@@ -104,13 +110,14 @@ class ConsoleApp:
             self.surface = pg.display.get_surface()
             if self.surface is None or self.surface.get_size() != size:
                 self.surface = pg.display.set_mode(size)
-            pg.display.set_caption(f"mrmc teacher console ({task})")
+            pg.display.set_caption(f"mrmc teacher console ({task}, robot {self.keys.robot})")
             self.fonts = make_fonts(pg)
             self._inbox = pygame_host.subscribe((pg.MOUSEBUTTONDOWN, pg.MOUSEBUTTONUP, pg.KEYDOWN, pg.QUIT))
             if session is not None:
                 import zenoh
 
                 self._sub = session.declare_subscriber(self.keys.state, zenoh.handlers.RingChannel(64))
+                self._roll = session.declare_subscriber(f"{self.keys.prefix}/*/state", self._heard)
                 self._pub = session.declare_publisher(self.keys.command)
                 self._stopper = StopSender(session, self.keys, sender_id=self.sender_id, watch_state=False)
         except BaseException:
@@ -127,13 +134,13 @@ class ConsoleApp:
 
     def close(self) -> None:
         try:
-            for ent in (self._sub, self._pub):
+            for ent in (self._sub, self._pub, self._roll):
                 if ent is not None:
                     try:
                         ent.undeclare()
                     except Exception as exc:  # noqa: BLE001 - a closed session already undeclared it
                         log.debug("undeclaring a console entity: %s", exc)
-            self._sub = self._pub = None
+            self._sub = self._pub = self._roll = None
             if self._stopper is not None:
                 try:
                     self._stopper.close()
@@ -147,6 +154,10 @@ class ConsoleApp:
                 self._pg = None
 
     # -- robot state ----------------------------------------------------------------------
+    def _heard(self, sample: Any) -> None:
+        # <prefix>/<robot>/state: the robot's name is the middle chunk.
+        self.robots_heard.add(str(sample.key_expr).split("/")[-2])
+
     @property
     def decision(self) -> tw.DecisionState | None:
         return self.vm.decision
@@ -295,12 +306,15 @@ class ConsoleApp:
 
     # -- frames ---------------------------------------------------------------------------
     def _link_text(self) -> str:
+        robot = self.keys.robot
+        others = sorted(self.robots_heard - {robot})
+        heard = f" (heard: {', '.join(others)}; choose with --robot)" if others else ""
         if self._last_state_t is None:
-            return "no robot state yet" + ("" if self._sub is not None else " (offline)")
+            return f"{robot}: no robot state yet" + (heard if self._sub is not None else " (offline)")
         age = time.monotonic() - self._last_state_t
         if age > LINK_STALE_S:
-            return f"robot silent for {age:.1f} s"
-        return f"robot state {age * 1e3:.0f} ms ago" + (f": {self._robot_says}" if self._robot_says else "")
+            return f"{robot}: robot silent for {age:.1f} s{heard}"
+        return f"{robot}: robot state {age * 1e3:.0f} ms ago" + (f": {self._robot_says}" if self._robot_says else "")
 
     def draw(self) -> None:
         self.vm.link_text = self._link_text()

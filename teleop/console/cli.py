@@ -5,6 +5,7 @@ Examples::
     mrmc console --task obstacle                      # connect to a task robot on loopback
     mrmc console --task dribble --connect tcp/10.0.0.5:7447
     mrmc console --task obstacle --demo --resolution high --seconds 2 --screenshot console.png --json
+    mrmc console --task obstacle --robot nao2 --mode client --connect tcp/10.0.0.1:7447   # one of a team
 
 ``--demo`` runs a sample robot in the same process (it publishes one decision and stores
 the commands it gets under ``--db-dir``), so the console can be tried without a robot.
@@ -30,6 +31,7 @@ from robot_side.link.transport import (
     open_session,
     session_keys,
 )
+from teleop.link_args import add_mode_argument
 
 log = logging.getLogger("teleop.console")
 
@@ -44,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_session_arguments(parser, listens=False,
                           connect_help=f"Zenoh endpoint to connect to (repeatable; default "
                                        f"{loopback_endpoint(DEFAULT_PORT)}; none with --demo)")
+    add_mode_argument(parser)
     parser.add_argument("--seconds", type=float, default=None, help="stop after T seconds (default: until closed)")
     parser.add_argument("--screenshot", metavar="PNG", default=None, help="save the last frame as a PNG on exit")
     parser.add_argument("--demo", action="store_true", help="run a sample task robot in this process")
@@ -64,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         try:
             session = open_session(command_line_config(args.zenoh_config, listen=args.listen, connect=args.connect,
-                                                       default_connect=connect), what="console")
+                                                       default_connect=connect, mode=args.mode), what="console")
         except ZenohConfigError as exc:
             print(f"mrmc console: {exc}", file=sys.stderr)
             return 2
@@ -91,7 +94,7 @@ def main(args: argparse.Namespace) -> int:
         if args.screenshot:
             app.poll_state()
             result["screenshot"] = app.save_screenshot(args.screenshot)
-        result.update(counters.as_dict())
+        result.update(counters.as_dict(), robot=keys.robot, robots_heard=sorted(app.robots_heard))
         if robot is not None:
             result["demo_robot"] = robot.summary()
     if args.json:
