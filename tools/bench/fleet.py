@@ -25,7 +25,8 @@ clock, per robot:
   while the control lease was held by anyone but its own teacher, and every lease holder the
   daemon logged: both must name only its teacher;
 - the daemon's tick: overruns, period error p99 (how many 50 Hz daemons this machine carries
-  beside 1 kHz teachers);
+  beside 1 kHz teachers), and the samples it refused as ``late`` (held up on the way: the
+  fail-safe, a stale correction is never applied);
 
 and the router's CPU over the teachers' stream (user + system seconds per wall second: 1.0 is
 one core). Results per N are medians over the runs (latency, CPU) and worst cases (loss, wrong
@@ -68,7 +69,11 @@ TEACHER_ID = 0x7EAC0000
 CROSS_ID = 0xC0550001
 OBSERVER = "observer"
 _START_TIMEOUT_S = 90.0
-_DRAIN_S = 0.5
+# After the teachers end: wait for what is still on its way (a machine short of CPU queues the
+# stream in the router and the sockets; congestion control BLOCK loses none of it) until every
+# stream is whole, or nothing more arrived for _QUIET_S, at most _DRAIN_TIMEOUT_S.
+_QUIET_S = 2.0
+_DRAIN_TIMEOUT_S = 60.0
 MAX_ROBOTS = 16
 
 
@@ -213,6 +218,23 @@ class Observer:
                 raise FleetError(f"no state from {', '.join(silent)} through the router within {timeout_s:.0f} s")
             time.sleep(0.05)
 
+    def drain(self, expected: dict[str, int], *, quiet_s: float, timeout_s: float) -> float:
+        """Wait until each robot's stream holds ``expected`` samples, or none arrived for
+        ``quiet_s``, or ``timeout_s``; returns the seconds waited."""
+        t0 = time.monotonic()
+        last, changed = -1, t0
+        while time.monotonic() - t0 < timeout_s:
+            counts = {r: len(rx.payloads) for r, rx in self.corrections.items()}
+            if all(counts[r] >= n for r, n in expected.items()):
+                break
+            total = sum(counts.values())
+            if total != last:
+                last, changed = total, time.monotonic()
+            elif time.monotonic() - changed >= quiet_s:
+                break
+            time.sleep(0.05)
+        return time.monotonic() - t0
+
     def mark(self) -> dict[str, int]:
         """How many states each robot has broadcast so far (the measured window starts after them)."""
         return {r: len(rx.payloads) for r, rx in self.states.items()}
@@ -306,7 +328,8 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
                     pass
             cpu1, t1 = the_router.cpu_s(), time.monotonic()
             ended = {name: t.stop() for name, t in teachers.items()}
-            time.sleep(_DRAIN_S)
+            expected = {r: int((teachers[r].json_summary(ended[r][1]) or {}).get("sent", -1)) + 1 for r in robots}
+            drain_s = observer.drain(expected, quiet_s=_QUIET_S, timeout_s=_DRAIN_TIMEOUT_S)
             summaries = {r: d.stop() for r, d in daemons.items()}
         finally:
             for p in (*teachers.values(), *daemons.values()):
@@ -336,6 +359,7 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
             "loss": (1.0 - stream["received"] / sent) if sent else None,
             "latency_ms": stream["latency_ms"],
             "robot_accepted": intake.get("accepted"), "robot_gaps": intake.get("gaps"),
+            "robot_rejected_late": summary.get("rejected_by_reason", {}).get("late", 0),
             "robot_rejected_by_reason": summary.get("rejected_by_reason", {}),
             **{k: v for k, v in states.items() if not k.startswith("cross")},
             "lease_holders": lease_holders,
@@ -360,6 +384,7 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
     wall_s = t1 - t0
     return {"robots": n, "router": kind, "secured": link.secured, "endpoint": endpoint, "seconds": seconds,
             "rate_hz": rate_hz, "per_robot": per_robot, "router_cpu_s": cpu1 - cpu0, "stream_wall_s": wall_s,
+            "drain_s": drain_s,
             "router_cpu_share": (cpu1 - cpu0) / wall_s if wall_s > 0 else None,
             "cross": cross_result if cross else None,
             "load_avg_1min": [load_before, os.getloadavg()[0]]}
@@ -387,6 +412,8 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "wrong_lease_holders": sorted({h for r in rs for h in r["wrong_lease_holders"]}),
             "intervening_ticks": [r["intervening_ticks"] for r in rs],
             "robot_gaps": [r["robot_gaps"] for r in rs],
+            "robot_rejected_late": [r["robot_rejected_late"] for r in rs],
+            "ticks": [r["ticks"] for r in rs],
             "overruns": [r["overruns"] for r in rs],
             "period_error_ms_p99_median": _median([r["period_error_ms"].get("p99") for r in rs]),
         })
@@ -400,6 +427,7 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "applied_ticks": sum(c["applied_ticks"] for c in crosses)},
         "errors": [e for run in runs for r in run["per_robot"] for e in r["errors"]],
         "load_avg_1min": [run["load_avg_1min"] for run in runs],
+        "drain_s": [run["drain_s"] for run in runs],
     }
 
 
@@ -428,20 +456,23 @@ def tables(result: dict[str, Any]) -> str:
              f"{result['rate_hz']:g} Hz for {result['seconds']:g} s; medians of {result['repeats']} runs "
              f"(loss and wrong ticks: worst / total)",
              f"{'N':>2} {'robot':<6} {'loss':>8} {'p50 ms':>8} {'p99 ms':>8} {'wrong':>6} {'interv.':>8} "
-             f"{'gaps':>5} {'overruns':>9} {'tick err p99':>12} {'router CPU':>10}"]
+             f"{'gaps':>5} {'late':>6} {'overruns':>9} {'tick err p99':>12} {'router CPU':>10}"]
     for team in result["teams"]:
         for i, r in enumerate(team["per_robot"]):
             cpu = _f(team["router_cpu_share_median"], ".1%") if i == 0 else ""
             lines.append(f"{team['robots']:>2} {r['robot']:<6} {_f(r['loss_max'], '.4%'):>8} "
                          f"{_f(r['latency_ms_p50_median']):>8} {_f(r['latency_ms_p99_median']):>8} "
                          f"{r['wrong_teacher_ticks']:>6} {min(r['intervening_ticks']):>8} "
-                         f"{max(g or 0 for g in r['robot_gaps']):>5} {max(o or 0 for o in r['overruns']):>9} "
+                         f"{max(g or 0 for g in r['robot_gaps']):>5} {max(r['robot_rejected_late']):>6} "
+                         f"{max(o or 0 for o in r['overruns']):>9} "
                          f"{_f(r['period_error_ms_p99_median'], '.2f'):>12} {cpu:>10}")
         c = team["cross"]
         if c is not None:
             lines.append(f"   cross teacher (teacher1's {'certificate' if result['secured'] else 'link'} -> nao2): "
                          f"sent {c['sent']}, through the router {c['through_router']}, named in nao2's state "
                          f"{c['robot_mentions_it']}, applied {c['applied_ticks']} ticks")
+        lines.append(f"   load average (1 min) at the runs' starts {', '.join(f'{a:.1f}' for a, _ in team['load_avg_1min'])}; "
+                     f"drained {', '.join(f'{d:.1f}' for d in team['drain_s'])} s after the teachers ended")
         for e in team["errors"]:
             lines.append(f"   error: {e}")
     return "\n".join(lines)
@@ -464,6 +495,7 @@ def plot(result: dict[str, Any], out: Path) -> Path:
                  "-", color=lat.lines[-1].get_color())
     lat.set_xlabel("robots through the router")
     lat.set_ylabel("teacher -> router -> observer, one way (ms)")
+    lat.set_yscale("log")
     lat.set_xticks(sizes)
     wrong = sum(r["wrong_teacher_ticks"] for t in result["teams"] for r in t["per_robot"])
     worst = max((r["loss_max"] or 0.0 for t in result["teams"] for r in t["per_robot"]), default=0.0)
