@@ -75,12 +75,16 @@ def check_robot_name(name: str) -> str:
     return name
 
 
-def robot_name_argument(text: str) -> str:
-    """argparse ``type=`` for ``--robot``: a bad name is a usage error (rc 2)."""
-    try:
-        return check_robot_name(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+def argument_type(check: Any) -> Any:
+    """argparse ``type=`` from a ``check(text) -> text`` that raises ValueError: a bad value is a
+    usage error (rc 2) with the check's own words."""
+    def parse(text: str) -> str:
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = check.__name__
+    return parse
 
 
 def loopback_endpoint(port: int = DEFAULT_PORT) -> str:
@@ -352,9 +356,6 @@ def check_zenoh_endpoint(text: str) -> str:
     return text
 
 
-def zenoh_endpoint_argument(text: str) -> str:
-    """argparse ``type=`` for ``--connect`` / ``--listen``: a bad endpoint is a usage error (rc 2)."""
-    try:
-        return check_zenoh_endpoint(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+# argparse ``type=`` for ``--connect`` / ``--listen`` and for ``--robot``.
+zenoh_endpoint_argument = argument_type(check_zenoh_endpoint)
+robot_name_argument = argument_type(check_robot_name)
