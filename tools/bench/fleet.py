@@ -454,13 +454,14 @@ def tables(result: dict[str, Any]) -> str:
     link = "mutual TLS + access control" if result["secured"] else "plain TCP, no access control"
     lines = [f"{result['router']} router, {link}; endpoint {result['endpoint']}, teachers at "
              f"{result['rate_hz']:g} Hz for {result['seconds']:g} s; medians of {result['repeats']} runs "
-             f"(loss and wrong ticks: worst / total)",
-             f"{'N':>2} {'robot':<6} {'loss':>8} {'p50 ms':>8} {'p99 ms':>8} {'wrong':>6} {'interv.':>8} "
+             f"(loss and wrong ticks: worst / total; sent/s: the teacher's own rate)",
+             f"{'N':>2} {'robot':<6} {'sent/s':>7} {'loss':>8} {'p50 ms':>8} {'p99 ms':>8} {'wrong':>6} {'interv.':>8} "
              f"{'gaps':>5} {'late':>6} {'overruns':>9} {'tick err p99':>12} {'router CPU':>10}"]
     for team in result["teams"]:
         for i, r in enumerate(team["per_robot"]):
             cpu = _f(team["router_cpu_share_median"], ".1%") if i == 0 else ""
-            lines.append(f"{team['robots']:>2} {r['robot']:<6} {_f(r['loss_max'], '.4%'):>8} "
+            rate = _median([sent / result["seconds"] for sent in r["sent"]])
+            lines.append(f"{team['robots']:>2} {r['robot']:<6} {_f(rate, '.0f'):>7} {_f(r['loss_max'], '.4%'):>8} "
                          f"{_f(r['latency_ms_p50_median']):>8} {_f(r['latency_ms_p99_median']):>8} "
                          f"{r['wrong_teacher_ticks']:>6} {min(r['intervening_ticks']):>8} "
                          f"{max(g or 0 for g in r['robot_gaps']):>5} {max(r['robot_rejected_late']):>6} "
