@@ -506,6 +506,7 @@ def plot(result: dict[str, Any], out: Path) -> Path:
               label="router CPU (% of one core)")
     cost.plot(sizes, [_median([r["period_error_ms_p99_median"] for r in t["per_robot"]]) for t in result["teams"]],
               "s-", label="daemon tick error p99 (ms)")
+    cost.axhline(20.0, color="grey", ls="--", lw=1, label="one tick (20 ms)")
     cost.set_xlabel("robots through the router")
     cost.set_ylabel("% of one core / ms")
     cost.set_xticks(sizes)

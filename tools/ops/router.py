@@ -8,7 +8,9 @@ teachers at it as clients (``[zenoh] mode = "client"``, ``connect = ["tcp/ROUTER
 router uses the low-latency transport unless ``--no-lowlatency`` (mixed low-latency and
 default links exchange every sample, see ``robot_side.link.transport.make_config``). Peer-mode
 sessions behind a router receive nothing from each other (measured here): the mode must be
-client.
+client. A team of robots through one router: ``mrmc keys init --router`` writes the router's
+configuration (``router.json5``: TLS only, mutual TLS, the access control that keeps each
+teacher to its own robot) for ``--zenoh-config``; ``mrmc bench fleet`` measures such a team.
 """
 
 from __future__ import annotations
