@@ -281,6 +281,19 @@ def state_stats(rx: Received, own: int, *, since: int, cross: int | None) -> dic
             "cross_mentioned_states": cross_mentioned, "cross_applied_ticks": cross_applied}
 
 
+def _cpu_shares(parts: dict[str, Any], *, start: float, end: float) -> dict[str, float]:
+    """Each part's CPU seconds per wall second between the monotonic times ``start`` and ``end``
+    (1.0 is one core), read from ``cpu_s()``; ``"observer"``: this process (the observer's stamping)."""
+    time.sleep(max(0.0, start - time.monotonic()))
+    t_a, own_a = time.monotonic(), time.process_time()
+    before = {name: p.cpu_s() for name, p in parts.items()}
+    time.sleep(max(0.1, end - time.monotonic()))
+    t_b, own_b = time.monotonic(), time.process_time()
+    shares = {name: (p.cpu_s() - before[name]) / (t_b - t_a) for name, p in parts.items()}
+    shares["observer"] = (own_b - own_a) / (t_b - t_a)
+    return shares
+
+
 def _teacher(name: str, robot: str, sender_id: int, link_args: list[str], *, seconds: float, rate_hz: float,
              prefix: str, patient: bool = False) -> MrmcProcess:
     args = ["teleop", "--device", "scripted", "--script", "sine", "--robot", robot, "--prefix", prefix,
@@ -321,6 +334,10 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
             if cross:
                 teachers["cross"] = _teacher("cross", robots[1], CROSS_ID, link.teacher_args[teacher_name(1)],
                                              seconds=seconds, rate_hz=rate_hz, prefix=prefix, patient=True)
+            # Each part's CPU while every teacher streams (from 1 s in to 0.5 s before the end).
+            parts = {"router": the_router, **{f"daemon {r}": d for r, d in daemons.items()},
+                     **{f"teacher {r}": t for r, t in teachers.items()}}
+            cpu_share = _cpu_shares(parts, start=t0 + 1.0, end=t0 + seconds - 0.5) if seconds >= 2.5 else {}
             for name, t in teachers.items():
                 try:
                     t.proc.wait(timeout=seconds + _START_TIMEOUT_S)
@@ -384,7 +401,7 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
     wall_s = t1 - t0
     return {"robots": n, "router": kind, "secured": link.secured, "endpoint": endpoint, "seconds": seconds,
             "rate_hz": rate_hz, "per_robot": per_robot, "router_cpu_s": cpu1 - cpu0, "stream_wall_s": wall_s,
-            "drain_s": drain_s,
+            "drain_s": drain_s, "cpu_share": cpu_share,
             "router_cpu_share": (cpu1 - cpu0) / wall_s if wall_s > 0 else None,
             "cross": cross_result if cross else None,
             "load_avg_1min": [load_before, os.getloadavg()[0]]}
@@ -428,6 +445,11 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "errors": [e for run in runs for r in run["per_robot"] for e in r["errors"]],
         "load_avg_1min": [run["load_avg_1min"] for run in runs],
         "drain_s": [run["drain_s"] for run in runs],
+        # Per kind of part, the median over runs of its parts' mean share of one core.
+        "cpu_share_median": {kind: _median([float(np.mean([v for k, v in run["cpu_share"].items()
+                                                           if k.split()[0] == kind])) for run in runs
+                                            if any(k.split()[0] == kind for k in run["cpu_share"])])
+                             for kind in ("router", "daemon", "teacher", "observer")},
     }
 
 
@@ -472,6 +494,10 @@ def tables(result: dict[str, Any]) -> str:
             lines.append(f"   cross teacher (teacher1's {'certificate' if result['secured'] else 'link'} -> nao2): "
                          f"sent {c['sent']}, through the router {c['through_router']}, named in nao2's state "
                          f"{c['robot_mentions_it']}, applied {c['applied_ticks']} ticks")
+        cpu = team["cpu_share_median"]
+        if any(v is not None for v in cpu.values()):
+            lines.append("   CPU while streaming (share of one core, each): " + ", ".join(
+                f"{kind} {_f(v, '.1%')}" for kind, v in cpu.items()))
         lines.append(f"   load average (1 min) at the runs' starts {', '.join(f'{a:.1f}' for a, _ in team['load_avg_1min'])}; "
                      f"drained {', '.join(f'{d:.1f}' for d in team['drain_s'])} s after the teachers ended")
         for e in team["errors"]:
