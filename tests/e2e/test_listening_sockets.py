@@ -238,6 +238,8 @@ def test_every_server_mrmc_starts_listens_on_loopback_by_default(tmp_path):
         Command("bench transport", ["bench", "transport", "--seconds", "1", "--rate-hz", "100"]),
         Command("bench loop", ["bench", "loop", "--seconds", "2", "--endpoint", "standin"]),
         Command("bench naoqi", ["bench", "naoqi", "--seconds", "1"]),
+        # A router (secured, on a free port) and its clients, each a process of its own.
+        Command("bench fleet", ["bench", "fleet", "--robots", "1", "--seconds", "1", "--repeats", "1"]),
         # bench reader's one server, Rerun's catalog server, as the bench starts it (its other readers
         # read files and took most of its time here).
         Command("bench reader's catalog", ["-c", "import sys; from tools.bench.reader import ticks_catalog; "
