@@ -126,7 +126,9 @@ class MrmcProcess:
         self._err.close()
         return self.proc.returncode, out or "", err
 
-    def json_summary(self, out: str) -> dict[str, Any] | None:
+    @staticmethod
+    def json_summary(out: str) -> dict[str, Any] | None:
+        """The last JSON object line of a command's stdout (its ``--json`` summary), or None."""
         lines = [ln for ln in out.splitlines() if ln.startswith("{")]
         return json.loads(lines[-1]) if lines else None
 

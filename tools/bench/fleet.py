@@ -281,6 +281,45 @@ def state_stats(rx: Received, own: int, *, since: int, cross: int | None) -> dic
             "cross_mentioned_states": cross_mentioned, "cross_applied_ticks": cross_applied}
 
 
+def robot_measures(robot: str, teacher_id: int, teacher_ended: tuple[int, str, str],
+                   daemon_ended: tuple[int, str, str], observer: Observer, *, since: int,
+                   cross: int | None) -> dict[str, Any]:
+    """One robot's measures from its teacher's and its daemon's exit (code, stdout, stderr) and
+    what the observer received (see the module docstring)."""
+    rc, out, err = teacher_ended
+    d_rc, d_out, d_err = daemon_ended
+    teacher = MrmcProcess.json_summary(out) or {}
+    summary = MrmcProcess.json_summary(d_out) or {}
+    # The teacher's count, and the one release sample (zero, no deadman) it sends on the way out.
+    sent = int(teacher["sent"]) + 1 if teacher else 0
+    stream = stream_stats(observer.corrections[robot], teacher_id)
+    states = state_stats(observer.states[robot], teacher_id, since=since, cross=cross)
+    lease_holders = sorted({e["holder"] for e in summary.get("lease", {}).get("events", [])
+                            if e.get("holder") is not None})
+    intake = summary.get("intake", {})
+    rejected = summary.get("rejected_by_reason", {})
+    result = {
+        "robot": robot, "teacher_id": teacher_id, "teacher_exit_code": rc, "daemon_exit_code": d_rc,
+        "sent": sent, "received": stream["received"], "first_sequence": stream["first_sequence"],
+        "missing_after_first": stream["missing_after_first"],
+        "loss": (1.0 - stream["received"] / sent) if sent else None,
+        "latency_ms": stream["latency_ms"],
+        "robot_accepted": intake.get("accepted"), "robot_gaps": intake.get("gaps"),
+        "robot_rejected_late": rejected.get("late", 0), "robot_rejected_by_reason": rejected,
+        **{k: v for k, v in states.items() if not k.startswith("cross")},
+        "lease_holders": lease_holders, "wrong_lease_holders": [h for h in lease_holders if h != teacher_id],
+        "overruns": summary.get("overruns"), "late": summary.get("late"), "ticks": summary.get("ticks"),
+        "period_error_ms": summary.get("period_error_ms", {}),
+        "teacher_late": teacher.get("late"), "teacher_overruns": teacher.get("overruns"),
+        "errors": [] if teacher and summary else [f"{robot}: no --json summary (teacher exit {rc}, daemon exit "
+                                                  f"{d_rc}): {(err or d_err).strip()[-300:]}"],
+    }
+    if cross is not None:
+        result["cross"] = {"robot_mentions_it": states["cross_mentioned_states"],
+                           "applied_ticks": states["cross_applied_ticks"]}
+    return result
+
+
 def _cpu_shares(parts: dict[str, Any], *, start: float, end: float) -> dict[str, float]:
     """Each part's CPU seconds per wall second between the monotonic times ``start`` and ``end``
     (1.0 is one core), read from ``cpu_s()``; ``"observer"``: this process (the observer's stamping)."""
@@ -345,7 +384,7 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
                     pass
             cpu1, t1 = the_router.cpu_s(), time.monotonic()
             ended = {name: t.stop() for name, t in teachers.items()}
-            expected = {r: int((teachers[r].json_summary(ended[r][1]) or {}).get("sent", -1)) + 1 for r in robots}
+            expected = {r: int((MrmcProcess.json_summary(ended[r][1]) or {}).get("sent", -1)) + 1 for r in robots}
             drain_s = observer.drain(expected, quiet_s=_QUIET_S, timeout_s=_DRAIN_TIMEOUT_S)
             summaries = {r: d.stop() for r, d in daemons.items()}
         finally:
@@ -355,55 +394,28 @@ def run_team(n: int, *, seconds: float = 10.0, endpoint: str = "standin", secure
             if observer is not None:
                 observer.close()
             the_router.stop()
+    cross_result = None
     per_robot = []
-    for i, r in enumerate(robots, 1):
-        rc, out, err = ended[r]
-        teacher = teachers[r].json_summary(out) or {}
-        d_rc, d_out, d_err = summaries[r]
-        summary = daemons[r].json_summary(d_out) or {}
-        # The teacher's count, and the one release sample (zero, no deadman) it sends on the way out.
-        sent = int(teacher.get("sent", 0)) + 1 if teacher else 0
-        stream = stream_stats(observer.corrections[r], own[r])
-        states = state_stats(observer.states[r], own[r], since=since[r],
-                             cross=CROSS_ID if cross and r == robots[1] else None)
-        lease_holders = sorted({e["holder"] for e in summary.get("lease", {}).get("events", [])
-                                if e.get("holder") is not None})
-        intake = summary.get("intake", {})
-        per_robot.append({
-            "robot": r, "teacher_id": own[r], "teacher_exit_code": rc, "daemon_exit_code": d_rc,
-            "sent": sent, "received": stream["received"], "first_sequence": stream["first_sequence"],
-            "missing_after_first": stream["missing_after_first"],
-            "loss": (1.0 - stream["received"] / sent) if sent else None,
-            "latency_ms": stream["latency_ms"],
-            "robot_accepted": intake.get("accepted"), "robot_gaps": intake.get("gaps"),
-            "robot_rejected_late": summary.get("rejected_by_reason", {}).get("late", 0),
-            "robot_rejected_by_reason": summary.get("rejected_by_reason", {}),
-            **{k: v for k, v in states.items() if not k.startswith("cross")},
-            "lease_holders": lease_holders,
-            "wrong_lease_holders": [h for h in lease_holders if h != own[r]],
-            "overruns": summary.get("overruns"), "late": summary.get("late"), "ticks": summary.get("ticks"),
-            "period_error_ms": summary.get("period_error_ms", {}),
-            "teacher_late": teacher.get("late"), "teacher_overruns": teacher.get("overruns"),
-            "errors": [] if teacher and summary else [f"{r}: no --json summary (teacher exit {rc}, daemon exit "
-                                                      f"{d_rc}): {(err or d_err).strip()[-300:]}"],
-        })
-        if cross and r == robots[1]:
+    for r in robots:
+        target = cross and r == robots[1]
+        result = robot_measures(r, own[r], ended[r], summaries[r], observer, since=since[r],
+                                cross=CROSS_ID if target else None)
+        per_robot.append(result)
+        if target:
             c_rc, c_out, _ = ended["cross"]
-            c = teachers["cross"].json_summary(c_out) or {}
-            at_observer = stream_stats(observer.corrections[r], CROSS_ID)
+            c = MrmcProcess.json_summary(c_out) or {}
             cross_result = {"teacher": teacher_name(1), "certificate": teacher_name(1) if secured else None,
-                            "robot": r, "sent": c.get("sent"), "exit_code": c_rc,
-                            "through_router": at_observer["received"],
-                            "robot_mentions_it": states["cross_mentioned_states"],
-                            "applied_ticks": states["cross_applied_ticks"],
-                            "robot_refused_not_lease_holder": summary.get("rejected_by_reason", {}).get(
+                            "robot": r, "sent": int(c["sent"]) + 1 if c else 0, "exit_code": c_rc,
+                            "through_router": stream_stats(observer.corrections[r], CROSS_ID)["received"],
+                            **result.pop("cross"),
+                            "robot_refused_not_lease_holder": result["robot_rejected_by_reason"].get(
                                 "not_lease_holder", 0)}
     wall_s = t1 - t0
     return {"robots": n, "router": kind, "secured": link.secured, "endpoint": endpoint, "seconds": seconds,
             "rate_hz": rate_hz, "per_robot": per_robot, "router_cpu_s": cpu1 - cpu0, "stream_wall_s": wall_s,
             "drain_s": drain_s, "cpu_share": cpu_share,
             "router_cpu_share": (cpu1 - cpu0) / wall_s if wall_s > 0 else None,
-            "cross": cross_result if cross else None,
+            "cross": cross_result,
             "load_avg_1min": [load_before, os.getloadavg()[0]]}
 
 

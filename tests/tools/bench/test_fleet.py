@@ -38,7 +38,7 @@ def test_secured_team_each_teacher_corrects_only_its_own_robot():
 def test_over_plain_tcp_the_cross_teachers_samples_reach_the_robot():
     result = run_team(2, seconds=2.0, secured=False, cross_teacher=True)
     cross = result["cross"]
-    assert cross["sent"] > 100 and cross["through_router"] == cross["sent"] + 1, cross
+    assert cross["sent"] > 100 and cross["through_router"] == cross["sent"], cross
     assert cross["robot_mentions_it"] > 0, cross
     nao2 = result["per_robot"][1]
     # Whether it also took nao2's lease depends on who came first; the robot heard it either way.
