@@ -79,29 +79,13 @@ from robot_side.recording.viewer import ViewerOptions
 from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
 from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.controller import ControllerStep, MCWalkController
-from robot_side.walk.cycle import WalkCycle, default_cycle_path, load_cycle
+from robot_side.walk.cycle import WalkCycle, resolve_cycle
 
 log = logging.getLogger(__name__)
 
 # [correction] space -> the wire's space of the teacher's samples.
 WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JOINT,
                                                 "task": wire.CorrectionSpace.TASK}
-
-
-def resolve_cycle(config: DaemonConfig) -> WalkCycle:
-    """The walk cycle ``[walk] cycle`` names (see :class:`robot_side.config.WalkConfig`)."""
-    from robot_side.endpoints.standin import standing_cycle
-
-    name = config.walk.cycle
-    if name == "standing":
-        return standing_cycle(period_s=1.0 / config.loop.rate_hz)
-    if name == "default":
-        path = default_cycle_path()
-        if not path.exists():
-            log.warning("no shipped walk cycle at %s yet; using the synthetic standing sway", path)
-            return standing_cycle(period_s=1.0 / config.loop.rate_hz)
-        return load_cycle(path)
-    return load_cycle(Path(name))
 
 
 def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:

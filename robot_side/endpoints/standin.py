@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,9 +31,6 @@ from robot_side.nao_model.body import (
     clamp_to_limits,
 )
 from robot_side.safety.limits import safe_posture
-
-if TYPE_CHECKING:
-    from robot_side.walk.cycle import WalkCycle
 
 _L_HIP_ROLL, _R_HIP_ROLL = JOINT_INDEX["LHipRoll"], JOINT_INDEX["RHipRoll"]
 _L_HIP_PITCH, _R_HIP_PITCH = JOINT_INDEX["LHipPitch"], JOINT_INDEX["RHipPitch"]
@@ -201,29 +197,3 @@ class StandInEndpoint:
             fallen=self._fallen,
             distance_walked_m=float(self._distance_m),
         )
-
-
-def standing_cycle(*, length: int = 52, sway_rad: float = 0.04, period_s: float = 0.02) -> WalkCycle:
-    """A synthetic stand-in "walk": the standing crouch with a small hip-roll sway (ankles compensate).
-
-    Used when no captured cycle exists yet (``[walk] cycle = "standing"``) and by tests. Its
-    sensor model is upright gravity with a generous spread.
-    """
-    from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
-
-    base = standing_posture()
-    phase = np.arange(length) / length * 2.0 * math.pi
-    commands = np.tile(base, (length, 1))
-    sway = sway_rad * np.sin(phase)
-    for side in "LR":
-        commands[:, JOINT_INDEX[f"{side}HipRoll"]] += sway
-        commands[:, JOINT_INDEX[f"{side}AnkleRoll"]] -= sway
-    # A small alternating hip-pitch swing so the toy odometry sees strides.
-    commands[:, _L_HIP_PITCH] += 0.5 * sway_rad * np.cos(phase)
-    commands[:, _R_HIP_PITCH] -= 0.5 * sway_rad * np.cos(phase)
-    commands = np.array([clamp_to_limits(row) for row in commands])
-    mean = np.zeros((length, len(MODEL_SENSOR_NAMES)))
-    mean[:, MODEL_SENSOR_NAMES.index("AccelerometerZ")] = -STANDARD_GRAVITY_MPS2
-    std = np.full((length, len(MODEL_SENSOR_NAMES)), 0.5)
-    return WalkCycle(commands, mean, std, period_s, {"source": "robot_side.endpoints.standin.standing_cycle",
-                                                     "length": length, "sway_rad": sway_rad})

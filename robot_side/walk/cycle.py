@@ -2,23 +2,33 @@
 
 A cycle file is a versioned ``.npz`` holding the mean joint command per phase, the sensor
 model mu_s(t), sigma_s(t), and a JSON provenance record (who made it, from what, with
-which parameters and seed, which advice operators changed it).
+which parameters and seed, which advice operators changed it). :func:`resolve_cycle` is the
+cycle ``[walk] cycle`` names; :func:`standing_cycle`, a synthetic one for tests and stand-ins.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from robot_side.nao_model.body import BODY_JOINT_NAMES
+from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2
+from robot_side.endpoints.standin import standing_posture
+from robot_side.nao_model.body import BODY_JOINT_NAMES, JOINT_INDEX, clamp_to_limits
 from robot_side.recording.npz_record import NpzRecordError, read_npz_record
 
 # The sensors of the normal model, in this order, and their units (re-exported for cycle users).
 from robot_side.link.vocabulary import MODEL_SENSOR_NAMES, MODEL_SENSOR_UNITS  # noqa: F401
+
+if TYPE_CHECKING:
+    from robot_side.config import DaemonConfig
+
+log = logging.getLogger(__name__)
 
 CYCLE_FORMAT = "mrmc.walk_cycle"
 CYCLE_VERSION = 1
@@ -107,6 +117,44 @@ def load_cycle(path: str | Path) -> WalkCycle:
         return WalkCycle(period_s=float(meta["period_s"]), provenance=meta.get("provenance", {}), **arrays)
     except CycleFileError as exc:
         raise CycleFileError(f"{path}: {exc}") from exc
+
+
+def standing_cycle(*, length: int = 52, sway_rad: float = 0.04, period_s: float = 0.02) -> WalkCycle:
+    """A synthetic stand-in "walk": the standing crouch with a small hip-roll sway (ankles compensate).
+
+    Used when no captured cycle exists yet (``[walk] cycle = "standing"``) and by tests. Its
+    sensor model is upright gravity with a generous spread.
+    """
+    base = standing_posture()
+    phase = np.arange(length) / length * 2.0 * math.pi
+    commands = np.tile(base, (length, 1))
+    sway = sway_rad * np.sin(phase)
+    for side in "LR":
+        commands[:, JOINT_INDEX[f"{side}HipRoll"]] += sway
+        commands[:, JOINT_INDEX[f"{side}AnkleRoll"]] -= sway
+    # A small alternating hip-pitch swing so the toy odometry sees strides.
+    commands[:, JOINT_INDEX["LHipPitch"]] += 0.5 * sway_rad * np.cos(phase)
+    commands[:, JOINT_INDEX["RHipPitch"]] -= 0.5 * sway_rad * np.cos(phase)
+    commands = np.array([clamp_to_limits(row) for row in commands])
+    mean = np.zeros((length, len(MODEL_SENSOR_NAMES)))
+    mean[:, MODEL_SENSOR_NAMES.index("AccelerometerZ")] = -STANDARD_GRAVITY_MPS2
+    std = np.full((length, len(MODEL_SENSOR_NAMES)), 0.5)
+    return WalkCycle(commands, mean, std, period_s, {"source": "robot_side.walk.cycle.standing_cycle",
+                                                     "length": length, "sway_rad": sway_rad})
+
+
+def resolve_cycle(config: DaemonConfig) -> WalkCycle:
+    """The walk cycle ``[walk] cycle`` names (see :class:`robot_side.config.WalkConfig`)."""
+    name = config.walk.cycle
+    if name == "standing":
+        return standing_cycle(period_s=1.0 / config.loop.rate_hz)
+    if name == "default":
+        path = default_cycle_path()
+        if not path.exists():
+            log.warning("no shipped walk cycle at %s yet; using the synthetic standing sway", path)
+            return standing_cycle(period_s=1.0 / config.loop.rate_hz)
+        return load_cycle(path)
+    return load_cycle(Path(name))
 
 
 def default_cycle_path() -> Path:

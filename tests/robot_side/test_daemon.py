@@ -20,8 +20,8 @@ from robot_side.daemon import run_daemon
 from robot_side.recording.logger import FLAG_SERIES
 from robot_side.nao_model.body import JOINT_INDEX
 from robot_side.safety.limits import safe_posture
-from robot_side.endpoints.standin import standing_cycle
 from robot_side.link.transport import Keys, loopback_endpoint, make_config
+from robot_side.walk.cycle import standing_cycle
 from tools.logs.reader import RrdLog
 
 REPO = Path(__file__).resolve().parents[2]

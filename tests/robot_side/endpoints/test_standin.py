@@ -14,7 +14,6 @@ from robot_side.endpoints.table import create_endpoint
 from robot_side.nao_model.body import JOINT_INDEX
 from robot_side.endpoints.standin import (
     StandInEndpoint,
-    standing_cycle,
     standing_posture,
 )
 
@@ -66,11 +65,3 @@ def test_joints_respect_velocity_limits():
 def test_used_outside_with_block_raises():
     with pytest.raises(EndpointError):
         StandInEndpoint().read_sensors()
-
-
-def test_standing_cycle_sways_hips_with_ankle_compensation():
-    cycle = standing_cycle(length=52, sway_rad=0.04)
-    hr = cycle.commands_rad[:, JOINT_INDEX["LHipRoll"]]
-    ar = cycle.commands_rad[:, JOINT_INDEX["LAnkleRoll"]]
-    assert cycle.length == 52 and np.ptp(hr) == pytest.approx(0.08, abs=1e-3)
-    assert np.allclose(hr + ar, hr[0] + ar[0])

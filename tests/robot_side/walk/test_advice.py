@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from robot_side.nao_model.body import JOINT_INDEX
-from robot_side.endpoints.standin import standing_cycle
 from robot_side.walk.advice import (
     OPERATOR_CODES,
     ChangeArms,
@@ -16,7 +15,7 @@ from robot_side.walk.advice import (
     hip_roll_amplitude_rad,
     operator_from_command,
 )
-from robot_side.walk.cycle import load_cycle
+from robot_side.walk.cycle import load_cycle, standing_cycle
 from robot_side.walk.task_space import feet_positions, foot_rotation, leg_indices
 from tools.cli import main as mrmc
 

@@ -5,14 +5,14 @@ import pytest
 
 from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2, SensorFrame
 from robot_side.mc import LocallyWeightedRegression, ReuseContext, save_policy
-from robot_side.endpoints.standin import standing_cycle, standing_posture
+from robot_side.endpoints.standin import standing_posture
 from robot_side.walk.controller import (
     MCWalkController,
     load_controller,
     policy_reuse,
     smoothed_sensor_mean,
 )
-from robot_side.walk.cycle import WalkCycle
+from robot_side.walk.cycle import WalkCycle, standing_cycle
 from robot_side.walk.joint_space import JOINT_SPACE_MAP
 from robot_side.walk.policies import LWR_STATE, fit_normal_fit, hand_tuned_linear
 from robot_side.walk.task_space import TASK_SIGNAL_NAMES, feet_positions

@@ -9,10 +9,10 @@ import pytest
 
 from robot_side.endpoints.protocol import STANDARD_GRAVITY_MPS2, SensorFrame
 from robot_side.mc.generalisers import LinearCoupling
-from robot_side.endpoints.standin import standing_cycle, standing_posture
+from robot_side.endpoints.standin import standing_posture
 from robot_side.link.vocabulary import JOINT_SIGNAL_NAMES, TASK_SIGNAL_NAMES, signal_names
 from robot_side.walk.controller import MCWalkController
-from robot_side.walk.cycle import WalkCycle
+from robot_side.walk.cycle import WalkCycle, standing_cycle
 from robot_side.walk.playback import blend_in
 
 

@@ -45,7 +45,8 @@ def test_in_process_teaching_episode_records_helpful_corrections():
 def test_the_teaching_controller_is_the_walk_controller_with_the_teachers_newest_correction():
     """What the session records as applied is what the walk controller applied, one tick after
     the teacher said it (the teacher answers after the step), only while the deadman is held."""
-    from robot_side.endpoints.standin import standing_cycle, standing_posture
+    from robot_side.endpoints.standin import standing_posture
+    from robot_side.walk.cycle import standing_cycle
     from sim_bridge.episodes import run_episode
 
     cycle = standing_cycle()
