@@ -41,7 +41,6 @@ import threading
 import time
 import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +59,7 @@ from robot_side.endpoints.protocol import (
     SteppedEndpoint,
 )
 from robot_side.endpoints.table import create_endpoint
-from robot_side.safety.failure import EXIT_OK, Failure, StopDriving
+from robot_side.safety.failure import Failure, StopDriving
 from robot_side.link.intake import CorrectionIntake, IntakeReading
 from robot_side.recording.logger import TickFrame, TickLogger
 from robot_side.common.pacing import RatePacer
@@ -72,10 +71,11 @@ from robot_side.safety.safe_posture import (
 from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
 from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.walk.start_posture import StartApproach, why_not_upright
-from robot_side.common.stats import TimingRing, percentiles
+from robot_side.common.stats import TimingRing
 from robot_side.link.transport import Keys, config_file_from, make_config, open_session
 from robot_side.link.truth_wire import encode_truth, truth_key
 from robot_side.recording.viewer import ViewerOptions
+from robot_side.run_summary import DaemonSummary, TickCounters, TickTimings
 from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
 from robot_side.walk.advice_gate import AdviceGate
 from robot_side.walk.controller import ControllerStep, MCWalkController
@@ -97,142 +97,6 @@ def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
         return make_config(config_file=file, listen=listen)
     return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
                        lowlatency=zc.lowlatency, mode=zc.mode)
-
-
-@dataclass(frozen=True)
-class TickTimings:
-    """Per-tick timing a benchmark reads (ms), for the newest ``[loop] timing_window_ticks``
-    ticks (all of a shorter run). ``period_error_ms[k]`` is tick k's start minus
-    its nominal start relative to tick k-1 (NaN for tick 0); ``sample_age_ms`` is the
-    newest correction sample's age on the robot's clock at the tick (NaN before the first)."""
-
-    period_ms: np.ndarray
-    period_error_ms: np.ndarray
-    tick_work_ms: np.ndarray
-    logging_ms: np.ndarray
-    sample_age_ms: np.ndarray  # age of the newest correction sample at the tick (NaN: none yet)
-
-
-@dataclass(frozen=True)
-class DaemonSummary:
-    """What a daemon session did.
-
-    Attributes:
-        ticks: control ticks run.
-        overruns: ticks more than a whole period late (pacer re-anchored).
-        late: ticks whose deadline had passed (any amount).
-        corrected_ticks: ticks on which a teacher's correction was applied (intervening, on an [correction] every_n_ticks tick).
-        nonzero_corrected_ticks: of those, ticks with a non-zero correction.
-        intervening_ticks: ticks with the teacher intervening (deadman held, stream fresh).
-        rejected: correction messages rejected (all reasons).
-        rejected_by_reason: the same by reason.
-        intake: the intake's counters (accepted, gaps, reordered, ...).
-        distance_m: distance walked from the endpoint's ground truth, None without one.
-        fallen: whether a fall was detected; fell_at_tick: when.
-        endpoint_error: why the run stopped early if the endpoint was lost, else None.
-        autonomous_ticks: ticks on which the correction policy (``--policy``) changed the command.
-        clipped_ticks / speed_limited_ticks: ticks whose command safety clipped to the joint
-            limits / slowed to the joint speed limit.
-        duration_s: wall time of the tick loop.
-        rrd: the recording written, if any.
-        endpoint: the endpoint URL.
-        timings: per-tick timing record.
-        advice: advice operators taken from the teacher while walking (A-OPI), in order, and
-            how many advice commands were rejected; each new cycle is saved beside the .rrd.
-        advice_refused: advice refusals by reason (robot_side.walk.advice_gate.ADVICE_REFUSALS).
-        advice_save_failures: revised cycles that could not be saved (logged; the walk goes on).
-        lease: the control lease: grants, refused samples, and every change of holder.
-        stop: the emergency stop: whether it latched, its cause, who sent it, the tick and
-            the robot's monotonic time, and its message counters.
-        failure: why the run ended early (``robot_side.safety.failure``), None for a full run.
-        safe_posture: what the failure path did to the robot (None without a failure).
-        sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
-        recording_stopped: why the recording stopped before the end (low disk), else None.
-        recording_sender: the recording's sender thread (robot_side.recording.columns): chunks sent,
-            failed sends, the largest backlog, the durations (ms) of its newest sends, and the
-            purge setting of Rerun's native allocator in effect (robot_side.recording.allocator).
-        start_posture: each way to the walk's start posture (robot_side.walk.start_posture): the
-            tick it arrived, its ticks and seconds, its largest leg-joint move; its ticks are
-            counted in ``ticks`` but not against ``--seconds``.
-    """
-
-    ticks: int
-    overruns: int
-    late: int
-    corrected_ticks: int
-    nonzero_corrected_ticks: int
-    intervening_ticks: int
-    rejected: int
-    rejected_by_reason: dict[str, int]
-    intake: dict[str, Any]
-    distance_m: float | None
-    fallen: bool
-    fell_at_tick: int | None
-    endpoint_error: str | None
-    autonomous_ticks: int
-    clipped_ticks: int
-    speed_limited_ticks: int
-    duration_s: float
-    rrd: str | None
-    endpoint: str
-    timings: TickTimings = field(repr=False)
-    advice: tuple[dict[str, Any], ...] = ()
-    advice_rejected: int = 0
-    advice_refused: dict[str, int] = field(default_factory=dict)
-    advice_save_failures: int = 0
-    lease: dict[str, Any] = field(default_factory=dict)
-    stop: dict[str, Any] = field(default_factory=dict)
-    failure: Failure | None = None
-    safe_posture: SafePostureResult | None = None
-    sensor_faults: dict[str, int] = field(default_factory=dict)
-    sensor_faulty_frames: int = 0
-    recording_stopped: str | None = None
-    recording_sender: dict[str, Any] = field(default_factory=dict)
-    start_posture: tuple[dict[str, Any], ...] = ()
-
-    @property
-    def rejected_text(self) -> str:
-        """The rejected samples with their reasons, most first: "168 (late 150, not_lease_holder 18)"."""
-        reasons = sorted(self.rejected_by_reason.items(), key=lambda kv: -kv[1])
-        why = ", ".join(f"{reason} {count}" for reason, count in reasons if count)
-        return f"{self.rejected} ({why})" if why else str(self.rejected)
-
-    @property
-    def distance_text(self) -> str:
-        """The distance walked, or why there is none (an endpoint without ground truth)."""
-        return "unknown (no ground truth on this endpoint)" if self.distance_m is None else f"{self.distance_m:.3f} m"
-
-    @property
-    def exit_code(self) -> int:
-        """``mrmc robot``'s exit code for this run (``robot_side.safety.failure``)."""
-        return EXIT_OK if self.failure is None else self.failure.exit_code
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "ticks": self.ticks, "overruns": self.overruns, "late": self.late,
-            "corrected_ticks": self.corrected_ticks, "nonzero_corrected_ticks": self.nonzero_corrected_ticks,
-            "intervening_ticks": self.intervening_ticks, "rejected": self.rejected,
-            "rejected_by_reason": dict(self.rejected_by_reason), "intake": dict(self.intake),
-            "distance_m": self.distance_m, "fallen": self.fallen, "fell_at_tick": self.fell_at_tick,
-            "endpoint_error": self.endpoint_error, "autonomous_ticks": self.autonomous_ticks,
-            "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
-            "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
-            "advice": list(self.advice), "advice_rejected": self.advice_rejected,
-            "advice_refused": dict(self.advice_refused), "advice_save_failures": self.advice_save_failures,
-            "lease": dict(self.lease), "stop": dict(self.stop),
-            "failure": None if self.failure is None else self.failure.to_json(),
-            "safe_posture": None if self.safe_posture is None else self.safe_posture.to_json(),
-            "sensor_faults": dict(self.sensor_faults), "sensor_faulty_frames": self.sensor_faulty_frames,
-            "recording_stopped": self.recording_stopped, "exit_code": self.exit_code,
-            "start_posture": list(self.start_posture),
-            "recording_sender": {**{k: v for k, v in self.recording_sender.items() if k != "send_ms"},
-                                 "send_ms": percentiles(np.asarray(self.recording_sender.get("send_ms", []),
-                                                                   dtype=float))},
-            "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
-            "tick_work_ms": percentiles(self.timings.tick_work_ms),
-            "logging_ms": percentiles(self.timings.logging_ms),
-            "sample_age_ms": percentiles(self.timings.sample_age_ms),
-        }
 
 
 class RobotDaemon:
@@ -339,10 +203,7 @@ class RobotDaemon:
         self._stepped = False
         self._previous_command: np.ndarray | None = None
         self.tick_index = 0
-        self.corrected_ticks = 0
-        self.nonzero_corrected_ticks = 0
-        self.intervening_ticks = 0
-        self.autonomous_ticks = 0
+        self.counters = TickCounters()
         self.endpoint_error: str | None = None
         self.advice: list[dict[str, Any]] = []
         self.advice_rejected = 0
@@ -489,7 +350,6 @@ class RobotDaemon:
         else:
             step = self.controller.step(control_frame, reading.correction if reading.intervening else None, k,
                                         frame_valid=not faults)
-        by_teacher = step.source == "teacher"
         # -- safety
         command = self.limiter.limit(step.command, self._previous_command)
         self._previous_command = command
@@ -510,13 +370,7 @@ class RobotDaemon:
                             reading, stop, approaching=approaching)
         if self._stepped:
             ep.step_tick()
-        if reading.intervening and not stop.holding:
-            self.intervening_ticks += 1
-        if step.applied and by_teacher:
-            self.corrected_ticks += 1
-            if np.any(step.applied_signals != 0.0):
-                self.nonzero_corrected_ticks += 1
-        self.autonomous_ticks += int(step.applied and step.source == "policy")
+        self.counters.count(step, intervening=reading.intervening and not stop.holding)
         # -- log
         t_log_ns = time.perf_counter_ns()
         work_ms = (t_log_ns - t_start_ns) / 1e6
@@ -819,11 +673,12 @@ class RobotDaemon:
         t = self._timing.values()
         return DaemonSummary(
             ticks=self.tick_index, overruns=self.pacer.overruns, late=self.pacer.late,
-            corrected_ticks=self.corrected_ticks, nonzero_corrected_ticks=self.nonzero_corrected_ticks,
-            intervening_ticks=self.intervening_ticks, rejected=counters.rejected_total,
+            corrected_ticks=self.counters.corrected_ticks,
+            nonzero_corrected_ticks=self.counters.nonzero_corrected_ticks,
+            intervening_ticks=self.counters.intervening_ticks, rejected=counters.rejected_total,
             rejected_by_reason=dict(counters.rejected), intake=counters.as_dict(), distance_m=distance,
             fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.endpoint_error,
-            autonomous_ticks=self.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
+            autonomous_ticks=self.counters.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
             speed_limited_ticks=self.limiter.speed_limited_ticks, duration_s=duration_s,
             rrd=str(self.record_path) if self.record_path is not None else None,
             endpoint=self.config.endpoint.url,

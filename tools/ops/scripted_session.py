@@ -32,7 +32,7 @@ _TELEOP_GRACE_S = 5.0
 
 @dataclass(frozen=True)
 class ScriptedSession:
-    summary: Any  # robot_side.daemon.DaemonSummary
+    summary: Any  # robot_side.run_summary.DaemonSummary
     teacher: dict[str, Any]
     teacher_exit_code: int
 
