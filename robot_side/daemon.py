@@ -40,7 +40,6 @@ import logging
 import threading
 import time
 import traceback
-from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +76,7 @@ from robot_side.link.truth_wire import encode_truth, truth_key
 from robot_side.recording.viewer import ViewerOptions
 from robot_side.run_summary import DaemonSummary, TickCounters, TickTimings
 from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
-from robot_side.walk.advice_gate import AdviceGate
+from robot_side.walk.live_advice import LiveAdvice
 from robot_side.walk.controller import ControllerStep, MCWalkController
 from robot_side.walk.cycle import WalkCycle, resolve_cycle
 
@@ -161,11 +160,7 @@ class RobotDaemon:
             lease_release_grace_ms=ic.lease_release_grace_ms,
         )
         self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
-        self.advice_gate = AdviceGate(config.advice)
-        self.advice_save_failures = 0
-        # Writing a file is no work for the 50 Hz tick: one thread saves each revised cycle, in order.
-        self._cycle_saver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mrmc-cycle-save")
-        self._pending_saves: list[Future[None]] = []
+        self.advice = LiveAdvice(config.advice, self.controller, record_path=self.record_path)
         self.lease_events: list[dict[str, Any]] = []
         self.last_stop: StopState | None = None
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
@@ -205,8 +200,6 @@ class RobotDaemon:
         self.tick_index = 0
         self.counters = TickCounters()
         self.endpoint_error: str | None = None
-        self.advice: list[dict[str, Any]] = []
-        self.advice_rejected = 0
         self._last_logging_ms = 0.0
         self._timing = TimingRing(config.loop.timing_window_ticks, 5)
         self.last_reading: IntakeReading | None = None
@@ -256,7 +249,7 @@ class RobotDaemon:
 
     def __exit__(self, *exc: object) -> None:
         self._release()
-        self._cycle_saver.shutdown(wait=True)
+        self.advice.close()
 
     def _start_guard(self) -> None:
         """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
@@ -326,9 +319,7 @@ class RobotDaemon:
         self.last_stop = stop
         self._note_lease(reading)
         self.teacher_commands.extend(reading.commands)
-        for command in reading.commands:
-            if command.command == wire.TeacherCommandKind.ADVICE:
-                self._take_advice(command, reading, stop)
+        self.advice.take(reading, stop, k)
         fallen = self.fall.update(frame.torso_angle_rad, k)
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
         if self._previous_command is None:
@@ -499,48 +490,6 @@ class RobotDaemon:
         log.warning("tick %d: faulty sensor frame before any valid one; no command sent", self.tick_index)
         self.tick_index += 1
 
-    def _take_advice(self, command: wire.TeacherCommand, reading: IntakeReading, stop: StopState) -> None:
-        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4),
-        if the advice gate allows it (lease holder, deadman held, rate, bounds)."""
-        now = reading.t_mono_ns
-        op, reason = self.advice_gate.judge(command, lease_holder=reading.lease_holder, deadman=reading.deadman,
-                                            now_ns=now, stopped=stop.holding)
-        if op is None:
-            self.advice_rejected += 1
-            if self.advice_rejected == 1 or self.advice_rejected % 100 == 0:
-                log.warning("advice from sender %08x refused (%s; %d refused so far)", command.sender_id, reason,
-                            self.advice_rejected)
-            return
-        cycle = op.apply(self.controller.cycle)
-        if not self.advice_gate.check_cycle(cycle):
-            self.advice_rejected += 1
-            log.warning("advice %s(%s) from sender %08x refused: the revised cycle is non-finite or outside "
-                        "the joint limits", op.name, op.args(), command.sender_id)
-            return
-        self.advice_gate.commit(op, now)
-        # The walk goes on from the same phase of the revised cycle.
-        self.controller.revise_cycle(cycle)
-        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args(),
-                                  "sender_id": command.sender_id}
-        if self.record_path is not None:
-            path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
-            self._pending_saves.append(self._cycle_saver.submit(self._save_cycle, cycle, path, record))
-        self.advice.append(record)
-        log.info("advice at tick %d: %s(%s)", self.tick_index, op.name, op.args())
-
-    def _save_cycle(self, cycle: WalkCycle, path: Path, record: dict[str, Any]) -> None:
-        """The saver thread's job: the revised cycle beside the .rrd; ``record["cycle"]`` once saved."""
-        try:
-            cycle.save(path)
-        except (OSError, ValueError) as exc:
-            # The walk goes on with the revised cycle; only its file is missing.
-            self.advice_save_failures += 1  # written by this thread only
-            log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
-                      record["tick"], path, exc, self.advice_save_failures)
-            return
-        record["cycle"] = str(path)
-        log.info("advice at tick %d: cycle saved to %s", record["tick"], path)
-
     def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
                        intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState, *,
                        approaching: bool = False) -> None:
@@ -660,9 +609,7 @@ class RobotDaemon:
                     self.safe_posture_result.to_json())
 
     def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
-        for pending in self._pending_saves:
-            pending.result()  # every revised cycle saved (or its failure counted) before it is reported
-        self._pending_saves.clear()
+        self.advice.wait_saved()
         counters = self.intake.counters()
         distance = None
         if self.endpoint is not None and isinstance(self.endpoint, GroundTruthSource):
@@ -683,8 +630,8 @@ class RobotDaemon:
             rrd=str(self.record_path) if self.record_path is not None else None,
             endpoint=self.config.endpoint.url,
             timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
-            advice=tuple(self.advice), advice_rejected=self.advice_rejected,
-            advice_refused=dict(self.advice_gate.refused), advice_save_failures=self.advice_save_failures,
+            advice=tuple(self.advice.taken), advice_rejected=self.advice.rejected,
+            advice_refused=dict(self.advice.gate.refused), advice_save_failures=self.advice.save_failures,
             lease={"grants": self.intake.lease.grants, "refused_samples": self.intake.lease.refused,
                    "holder": self.intake.lease.holder, "events": list(self.lease_events)},
             stop=self._stop_summary(),

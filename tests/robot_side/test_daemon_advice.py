@@ -143,7 +143,7 @@ def test_a_thousand_advice_commands_in_a_second_stay_bounded(tmp_path, daemon_co
         summary = daemon.run(seconds=8.0, stop_event=stop)
         thread.join()
         holder.close()
-        gate = daemon.advice_gate
+        gate = daemon.advice.gate
         end_amp = hip_roll_amplitude_rad(daemon.cycle)
     print(f"advice flood: {sent['n']} commands in {sent['flood_s']:.2f} s; applied {len(summary.advice)}; "
           f"refused {summary.advice_refused}; intake refused {summary.intake['commands_rejected']}; "
