@@ -72,7 +72,7 @@ from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.walk.start_posture import StartApproach, why_not_upright
 from robot_side.common.stats import TimingRing
 from robot_side.link.transport import Keys, config_file_from, make_config, open_session
-from robot_side.link.truth_wire import encode_truth, truth_key
+from robot_side.link.state_broadcast import StateBroadcast
 from robot_side.recording.viewer import ViewerOptions
 from robot_side.run_summary import DaemonSummary, TickCounters, TickTimings
 from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
@@ -192,8 +192,7 @@ class RobotDaemon:
         self.endpoint: Any = None
         self.session: Any = None
         self.logger: TickLogger | None = None
-        self._state_pub: Any = None
-        self._truth_pub: Any = None
+        self.broadcast: StateBroadcast | None = None
         self._entered: list[Any] = []
         self._stepped = False
         self._previous_command: np.ndarray | None = None
@@ -223,8 +222,8 @@ class RobotDaemon:
             self._entered.append(self.intake.close)
             self.estop.subscribe(self.session, self.keys)
             self._entered.append(self.estop.close)
-            self._state_pub = self.session.declare_publisher(self.keys.state)
-            self._entered.append(self._state_pub.undeclare)
+            self.broadcast = StateBroadcast(self.session, self.keys)
+            self._entered.append(self.broadcast.close)
             self.logger = TickLogger(
                 self.config.log, record_path=self.record_path, viewer=self._viewer,
                 correction_space=self.config.correction.space,
@@ -236,9 +235,7 @@ class RobotDaemon:
             self._stepped = isinstance(self.endpoint, SteppedEndpoint)
             self._start_guard()
             if isinstance(self.endpoint, GroundTruthSource):
-                # What a person chasing the robot sees, for scripted teachers in other processes.
-                self._truth_pub = self.session.declare_publisher(truth_key(self.keys.state))
-                self._entered.append(self._truth_pub.undeclare)
+                self._entered.append(self.broadcast.declare_truth())
             if abs(float(self.endpoint.period_s) - self.period_s) > 1e-6:
                 log.warning("endpoint expects %.3f s per tick, the loop runs at %.3f s",
                             self.endpoint.period_s, self.period_s)
@@ -356,7 +353,7 @@ class RobotDaemon:
         # Broadcast what was just commanded before stepping and logging, so a teacher (and the
         # staleness promise) sees the applied correction as early as it takes effect.
         approaching = approach_target is not None
-        self._publish_state(k, step.phase, step.sensors, step.applied_signals,
+        self.broadcast.publish_state(k, step.phase, step.sensors, step.applied_signals,
                             reading.intervening and not faults and not stop.holding and not approaching, fallen,
                             reading, stop, approaching=approaching)
         if self._stepped:
@@ -369,15 +366,14 @@ class RobotDaemon:
         period_ms = float("nan") if first else self.pacer.last_period_s * 1e3
         period_error_ms = float("nan") if first else self.pacer.last_period_error_s * 1e3
         # Ground truth is read once a tick, for teachers in other processes and the 3D view only.
-        truth = self.endpoint.ground_truth() if self._truth_pub is not None else None
+        truth = self.endpoint.ground_truth() if self.broadcast.with_truth else None
         if self.logger is not None and self.logger.enabled:
             self._log_frame(k, step, reading, stop, frame, raw, command, measured, fallen, truth,
                             period_ms=period_ms, period_error_ms=period_error_ms, work_ms=work_ms)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
         self._last_logging_ms = logging_ms
-        if self._truth_pub is not None and truth is not None:
-            # Ground truth goes to teachers (and the log) only; nothing on the robot side reads it back.
-            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
+        if truth is not None:
+            self.broadcast.publish_truth(k, truth)
         age = reading.sample_age_ms
         self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
         self.tick_index += 1
@@ -489,28 +485,6 @@ class RobotDaemon:
         # No valid frame yet: nothing is known about where the robot stands, so nothing is sent.
         log.warning("tick %d: faulty sensor frame before any valid one; no command sent", self.tick_index)
         self.tick_index += 1
-
-    def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
-                       intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState, *,
-                       approaching: bool = False) -> None:
-        if self._state_pub is None:
-            return
-        # Smoothed sensors are finite (faulty frames never reach the smoother) but for ticks
-        # before the first valid frame; the wire carries no NaN, so those say 0.
-        sensors = np.nan_to_num(np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS), nan=0.0)
-        state = wire.RobotState(
-            sequence=k, t_send_mono_ns=time.monotonic_ns(), tick=k, walk_phase=phase, resolution=0,
-            action_code=0, intervening=intervening, fallen=fallen,
-            sensors=tuple(float(v) for v in sensors),
-            action=tuple(float(v) for v in action),
-            holder_id=reading.lease_holder, stopped=stop.stopped, stopped_by=stop.stopped_by,
-            # A latched stop is what every sender needs to hear first.
-            senders=tuple(wire.SenderStatus(e.sender_id, "stopped" if stop.stopped else e.status)
-                          for e in reading.senders),
-            # Why nothing applies, when it is not the teacher's doing.
-            waiting_estop=stop.waiting, approaching=approaching,
-        )
-        self._state_pub.put(wire.encode_state(state))
 
     def run(self, *, seconds: float | None = None, stop_event: threading.Event | None = None) -> DaemonSummary:
         """Tick until ``seconds`` of ticks (rate * seconds ticks) ran or ``stop_event`` is set."""
