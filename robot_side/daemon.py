@@ -26,10 +26,9 @@ Failures (``robot_side.safety.failure``): a faulty sensor frame is never control
 overruns in a row, a loop that stood still longer than the guard's heartbeat timeout, or a
 fall (once the crouch is held) end the run: the safe posture first
 (``robot_side.safety.safe_posture``), then release, then a summary naming the failure, whose
-``exit_code`` ``mrmc robot`` returns. A loop that stood still longer than the staleness
-timeout (SIGSTOP, a hung call) asks the endpoint, before it commands anything, whether the
-robot was rested meanwhile by something else (a hand-run ``mrmc guard``, the robot itself):
-if so it ends at once (exit code 7) and commands nothing more, not even the safe posture.
+``exit_code`` ``mrmc robot`` returns. A loop that stood still and finds the robot rested
+meanwhile by something else ends at once, commanding nothing more
+(``robot_side.safety.resume_check``).
 """
 
 from __future__ import annotations
@@ -68,6 +67,7 @@ from robot_side.safety.safe_posture import (
     enter_safe_posture,
 )
 from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
+from robot_side.safety.resume_check import ResumeCheck
 from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
 from robot_side.walk.start_posture import StartApproach, why_not_upright
 from robot_side.common.stats import TimingRing
@@ -171,15 +171,7 @@ class RobotDaemon:
         # An emergency stop on an endpoint with its own rest (NAOqi rest(): crouch, stiffness
         # off) rests it once; nothing is commanded after that.
         self._rested_for_stop = False
-        # Set while a guard watches this daemon's heartbeat (robot_side.safety.guard): a loop that stood
-        # still longer than this must not resume driving a robot the guard has rested.
-        self.guard_timeout_ms: float | None = None
-        self._guard: Any = None
-        self._reconnects_seen = 0
-        # A gap this long between two joint commands is a resume: the robot is asked first
-        # whether something else rested it meanwhile (robot_side.endpoints.protocol.RestWatch).
-        self._resume_after_ns = int(config.intake.staleness_timeout_ms * 1e6)
-        self._last_command_ns: int | None = None
+        self.resume = ResumeCheck(staleness_timeout_ms=config.intake.staleness_timeout_ms)
         # On the way to the walk's start posture (robot_side.walk.start_posture), and done so.
         self._approach: StartApproach | None = None
         self._walking = False
@@ -233,7 +225,12 @@ class RobotDaemon:
             self.endpoint = ep.__enter__()
             self._entered.append(lambda: ep.__exit__(None, None, None))
             self._stepped = isinstance(self.endpoint, SteppedEndpoint)
-            self._start_guard()
+            stop_guard = self.resume.start_guard(self.config, listen=self._listen,
+                                                 endpoint_given=self._endpoint_given is not None)
+            if stop_guard is not None:
+                # Registered after the endpoint, so released before it: leaving rests the robot, and
+                # the guard must not take that quiet for a dead daemon.
+                self._entered.append(stop_guard)
             if isinstance(self.endpoint, GroundTruthSource):
                 self._entered.append(self.broadcast.declare_truth())
             if abs(float(self.endpoint.period_s) - self.period_s) > 1e-6:
@@ -247,41 +244,6 @@ class RobotDaemon:
     def __exit__(self, *exc: object) -> None:
         self._release()
         self.advice.close()
-
-    def _start_guard(self) -> None:
-        """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
-        from robot_side.endpoints.table import scheme_of
-
-        if not self.config.guard.enabled or scheme_of(self.config.endpoint.url) not in ("naoqi", "naoqis") \
-                or self._endpoint_given is not None:
-            return
-        from robot_side.safety.guard import start_guard_process
-
-        self._guard = start_guard_process(self.config, listen=self._listen)
-        self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
-        # Registered after the endpoint, so released before it: leaving rests the robot, and
-        # the guard must not take that quiet for a dead daemon.
-        self._entered.append(self._stop_guard)
-
-    def _guard_acted(self) -> bool:
-        """Whether the guard process ended by itself: rc 0, it rested the robot; else it failed."""
-        guard = self._guard
-        if guard is None or guard.poll() is None:
-            return False
-        rc = guard.returncode
-        self._stop_guard()
-        self.guard_timeout_ms = None
-        if rc == 0:
-            return True
-        log.error("the guard exited with %s: the robot is no longer guarded against a hung daemon", rc)
-        return False
-
-    def _stop_guard(self) -> None:
-        guard, self._guard = self._guard, None
-        if guard is not None:
-            from robot_side.safety.guard import stop_guard_process
-
-            stop_guard_process(guard)
 
     def _release(self) -> None:
         # Release in reverse order: the endpoint first (motors), the session last.
@@ -345,10 +307,7 @@ class RobotDaemon:
         if stop.stopped and isinstance(ep, RestingEndpoint):
             self._rest_for_stop(ep)
         else:
-            # Timed before the command: a stall inside it (or anywhere after it) is then a gap at
-            # the next command, checked before that one goes out.
-            self._check_resume()
-            self._last_command_ns = time.monotonic_ns()
+            self.resume.before_command(ep, k)
             ep.command_joints(command)
         # Broadcast what was just commanded before stepping and logging, so a teacher (and the
         # staleness promise) sees the applied correction as early as it takes effect.
@@ -428,30 +387,6 @@ class RobotDaemon:
             self._approach, self._walking = None, True
         return target
 
-    def _check_resume(self) -> None:
-        """Before a command after a stall (since the previous command was about to go out):
-        raise StopDriving if the robot was rested meanwhile."""
-        if self._last_command_ns is None:
-            return
-        gap_ns = time.monotonic_ns() - self._last_command_ns
-        if gap_ns <= self._resume_after_ns:
-            return
-        gap_ms = gap_ns / 1e6
-        reconnects = int(getattr(self.endpoint, "reconnects", 0))
-        reconnected, self._reconnects_seen = reconnects != self._reconnects_seen, reconnects
-        # A gap the endpoint spent reconnecting is its own business (it re-entered and ramps up
-        # from where the robot stands); any other stall this long means the guard has acted.
-        if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms and not reconnected:
-            raise StopDriving("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
-                                         f"{self.guard_timeout_ms:.0f} ms heartbeat timeout): the guard has rested "
-                                         "the robot")
-        if isinstance(self.endpoint, RestWatch):
-            why = self.endpoint.rested_by_other()
-            if why is not None:
-                raise StopDriving("stalled", f"the loop stood still {gap_ms:.0f} ms and meanwhile {why}")
-            log.warning("tick %d: resumed after %.0f ms; the robot is as this daemon left it", self.tick_index,
-                        gap_ms)
-
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
         """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
         or more: one overrun; the guard is stopped first, its watch being over)."""
@@ -460,8 +395,7 @@ class RobotDaemon:
         self._rested_for_stop = True
         # The robot is rested on purpose and stays so: the guard's watch is over (rest() also
         # blocks the loop longer than its heartbeat timeout).
-        self._stop_guard()
-        self.guard_timeout_ms = None
+        self.resume.end_watch()
         result = enter_safe_posture(ep, previous_command=self._previous_command, limiter=self.limiter,
                                     period_s=self.period_s)
         if result.reached:
@@ -544,14 +478,14 @@ class RobotDaemon:
                                        self.tick_index)
                 log.error("%s; stopping", self.failure.detail)
                 break
-            if self._guard_acted():
+            if self.resume.guard_acted():
                 self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
                                        self.tick_index)
                 log.error("%s; stopping, commanding nothing more", self.failure.detail)
                 self._left_as_is = True
                 break
             # (A stall longer than the guard's timeout is found before the next command,
-            # _check_resume, wherever in the loop the process stood still.)
+            # ResumeCheck.before_command, wherever in the loop the process stood still.)
         if self.failure is not None:
             self._fail_safe()
         return self.summary(duration_s=time.perf_counter() - t0)
@@ -567,7 +501,7 @@ class RobotDaemon:
 
     def _fail_safe(self) -> None:
         """The failure path's first step: the safe posture (release follows in ``__exit__``)."""
-        self._stop_guard()  # the daemon rests the robot itself now; its quiet is not a death
+        self.resume.stop_guard()  # the daemon rests the robot itself now; its quiet is not a death
         if self._left_as_is:
             # Rested by another, or never driven: nothing is commanded, and leaving the endpoint
             # releases nothing a guard may still be doing.

@@ -15,7 +15,7 @@ and rests the robot itself. A daemon that was only stopped (SIGSTOP) and resumes
 it commands anything, that its loop stood still longer than its own guard's timeout, or (a
 guard run by hand, which it does not know of) that the robot carries a guard's mark or has
 lost its stiffness, and ends with exit code 7 instead of driving the robot the guard has
-rested (``robot_side.daemon``).
+rested (``robot_side.safety.resume_check``).
 
 The guard is started in its own session (process group), so a Ctrl-C meant for the daemon
 does not reach it, and a SIGKILL of the daemon leaves it running.
