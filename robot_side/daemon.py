@@ -69,7 +69,7 @@ from robot_side.safety.safe_posture import (
 from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
 from robot_side.safety.resume_check import ResumeCheck
 from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
-from robot_side.walk.start_posture import StartApproach, why_not_upright
+from robot_side.walk.start_posture import StartPosture, why_not_upright
 from robot_side.common.stats import TimingRing
 from robot_side.link.transport import Keys, config_file_from, make_config, open_session
 from robot_side.link.state_broadcast import StateBroadcast
@@ -172,11 +172,7 @@ class RobotDaemon:
         # off) rests it once; nothing is commanded after that.
         self._rested_for_stop = False
         self.resume = ResumeCheck(staleness_timeout_ms=config.intake.staleness_timeout_ms)
-        # On the way to the walk's start posture (robot_side.walk.start_posture), and done so.
-        self._approach: StartApproach | None = None
-        self._walking = False
-        self.approach_ticks = 0
-        self.start_posture: list[dict[str, Any]] = []
+        self.start_posture = StartPosture(config.safety, period_s=self.period_s)
         # Set when the run ended without the daemon's safe posture (StopDriving).
         self._left_as_is = False
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
@@ -294,8 +290,8 @@ class RobotDaemon:
         approach_target = None
         if fallen or stop.holding:
             step = self.controller.hold(control_frame, self._safe_posture.copy())
-            self._walking, self._approach = False, None
-        elif (approach_target := self._approach_target()) is not None:
+            self.start_posture.interrupt()
+        elif (approach_target := self.start_posture.target(self.controller, self._previous_command, k)) is not None:
             step = self.controller.hold(control_frame, approach_target)
         else:
             step = self.controller.step(control_frame, reading.correction if reading.intervening else None, k,
@@ -365,28 +361,6 @@ class RobotDaemon:
         ))
         self.logger.log_teacher(reading.batch, k)
 
-    def _approach_target(self) -> np.ndarray | None:
-        """This tick's target on the way to the walk's start posture, or None: walking."""
-        if self._walking:
-            return None
-        sc = self.config.safety
-        if self._approach is None:
-            goal = self.controller.cycle.command(self.controller.playback.phase)
-            if not StartApproach.needed(self._previous_command, goal, sc.start_tolerance_rad):
-                self._walking = True
-                return None
-            self._approach = StartApproach(self._previous_command, goal, leg_speed_radps=sc.start_speed_radps,
-                                           max_speed_radps=sc.max_joint_speed_radps, period_s=self.period_s)
-            log.info("tick %d: to the walk's start posture over %.2f s (leg joints up to %.2f rad away, at most "
-                     "%.2f rad/s)", self.tick_index, self._approach.seconds, self._approach.max_leg_delta_rad,
-                     sc.start_speed_radps)
-        target = self._approach.next()
-        self.approach_ticks += 1
-        if self._approach.done:
-            self.start_posture.append({"tick": self.tick_index, **self._approach.to_json()})
-            self._approach, self._walking = None, True
-        return target
-
     def _rest_for_stop(self, ep: RestingEndpoint) -> None:
         """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
         or more: one overrun; the guard is stopped first, its watch being over)."""
@@ -437,7 +411,7 @@ class RobotDaemon:
         fell_reported = False
         overruns_in_row = 0
         # The way to the walk's start posture does not count against --seconds.
-        while (max_ticks is None or self.tick_index - self.approach_ticks < max_ticks) \
+        while (max_ticks is None or self.tick_index - self.start_posture.ticks < max_ticks) \
                 and not (stop_event and stop_event.is_set()):
             try:
                 self.tick()
@@ -547,7 +521,7 @@ class RobotDaemon:
             sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
             recording_stopped=None if self.logger is None else self.logger.stopped_reason,
             recording_sender={} if self.logger is None else self.logger.sender_stats(),
-            start_posture=tuple(self.start_posture),
+            start_posture=tuple(self.start_posture.ways),
         )
 
     def _stop_summary(self) -> dict[str, Any]:

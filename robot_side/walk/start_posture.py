@@ -16,11 +16,19 @@ fall_angle_rad``, or unknown) is not driven at all: :func:`why_not_upright` says
 
 from __future__ import annotations
 
+import logging
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from robot_side.nao_model.body import BODY_JOINT_NAMES
+
+if TYPE_CHECKING:
+    from robot_side.config import SafetyConfig
+    from robot_side.walk.controller import MCWalkController
+
+log = logging.getLogger(__name__)
 
 # The joints that carry the robot (ALMotion's LLeg and RLeg chains).
 LEG_JOINTS = np.array([n[1:4] in ("Hip", "Kne", "Ank") for n in BODY_JOINT_NAMES])
@@ -70,3 +78,42 @@ class StartApproach:
 
     def to_json(self) -> dict[str, float | int]:
         return {"ticks": self.ticks, "seconds": self.seconds, "max_leg_delta_rad": self.max_leg_delta_rad}
+
+
+class StartPosture:
+    """The daemon's way to the walk's start posture: before the walk's first tick, and again after
+    the crouch was held (a fall, an emergency stop); ``ways`` records each way once arrived."""
+
+    def __init__(self, safety: SafetyConfig, *, period_s: float) -> None:
+        self._safety = safety
+        self._period_s = period_s
+        self._approach: StartApproach | None = None
+        self._walking = False
+        self.ticks = 0  # ticks spent on the way (not counted against a run's --seconds)
+        self.ways: list[dict[str, Any]] = []
+
+    def interrupt(self) -> None:
+        """The crouch is held: the next walking tick starts from the start posture's way again."""
+        self._walking, self._approach = False, None
+
+    def target(self, controller: MCWalkController, previous_command: np.ndarray, tick: int) -> np.ndarray | None:
+        """This tick's target on the way to the walk's start posture, or None: walking."""
+        if self._walking:
+            return None
+        sc = self._safety
+        if self._approach is None:
+            goal = controller.cycle.command(controller.playback.phase)
+            if not StartApproach.needed(previous_command, goal, sc.start_tolerance_rad):
+                self._walking = True
+                return None
+            self._approach = StartApproach(previous_command, goal, leg_speed_radps=sc.start_speed_radps,
+                                           max_speed_radps=sc.max_joint_speed_radps, period_s=self._period_s)
+            log.info("tick %d: to the walk's start posture over %.2f s (leg joints up to %.2f rad away, at most "
+                     "%.2f rad/s)", tick, self._approach.seconds, self._approach.max_leg_delta_rad,
+                     sc.start_speed_radps)
+        target = self._approach.next()
+        self.ticks += 1
+        if self._approach.done:
+            self.ways.append({"tick": tick, **self._approach.to_json()})
+            self._approach, self._walking = None, True
+        return target

@@ -372,12 +372,12 @@ def test_after_the_estop_wait_the_walk_starts_by_the_approach(daemon_config):
             s.payload.to_bytes())))
         for _ in range(30):
             daemon.tick()
-        assert daemon.last_stop.waiting and daemon.start_posture == []
+        assert daemon.last_stop.waiting and daemon.start_posture.ways == []
         daemon.estop.feed_checkin(wire.encode_checkin(wire.EstopCheckin(0, time.monotonic_ns(), 42)))
-        while not daemon.start_posture and daemon.tick_index < 400:
+        while not daemon.start_posture.ways and daemon.tick_index < 400:
             daemon.tick()
         time.sleep(0.2)
-    (approach,) = daemon.start_posture
+    (approach,) = daemon.start_posture.ways
     # From the crouch: its legs 0.47 rad from the walk's start (beyond [safety] start_tolerance_rad).
     assert approach["tick"] > 30 and approach["max_leg_delta_rad"] > config.safety.start_tolerance_rad
     waiting = [s for s in states if s.waiting_estop]
