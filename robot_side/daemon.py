@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from robot_side.link import wire
-from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
+from robot_side.config import DaemonConfig, ZenohConfig
 from robot_side.safety.emergency_stop import EmergencyStop, StopState
 from robot_side.endpoints.protocol import (
     EndpointError,
@@ -75,17 +75,12 @@ from robot_side.link.transport import Keys, config_file_from, make_config, open_
 from robot_side.link.state_broadcast import StateBroadcast
 from robot_side.recording.viewer import ViewerOptions
 from robot_side.run_summary import DaemonSummary, TickCounters, TickTimings
-from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
+from robot_side.link.vocabulary import model_sensor_vector
 from robot_side.walk.live_advice import LiveAdvice
-from robot_side.walk.controller import ControllerStep, MCWalkController
-from robot_side.walk.cycle import WalkCycle, resolve_cycle
+from robot_side.walk.controller import ControllerStep, controller_from_config
+from robot_side.walk.cycle import WalkCycle
 
 log = logging.getLogger(__name__)
-
-# [correction] space -> the wire's space of the teacher's samples.
-WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JOINT,
-                                                "task": wire.CorrectionSpace.TASK}
-
 
 def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
     """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
@@ -112,53 +107,16 @@ class RobotDaemon:
         policy_path: str | Path | None = None,
         listen: list[str] | None = None,
     ) -> None:
-        if config.correction.space not in CORRECTION_SPACES:
-            raise ConfigError(f"{config.source}: [correction] space = {config.correction.space!r}: "
-                              f"allowed values are {', '.join(CORRECTION_SPACES)}")
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
         self._viewer = viewer
         self._endpoint_given = endpoint
         self._session_given = session
         self._listen = listen
-        cycle = resolve_cycle(config)
-        cc = config.correction
-        self.signal_names: tuple[str, ...] = signal_names(cc.space)
-        n = cc.every_n_ticks
-        if n > cycle.length:
-            raise ConfigError(
-                f"{config.source}: [correction] every_n_ticks = {n}: allowed range is 1 .. "
-                f"{cycle.length} (T, the walk cycle's length)"
-            )
-        # Autonomous M+C (thesis figs. 4.15/4.16): with a correction policy the controller asks
-        # it when no teacher is intervening; a teacher who intervenes overrides it.
-        policy = None
-        if policy_path is not None:
-            from robot_side.mc.correction import load_policy
-
-            policy = load_policy(policy_path)
-        self.controller = MCWalkController(
-            cycle, policy, teacher_space=cc.space, teacher_every_n_ticks=n, teacher_gain=cc.gain,
-            teacher_max_abs=cc.max_abs_rad if cc.space == "joint" else cc.max_abs_m)
+        self.controller = controller_from_config(config, policy_path=policy_path)
         self.period_s = 1.0 / config.loop.rate_hz
-        if abs(cycle.period_s - self.period_s) > 1e-6:
-            log.warning("walk cycle captured at %.3f s per tick, loop runs at %.3f s: playback speed differs",
-                        cycle.period_s, self.period_s)
         self.keys = Keys(config.zenoh.prefix, config.zenoh.robot)
-        wire_space = WIRE_SPACES[cc.space]
-        ic = config.intake
-        self.intake = CorrectionIntake(
-            channels=len(self.signal_names), space=wire_space,
-            # The promise holds end to end: a sample used at a tick is held until the next tick
-            # reads again (one period), and that tick's work reaches the joints and the state
-            # broadcast within its period (one more); see IntakeConfig.
-            staleness_timeout_ms=ic.staleness_timeout_ms - 2e3 * self.period_s,
-            late_after_ms=ic.staleness_timeout_ms,
-            require_deadman=ic.require_deadman, queue_capacity=ic.queue_capacity,
-            max_drain_per_tick=ic.max_drain_per_tick, max_senders=ic.max_senders,
-            clock_resync_ms=ic.clock_resync_ms,
-            lease_release_grace_ms=ic.lease_release_grace_ms,
-        )
+        self.intake = CorrectionIntake.from_config(config.intake, space=config.correction.space, period_s=self.period_s)
         self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
         self.advice = LiveAdvice(config.advice, self.controller, record_path=self.record_path)
         self.lease_events: list[dict[str, Any]] = []

@@ -45,7 +45,7 @@ import collections
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -53,6 +53,10 @@ from robot_side.link import wire
 from robot_side.link.lease import ControlLease, LeaseEvent
 from robot_side.link.sender_clock import SenderClock
 from robot_side.link.transport import Keys
+from robot_side.link.vocabulary import signal_names
+
+if TYPE_CHECKING:
+    from robot_side.config import IntakeConfig
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +69,9 @@ _SEQ_MOD = 1 << 32
 _RESTART_JUMP = 10_000
 # Sessions of one sender remembered as over, so their stragglers are not taken for a restart.
 _RETIRED_SESSIONS = 4
+# [correction] space -> the wire's space of the teacher's samples.
+WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JOINT,
+                                                "task": wire.CorrectionSpace.TASK}
 
 
 @dataclass
@@ -279,6 +286,23 @@ class CorrectionIntake:
         self._commands_accepted = 0
         self._commands_rejected: dict[str, int] = {}
         self._zeros = np.zeros(self.channels)
+
+    @classmethod
+    def from_config(cls, config: IntakeConfig, *, space: str, period_s: float) -> CorrectionIntake:
+        """The daemon's intake: ``[intake]``, for corrections in ``space`` ("joint" or "task") and
+        a control period of ``period_s``."""
+        return cls(
+            channels=len(signal_names(space)), space=WIRE_SPACES[space],
+            # The promise holds end to end: a sample used at a tick is held until the next tick
+            # reads again (one period), and that tick's work reaches the joints and the state
+            # broadcast within its period (one more); see IntakeConfig.
+            staleness_timeout_ms=config.staleness_timeout_ms - 2e3 * period_s,
+            late_after_ms=config.staleness_timeout_ms,
+            require_deadman=config.require_deadman, queue_capacity=config.queue_capacity,
+            max_drain_per_tick=config.max_drain_per_tick, max_senders=config.max_senders,
+            clock_resync_ms=config.clock_resync_ms,
+            lease_release_grace_ms=config.lease_release_grace_ms,
+        )
 
     # -- wiring -------------------------------------------------------------------------
     def subscribe(self, session: Any, keys: Keys) -> CorrectionIntake:

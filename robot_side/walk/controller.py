@@ -27,12 +27,15 @@ controller's tick while safety holds a posture: it smooths, applies nothing and 
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robot_side.common.validation import ConfigError
 from robot_side.endpoints.protocol import SensorFrame
 from robot_side.mc.correction import CorrectionPolicy, load_policy
 from robot_side.mc.reuse import (
@@ -45,11 +48,16 @@ from robot_side.mc.reuse import (
 )
 from robot_side.walk.smoothing import SMOOTHING_WINDOW, RunningMean
 from robot_side.link.vocabulary import CORRECTION_SPACES, MODEL_SENSOR_NAMES, model_sensor_vector, signal_names
-from robot_side.walk.cycle import WalkCycle, load_cycle
+from robot_side.walk.cycle import WalkCycle, load_cycle, resolve_cycle
 from robot_side.walk.joint_space import joint_space_deltas
 from robot_side.walk.playback import OpenLoopPlayback, blend_in
 from robot_side.walk.policies import WalkStateBuilder, policy_space
 from robot_side.walk.task_space import task_space_command
+
+if TYPE_CHECKING:
+    from robot_side.config import DaemonConfig
+
+log = logging.getLogger(__name__)
 
 GATES: tuple[str, ...] = ("every_nth", "anomaly", "always")
 # Thesis 4.5: the policy's correction is applied twice a 52-tick cycle (N = 26) and gated at K = 3.
@@ -329,3 +337,31 @@ def load_controller(cycle: WalkCycle | str | Path, policy_path: str | Path | Non
     policy = None if policy_path is None else load_policy(policy_path)
     walk_cycle = cycle if isinstance(cycle, WalkCycle) else load_cycle(cycle)
     return MCWalkController(walk_cycle, policy, **options)
+
+
+def controller_from_config(config: DaemonConfig, *, policy_path: str | Path | None = None) -> MCWalkController:
+    """The daemon's controller: the cycle ``[walk] cycle`` names, the teacher's corrections as
+    ``[correction]`` says, and with ``policy_path`` the correction policy (autonomous M+C, thesis
+    figs. 4.15/4.16: asked when no teacher is intervening; a teacher who intervenes overrides it).
+
+    Raises ConfigError for a ``[correction]`` the cycle cannot take.
+    """
+    cc = config.correction
+    if cc.space not in CORRECTION_SPACES:
+        raise ConfigError(f"{config.source}: [correction] space = {cc.space!r}: "
+                          f"allowed values are {', '.join(CORRECTION_SPACES)}")
+    cycle = resolve_cycle(config)
+    n = cc.every_n_ticks
+    if n > cycle.length:
+        raise ConfigError(
+            f"{config.source}: [correction] every_n_ticks = {n}: allowed range is 1 .. "
+            f"{cycle.length} (T, the walk cycle's length)"
+        )
+    controller = load_controller(cycle, policy_path, teacher_space=cc.space, teacher_every_n_ticks=n,
+                                 teacher_gain=cc.gain,
+                                 teacher_max_abs=cc.max_abs_rad if cc.space == "joint" else cc.max_abs_m)
+    period_s = 1.0 / config.loop.rate_hz
+    if abs(cycle.period_s - period_s) > 1e-6:
+        log.warning("walk cycle captured at %.3f s per tick, loop runs at %.3f s: playback speed differs",
+                    cycle.period_s, period_s)
+    return controller
