@@ -38,75 +38,46 @@ import gc
 import logging
 import threading
 import time
-import traceback
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robot_side.link import wire
-from robot_side.config import DaemonConfig, ZenohConfig
-from robot_side.safety.emergency_stop import EmergencyStop, StopState
-from robot_side.endpoints.protocol import (
-    EndpointError,
-    EndpointStalled,
-    GroundTruthSource,
-    RestWatch,
-    RobotEndpoint,
-    SensorFrame,
-    SteppedEndpoint,
-)
-from robot_side.endpoints.table import create_endpoint
-from robot_side.safety.failure import Failure, StopDriving
-from robot_side.link.intake import CorrectionIntake, IntakeReading
-from robot_side.recording.logger import TickFrame, TickLogger
 from robot_side.common.pacing import RatePacer
-from robot_side.safety.safe_posture import (
-    RestingEndpoint,
-    SafePostureResult,
-    enter_safe_posture,
-)
-from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
-from robot_side.safety.resume_check import ResumeCheck
-from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
-from robot_side.walk.start_posture import StartPosture, why_not_upright
-from robot_side.common.stats import TimingRing
-from robot_side.link.transport import Keys, config_file_from, make_config, open_session
+from robot_side.config import DaemonConfig
+from robot_side.endpoints.protocol import EndpointError, GroundTruthSource, RobotEndpoint, SensorFrame, SteppedEndpoint
+from robot_side.endpoints.table import create_endpoint
+from robot_side.link import wire
+from robot_side.link.intake import CorrectionIntake, IntakeReading
+from robot_side.link.lease import LeaseLog
 from robot_side.link.state_broadcast import StateBroadcast
-from robot_side.recording.viewer import ViewerOptions
-from robot_side.run_summary import DaemonSummary, TickCounters, TickTimings
+from robot_side.link.transport import Keys, open_session, session_config
 from robot_side.link.vocabulary import model_sensor_vector
-from robot_side.walk.live_advice import LiveAdvice
+from robot_side.recording.logger import TickFrame, TickLogger
+from robot_side.recording.viewer import ViewerOptions
+from robot_side.run_summary import DaemonSummary, TickCounters, TimingRecord, stop_summary
+from robot_side.safety.emergency_stop import EmergencyStop, StopState
+from robot_side.safety.fail_safe import FailSafe
+from robot_side.safety.failure import StopDriving
+from robot_side.safety.limits import CommandLimiter, FallDetector
+from robot_side.safety.resume_check import ResumeCheck
+from robot_side.safety.safe_posture import RestingEndpoint
+from robot_side.safety.sensor_faults import SensorFaultMonitor
 from robot_side.walk.controller import ControllerStep, controller_from_config
 from robot_side.walk.cycle import WalkCycle
+from robot_side.walk.live_advice import LiveAdvice
+from robot_side.walk.start_posture import StartPosture, why_not_upright
 
 log = logging.getLogger(__name__)
-
-def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
-    """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
-    set, else mrmc's own from ``[zenoh]``; ``listen`` (``mrmc robot --listen``) replaces the
-    listen endpoints either way."""
-    file = config_file_from(None, zc.config_file or None)
-    if file is not None:
-        return make_config(config_file=file, listen=listen)
-    return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
-                       lowlatency=zc.lowlatency, mode=zc.mode)
 
 
 class RobotDaemon:
     """The tick loop's state; enter it (opens endpoint, session, recording), then :meth:`run`."""
 
-    def __init__(
-        self,
-        config: DaemonConfig,
-        *,
-        record_path: str | Path | None = None,
-        viewer: ViewerOptions = ViewerOptions(),
-        endpoint: RobotEndpoint | None = None,
-        session: Any = None,
-        policy_path: str | Path | None = None,
-        listen: list[str] | None = None,
-    ) -> None:
+    def __init__(self, config: DaemonConfig, *, record_path: str | Path | None = None,
+                 viewer: ViewerOptions = ViewerOptions(), endpoint: RobotEndpoint | None = None,
+                 session: Any = None, policy_path: str | Path | None = None,
+                 listen: list[str] | None = None) -> None:
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
         self._viewer = viewer
@@ -119,22 +90,15 @@ class RobotDaemon:
         self.intake = CorrectionIntake.from_config(config.intake, space=config.correction.space, period_s=self.period_s)
         self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
         self.advice = LiveAdvice(config.advice, self.controller, record_path=self.record_path)
-        self.lease_events: list[dict[str, Any]] = []
+        self.lease_log = LeaseLog()
         self.last_stop: StopState | None = None
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
         self.sensor_faults = SensorFaultMonitor(config.safety.max_sensor_faults_in_row)
-        self.failure: Failure | None = None
-        self.safe_posture_result: SafePostureResult | None = None
-        # An emergency stop on an endpoint with its own rest (NAOqi rest(): crouch, stiffness
-        # off) rests it once; nothing is commanded after that.
-        self._rested_for_stop = False
         self.resume = ResumeCheck(staleness_timeout_ms=config.intake.staleness_timeout_ms)
+        self.fail_safe = FailSafe(self.limiter, self.resume, period_s=self.period_s)
         self.start_posture = StartPosture(config.safety, period_s=self.period_s)
-        # Set when the run ended without the daemon's safe posture (StopDriving).
-        self._left_as_is = False
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
-        self._safe_posture = safe_posture()
         self.endpoint: Any = None
         self.session: Any = None
         self.logger: TickLogger | None = None
@@ -144,9 +108,7 @@ class RobotDaemon:
         self._previous_command: np.ndarray | None = None
         self.tick_index = 0
         self.counters = TickCounters()
-        self.endpoint_error: str | None = None
-        self._last_logging_ms = 0.0
-        self._timing = TimingRing(config.loop.timing_window_ticks, 5)
+        self.timing = TimingRecord(config.loop.timing_window_ticks)
         self.last_reading: IntakeReading | None = None
         # Teacher commands (correct / elaborate) are kept for the task domains; the walk ignores them.
         self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
@@ -230,7 +192,7 @@ class RobotDaemon:
         self.last_reading = reading
         stop = self.estop.poll(k)
         self.last_stop = stop
-        self._note_lease(reading)
+        self.lease_log.note(reading.lease_events, k)
         self.teacher_commands.extend(reading.commands)
         self.advice.take(reading, stop, k)
         fallen = self.fall.update(frame.torso_angle_rad, k)
@@ -247,7 +209,7 @@ class RobotDaemon:
         # before the walk's first tick, the way to its start posture: nothing applied either)
         approach_target = None
         if fallen or stop.holding:
-            step = self.controller.hold(control_frame, self._safe_posture.copy())
+            step = self.controller.hold(control_frame, self.fail_safe.posture.copy())
             self.start_posture.interrupt()
         elif (approach_target := self.start_posture.target(self.controller, self._previous_command, k)) is not None:
             step = self.controller.hold(control_frame, approach_target)
@@ -259,7 +221,7 @@ class RobotDaemon:
         self._previous_command = command
         # -- endpoint
         if stop.stopped and isinstance(ep, RestingEndpoint):
-            self._rest_for_stop(ep)
+            self.fail_safe.rest_for_stop(ep, self._previous_command)
         else:
             self.resume.before_command(ep, k)
             ep.command_joints(command)
@@ -267,8 +229,8 @@ class RobotDaemon:
         # staleness promise) sees the applied correction as early as it takes effect.
         approaching = approach_target is not None
         self.broadcast.publish_state(k, step.phase, step.sensors, step.applied_signals,
-                            reading.intervening and not faults and not stop.holding and not approaching, fallen,
-                            reading, stop, approaching=approaching)
+                                     reading.intervening and not faults and not stop.holding and not approaching,
+                                     fallen, reading, stop, approaching=approaching)
         if self._stepped:
             ep.step_tick()
         self.counters.count(step, intervening=reading.intervening and not stop.holding)
@@ -284,11 +246,9 @@ class RobotDaemon:
             self._log_frame(k, step, reading, stop, frame, raw, command, measured, fallen, truth,
                             period_ms=period_ms, period_error_ms=period_error_ms, work_ms=work_ms)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
-        self._last_logging_ms = logging_ms
         if truth is not None:
             self.broadcast.publish_truth(k, truth)
-        age = reading.sample_age_ms
-        self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
+        self.timing.append(period_ms, period_error_ms, work_ms, logging_ms, reading.sample_age_ms)
         self.tick_index += 1
 
     def _log_frame(self, k: int, step: ControllerStep, reading: IntakeReading, stop: StopState, frame: SensorFrame,
@@ -300,7 +260,7 @@ class RobotDaemon:
         received = None if reading.values is None else np.asarray(reading.values, dtype=float)
         self.logger.log_frame(TickFrame(
             tick=k, t_mono_ns=reading.t_mono_ns, period_ms=period_ms, period_error_ms=period_error_ms,
-            tick_work_ms=work_ms, logging_ms=self._last_logging_ms, walk_phase=phase,
+            tick_work_ms=work_ms, logging_ms=self.timing.last_logging_ms, walk_phase=phase,
             sensors_raw=raw, sensors_smoothed=step.sensors,
             sensor_mean=cycle.sensor_mean[phase], sensor_std=cycle.sensor_std[phase],
             model_action=step.model_action, command=command, measured_joints=measured,
@@ -318,34 +278,6 @@ class RobotDaemon:
             base_rpy_rad=None if truth is None else truth.base_rpy_rad, fsr_kg=frame.fsr_kg,
         ))
         self.logger.log_teacher(reading.batch, k)
-
-    def _rest_for_stop(self, ep: RestingEndpoint) -> None:
-        """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
-        or more: one overrun; the guard is stopped first, its watch being over)."""
-        if self._rested_for_stop:
-            return
-        self._rested_for_stop = True
-        # The robot is rested on purpose and stays so: the guard's watch is over (rest() also
-        # blocks the loop longer than its heartbeat timeout).
-        self.resume.end_watch()
-        result = enter_safe_posture(ep, previous_command=self._previous_command, limiter=self.limiter,
-                                    period_s=self.period_s)
-        if result.reached:
-            log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
-        else:
-            log.error("emergency stop: the endpoint's rest() failed: %s", result.error)
-
-    def _note_lease(self, reading: IntakeReading) -> None:
-        for ev in reading.lease_events:
-            record = {"tick": self.tick_index, "t_mono_ns": ev.t_mono_ns, "holder": ev.holder,
-                      "previous": ev.previous, "cause": ev.cause}
-            self.lease_events.append(record)
-            if ev.cause == "restarted":
-                log.info("tick %d: sender %08x started again and keeps the control lease", self.tick_index, ev.holder)
-            elif ev.holder is not None:
-                log.info("tick %d: sender %08x takes the control lease", self.tick_index, ev.holder)
-            else:
-                log.info("tick %d: sender %08x's lease ended (%s)", self.tick_index, ev.previous, ev.cause)
 
     def _skip_faulty_first_tick(self) -> None:
         # No valid frame yet: nothing is known about where the robot stands, so nothing is sent.
@@ -373,80 +305,31 @@ class RobotDaemon:
                 and not (stop_event and stop_event.is_set()):
             try:
                 self.tick()
-            except StopDriving as exc:
-                log.error("%s; stopping, commanding nothing more", exc.detail)
-                self.failure = Failure(exc.kind, exc.detail, self.tick_index)
-                self._left_as_is = True
-                break
-            except EndpointError as exc:
-                # The robot went away: stop, keep what was logged, report it in the summary.
-                log.error("endpoint lost at tick %d: %s; stopping", self.tick_index, exc)
-                self.endpoint_error = str(exc)
-                kind = "stalled" if isinstance(exc, EndpointStalled) else "endpoint_lost"
-                self.failure = Failure(kind, str(exc), self.tick_index)
-                break
-            except SensorFaultError as exc:
-                log.error("sensor fault: %s; stopping", exc)
-                self.failure = Failure("sensor_fault", str(exc), self.tick_index)
-                break
             except Exception as exc:  # noqa: BLE001 - any error ends the run the safe way, reported once
-                log.error("error in tick %d: %s", self.tick_index, "".join(traceback.format_exception(exc)).rstrip())
-                self.failure = Failure("tick_error", f"{type(exc).__name__}: {exc}", self.tick_index)
+                self.fail_safe.tick_failed(exc, self.tick_index)
                 break
             if self.fall.fallen:
                 if not fell_reported:
                     fell_reported = True
                     log.warning("fall detected at tick %d: walking stopped, holding the crouch", self.fall.fell_at_tick)
-                if self._crouch_held() or self.tick_index - self.fall.fell_at_tick > self._fall_hold_ticks:
-                    self.failure = Failure("fallen", f"the robot fell at tick {self.fall.fell_at_tick}",
-                                           self.tick_index)
-                    log.error("%s; stopping", self.failure.detail)
+                if self.fail_safe.fall_ends_run(self.fall.fell_at_tick, self._previous_command, self.tick_index):
                     break
             overruns_before = self.pacer.overruns
             self.pacer.wait_next()
             overruns_in_row = overruns_in_row + 1 if self.pacer.overruns > overruns_before else 0
             if overruns_in_row >= self.config.safety.max_overruns_in_row:
-                self.failure = Failure("overruns", f"{overruns_in_row} ticks in a row more than a period late",
-                                       self.tick_index)
-                log.error("%s; stopping", self.failure.detail)
+                self.fail_safe.stop("overruns", f"{overruns_in_row} ticks in a row more than a period late",
+                                    self.tick_index)
                 break
             if self.resume.guard_acted():
-                self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
-                                       self.tick_index)
-                log.error("%s; stopping, commanding nothing more", self.failure.detail)
-                self._left_as_is = True
+                self.fail_safe.stop("stalled", "the guard rested the robot (it missed the heartbeat)",
+                                    self.tick_index, left_as_is=True)
                 break
             # (A stall longer than the guard's timeout is found before the next command,
             # ResumeCheck.before_command, wherever in the loop the process stood still.)
-        if self.failure is not None:
-            self._fail_safe()
+        if self.fail_safe.failure is not None:
+            self.fail_safe.come_down(self.endpoint, self._previous_command)
         return self.summary(duration_s=time.perf_counter() - t0)
-
-    def _crouch_held(self) -> bool:
-        return self._previous_command is not None and bool(
-            np.max(np.abs(self._previous_command - self._safe_posture)) < 1e-3)
-
-    @property
-    def _fall_hold_ticks(self) -> int:
-        # After a fall the crouch is held until reached, at most this long, before the run ends.
-        return int(round(3.0 / self.period_s))
-
-    def _fail_safe(self) -> None:
-        """The failure path's first step: the safe posture (release follows in ``__exit__``)."""
-        self.resume.stop_guard()  # the daemon rests the robot itself now; its quiet is not a death
-        if self._left_as_is:
-            # Rested by another, or never driven: nothing is commanded, and leaving the endpoint
-            # releases nothing a guard may still be doing.
-            if isinstance(self.endpoint, RestWatch) and self.failure is not None and self.failure.kind == "stalled":
-                self.endpoint.leave_as_rested()
-            self.safe_posture_result = SafePostureResult("none", False, 0, "left as it is: " + (
-                self.failure.detail if self.failure else ""))
-            log.warning("failure %s: nothing commanded", self.failure.kind if self.failure else "?")
-            return
-        self.safe_posture_result = enter_safe_posture(
-            self.endpoint, previous_command=self._previous_command, limiter=self.limiter, period_s=self.period_s)
-        log.warning("failure %s: safe posture %s", self.failure.kind if self.failure else "?",
-                    self.safe_posture_result.to_json())
 
     def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
         self.advice.wait_saved()
@@ -457,40 +340,29 @@ class RobotDaemon:
                 distance = float(self.endpoint.ground_truth().distance_walked_m)
             except EndpointError as exc:
                 log.error("no ground truth from the endpoint: %s", exc)
-        t = self._timing.values()
         return DaemonSummary(
             ticks=self.tick_index, overruns=self.pacer.overruns, late=self.pacer.late,
             corrected_ticks=self.counters.corrected_ticks,
             nonzero_corrected_ticks=self.counters.nonzero_corrected_ticks,
             intervening_ticks=self.counters.intervening_ticks, rejected=counters.rejected_total,
             rejected_by_reason=dict(counters.rejected), intake=counters.as_dict(), distance_m=distance,
-            fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.endpoint_error,
+            fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.fail_safe.endpoint_error,
             autonomous_ticks=self.counters.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
             speed_limited_ticks=self.limiter.speed_limited_ticks, duration_s=duration_s,
             rrd=str(self.record_path) if self.record_path is not None else None,
             endpoint=self.config.endpoint.url,
-            timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
+            timings=self.timing.timings(),
             advice=tuple(self.advice.taken), advice_rejected=self.advice.rejected,
             advice_refused=dict(self.advice.gate.refused), advice_save_failures=self.advice.save_failures,
-            lease={"grants": self.intake.lease.grants, "refused_samples": self.intake.lease.refused,
-                   "holder": self.intake.lease.holder, "events": list(self.lease_events)},
-            stop=self._stop_summary(),
-            failure=self.failure, safe_posture=self.safe_posture_result,
+            lease=self.lease_log.summary(self.intake.lease),
+            stop=stop_summary(self.last_stop, self.estop.counters,
+                              heartbeat_ms=self.config.safety.estop_heartbeat_ms),
+            failure=self.fail_safe.failure, safe_posture=self.fail_safe.safe_posture_result,
             sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
             recording_stopped=None if self.logger is None else self.logger.stopped_reason,
             recording_sender={} if self.logger is None else self.logger.sender_stats(),
             start_posture=tuple(self.start_posture.ways),
         )
-
-    def _stop_summary(self) -> dict[str, Any]:
-        s = self.last_stop
-        out: dict[str, Any] = {"stopped": False, "cause": None, "stopped_by": None, "stop_tick": None,
-                               "stop_mono_ns": None, "heartbeat_ms": self.config.safety.estop_heartbeat_ms}
-        if s is not None:
-            out.update(stopped=s.stopped, cause=s.cause, stopped_by=s.stopped_by, stop_tick=s.stop_tick,
-                       stop_mono_ns=s.stop_mono_ns)
-        out.update(self.estop.counters.as_dict())
-        return out
 
 
 def run_daemon(

@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from robot_side.common.stats import percentiles
+from robot_side.common.stats import TimingRing, percentiles
 from robot_side.safety.failure import EXIT_OK, Failure
 from robot_side.safety.safe_posture import SafePostureResult
 
 if TYPE_CHECKING:
+    from robot_side.safety.emergency_stop import StopCounters, StopState
     from robot_side.walk.controller import ControllerStep
 
 
@@ -35,6 +36,17 @@ class TickCounters:
         self.autonomous_ticks += int(step.applied and step.source == "policy")
 
 
+def stop_summary(last: StopState | None, counters: StopCounters, *, heartbeat_ms: float) -> dict[str, Any]:
+    """The emergency stop of a run (:attr:`DaemonSummary.stop`): its state at the last tick, and its counters."""
+    out: dict[str, Any] = {"stopped": False, "cause": None, "stopped_by": None, "stop_tick": None,
+                           "stop_mono_ns": None, "heartbeat_ms": heartbeat_ms}
+    if last is not None:
+        out.update(stopped=last.stopped, cause=last.cause, stopped_by=last.stopped_by, stop_tick=last.stop_tick,
+                   stop_mono_ns=last.stop_mono_ns)
+    out.update(counters.as_dict())
+    return out
+
+
 @dataclass(frozen=True)
 class TickTimings:
     """Per-tick timing a benchmark reads (ms), for the newest ``[loop] timing_window_ticks``
@@ -47,6 +59,24 @@ class TickTimings:
     tick_work_ms: np.ndarray
     logging_ms: np.ndarray
     sample_age_ms: np.ndarray  # age of the newest correction sample at the tick (NaN: none yet)
+
+
+class TimingRecord:
+    """The newest ``window_ticks`` ticks' timings (:class:`TickTimings`; memory fixed however long the run)."""
+
+    def __init__(self, window_ticks: int) -> None:
+        self._ring = TimingRing(window_ticks, 5)
+        self.last_logging_ms = 0.0  # the previous tick's, which a tick's log frame carries
+
+    def append(self, period_ms: float, period_error_ms: float, work_ms: float, logging_ms: float,
+               sample_age_ms: float | None) -> None:
+        self.last_logging_ms = logging_ms
+        age = float("nan") if sample_age_ms is None else sample_age_ms
+        self._ring.append((period_ms, period_error_ms, work_ms, logging_ms, age))
+
+    def timings(self) -> TickTimings:
+        t = self._ring.values()
+        return TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4])
 
 
 @dataclass(frozen=True)

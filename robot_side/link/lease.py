@@ -20,7 +20,12 @@ went stale: within the staleness timeout plus one tick.
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -99,3 +104,27 @@ class ControlLease:
         """The holder changes since the last call (for the log)."""
         out, self.events = self.events, []
         return out
+
+
+class LeaseLog:
+    """A run's changes of holder, each with the tick it was seen at and said once."""
+
+    def __init__(self) -> None:
+        self.events: list[dict[str, Any]] = []
+
+    def note(self, events: Iterable[LeaseEvent], tick: int) -> None:
+        for ev in events:
+            record = {"tick": tick, "t_mono_ns": ev.t_mono_ns, "holder": ev.holder,
+                      "previous": ev.previous, "cause": ev.cause}
+            self.events.append(record)
+            if ev.cause == "restarted":
+                log.info("tick %d: sender %08x started again and keeps the control lease", tick, ev.holder)
+            elif ev.holder is not None:
+                log.info("tick %d: sender %08x takes the control lease", tick, ev.holder)
+            else:
+                log.info("tick %d: sender %08x's lease ended (%s)", tick, ev.previous, ev.cause)
+
+    def summary(self, lease: ControlLease) -> dict[str, Any]:
+        """The run's lease: grants, refused samples, the holder now and every change of holder."""
+        return {"grants": lease.grants, "refused_samples": lease.refused, "holder": lease.holder,
+                "events": list(self.events)}

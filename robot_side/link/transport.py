@@ -15,11 +15,14 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
 from robot_side.link.exposure import is_loopback, is_wildcard, reach_line
+
+if TYPE_CHECKING:
+    from robot_side.config import ZenohConfig
 
 log = logging.getLogger(__name__)
 
@@ -169,6 +172,17 @@ def command_line_config(zenoh_config: str | Path | None, *, listen: list[str] | 
     return make_config(listen=list(listen if listen is not None else default_listen or []),
                        connect=list(connect if connect is not None else default_connect or []),
                        lowlatency=lowlatency, mode=mode)
+
+
+def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> zenoh.Config:
+    """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
+    set, else mrmc's own from ``[zenoh]``; ``listen`` (``mrmc robot --listen``) replaces the
+    listen endpoints either way."""
+    file = config_file_from(None, zc.config_file or None)
+    if file is not None:
+        return make_config(config_file=file, listen=listen)
+    return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
+                       lowlatency=zc.lowlatency, mode=zc.mode)
 
 
 def open_session(conf: zenoh.Config, *, what: str = "mrmc") -> zenoh.Session:

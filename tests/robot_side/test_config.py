@@ -104,7 +104,7 @@ def test_the_old_name_of_the_correction_interval_still_loads(tmp_path):
 def test_zenoh_mode_and_config_file_are_validated(tmp_path):
     import zenoh as _zenoh
 
-    from robot_side.daemon import session_config
+    from robot_side.link.transport import session_config
 
     bad = tmp_path / "bad.toml"
     bad.write_text('[zenoh]\nmode = "router"\n')
