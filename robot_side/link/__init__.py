@@ -1,1 +1,1 @@
-"""The daemon's link to the teleop side: wire schemas, Zenoh transport, correction intake, lease, stop signals."""
+"""The daemon's link to the teleop side: wire schemas, transport, intake, lease, stop signals, state broadcast."""

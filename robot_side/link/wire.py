@@ -174,7 +174,7 @@ class TeacherCommand:
 class RobotState:
     """The robot's broadcast each tick or decision: resolution, action, sensors.
 
-    The walk daemon (``robot_side.daemon``) fills it as its field names say; a task domain
+    The walk daemon (``robot_side.link.state_broadcast``) fills it as its field names say; a task domain
     reuses two fields for its own counters (documented here, named as the walk's):
 
     Attributes:
