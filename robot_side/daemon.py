@@ -26,10 +26,9 @@ Failures (``robot_side.safety.failure``): a faulty sensor frame is never control
 overruns in a row, a loop that stood still longer than the guard's heartbeat timeout, or a
 fall (once the crouch is held) end the run: the safe posture first
 (``robot_side.safety.safe_posture``), then release, then a summary naming the failure, whose
-``exit_code`` ``mrmc robot`` returns. A loop that stood still longer than the staleness
-timeout (SIGSTOP, a hung call) asks the endpoint, before it commands anything, whether the
-robot was rested meanwhile by something else (a hand-run ``mrmc guard``, the robot itself):
-if so it ends at once (exit code 7) and commands nothing more, not even the safe posture.
+``exit_code`` ``mrmc robot`` returns. A loop that stood still and finds the robot rested
+meanwhile by something else ends at once, commanding nothing more
+(``robot_side.safety.resume_check``).
 """
 
 from __future__ import annotations
@@ -39,331 +38,77 @@ import gc
 import logging
 import threading
 import time
-import traceback
-from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robot_side.link import wire
-from robot_side.config import ConfigError, DaemonConfig, ZenohConfig
-from robot_side.safety.emergency_stop import EmergencyStop, StopState
-from robot_side.endpoints.protocol import (
-    EndpointError,
-    EndpointStalled,
-    GroundTruthSource,
-    RestWatch,
-    RobotEndpoint,
-    SensorFrame,
-    SteppedEndpoint,
-)
-from robot_side.endpoints.table import create_endpoint
-from robot_side.safety.failure import EXIT_OK, Failure, StopDriving
-from robot_side.link.intake import CorrectionIntake, IntakeReading
-from robot_side.recording.logger import TickFrame, TickLogger
 from robot_side.common.pacing import RatePacer
-from robot_side.safety.safe_posture import (
-    RestingEndpoint,
-    SafePostureResult,
-    enter_safe_posture,
-)
-from robot_side.safety.limits import CommandLimiter, FallDetector, safe_posture
-from robot_side.safety.sensor_faults import SensorFaultError, SensorFaultMonitor
-from robot_side.walk.start_posture import StartApproach, why_not_upright
-from robot_side.common.stats import TimingRing, percentiles
-from robot_side.link.transport import Keys, config_file_from, make_config, open_session
-from robot_side.link.truth_wire import encode_truth, truth_key
+from robot_side.config import DaemonConfig
+from robot_side.endpoints.protocol import EndpointError, GroundTruthSource, RobotEndpoint, SensorFrame, SteppedEndpoint
+from robot_side.endpoints.table import create_endpoint
+from robot_side.link import wire
+from robot_side.link.intake import CorrectionIntake, IntakeReading
+from robot_side.link.lease import LeaseLog
+from robot_side.link.state_broadcast import StateBroadcast
+from robot_side.link.transport import Keys, open_session, session_config
+from robot_side.link.vocabulary import model_sensor_vector
+from robot_side.recording.logger import TickFrame, TickLogger
 from robot_side.recording.viewer import ViewerOptions
-from robot_side.link.vocabulary import CORRECTION_SPACES, model_sensor_vector, signal_names
-from robot_side.walk.advice_gate import AdviceGate
-from robot_side.walk.controller import ControllerStep, MCWalkController
-from robot_side.walk.cycle import WalkCycle, default_cycle_path, load_cycle
+from robot_side.run_summary import DaemonSummary, TickCounters, TimingRecord, stop_summary
+from robot_side.safety.emergency_stop import EmergencyStop, StopState
+from robot_side.safety.fail_safe import FailSafe
+from robot_side.safety.failure import StopDriving
+from robot_side.safety.limits import CommandLimiter, FallDetector
+from robot_side.safety.resume_check import ResumeCheck
+from robot_side.safety.safe_posture import RestingEndpoint
+from robot_side.safety.sensor_faults import SensorFaultMonitor
+from robot_side.walk.controller import ControllerStep, controller_from_config
+from robot_side.walk.cycle import WalkCycle
+from robot_side.walk.live_advice import LiveAdvice
+from robot_side.walk.start_posture import StartPosture, why_not_upright
 
 log = logging.getLogger(__name__)
-
-# [correction] space -> the wire's space of the teacher's samples.
-WIRE_SPACES: dict[str, wire.CorrectionSpace] = {"joint": wire.CorrectionSpace.JOINT,
-                                                "task": wire.CorrectionSpace.TASK}
-
-
-def resolve_cycle(config: DaemonConfig) -> WalkCycle:
-    """The walk cycle ``[walk] cycle`` names (see :class:`robot_side.config.WalkConfig`)."""
-    from robot_side.endpoints.standin import standing_cycle
-
-    name = config.walk.cycle
-    if name == "standing":
-        return standing_cycle(period_s=1.0 / config.loop.rate_hz)
-    if name == "default":
-        path = default_cycle_path()
-        if not path.exists():
-            log.warning("no shipped walk cycle at %s yet; using the synthetic standing sway", path)
-            return standing_cycle(period_s=1.0 / config.loop.rate_hz)
-        return load_cycle(path)
-    return load_cycle(Path(name))
-
-
-def session_config(zc: ZenohConfig, *, listen: list[str] | None = None) -> Any:
-    """The daemon's Zenoh configuration: ``[zenoh] config_file`` (or ``$ZENOH_CONFIG``) when
-    set, else mrmc's own from ``[zenoh]``; ``listen`` (``mrmc robot --listen``) replaces the
-    listen endpoints either way."""
-    file = config_file_from(None, zc.config_file or None)
-    if file is not None:
-        return make_config(config_file=file, listen=listen)
-    return make_config(listen=list(zc.listen if listen is None else listen), connect=list(zc.connect),
-                       lowlatency=zc.lowlatency, mode=zc.mode)
-
-
-@dataclass(frozen=True)
-class TickTimings:
-    """Per-tick timing a benchmark reads (ms), for the newest ``[loop] timing_window_ticks``
-    ticks (all of a shorter run). ``period_error_ms[k]`` is tick k's start minus
-    its nominal start relative to tick k-1 (NaN for tick 0); ``sample_age_ms`` is the
-    newest correction sample's age on the robot's clock at the tick (NaN before the first)."""
-
-    period_ms: np.ndarray
-    period_error_ms: np.ndarray
-    tick_work_ms: np.ndarray
-    logging_ms: np.ndarray
-    sample_age_ms: np.ndarray  # age of the newest correction sample at the tick (NaN: none yet)
-
-
-@dataclass(frozen=True)
-class DaemonSummary:
-    """What a daemon session did.
-
-    Attributes:
-        ticks: control ticks run.
-        overruns: ticks more than a whole period late (pacer re-anchored).
-        late: ticks whose deadline had passed (any amount).
-        corrected_ticks: ticks on which a teacher's correction was applied (intervening, on an [correction] every_n_ticks tick).
-        nonzero_corrected_ticks: of those, ticks with a non-zero correction.
-        intervening_ticks: ticks with the teacher intervening (deadman held, stream fresh).
-        rejected: correction messages rejected (all reasons).
-        rejected_by_reason: the same by reason.
-        intake: the intake's counters (accepted, gaps, reordered, ...).
-        distance_m: distance walked from the endpoint's ground truth, None without one.
-        fallen: whether a fall was detected; fell_at_tick: when.
-        endpoint_error: why the run stopped early if the endpoint was lost, else None.
-        autonomous_ticks: ticks on which the correction policy (``--policy``) changed the command.
-        clipped_ticks / speed_limited_ticks: ticks whose command safety clipped to the joint
-            limits / slowed to the joint speed limit.
-        duration_s: wall time of the tick loop.
-        rrd: the recording written, if any.
-        endpoint: the endpoint URL.
-        timings: per-tick timing record.
-        advice: advice operators taken from the teacher while walking (A-OPI), in order, and
-            how many advice commands were rejected; each new cycle is saved beside the .rrd.
-        advice_refused: advice refusals by reason (robot_side.walk.advice_gate.ADVICE_REFUSALS).
-        advice_save_failures: revised cycles that could not be saved (logged; the walk goes on).
-        lease: the control lease: grants, refused samples, and every change of holder.
-        stop: the emergency stop: whether it latched, its cause, who sent it, the tick and
-            the robot's monotonic time, and its message counters.
-        failure: why the run ended early (``robot_side.safety.failure``), None for a full run.
-        safe_posture: what the failure path did to the robot (None without a failure).
-        sensor_faults: faulty sensor frames by ``"<kind>:<field>"``; sensor_faulty_frames: how many.
-        recording_stopped: why the recording stopped before the end (low disk), else None.
-        recording_sender: the recording's sender thread (robot_side.recording.columns): chunks sent,
-            failed sends, the largest backlog, the durations (ms) of its newest sends, and the
-            purge setting of Rerun's native allocator in effect (robot_side.recording.allocator).
-        start_posture: each way to the walk's start posture (robot_side.walk.start_posture): the
-            tick it arrived, its ticks and seconds, its largest leg-joint move; its ticks are
-            counted in ``ticks`` but not against ``--seconds``.
-    """
-
-    ticks: int
-    overruns: int
-    late: int
-    corrected_ticks: int
-    nonzero_corrected_ticks: int
-    intervening_ticks: int
-    rejected: int
-    rejected_by_reason: dict[str, int]
-    intake: dict[str, Any]
-    distance_m: float | None
-    fallen: bool
-    fell_at_tick: int | None
-    endpoint_error: str | None
-    autonomous_ticks: int
-    clipped_ticks: int
-    speed_limited_ticks: int
-    duration_s: float
-    rrd: str | None
-    endpoint: str
-    timings: TickTimings = field(repr=False)
-    advice: tuple[dict[str, Any], ...] = ()
-    advice_rejected: int = 0
-    advice_refused: dict[str, int] = field(default_factory=dict)
-    advice_save_failures: int = 0
-    lease: dict[str, Any] = field(default_factory=dict)
-    stop: dict[str, Any] = field(default_factory=dict)
-    failure: Failure | None = None
-    safe_posture: SafePostureResult | None = None
-    sensor_faults: dict[str, int] = field(default_factory=dict)
-    sensor_faulty_frames: int = 0
-    recording_stopped: str | None = None
-    recording_sender: dict[str, Any] = field(default_factory=dict)
-    start_posture: tuple[dict[str, Any], ...] = ()
-
-    @property
-    def rejected_text(self) -> str:
-        """The rejected samples with their reasons, most first: "168 (late 150, not_lease_holder 18)"."""
-        reasons = sorted(self.rejected_by_reason.items(), key=lambda kv: -kv[1])
-        why = ", ".join(f"{reason} {count}" for reason, count in reasons if count)
-        return f"{self.rejected} ({why})" if why else str(self.rejected)
-
-    @property
-    def distance_text(self) -> str:
-        """The distance walked, or why there is none (an endpoint without ground truth)."""
-        return "unknown (no ground truth on this endpoint)" if self.distance_m is None else f"{self.distance_m:.3f} m"
-
-    @property
-    def exit_code(self) -> int:
-        """``mrmc robot``'s exit code for this run (``robot_side.safety.failure``)."""
-        return EXIT_OK if self.failure is None else self.failure.exit_code
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "ticks": self.ticks, "overruns": self.overruns, "late": self.late,
-            "corrected_ticks": self.corrected_ticks, "nonzero_corrected_ticks": self.nonzero_corrected_ticks,
-            "intervening_ticks": self.intervening_ticks, "rejected": self.rejected,
-            "rejected_by_reason": dict(self.rejected_by_reason), "intake": dict(self.intake),
-            "distance_m": self.distance_m, "fallen": self.fallen, "fell_at_tick": self.fell_at_tick,
-            "endpoint_error": self.endpoint_error, "autonomous_ticks": self.autonomous_ticks,
-            "clipped_ticks": self.clipped_ticks, "speed_limited_ticks": self.speed_limited_ticks,
-            "duration_s": self.duration_s, "rrd": self.rrd, "endpoint": self.endpoint,
-            "advice": list(self.advice), "advice_rejected": self.advice_rejected,
-            "advice_refused": dict(self.advice_refused), "advice_save_failures": self.advice_save_failures,
-            "lease": dict(self.lease), "stop": dict(self.stop),
-            "failure": None if self.failure is None else self.failure.to_json(),
-            "safe_posture": None if self.safe_posture is None else self.safe_posture.to_json(),
-            "sensor_faults": dict(self.sensor_faults), "sensor_faulty_frames": self.sensor_faulty_frames,
-            "recording_stopped": self.recording_stopped, "exit_code": self.exit_code,
-            "start_posture": list(self.start_posture),
-            "recording_sender": {**{k: v for k, v in self.recording_sender.items() if k != "send_ms"},
-                                 "send_ms": percentiles(np.asarray(self.recording_sender.get("send_ms", []),
-                                                                   dtype=float))},
-            "period_error_ms": percentiles(np.abs(self.timings.period_error_ms)),
-            "tick_work_ms": percentiles(self.timings.tick_work_ms),
-            "logging_ms": percentiles(self.timings.logging_ms),
-            "sample_age_ms": percentiles(self.timings.sample_age_ms),
-        }
 
 
 class RobotDaemon:
     """The tick loop's state; enter it (opens endpoint, session, recording), then :meth:`run`."""
 
-    def __init__(
-        self,
-        config: DaemonConfig,
-        *,
-        record_path: str | Path | None = None,
-        viewer: ViewerOptions = ViewerOptions(),
-        endpoint: RobotEndpoint | None = None,
-        session: Any = None,
-        policy_path: str | Path | None = None,
-        listen: list[str] | None = None,
-    ) -> None:
-        if config.correction.space not in CORRECTION_SPACES:
-            raise ConfigError(f"{config.source}: [correction] space = {config.correction.space!r}: "
-                              f"allowed values are {', '.join(CORRECTION_SPACES)}")
+    def __init__(self, config: DaemonConfig, *, record_path: str | Path | None = None,
+                 viewer: ViewerOptions = ViewerOptions(), endpoint: RobotEndpoint | None = None,
+                 session: Any = None, policy_path: str | Path | None = None,
+                 listen: list[str] | None = None) -> None:
         self.config = config
         self.record_path = Path(record_path) if record_path is not None else None
         self._viewer = viewer
         self._endpoint_given = endpoint
         self._session_given = session
         self._listen = listen
-        cycle = resolve_cycle(config)
-        cc = config.correction
-        self.signal_names: tuple[str, ...] = signal_names(cc.space)
-        n = cc.every_n_ticks
-        if n > cycle.length:
-            raise ConfigError(
-                f"{config.source}: [correction] every_n_ticks = {n}: allowed range is 1 .. "
-                f"{cycle.length} (T, the walk cycle's length)"
-            )
-        # Autonomous M+C (thesis figs. 4.15/4.16): with a correction policy the controller asks
-        # it when no teacher is intervening; a teacher who intervenes overrides it.
-        policy = None
-        if policy_path is not None:
-            from robot_side.mc.correction import load_policy
-
-            policy = load_policy(policy_path)
-        self.controller = MCWalkController(
-            cycle, policy, teacher_space=cc.space, teacher_every_n_ticks=n, teacher_gain=cc.gain,
-            teacher_max_abs=cc.max_abs_rad if cc.space == "joint" else cc.max_abs_m)
+        self.controller = controller_from_config(config, policy_path=policy_path)
         self.period_s = 1.0 / config.loop.rate_hz
-        if abs(cycle.period_s - self.period_s) > 1e-6:
-            log.warning("walk cycle captured at %.3f s per tick, loop runs at %.3f s: playback speed differs",
-                        cycle.period_s, self.period_s)
         self.keys = Keys(config.zenoh.prefix, config.zenoh.robot)
-        wire_space = WIRE_SPACES[cc.space]
-        ic = config.intake
-        self.intake = CorrectionIntake(
-            channels=len(self.signal_names), space=wire_space,
-            # The promise holds end to end: a sample used at a tick is held until the next tick
-            # reads again (one period), and that tick's work reaches the joints and the state
-            # broadcast within its period (one more); see IntakeConfig.
-            staleness_timeout_ms=ic.staleness_timeout_ms - 2e3 * self.period_s,
-            late_after_ms=ic.staleness_timeout_ms,
-            require_deadman=ic.require_deadman, queue_capacity=ic.queue_capacity,
-            max_drain_per_tick=ic.max_drain_per_tick, max_senders=ic.max_senders,
-            clock_resync_ms=ic.clock_resync_ms,
-            lease_release_grace_ms=ic.lease_release_grace_ms,
-        )
+        self.intake = CorrectionIntake.from_config(config.intake, space=config.correction.space, period_s=self.period_s)
         self.estop = EmergencyStop(heartbeat_ms=config.safety.estop_heartbeat_ms)
-        self.advice_gate = AdviceGate(config.advice)
-        self.advice_save_failures = 0
-        # Writing a file is no work for the 50 Hz tick: one thread saves each revised cycle, in order.
-        self._cycle_saver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mrmc-cycle-save")
-        self._pending_saves: list[Future[None]] = []
-        self.lease_events: list[dict[str, Any]] = []
+        self.advice = LiveAdvice(config.advice, self.controller, record_path=self.record_path)
+        self.lease_log = LeaseLog()
         self.last_stop: StopState | None = None
         self.limiter = CommandLimiter(max_joint_speed_radps=config.safety.max_joint_speed_radps, period_s=self.period_s)
         self.fall = FallDetector(fall_angle_rad=config.safety.fall_angle_rad, debounce_ticks=config.safety.fall_debounce_ticks)
         self.sensor_faults = SensorFaultMonitor(config.safety.max_sensor_faults_in_row)
-        self.failure: Failure | None = None
-        self.safe_posture_result: SafePostureResult | None = None
-        # An emergency stop on an endpoint with its own rest (NAOqi rest(): crouch, stiffness
-        # off) rests it once; nothing is commanded after that.
-        self._rested_for_stop = False
-        # Set while a guard watches this daemon's heartbeat (robot_side.safety.guard): a loop that stood
-        # still longer than this must not resume driving a robot the guard has rested.
-        self.guard_timeout_ms: float | None = None
-        self._guard: Any = None
-        self._reconnects_seen = 0
-        # A gap this long between two joint commands is a resume: the robot is asked first
-        # whether something else rested it meanwhile (robot_side.endpoints.protocol.RestWatch).
-        self._resume_after_ns = int(config.intake.staleness_timeout_ms * 1e6)
-        self._last_command_ns: int | None = None
-        # On the way to the walk's start posture (robot_side.walk.start_posture), and done so.
-        self._approach: StartApproach | None = None
-        self._walking = False
-        self.approach_ticks = 0
-        self.start_posture: list[dict[str, Any]] = []
-        # Set when the run ended without the daemon's safe posture (StopDriving).
-        self._left_as_is = False
+        self.resume = ResumeCheck(staleness_timeout_ms=config.intake.staleness_timeout_ms)
+        self.fail_safe = FailSafe(self.limiter, self.resume, period_s=self.period_s)
+        self.start_posture = StartPosture(config.safety, period_s=self.period_s)
         self.pacer = RatePacer(config.loop.rate_hz, spin_s=config.loop.spin_s)
-        self._safe_posture = safe_posture()
         self.endpoint: Any = None
         self.session: Any = None
         self.logger: TickLogger | None = None
-        self._state_pub: Any = None
-        self._truth_pub: Any = None
+        self.broadcast: StateBroadcast | None = None
         self._entered: list[Any] = []
         self._stepped = False
         self._previous_command: np.ndarray | None = None
         self.tick_index = 0
-        self.corrected_ticks = 0
-        self.nonzero_corrected_ticks = 0
-        self.intervening_ticks = 0
-        self.autonomous_ticks = 0
-        self.endpoint_error: str | None = None
-        self.advice: list[dict[str, Any]] = []
-        self.advice_rejected = 0
-        self._last_logging_ms = 0.0
-        self._timing = TimingRing(config.loop.timing_window_ticks, 5)
+        self.counters = TickCounters()
+        self.timing = TimingRecord(config.loop.timing_window_ticks)
         self.last_reading: IntakeReading | None = None
         # Teacher commands (correct / elaborate) are kept for the task domains; the walk ignores them.
         self.teacher_commands: collections.deque[wire.TeacherCommand] = collections.deque(maxlen=1000)
@@ -385,8 +130,8 @@ class RobotDaemon:
             self._entered.append(self.intake.close)
             self.estop.subscribe(self.session, self.keys)
             self._entered.append(self.estop.close)
-            self._state_pub = self.session.declare_publisher(self.keys.state)
-            self._entered.append(self._state_pub.undeclare)
+            self.broadcast = StateBroadcast(self.session, self.keys)
+            self._entered.append(self.broadcast.close)
             self.logger = TickLogger(
                 self.config.log, record_path=self.record_path, viewer=self._viewer,
                 correction_space=self.config.correction.space,
@@ -396,11 +141,14 @@ class RobotDaemon:
             self.endpoint = ep.__enter__()
             self._entered.append(lambda: ep.__exit__(None, None, None))
             self._stepped = isinstance(self.endpoint, SteppedEndpoint)
-            self._start_guard()
+            stop_guard = self.resume.start_guard(self.config, listen=self._listen,
+                                                 endpoint_given=self._endpoint_given is not None)
+            if stop_guard is not None:
+                # Registered after the endpoint, so released before it: leaving rests the robot, and
+                # the guard must not take that quiet for a dead daemon.
+                self._entered.append(stop_guard)
             if isinstance(self.endpoint, GroundTruthSource):
-                # What a person chasing the robot sees, for scripted teachers in other processes.
-                self._truth_pub = self.session.declare_publisher(truth_key(self.keys.state))
-                self._entered.append(self._truth_pub.undeclare)
+                self._entered.append(self.broadcast.declare_truth())
             if abs(float(self.endpoint.period_s) - self.period_s) > 1e-6:
                 log.warning("endpoint expects %.3f s per tick, the loop runs at %.3f s",
                             self.endpoint.period_s, self.period_s)
@@ -411,42 +159,7 @@ class RobotDaemon:
 
     def __exit__(self, *exc: object) -> None:
         self._release()
-        self._cycle_saver.shutdown(wait=True)
-
-    def _start_guard(self) -> None:
-        """For a NAOqi endpoint: a guard process that rests the robot if this daemon stops."""
-        from robot_side.endpoints.table import scheme_of
-
-        if not self.config.guard.enabled or scheme_of(self.config.endpoint.url) not in ("naoqi", "naoqis") \
-                or self._endpoint_given is not None:
-            return
-        from robot_side.safety.guard import start_guard_process
-
-        self._guard = start_guard_process(self.config, listen=self._listen)
-        self.guard_timeout_ms = self.config.guard.heartbeat_timeout_ms
-        # Registered after the endpoint, so released before it: leaving rests the robot, and
-        # the guard must not take that quiet for a dead daemon.
-        self._entered.append(self._stop_guard)
-
-    def _guard_acted(self) -> bool:
-        """Whether the guard process ended by itself: rc 0, it rested the robot; else it failed."""
-        guard = self._guard
-        if guard is None or guard.poll() is None:
-            return False
-        rc = guard.returncode
-        self._stop_guard()
-        self.guard_timeout_ms = None
-        if rc == 0:
-            return True
-        log.error("the guard exited with %s: the robot is no longer guarded against a hung daemon", rc)
-        return False
-
-    def _stop_guard(self) -> None:
-        guard, self._guard = self._guard, None
-        if guard is not None:
-            from robot_side.safety.guard import stop_guard_process
-
-            stop_guard_process(guard)
+        self.advice.close()
 
     def _release(self) -> None:
         # Release in reverse order: the endpoint first (motors), the session last.
@@ -479,11 +192,9 @@ class RobotDaemon:
         self.last_reading = reading
         stop = self.estop.poll(k)
         self.last_stop = stop
-        self._note_lease(reading)
+        self.lease_log.note(reading.lease_events, k)
         self.teacher_commands.extend(reading.commands)
-        for command in reading.commands:
-            if command.command == wire.TeacherCommandKind.ADVICE:
-                self._take_advice(command, reading, stop)
+        self.advice.take(reading, stop, k)
         fallen = self.fall.update(frame.torso_angle_rad, k)
         measured = np.asarray(frame.joint_positions_rad, dtype=float)
         if self._previous_command is None:
@@ -498,41 +209,31 @@ class RobotDaemon:
         # before the walk's first tick, the way to its start posture: nothing applied either)
         approach_target = None
         if fallen or stop.holding:
-            step = self.controller.hold(control_frame, self._safe_posture.copy())
-            self._walking, self._approach = False, None
-        elif (approach_target := self._approach_target()) is not None:
+            step = self.controller.hold(control_frame, self.fail_safe.posture.copy())
+            self.start_posture.interrupt()
+        elif (approach_target := self.start_posture.target(self.controller, self._previous_command, k)) is not None:
             step = self.controller.hold(control_frame, approach_target)
         else:
             step = self.controller.step(control_frame, reading.correction if reading.intervening else None, k,
                                         frame_valid=not faults)
-        by_teacher = step.source == "teacher"
         # -- safety
         command = self.limiter.limit(step.command, self._previous_command)
         self._previous_command = command
         # -- endpoint
         if stop.stopped and isinstance(ep, RestingEndpoint):
-            self._rest_for_stop(ep)
+            self.fail_safe.rest_for_stop(ep, self._previous_command)
         else:
-            # Timed before the command: a stall inside it (or anywhere after it) is then a gap at
-            # the next command, checked before that one goes out.
-            self._check_resume()
-            self._last_command_ns = time.monotonic_ns()
+            self.resume.before_command(ep, k)
             ep.command_joints(command)
         # Broadcast what was just commanded before stepping and logging, so a teacher (and the
         # staleness promise) sees the applied correction as early as it takes effect.
         approaching = approach_target is not None
-        self._publish_state(k, step.phase, step.sensors, step.applied_signals,
-                            reading.intervening and not faults and not stop.holding and not approaching, fallen,
-                            reading, stop, approaching=approaching)
+        self.broadcast.publish_state(k, step.phase, step.sensors, step.applied_signals,
+                                     reading.intervening and not faults and not stop.holding and not approaching,
+                                     fallen, reading, stop, approaching=approaching)
         if self._stepped:
             ep.step_tick()
-        if reading.intervening and not stop.holding:
-            self.intervening_ticks += 1
-        if step.applied and by_teacher:
-            self.corrected_ticks += 1
-            if np.any(step.applied_signals != 0.0):
-                self.nonzero_corrected_ticks += 1
-        self.autonomous_ticks += int(step.applied and step.source == "policy")
+        self.counters.count(step, intervening=reading.intervening and not stop.holding)
         # -- log
         t_log_ns = time.perf_counter_ns()
         work_ms = (t_log_ns - t_start_ns) / 1e6
@@ -540,17 +241,14 @@ class RobotDaemon:
         period_ms = float("nan") if first else self.pacer.last_period_s * 1e3
         period_error_ms = float("nan") if first else self.pacer.last_period_error_s * 1e3
         # Ground truth is read once a tick, for teachers in other processes and the 3D view only.
-        truth = self.endpoint.ground_truth() if self._truth_pub is not None else None
+        truth = self.endpoint.ground_truth() if self.broadcast.with_truth else None
         if self.logger is not None and self.logger.enabled:
             self._log_frame(k, step, reading, stop, frame, raw, command, measured, fallen, truth,
                             period_ms=period_ms, period_error_ms=period_error_ms, work_ms=work_ms)
         logging_ms = (time.perf_counter_ns() - t_log_ns) / 1e6
-        self._last_logging_ms = logging_ms
-        if self._truth_pub is not None and truth is not None:
-            # Ground truth goes to teachers (and the log) only; nothing on the robot side reads it back.
-            self._truth_pub.put(encode_truth(k, time.monotonic_ns(), truth))
-        age = reading.sample_age_ms
-        self._timing.append((period_ms, period_error_ms, work_ms, logging_ms, float("nan") if age is None else age))
+        if truth is not None:
+            self.broadcast.publish_truth(k, truth)
+        self.timing.append(period_ms, period_error_ms, work_ms, logging_ms, reading.sample_age_ms)
         self.tick_index += 1
 
     def _log_frame(self, k: int, step: ControllerStep, reading: IntakeReading, stop: StopState, frame: SensorFrame,
@@ -562,7 +260,7 @@ class RobotDaemon:
         received = None if reading.values is None else np.asarray(reading.values, dtype=float)
         self.logger.log_frame(TickFrame(
             tick=k, t_mono_ns=reading.t_mono_ns, period_ms=period_ms, period_error_ms=period_error_ms,
-            tick_work_ms=work_ms, logging_ms=self._last_logging_ms, walk_phase=phase,
+            tick_work_ms=work_ms, logging_ms=self.timing.last_logging_ms, walk_phase=phase,
             sensors_raw=raw, sensors_smoothed=step.sensors,
             sensor_mean=cycle.sensor_mean[phase], sensor_std=cycle.sensor_std[phase],
             model_action=step.model_action, command=command, measured_joints=measured,
@@ -581,149 +279,10 @@ class RobotDaemon:
         ))
         self.logger.log_teacher(reading.batch, k)
 
-    def _approach_target(self) -> np.ndarray | None:
-        """This tick's target on the way to the walk's start posture, or None: walking."""
-        if self._walking:
-            return None
-        sc = self.config.safety
-        if self._approach is None:
-            goal = self.controller.cycle.command(self.controller.playback.phase)
-            if not StartApproach.needed(self._previous_command, goal, sc.start_tolerance_rad):
-                self._walking = True
-                return None
-            self._approach = StartApproach(self._previous_command, goal, leg_speed_radps=sc.start_speed_radps,
-                                           max_speed_radps=sc.max_joint_speed_radps, period_s=self.period_s)
-            log.info("tick %d: to the walk's start posture over %.2f s (leg joints up to %.2f rad away, at most "
-                     "%.2f rad/s)", self.tick_index, self._approach.seconds, self._approach.max_leg_delta_rad,
-                     sc.start_speed_radps)
-        target = self._approach.next()
-        self.approach_ticks += 1
-        if self._approach.done:
-            self.start_posture.append({"tick": self.tick_index, **self._approach.to_json()})
-            self._approach, self._walking = None, True
-        return target
-
-    def _check_resume(self) -> None:
-        """Before a command after a stall (since the previous command was about to go out):
-        raise StopDriving if the robot was rested meanwhile."""
-        if self._last_command_ns is None:
-            return
-        gap_ns = time.monotonic_ns() - self._last_command_ns
-        if gap_ns <= self._resume_after_ns:
-            return
-        gap_ms = gap_ns / 1e6
-        reconnects = int(getattr(self.endpoint, "reconnects", 0))
-        reconnected, self._reconnects_seen = reconnects != self._reconnects_seen, reconnects
-        # A gap the endpoint spent reconnecting is its own business (it re-entered and ramps up
-        # from where the robot stands); any other stall this long means the guard has acted.
-        if self.guard_timeout_ms is not None and gap_ms > self.guard_timeout_ms and not reconnected:
-            raise StopDriving("stalled", f"the loop stood still {gap_ms:.0f} ms (> the guard's "
-                                         f"{self.guard_timeout_ms:.0f} ms heartbeat timeout): the guard has rested "
-                                         "the robot")
-        if isinstance(self.endpoint, RestWatch):
-            why = self.endpoint.rested_by_other()
-            if why is not None:
-                raise StopDriving("stalled", f"the loop stood still {gap_ms:.0f} ms and meanwhile {why}")
-            log.warning("tick %d: resumed after %.0f ms; the robot is as this daemon left it", self.tick_index,
-                        gap_ms)
-
-    def _rest_for_stop(self, ep: RestingEndpoint) -> None:
-        """Rest the robot once for an emergency stop (NAOqi's rest() blocks the loop a second
-        or more: one overrun; the guard is stopped first, its watch being over)."""
-        if self._rested_for_stop:
-            return
-        self._rested_for_stop = True
-        # The robot is rested on purpose and stays so: the guard's watch is over (rest() also
-        # blocks the loop longer than its heartbeat timeout).
-        self._stop_guard()
-        self.guard_timeout_ms = None
-        result = enter_safe_posture(ep, previous_command=self._previous_command, limiter=self.limiter,
-                                    period_s=self.period_s)
-        if result.reached:
-            log.error("emergency stop: the endpoint rested (its own rest(): crouch, stiffness off)")
-        else:
-            log.error("emergency stop: the endpoint's rest() failed: %s", result.error)
-
-    def _note_lease(self, reading: IntakeReading) -> None:
-        for ev in reading.lease_events:
-            record = {"tick": self.tick_index, "t_mono_ns": ev.t_mono_ns, "holder": ev.holder,
-                      "previous": ev.previous, "cause": ev.cause}
-            self.lease_events.append(record)
-            if ev.cause == "restarted":
-                log.info("tick %d: sender %08x started again and keeps the control lease", self.tick_index, ev.holder)
-            elif ev.holder is not None:
-                log.info("tick %d: sender %08x takes the control lease", self.tick_index, ev.holder)
-            else:
-                log.info("tick %d: sender %08x's lease ended (%s)", self.tick_index, ev.previous, ev.cause)
-
     def _skip_faulty_first_tick(self) -> None:
         # No valid frame yet: nothing is known about where the robot stands, so nothing is sent.
         log.warning("tick %d: faulty sensor frame before any valid one; no command sent", self.tick_index)
         self.tick_index += 1
-
-    def _take_advice(self, command: wire.TeacherCommand, reading: IntakeReading, stop: StopState) -> None:
-        """Apply a teacher's advice operator to the walk cycle being played (thesis fig. 4.4),
-        if the advice gate allows it (lease holder, deadman held, rate, bounds)."""
-        now = reading.t_mono_ns
-        op, reason = self.advice_gate.judge(command, lease_holder=reading.lease_holder, deadman=reading.deadman,
-                                            now_ns=now, stopped=stop.holding)
-        if op is None:
-            self.advice_rejected += 1
-            if self.advice_rejected == 1 or self.advice_rejected % 100 == 0:
-                log.warning("advice from sender %08x refused (%s; %d refused so far)", command.sender_id, reason,
-                            self.advice_rejected)
-            return
-        cycle = op.apply(self.controller.cycle)
-        if not self.advice_gate.check_cycle(cycle):
-            self.advice_rejected += 1
-            log.warning("advice %s(%s) from sender %08x refused: the revised cycle is non-finite or outside "
-                        "the joint limits", op.name, op.args(), command.sender_id)
-            return
-        self.advice_gate.commit(op, now)
-        # The walk goes on from the same phase of the revised cycle.
-        self.controller.revise_cycle(cycle)
-        record: dict[str, Any] = {"tick": self.tick_index, "operator": op.name, "args": op.args(),
-                                  "sender_id": command.sender_id}
-        if self.record_path is not None:
-            path = self.record_path.with_name(f"{self.record_path.stem}.advised-{len(self.advice) + 1}.npz")
-            self._pending_saves.append(self._cycle_saver.submit(self._save_cycle, cycle, path, record))
-        self.advice.append(record)
-        log.info("advice at tick %d: %s(%s)", self.tick_index, op.name, op.args())
-
-    def _save_cycle(self, cycle: WalkCycle, path: Path, record: dict[str, Any]) -> None:
-        """The saver thread's job: the revised cycle beside the .rrd; ``record["cycle"]`` once saved."""
-        try:
-            cycle.save(path)
-        except (OSError, ValueError) as exc:
-            # The walk goes on with the revised cycle; only its file is missing.
-            self.advice_save_failures += 1  # written by this thread only
-            log.error("advice at tick %d: cannot save the revised cycle to %s: %s (%d failed saves)",
-                      record["tick"], path, exc, self.advice_save_failures)
-            return
-        record["cycle"] = str(path)
-        log.info("advice at tick %d: cycle saved to %s", record["tick"], path)
-
-    def _publish_state(self, k: int, phase: int, smoothed: np.ndarray, action: np.ndarray,
-                       intervening: bool, fallen: bool, reading: IntakeReading, stop: StopState, *,
-                       approaching: bool = False) -> None:
-        if self._state_pub is None:
-            return
-        # Smoothed sensors are finite (faulty frames never reach the smoother) but for ticks
-        # before the first valid frame; the wire carries no NaN, so those say 0.
-        sensors = np.nan_to_num(np.clip(smoothed, -wire.MAX_STATE_ABS, wire.MAX_STATE_ABS), nan=0.0)
-        state = wire.RobotState(
-            sequence=k, t_send_mono_ns=time.monotonic_ns(), tick=k, walk_phase=phase, resolution=0,
-            action_code=0, intervening=intervening, fallen=fallen,
-            sensors=tuple(float(v) for v in sensors),
-            action=tuple(float(v) for v in action),
-            holder_id=reading.lease_holder, stopped=stop.stopped, stopped_by=stop.stopped_by,
-            # A latched stop is what every sender needs to hear first.
-            senders=tuple(wire.SenderStatus(e.sender_id, "stopped" if stop.stopped else e.status)
-                          for e in reading.senders),
-            # Why nothing applies, when it is not the teacher's doing.
-            waiting_estop=stop.waiting, approaching=approaching,
-        )
-        self._state_pub.put(wire.encode_state(state))
 
     def run(self, *, seconds: float | None = None, stop_event: threading.Event | None = None) -> DaemonSummary:
         """Tick until ``seconds`` of ticks (rate * seconds ticks) ran or ``stop_event`` is set."""
@@ -742,89 +301,38 @@ class RobotDaemon:
         fell_reported = False
         overruns_in_row = 0
         # The way to the walk's start posture does not count against --seconds.
-        while (max_ticks is None or self.tick_index - self.approach_ticks < max_ticks) \
+        while (max_ticks is None or self.tick_index - self.start_posture.ticks < max_ticks) \
                 and not (stop_event and stop_event.is_set()):
             try:
                 self.tick()
-            except StopDriving as exc:
-                log.error("%s; stopping, commanding nothing more", exc.detail)
-                self.failure = Failure(exc.kind, exc.detail, self.tick_index)
-                self._left_as_is = True
-                break
-            except EndpointError as exc:
-                # The robot went away: stop, keep what was logged, report it in the summary.
-                log.error("endpoint lost at tick %d: %s; stopping", self.tick_index, exc)
-                self.endpoint_error = str(exc)
-                kind = "stalled" if isinstance(exc, EndpointStalled) else "endpoint_lost"
-                self.failure = Failure(kind, str(exc), self.tick_index)
-                break
-            except SensorFaultError as exc:
-                log.error("sensor fault: %s; stopping", exc)
-                self.failure = Failure("sensor_fault", str(exc), self.tick_index)
-                break
             except Exception as exc:  # noqa: BLE001 - any error ends the run the safe way, reported once
-                log.error("error in tick %d: %s", self.tick_index, "".join(traceback.format_exception(exc)).rstrip())
-                self.failure = Failure("tick_error", f"{type(exc).__name__}: {exc}", self.tick_index)
+                self.fail_safe.tick_failed(exc, self.tick_index)
                 break
             if self.fall.fallen:
                 if not fell_reported:
                     fell_reported = True
                     log.warning("fall detected at tick %d: walking stopped, holding the crouch", self.fall.fell_at_tick)
-                if self._crouch_held() or self.tick_index - self.fall.fell_at_tick > self._fall_hold_ticks:
-                    self.failure = Failure("fallen", f"the robot fell at tick {self.fall.fell_at_tick}",
-                                           self.tick_index)
-                    log.error("%s; stopping", self.failure.detail)
+                if self.fail_safe.fall_ends_run(self.fall.fell_at_tick, self._previous_command, self.tick_index):
                     break
             overruns_before = self.pacer.overruns
             self.pacer.wait_next()
             overruns_in_row = overruns_in_row + 1 if self.pacer.overruns > overruns_before else 0
             if overruns_in_row >= self.config.safety.max_overruns_in_row:
-                self.failure = Failure("overruns", f"{overruns_in_row} ticks in a row more than a period late",
-                                       self.tick_index)
-                log.error("%s; stopping", self.failure.detail)
+                self.fail_safe.stop("overruns", f"{overruns_in_row} ticks in a row more than a period late",
+                                    self.tick_index)
                 break
-            if self._guard_acted():
-                self.failure = Failure("stalled", "the guard rested the robot (it missed the heartbeat)",
-                                       self.tick_index)
-                log.error("%s; stopping, commanding nothing more", self.failure.detail)
-                self._left_as_is = True
+            if self.resume.guard_acted():
+                self.fail_safe.stop("stalled", "the guard rested the robot (it missed the heartbeat)",
+                                    self.tick_index, left_as_is=True)
                 break
             # (A stall longer than the guard's timeout is found before the next command,
-            # _check_resume, wherever in the loop the process stood still.)
-        if self.failure is not None:
-            self._fail_safe()
+            # ResumeCheck.before_command, wherever in the loop the process stood still.)
+        if self.fail_safe.failure is not None:
+            self.fail_safe.come_down(self.endpoint, self._previous_command)
         return self.summary(duration_s=time.perf_counter() - t0)
 
-    def _crouch_held(self) -> bool:
-        return self._previous_command is not None and bool(
-            np.max(np.abs(self._previous_command - self._safe_posture)) < 1e-3)
-
-    @property
-    def _fall_hold_ticks(self) -> int:
-        # After a fall the crouch is held until reached, at most this long, before the run ends.
-        return int(round(3.0 / self.period_s))
-
-    def _fail_safe(self) -> None:
-        """The failure path's first step: the safe posture (release follows in ``__exit__``)."""
-        self._stop_guard()  # the daemon rests the robot itself now; its quiet is not a death
-        if self._left_as_is:
-            # Rested by another, or never driven: nothing is commanded, and leaving the endpoint
-            # releases nothing a guard may still be doing.
-            if isinstance(self.endpoint, RestWatch) and self.failure is not None and self.failure.kind == "stalled":
-                self.endpoint.leave_as_rested()
-            self.safe_posture_result = SafePostureResult("none", False, 0, "left as it is: " + (
-                self.failure.detail if self.failure else ""))
-            log.warning("failure %s: nothing commanded", self.failure.kind if self.failure else "?")
-            return
-        self.safe_posture_result = enter_safe_posture(
-            self.endpoint, previous_command=self._previous_command, limiter=self.limiter, period_s=self.period_s)
-        log.warning("failure %s: safe posture %s", self.failure.kind if self.failure else "?",
-                    self.safe_posture_result.to_json())
-
     def summary(self, *, duration_s: float = 0.0) -> DaemonSummary:
-        for pending in self._pending_saves:
-            pending.result()  # every revised cycle saved (or its failure counted) before it is reported
-        self._pending_saves.clear()
+        self.advice.wait_saved()
         counters = self.intake.counters()
         distance = None
         if self.endpoint is not None and isinstance(self.endpoint, GroundTruthSource):
@@ -832,39 +340,29 @@ class RobotDaemon:
                 distance = float(self.endpoint.ground_truth().distance_walked_m)
             except EndpointError as exc:
                 log.error("no ground truth from the endpoint: %s", exc)
-        t = self._timing.values()
         return DaemonSummary(
             ticks=self.tick_index, overruns=self.pacer.overruns, late=self.pacer.late,
-            corrected_ticks=self.corrected_ticks, nonzero_corrected_ticks=self.nonzero_corrected_ticks,
-            intervening_ticks=self.intervening_ticks, rejected=counters.rejected_total,
+            corrected_ticks=self.counters.corrected_ticks,
+            nonzero_corrected_ticks=self.counters.nonzero_corrected_ticks,
+            intervening_ticks=self.counters.intervening_ticks, rejected=counters.rejected_total,
             rejected_by_reason=dict(counters.rejected), intake=counters.as_dict(), distance_m=distance,
-            fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.endpoint_error,
-            autonomous_ticks=self.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
+            fallen=self.fall.fallen, fell_at_tick=self.fall.fell_at_tick, endpoint_error=self.fail_safe.endpoint_error,
+            autonomous_ticks=self.counters.autonomous_ticks, clipped_ticks=self.limiter.clipped_ticks,
             speed_limited_ticks=self.limiter.speed_limited_ticks, duration_s=duration_s,
             rrd=str(self.record_path) if self.record_path is not None else None,
             endpoint=self.config.endpoint.url,
-            timings=TickTimings(t[:, 0], t[:, 1], t[:, 2], t[:, 3], t[:, 4]),
-            advice=tuple(self.advice), advice_rejected=self.advice_rejected,
-            advice_refused=dict(self.advice_gate.refused), advice_save_failures=self.advice_save_failures,
-            lease={"grants": self.intake.lease.grants, "refused_samples": self.intake.lease.refused,
-                   "holder": self.intake.lease.holder, "events": list(self.lease_events)},
-            stop=self._stop_summary(),
-            failure=self.failure, safe_posture=self.safe_posture_result,
+            timings=self.timing.timings(),
+            advice=tuple(self.advice.taken), advice_rejected=self.advice.rejected,
+            advice_refused=dict(self.advice.gate.refused), advice_save_failures=self.advice.save_failures,
+            lease=self.lease_log.summary(self.intake.lease),
+            stop=stop_summary(self.last_stop, self.estop.counters,
+                              heartbeat_ms=self.config.safety.estop_heartbeat_ms),
+            failure=self.fail_safe.failure, safe_posture=self.fail_safe.safe_posture_result,
             sensor_faults=dict(self.sensor_faults.counts), sensor_faulty_frames=self.sensor_faults.faulty_frames,
             recording_stopped=None if self.logger is None else self.logger.stopped_reason,
             recording_sender={} if self.logger is None else self.logger.sender_stats(),
-            start_posture=tuple(self.start_posture),
+            start_posture=tuple(self.start_posture.ways),
         )
-
-    def _stop_summary(self) -> dict[str, Any]:
-        s = self.last_stop
-        out: dict[str, Any] = {"stopped": False, "cause": None, "stopped_by": None, "stop_tick": None,
-                               "stop_mono_ns": None, "heartbeat_ms": self.config.safety.estop_heartbeat_ms}
-        if s is not None:
-            out.update(stopped=s.stopped, cause=s.cause, stopped_by=s.stopped_by, stop_tick=s.stop_tick,
-                       stop_mono_ns=s.stop_mono_ns)
-        out.update(self.estop.counters.as_dict())
-        return out
 
 
 def run_daemon(
