@@ -131,9 +131,13 @@ def needs(cmd: Command) -> str | None:
     if a[:1] == ["console"]:
         return "a display (the teacher console's window)"
     if a[:1] == ["experiment"]:
-        covered = REPO / "tests" / "tools" / f"test_experiment_{a[1]}.py"
+        from tools.cli import COMMANDS
+
+        # Tests mirror the packages: tools/experiments/walk.py is run by tests/tools/experiments/test_walk.py.
+        package, _, module = COMMANDS[("experiment", a[1])][0].rpartition(".")
+        covered = REPO / "tests" / Path(*package.split(".")) / f"test_{module}.py"
         assert covered.exists(), f"README line {cmd.line}: no {covered.name} runs `mrmc experiment {a[1]}`"
-        return f"minutes even when small: run at tiny sizes by tests/tools/{covered.name}"
+        return f"minutes even when small: run at tiny sizes by {covered.relative_to(REPO).as_posix()}"
     return None
 
 
