@@ -8,7 +8,6 @@ keys are errors too (a typo must not silently fall back to a default). The defau
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +27,7 @@ from robot_side.link.transport import (
     ZENOH_MODES,
     check_zenoh_endpoint,
 )
-from robot_side.common.validation import ConfigError, convert_value, range_metadata
-
-# The one validation pattern (robot_side.common.validation): ranges in the fields, checked on load.
-_rng = range_metadata
+from robot_side.common.validation import ConfigError, load_section, one_of, ranged, read_toml
 
 
 @dataclass(frozen=True)
@@ -45,9 +41,9 @@ class LoopConfig:
             newest this many ticks; 30000 is 10 min at 50 Hz).
     """
 
-    rate_hz: float = field(default=50.0, metadata=_rng(1.0, 1000.0, "control rate, Hz"))
-    spin_s: float = field(default=0.0005, metadata=_rng(0.0, 0.01, "busy-spin before each deadline, s"))
-    timing_window_ticks: int = field(default=30000, metadata=_rng(10, 10_000_000, "ticks"))
+    rate_hz: float = ranged(50.0, 1.0, 1000.0, "control rate, Hz")
+    spin_s: float = ranged(0.0005, 0.0, 0.01, "busy-spin before each deadline, s")
+    timing_window_ticks: int = ranged(30000, 10, 10_000_000, "ticks")
 
 
 @dataclass(frozen=True)
@@ -60,7 +56,7 @@ class EndpointConfig:
         options: keyword arguments for the endpoint class (the TOML table [endpoint.options]).
     """
 
-    url: str = field(default="sim", metadata={"choices": tuple(ENDPOINTS), "help": "endpoint URL"})
+    url: str = "sim"
     options: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
 
@@ -88,13 +84,13 @@ class IntakeConfig:
             clock reset (or its link a lasting delay step): its clock offset is estimated anew.
     """
 
-    staleness_timeout_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0, "ms"))
+    staleness_timeout_ms: float = ranged(100.0, 1.0, 10000.0, "ms")
     require_deadman: bool = True
-    queue_capacity: int = field(default=256, metadata=_rng(1, 100000, "samples"))
-    lease_release_grace_ms: float = field(default=500.0, metadata=_rng(0.0, 60000.0, "ms"))
-    max_drain_per_tick: int = field(default=256, metadata=_rng(1, 100000, "messages"))
-    max_senders: int = field(default=16, metadata=_rng(1, 4096, "senders"))
-    clock_resync_ms: float = field(default=1000.0, metadata=_rng(10.0, 600000.0, "ms"))
+    queue_capacity: int = ranged(256, 1, 100000, "samples")
+    lease_release_grace_ms: float = ranged(500.0, 0.0, 60000.0, "ms")
+    max_drain_per_tick: int = ranged(256, 1, 100000, "messages")
+    max_senders: int = ranged(16, 1, 4096, "senders")
+    clock_resync_ms: float = ranged(1000.0, 10.0, 600000.0, "ms")
 
 
 @dataclass(frozen=True)
@@ -113,11 +109,11 @@ class CorrectionConfig:
         max_abs_m: task space: received feet offsets are clipped to +- this.
     """
 
-    space: str = field(default="joint", metadata={"choices": ("joint", "task"), "help": "correction space"})
-    every_n_ticks: int = field(default=1, metadata=_rng(1, 100000, "ticks"))
-    gain: float = field(default=1.0, metadata=_rng(0.0, 10.0, "factor"))
-    max_abs_rad: float = field(default=0.5, metadata=_rng(0.0, 2.0, "rad"))
-    max_abs_m: float = field(default=0.05, metadata=_rng(0.0, 0.2, "m"))
+    space: str = one_of("joint", ("joint", "task"))
+    every_n_ticks: int = ranged(1, 1, 100000, "ticks")
+    gain: float = ranged(1.0, 0.0, 10.0, "factor")
+    max_abs_rad: float = ranged(0.5, 0.0, 2.0, "rad")
+    max_abs_m: float = ranged(0.05, 0.0, 0.2, "m")
 
 
 @dataclass(frozen=True)
@@ -144,14 +140,14 @@ class SafetyConfig:
             posture starts walking at once.
     """
 
-    max_joint_speed_radps: float = field(default=5.0, metadata=_rng(0.01, 25.0, "rad/s"))
-    fall_angle_rad: float = field(default=0.7, metadata=_rng(0.05, 1.57, "rad"))
-    fall_debounce_ticks: int = field(default=3, metadata=_rng(1, 1000, "ticks"))
-    max_sensor_faults_in_row: int = field(default=5, metadata=_rng(1, 1000, "frames"))
-    max_overruns_in_row: int = field(default=5, metadata=_rng(1, 1000, "ticks"))
-    estop_heartbeat_ms: float = field(default=0.0, metadata=_rng(0.0, 60000.0, "ms, 0 = off"))
-    start_speed_radps: float = field(default=0.5, metadata=_rng(0.05, 5.0, "rad/s"))
-    start_tolerance_rad: float = field(default=0.3, metadata=_rng(0.0, 1.0, "rad"))
+    max_joint_speed_radps: float = ranged(5.0, 0.01, 25.0, "rad/s")
+    fall_angle_rad: float = ranged(0.7, 0.05, 1.57, "rad")
+    fall_debounce_ticks: int = ranged(3, 1, 1000, "ticks")
+    max_sensor_faults_in_row: int = ranged(5, 1, 1000, "frames")
+    max_overruns_in_row: int = ranged(5, 1, 1000, "ticks")
+    estop_heartbeat_ms: float = ranged(0.0, 0.0, 60000.0, "ms, 0 = off")
+    start_speed_radps: float = ranged(0.5, 0.05, 5.0, "rad/s")
+    start_tolerance_rad: float = ranged(0.3, 0.0, 1.0, "rad")
 
 
 @dataclass(frozen=True)
@@ -165,13 +161,13 @@ class AdviceConfig:
         arm_angle_min_rad / arm_angle_max_rad: the sum of ChangeArms stays inside.
     """
 
-    min_interval_ms: float = field(default=200.0, metadata=_rng(0.0, 60000.0, "ms"))
-    swing_scale_min: float = field(default=0.5, metadata=_rng(0.0, 1.0, "factor"))
-    swing_scale_max: float = field(default=1.5, metadata=_rng(1.0, 2.0, "factor"))
-    feet_distance_min_mm: float = field(default=-30.0, metadata=_rng(-100.0, 0.0, "mm"))
-    feet_distance_max_mm: float = field(default=30.0, metadata=_rng(0.0, 100.0, "mm"))
-    arm_angle_min_rad: float = field(default=-0.3, metadata=_rng(-1.0, 0.0, "rad"))
-    arm_angle_max_rad: float = field(default=0.3, metadata=_rng(0.0, 1.0, "rad"))
+    min_interval_ms: float = ranged(200.0, 0.0, 60000.0, "ms")
+    swing_scale_min: float = ranged(0.5, 0.0, 1.0, "factor")
+    swing_scale_max: float = ranged(1.5, 1.0, 2.0, "factor")
+    feet_distance_min_mm: float = ranged(-30.0, -100.0, 0.0, "mm")
+    feet_distance_max_mm: float = ranged(30.0, 0.0, 100.0, "mm")
+    arm_angle_min_rad: float = ranged(-0.3, -1.0, 0.0, "rad")
+    arm_angle_max_rad: float = ranged(0.3, 0.0, 1.0, "rad")
 
 
 @dataclass(frozen=True)
@@ -184,7 +180,7 @@ class WalkConfig:
             config file).
     """
 
-    cycle: str = field(default="default", metadata={"help": "default | standing | PATH"})
+    cycle: str = "default"
 
 
 @dataclass(frozen=True)
@@ -211,8 +207,8 @@ class ZenohConfig:
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
-    mode: str = field(default="peer", metadata={"choices": ZENOH_MODES, "help": "zenoh session mode"})
-    config_file: str = field(default="", metadata={"help": "Zenoh JSON5 configuration file"})
+    mode: str = one_of("peer", ZENOH_MODES)
+    config_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -227,7 +223,7 @@ class GuardConfig:
     """
 
     enabled: bool = True
-    heartbeat_timeout_ms: float = field(default=200.0, metadata=_rng(40.0, 10000.0, "ms"))
+    heartbeat_timeout_ms: float = ranged(200.0, 40.0, 10000.0, "ms")
 
 
 @dataclass(frozen=True)
@@ -263,17 +259,17 @@ class LogConfig:
     """
 
     application_id: str = "mrmc"
-    flush_tick_s: float = field(default=1.0, metadata=_rng(0.01, 60.0, "s"))
-    flush_num_bytes: int = field(default=1 << 20, metadata=_rng(1024, 1 << 30, "bytes"))
+    flush_tick_s: float = ranged(1.0, 0.01, 60.0, "s")
+    flush_num_bytes: int = ranged(1 << 20, 1024, 1 << 30, "bytes")
     write_footer: bool = False
     teacher_samples: bool = True
     body: bool = True
-    batch_ticks: int = field(default=25, metadata=_rng(1, 500, "ticks"))
-    file_flush_s: float = field(default=0.25, metadata=_rng(0.01, 60.0, "s"))
+    batch_ticks: int = ranged(25, 1, 500, "ticks")
+    file_flush_s: float = ranged(0.25, 0.01, 60.0, "s")
     send_thread: bool = True
-    min_free_disk_mb: float = field(default=100.0, metadata=_rng(0.0, 1e7, "MB"))
-    warn_free_disk_mb: float = field(default=1000.0, metadata=_rng(0.0, 1e7, "MB"))
-    allocator_purge_delay_ms: int = field(default=0, metadata=_rng(-1, 60_000, "ms"))
+    min_free_disk_mb: float = ranged(100.0, 0.0, 1e7, "MB")
+    warn_free_disk_mb: float = ranged(1000.0, 0.0, 1e7, "MB")
+    allocator_purge_delay_ms: int = ranged(0, -1, 60_000, "ms")
 
 
 @dataclass(frozen=True)
@@ -304,41 +300,8 @@ def default_config_path() -> Path:
     return Path(__file__).with_name("configs") / "default.toml"
 
 
-def _convert(source: str, section: str, f: dataclasses.Field, value: Any) -> Any:
-    where = f"{source}: [{section}] {f.name}"
-    if f.name == "options":
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where} must be a table, got {value!r}")
-        return MappingProxyType(dict(value))
-    if f.name == "url":
-        if not isinstance(value, str) or not value:
-            raise ConfigError(f"{where} = {value!r}: must be a non-empty string")
-        if scheme_of(value) not in f.metadata["choices"]:
-            raise ConfigError(f"{where} = {value!r}: allowed values are {url_forms()}")
-        return value
-    return convert_value(where, f, value)
-
-
-# Keys renamed since: ([section], old key) -> today's key; files with the old key keep loading.
-RENAMED_KEYS: dict[tuple[str, str], str] = {("correction", "apply_every_m_ticks"): "every_n_ticks"}
-
-
-def _build_section(source: str, section: str, cls: type, table: Any, base: Any) -> Any:
-    if not isinstance(table, dict):
-        raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
-    for key in table:
-        new = RENAMED_KEYS.get((section, key))
-        if new is not None and new in table:
-            raise ConfigError(f"{source}: [{section}] {key} is the old name of {new}; set only {new}")
-    table = {RENAMED_KEYS.get((section, key), key): value for key, value in table.items()}
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(table) - set(fields))
-    if unknown:
-        raise ConfigError(
-            f"{source}: [{section}] unknown key {unknown[0]!r}; allowed keys: {', '.join(fields)}"
-        )
-    changes = {name: _convert(source, section, fields[name], value) for name, value in table.items()}
-    return dataclasses.replace(base, **changes)
+# Keys renamed since: [section] -> {old key: today's key}; files with the old key keep loading.
+RENAMED_KEYS: dict[str, dict[str, str]] = {"correction": {"apply_every_m_ticks": "every_n_ticks"}}
 
 
 def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig | None = None) -> DaemonConfig:
@@ -348,7 +311,8 @@ def config_from_dict(data: Mapping[str, Any], *, source: str, base: DaemonConfig
     if unknown:
         raise ConfigError(f"{source}: unknown section [{unknown[0]}]; allowed: {', '.join(_SECTION_TYPES)}")
     sections = {
-        name: _build_section(source, name, cls, data[name], getattr(config, name))
+        name: load_section(cls, data[name], source=source, section=name, base=getattr(config, name),
+                           renamed=RENAMED_KEYS.get(name))
         for name, cls in _SECTION_TYPES.items()
         if name in data
     }
@@ -412,16 +376,6 @@ def _check_cross(config: DaemonConfig) -> None:
         )
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
-
-
 def load_config(path: str | Path | None = None, *, endpoint_url: str | None = None) -> DaemonConfig:
     """The default config, overlaid with ``path`` if given; relative walk paths resolve against the file.
 
@@ -430,11 +384,11 @@ def load_config(path: str | Path | None = None, *, endpoint_url: str | None = No
     endpoint and are dropped; options given without a url are checked against ``endpoint_url``'s.
     """
     default_path = default_config_path()
-    config = config_from_dict(_read_toml(default_path), source=str(default_path))
+    config = config_from_dict(read_toml(default_path), source=str(default_path))
     data: dict[str, Any] = {}
     if path is not None:
         path = Path(path)
-        data = _read_toml(path)
+        data = read_toml(path)
     if endpoint_url is not None:
         check_endpoint(EndpointConfig(url=endpoint_url), url_where="--endpoint", options_where="--endpoint")
         table = data.get("endpoint")

@@ -9,11 +9,19 @@ A config is a frozen dataclass whose bounded fields say their range where they a
         def __post_init__(self) -> None:
             check_fields(self)
 
+A field with a fixed set of values says them with :func:`one_of`; a constraint between fields
+is one more ``ConfigError`` raised in ``__post_init__`` after ``check_fields``.
+
 - :func:`load_section` builds one from a TOML table: an unknown key, a value of the wrong
   type, or one out of range is one :class:`ConfigError` naming the file, ``[section] key`` and
-  what is allowed (``robot_side.config`` loads the daemon's sections the same way).
+  what is allowed (``robot_side.config`` loads the daemon's sections the same way, teleop's
+  profiles their tables).
+- :func:`read_toml` is the one reader of a TOML file (a missing file or bad TOML is a
+  ``ConfigError`` naming it); :func:`load_toml_section` is both together.
 - :func:`check_fields` (from ``__post_init__``) checks a config built in code the same way,
   naming the class instead of a file.
+
+The defaults are the dataclasses' own; a shipped TOML file only documents them.
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 
@@ -34,14 +43,13 @@ def ranged(default: Any, lo: float | None, hi: float | None, help_text: str, *, 
            optional: bool = False) -> Any:
     """A dataclass field allowed in ``lo .. hi`` (None: unbounded; ``low_open``: lo itself is not
     allowed; ``optional``: None is allowed too), with ``help_text`` (its unit) for the error."""
-    return dataclasses.field(default=default, metadata=range_metadata(lo, hi, help_text, low_open=low_open,
-                                                                      optional=optional))
+    return dataclasses.field(default=default, metadata={"range": (lo, hi), "help": help_text,
+                                                        "low_open": low_open, "optional": optional})
 
 
-def range_metadata(lo: float | None, hi: float | None, help_text: str, *, low_open: bool = False,
-                   optional: bool = False) -> dict[str, Any]:
-    """The field metadata :func:`ranged` sets, for a ``field(...)`` that needs more options."""
-    return {"range": (lo, hi), "help": help_text, "low_open": low_open, "optional": optional}
+def one_of(default: Any, choices: tuple[Any, ...]) -> Any:
+    """A dataclass field whose value is one of ``choices`` (the error lists them)."""
+    return dataclasses.field(default=default, metadata={"choices": tuple(choices)})
 
 
 def allowed_range(f: dataclasses.Field) -> str:
@@ -78,6 +86,10 @@ def convert_value(where: str, f: dataclasses.Field, value: Any) -> Any:
         raise ConfigError(f"{where} = {value!r}: not a value this key takes")
     if default is None:  # optional number (None = derived): any number
         default = 0.0
+    if isinstance(default, Mapping):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where} must be a table, got {value!r}")
+        return MappingProxyType(dict(value))
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{where} = {value!r}: must be true or false")
@@ -102,10 +114,21 @@ def convert_value(where: str, f: dataclasses.Field, value: Any) -> Any:
     return value
 
 
-def load_section(cls: type, table: Any, *, source: str, section: str, base: Any = None) -> Any:
-    """``cls`` from a TOML table (over ``base``, default ``cls()``), every key checked."""
+def load_section(cls: type, table: Any, *, source: str, section: str, base: Any = None,
+                 renamed: Mapping[str, str] | None = None) -> Any:
+    """``cls`` from a TOML table (over ``base``, default ``cls()``), every key checked.
+
+    ``renamed`` maps a key's old name to today's: a file with the old one keeps loading (both at
+    once is an error).
+    """
     if not isinstance(table, Mapping):
         raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+    renamed = renamed or {}
+    for key in table:
+        new = renamed.get(key)
+        if new is not None and new in table:
+            raise ConfigError(f"{source}: [{section}] {key} is the old name of {new}; set only {new}")
+    table = {renamed.get(key, key): value for key, value in table.items()}
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(fields))
     if unknown:
@@ -115,14 +138,18 @@ def load_section(cls: type, table: Any, *, source: str, section: str, base: Any 
     return dataclasses.replace(cls() if base is None else base, **changes)
 
 
-def load_toml_section(cls: type, path: str | Path, section: str) -> Any:
-    """``cls`` from ``[section]`` of the TOML file ``path`` (the defaults where the file has none)."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The parsed TOML file ``path``; ConfigError naming it when it cannot be read or parsed."""
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
-    return load_section(cls, data.get(section, {}), source=str(path), section=section)
+
+
+def load_toml_section(cls: type, path: str | Path, section: str) -> Any:
+    """``cls`` from ``[section]`` of the TOML file ``path`` (the defaults where the file has none)."""
+    return load_section(cls, read_toml(path).get(section, {}), source=str(path), section=section)

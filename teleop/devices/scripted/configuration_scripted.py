@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from robot_side.common.validation import check_fields, ranged
+from robot_side.common.validation import check_fields, one_of, ranged
 
 SCRIPTS = ("balance", "sine", "step", "idle")
 
@@ -35,7 +35,7 @@ class ScriptedConfig:
             windows too.
     """
 
-    script: str = field(default="balance", metadata={"choices": SCRIPTS, "help": "script"})
+    script: str = one_of("balance", SCRIPTS)
     # Let the walk start before the first correction.
     start_delay_s: float = ranged(1.0, 0.0, None, "s")
     window_on_s: float = ranged(2.0, 0.0, None, "s", low_open=True)
