@@ -47,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                        "stopping at the first surprise")
     bringup_check.add_arguments(check)
     parser.add_argument("--endpoint", help=f"endpoint URL, overrides [endpoint] url ({url_forms()})")
-    parser.add_argument("--config", help="a daemon TOML config over the defaults (robot_side/configs/default.toml)")
+    parser.add_argument("--config", help="a daemon TOML config over the defaults "
+                        "(documented in robot_side/configs/default.toml)")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds of ticks (default: run until SIGINT)")
     parser.add_argument("--record", metavar="OUT.rrd", help="write the session's Rerun recording here")
     add_viewer_arguments(parser, deprecated_connect=True)

@@ -1,8 +1,10 @@
 """The robot daemon's configuration: frozen dataclasses loaded from TOML and validated on load.
 
 Every error names the file, the ``[section] key`` and what is allowed; unknown sections and
-keys are errors too (a typo must not silently fall back to a default). The defaults are
-``configs/default.toml`` beside this file; a user file may set any subset of keys.
+keys are errors too (a typo must not silently fall back to a default). The defaults are the
+dataclasses' own, each written once, here; ``configs/default.toml`` beside this file documents
+them, every key commented out at its default (``tests/robot_side/test_config.py`` keeps the two
+in step). A user file may set any subset of keys.
 """
 
 from __future__ import annotations
@@ -297,6 +299,7 @@ _SECTION_TYPES: dict[str, type] = {
 
 
 def default_config_path() -> Path:
+    """The shipped file that documents the defaults (it sets nothing: see the module docstring)."""
     return Path(__file__).with_name("configs") / "default.toml"
 
 
@@ -383,8 +386,7 @@ def load_config(path: str | Path | None = None, *, endpoint_url: str | None = No
     is checked. Options the file gives together with a url of another scheme belong to that
     endpoint and are dropped; options given without a url are checked against ``endpoint_url``'s.
     """
-    default_path = default_config_path()
-    config = config_from_dict(read_toml(default_path), source=str(default_path))
+    config = DaemonConfig()
     data: dict[str, Any] = {}
     if path is not None:
         path = Path(path)

@@ -1,12 +1,16 @@
 """Daemon config: defaults load; errors name the file, the key and the allowed range."""
 
 import dataclasses
+import re
+import tomllib
 
 import pytest
 
 from robot_side.config import (
+    _SECTION_TYPES,
     ConfigError,
     DaemonConfig,
+    config_from_dict,
     default_config_path,
     load_config,
 )
@@ -19,10 +23,47 @@ def _write(tmp_path, text, name="robot.toml"):
     return path
 
 
-def test_default_file_matches_dataclass_defaults():
+def documented_defaults(text: str) -> dict[str, dict[str, object]]:
+    """The shipped file's commented-out ``# key = value`` lines, by ``[section]``, as TOML values."""
+    sections: dict[str, dict[str, object]] = {}
+    section = None
+    for line in text.splitlines():
+        if header := re.fullmatch(r"\[([a-z_.]+)\]", line):
+            section = header.group(1)
+            sections.setdefault(section, {})
+        elif entry := re.fullmatch(r"# ([a-z_][a-z0-9_]*) = (.+)", line):
+            assert section is not None, line
+            sections[section][entry.group(1)] = tomllib.loads(f"v = {entry.group(2)}")["v"]
+    return sections
+
+
+def test_the_shipped_file_documents_every_key_at_the_dataclasses_default():
+    """The defaults are written once (the dataclasses); the shipped file shows each, commented out."""
+    text = default_config_path().read_text()
+    assert tomllib.loads(text) == {name: {} for name in _SECTION_TYPES} | {"endpoint": {"options": {}}}
+    documented = documented_defaults(text)
+    options = documented.pop("endpoint.options")
+    assert options == {}  # a table per endpoint: its keys are the endpoint class's own
+    assert set(documented) == set(_SECTION_TYPES)
+    for name, cls in _SECTION_TYPES.items():
+        keys = {f.name for f in dataclasses.fields(cls)} - {"options"}
+        assert set(documented[name]) == keys, (f"[{name}] undocumented: {sorted(keys - set(documented[name]))}, "
+                                               f"not a key: {sorted(set(documented[name]) - keys)}")
+    # The documented values, loaded as a file, are the built-in defaults, key for key.
+    config = config_from_dict(documented, source=str(default_config_path()))
+    for name in _SECTION_TYPES:
+        for f in dataclasses.fields(getattr(config, name)):
+            shipped, built_in = getattr(getattr(config, name), f.name), getattr(getattr(DaemonConfig(), name), f.name)
+            assert shipped == built_in and type(shipped) is type(built_in), (
+                f"[{name}] {f.name}: the shipped file says {shipped!r}, the dataclass {built_in!r}")
+    # It is a file like any other: given as --config it changes nothing.
+    assert dataclasses.replace(load_config(default_config_path()), source="x") == dataclasses.replace(
+        DaemonConfig(), source="x")
+
+
+def test_defaults_come_from_the_dataclasses():
     loaded = load_config()
-    assert dataclasses.replace(loaded, source="x") == dataclasses.replace(DaemonConfig(), source="x")
-    assert loaded.source == str(default_config_path())
+    assert loaded == DaemonConfig()
     assert loaded.loop.rate_hz == 50.0 and loaded.intake.staleness_timeout_ms == 100.0
     assert loaded.zenoh.listen == ("tcp/127.0.0.1:7447",)
 
