@@ -43,12 +43,12 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, load_section, one_of, ranged
 from robot_side.link.vocabulary import CORRECTION_SPACES as TEACHER_SPACES, signal_names
 
 SIGN_NOTES = (
@@ -91,53 +91,36 @@ class WalkTeacherConfig:
         seed: the random stream of tremor and lapses.
     """
 
-    space: str = "joint"
+    space: str = one_of("joint", TEACHER_SPACES)
     # A person reacts to what the robot did a quarter of a second ago.
-    reaction_delay_s: float = 0.25
-    hand_time_constant_s: float = 0.08
+    reaction_delay_s: float = ranged(0.25, 0.0, None, "s")
+    hand_time_constant_s: float = ranged(0.08, 0.0, None, "s")
     # Gains and thresholds tuned on training seeds 100-107 (40 s sessions, default uncertainty):
     # this teacher walked 2.80 m mean (joint) / 2.52 m (task) where no correction walked 1.68 m.
-    roll_gain: float = 5.0
-    pitch_gain: float = -2.0
-    roll_rate_gain: float = 0.0
-    pitch_rate_gain: float = 0.0
-    task_pitch_gain: float = -2.0
-    task_roll_gain: float = 5.0
-    normal_pitch_rad: float = -0.03
-    intervene_roll_rad: float = 0.03
-    intervene_pitch_rad: float = 0.08
-    release_fraction: float = 0.6
-    min_intervention_s: float = 0.3
-    gamma: float = 0.1
-    saturation_tilt_rad: float = 1.0
-    task_scale_m_per_rad: float = 0.02
-    tremor_rad: float = 0.03
-    tremor_hz: float = 8.0
-    tremor_bandwidth_hz: float = 3.0
-    lapse_rate_hz: float = 0.05
-    lapse_mean_s: float = 1.5
-    start_delay_s: float = 1.0
+    roll_gain: float = ranged(5.0, None, None, "tilt per rad")
+    pitch_gain: float = ranged(-2.0, None, None, "tilt per rad")
+    roll_rate_gain: float = ranged(0.0, None, None, "tilt per rad/s")
+    pitch_rate_gain: float = ranged(0.0, None, None, "tilt per rad/s")
+    task_pitch_gain: float = ranged(-2.0, None, None, "tilt per rad")
+    task_roll_gain: float = ranged(5.0, None, None, "tilt per rad")
+    normal_pitch_rad: float = ranged(-0.03, None, None, "rad")
+    intervene_roll_rad: float = ranged(0.03, 0.0, None, "rad", low_open=True)
+    intervene_pitch_rad: float = ranged(0.08, 0.0, None, "rad", low_open=True)
+    release_fraction: float = ranged(0.6, 0.0, 1.0, "fraction of the thresholds", low_open=True)
+    min_intervention_s: float = ranged(0.3, 0.0, None, "s")
+    gamma: float = ranged(0.1, 0.0, None, "rad of correction per rad of tilt", low_open=True)
+    saturation_tilt_rad: float = ranged(1.0, 0.0, None, "rad", low_open=True)
+    task_scale_m_per_rad: float = ranged(0.02, 0.0, None, "m per rad of tilt", low_open=True)
+    tremor_rad: float = ranged(0.03, 0.0, None, "rad")
+    tremor_hz: float = ranged(8.0, 0.0, None, "Hz", low_open=True)
+    tremor_bandwidth_hz: float = ranged(3.0, 0.0, None, "Hz", low_open=True)
+    lapse_rate_hz: float = ranged(0.05, 0.0, None, "per s")
+    lapse_mean_s: float = ranged(1.5, 0.0, None, "s", low_open=True)
+    start_delay_s: float = ranged(1.0, 0.0, None, "s")
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.space not in TEACHER_SPACES:
-            raise ValueError(f"WalkTeacherConfig.space = {self.space!r}; allowed: {list(TEACHER_SPACES)}")
-        for name in ("reaction_delay_s", "hand_time_constant_s", "min_intervention_s", "tremor_rad",
-                     "lapse_rate_hz", "start_delay_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"WalkTeacherConfig.{name} = {v}; allowed: >= 0")
-        for name in ("intervene_roll_rad", "intervene_pitch_rad", "gamma", "saturation_tilt_rad",
-                     "task_scale_m_per_rad", "tremor_hz", "tremor_bandwidth_hz", "lapse_mean_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"WalkTeacherConfig.{name} = {v}; allowed: > 0")
-        if not 0 < self.release_fraction <= 1:
-            raise ValueError(f"WalkTeacherConfig.release_fraction = {self.release_fraction}; allowed: (0, 1]")
-        for name in ("roll_gain", "pitch_gain", "roll_rate_gain", "pitch_rate_gain", "task_pitch_gain",
-                     "task_roll_gain", "normal_pitch_rad"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"WalkTeacherConfig.{name} = {getattr(self, name)}; allowed: finite")
+        check_fields(self)
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -150,27 +133,9 @@ class WalkTeacherConfig:
         return scale * self.saturation_tilt_rad
 
 
-def load_teacher_config(path: str | Path) -> WalkTeacherConfig:
-    """A :class:`WalkTeacherConfig` from a TOML file (a ``[walk_teacher]`` table or top-level keys)."""
-    import tomllib
-
-    file = str(path)
-    with open(path, "rb") as f:
-        data = tomllib.load(f)
-    table = data.get("walk_teacher", data)
-    return teacher_config_from_mapping(table, file=file)
-
-
 def teacher_config_from_mapping(table: Mapping[str, Any], *, file: str = "<table>") -> WalkTeacherConfig:
-    """Validate a mapping of config keys; errors name the file and the key."""
-    known = {f.name: f for f in fields(WalkTeacherConfig)}
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise ValueError(f"{file}: unknown walk_teacher keys {unknown}; allowed: {sorted(known)}")
-    try:
-        return replace(WalkTeacherConfig(), **dict(table))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{file}: {exc}") from None
+    """Validate a mapping of config keys (a ``[walk_teacher]`` table); errors name the file and the key."""
+    return load_section(WalkTeacherConfig, table, source=file, section="walk_teacher")
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ def test_paired_difference_finds_a_consistent_gain_and_not_noise():
 
 
 def test_bad_variants_and_uncertainty_fail_before_any_run():
-    with pytest.raises(ValueError, match="unknown walk_teacher keys"):
+    with pytest.raises(ValueError, match=r"\[walk_teacher\] unknown key 'reaction_delay'"):
         _parse_variant('x={"reaction_delay": 0}')
     with pytest.raises(ValueError, match="NAME=JSON"):
         _parse_variant('{"space": "task"}')
