@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from robot_side.common.validation import ConfigError, check_fields, ranged
+
 LEFT, RIGHT = 0, 1
 
 
@@ -38,10 +40,10 @@ class GaitParams:
         zmp_offset_x_m: the ZMP reference sits this far ahead of the ankle.
     """
 
-    period_s: float = 0.02
-    step_ticks: int = 26
-    double_support_ticks: int = 6
-    stand_ticks: int = 40
+    period_s: float = ranged(0.02, 0.0, None, "s", low_open=True)
+    step_ticks: int = ranged(26, 2, None, "ticks")
+    double_support_ticks: int = ranged(6, 1, None, "ticks, fewer than step_ticks")
+    stand_ticks: int = ranged(40, 0, None, "ticks")
     step_length_m: float = 0.05
     foot_half_width_m: float = 0.05
     swing_height_m: float = 0.02
@@ -49,10 +51,10 @@ class GaitParams:
     zmp_offset_x_m: float = 0.01
 
     def __post_init__(self) -> None:
-        if not 0 < self.double_support_ticks < self.step_ticks:
-            raise ValueError("double_support_ticks must be in (0, step_ticks)")
-        if self.stand_ticks < 0 or self.period_s <= 0:
-            raise ValueError("stand_ticks must be >= 0 and period_s > 0")
+        check_fields(self)
+        if self.double_support_ticks >= self.step_ticks:
+            raise ConfigError(f"GaitParams: double_support_ticks = {self.double_support_ticks}: must be fewer than "
+                              f"step_ticks ({self.step_ticks}), a step has a single support too")
 
     @property
     def cycle_ticks(self) -> int:

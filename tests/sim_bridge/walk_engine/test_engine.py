@@ -79,3 +79,17 @@ def test_leg_ik_agrees_with_the_simulated_nao():
             np.testing.assert_allclose(leg_ik(side, sole_in_torso, rot_in_torso), q[leg_indices(side)], atol=1e-5)
         # The swing (right) sole is above and ahead of where it started, the left is not.
         assert leg_fk("R", q[leg_indices("R")])[0][2] > leg_fk("L", q[leg_indices("L")])[0][2] + 0.005
+
+
+def test_a_gait_outside_its_ranges_is_one_config_error_naming_the_key():
+    from robot_side.common.validation import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^GaitParams: period_s = 0.0: allowed range is 0.0 \(excluded\) \.\. inf"):
+        GaitParams(period_s=0.0)
+    with pytest.raises(ConfigError, match=r"^GaitParams: stand_ticks = -1: allowed range is 0 \.\. inf"):
+        GaitParams(stand_ticks=-1)
+    with pytest.raises(ConfigError, match=r"^GaitParams: double_support_ticks = 0: allowed range is 1 \.\. inf"):
+        GaitParams(double_support_ticks=0)
+    with pytest.raises(ConfigError, match=r"double_support_ticks = 26: must be fewer than step_ticks \(26\)"):
+        GaitParams(double_support_ticks=26)
+    assert GaitParams(step_ticks=8, double_support_ticks=7).cycle_ticks == 16
