@@ -17,6 +17,7 @@ import math
 import re
 from dataclasses import dataclass, field
 
+from robot_side.common.validation import check_fields, ranged
 from robot_side.link.vocabulary import signal_names
 from robot_side.link.wire import MAX_CORRECTION_ABS, CorrectionSpace
 from teleop.devices.protocol import ORIENTATION_ANGLES, DeviceReading
@@ -33,6 +34,11 @@ SOURCE_FORMS = (
     "hat:<index>.<x|y>",
     "zero",
 )
+
+MAX_SCALE_ABS = 100.0
+MAX_DEADZONE = 1.0
+MAX_LOWPASS_HZ = 500.0  # Nyquist of the 1 kHz stream
+MAX_BUTTON = 31  # a sample carries 32 buttons (buttons_mask)
 
 _AXIS = re.compile(r"^axis:(\d+)$")
 _ORIENT = re.compile(r"^orientation:([A-Za-z_][A-Za-z0-9_]*)\.([a-z]+)$")
@@ -138,12 +144,15 @@ class SignalConfig:
 
     name: str
     source: SignalSource
-    scale: float = 1.0
-    offset: float = 0.0
-    deadzone: float = 0.0
+    scale: float = ranged(1.0, -MAX_SCALE_ABS, MAX_SCALE_ABS, "factor")
+    offset: float = ranged(0.0, -MAX_CORRECTION_ABS, MAX_CORRECTION_ABS, "rad or m")
+    deadzone: float = ranged(0.0, 0.0, MAX_DEADZONE, "source units")
     invert: bool = False
-    clamp: float = MAX_CORRECTION_ABS
-    lowpass_hz: float = 0.0
+    clamp: float = ranged(MAX_CORRECTION_ABS, 0.0, MAX_CORRECTION_ABS, "rad or m", low_open=True)
+    lowpass_hz: float = ranged(0.0, 0.0, MAX_LOWPASS_HZ, "Hz, 0 = off")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -156,7 +165,10 @@ class DeadmanConfig:
     """
 
     required: bool = True
-    button: int = 0
+    button: int = ranged(0, 0, MAX_BUTTON, "button index")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True)

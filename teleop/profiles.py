@@ -36,15 +36,16 @@ space; those load as the ``C_`` names (``x_left`` -> ``C_x_left``, and so on).
 
 from __future__ import annotations
 
-import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from robot_side.common.validation import ConfigError, load_section, ranged
 from robot_side.link.vocabulary import current_signal_name
-from robot_side.link.wire import MAX_CORRECTION_ABS, CorrectionSpace
+from robot_side.link.wire import CorrectionSpace
 from teleop.conditioning import (
+    MAX_BUTTON,
     SIGNAL_NAMES,
     SOURCE_FORMS,
     Conditioner,
@@ -67,20 +68,29 @@ DEFAULT_PROFILES = {
 }
 
 _TOP_KEYS = ("name", "description", "device", "space", "deadman", "stop", "signals")
-_STOP_KEYS = ("button",)
-_DEADMAN_KEYS = ("required", "button")
-_SIGNAL_KEYS = ("source", "scale", "offset", "deadzone", "invert", "clamp", "lowpass_hz")
-MAX_SCALE_ABS = 100.0
-MAX_DEADZONE = 1.0
-MAX_LOWPASS_HZ = 500.0  # Nyquist of the 1 kHz stream
 
 
-class ProfileError(ValueError):
-    """A profile that cannot be used; the message names the file, the key and what is allowed."""
+class ProfileError(ConfigError):
+    """A profile that cannot be used; the message names the file, the key and what is allowed.
 
-    def __init__(self, file: str, key: str, problem: str, allowed: str) -> None:
-        super().__init__(f"{file}: {key}: {problem}; allowed: {allowed}")
-        self.file, self.key, self.allowed = file, key, allowed
+    The values of its tables ([deadman], [stop], [signals.NAME]) are checked by the fields'
+    own ranges (``robot_side.common.validation``), worded as every config's are.
+    """
+
+    @classmethod
+    def of(cls, file: str, key: str, problem: str, allowed: str) -> ProfileError:
+        return cls(f"{file}: {key}: {problem}; allowed: {allowed}")
+
+
+@dataclass(frozen=True)
+class StopConfig:
+    """The ``[stop]`` table.
+
+    Attributes:
+        button: the device button that sends an emergency STOP (robot_side.safety.emergency_stop).
+    """
+
+    button: int = ranged(0, 0, MAX_BUTTON, "button index")
 
 
 @dataclass(frozen=True)
@@ -124,7 +134,7 @@ def resolve_profile_path(name_or_file: str) -> Path:
         return p
     shipped = PROFILE_DIR / f"{name_or_file}.toml"
     if not shipped.exists():
-        raise ProfileError(
+        raise ProfileError.of(
             name_or_file, "--profile", "no such shipped profile or file",
             f"a .toml file or one of {available_profiles()}")
     return shipped
@@ -133,7 +143,7 @@ def resolve_profile_path(name_or_file: str) -> Path:
 def _unknown(file: str, where: str, table: dict[str, Any], allowed: tuple[str, ...]) -> None:
     for key in table:
         if key not in allowed:
-            raise ProfileError(file, f"{where}{key}", "unknown key", f"{list(allowed)}")
+            raise ProfileError.of(file, f"{where}{key}", "unknown key", f"{list(allowed)}")
 
 
 def _current_signal_names(file: str, tables: dict[str, Any]) -> dict[str, Any]:
@@ -144,105 +154,74 @@ def _current_signal_names(file: str, tables: dict[str, Any]) -> dict[str, Any]:
     for key, table in tables.items():
         name = current_signal_name(key)
         if name in out:
-            raise ProfileError(file, f"signals.{key}", f"names the same signal as signals.{written_as[name]}",
-                               "one table per signal")
+            raise ProfileError.of(file, f"signals.{key}", f"names the same signal as signals.{written_as[name]}",
+                                  "one table per signal")
         out[name], written_as[name] = table, key
     return out
 
 
-def _number(file: str, key: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    rng = f"{'(' if lo_open else '['}{lo}, {hi}]"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ProfileError(file, key, f"{value!r} is not a number", f"a number in {rng}")
-    v = float(value)
-    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
-        raise ProfileError(file, key, f"{value!r} is out of range", f"a number in {rng}")
-    return v
-
-
-def _bool(file: str, key: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ProfileError(file, key, f"{value!r} is not a boolean", "true or false")
-    return value
-
-
-def _int(file: str, key: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ProfileError(file, key, f"{value!r}", f"an integer in [{lo}, {hi}]")
-    return value
-
-
 def _str(file: str, key: str, value: Any) -> str:
     if not isinstance(value, str):
-        raise ProfileError(file, key, f"{value!r} is not a string", "a string")
+        raise ProfileError.of(file, key, f"{value!r} is not a string", "a string")
     return value
 
 
 def parse_profile(data: dict[str, Any], *, file: str, default_name: str) -> Profile:
     """Validate a parsed TOML document into a Profile (``file`` is named in errors)."""
+    try:
+        return _parse_profile(data, file=file, default_name=default_name)
+    except ProfileError:
+        raise
+    except ConfigError as exc:  # a table's value, in the words of every config's errors
+        raise ProfileError(str(exc)) from None
+
+
+def _parse_profile(data: dict[str, Any], *, file: str, default_name: str) -> Profile:
     _unknown(file, "", data, _TOP_KEYS)
     name = _str(file, "name", data.get("name", default_name))
     description = _str(file, "description", data.get("description", ""))
     device = _str(file, "device", data.get("device", "any"))
     if device not in PROFILE_DEVICES:
-        raise ProfileError(file, "device", f"{device!r}", f"one of {list(PROFILE_DEVICES)}")
+        raise ProfileError.of(file, "device", f"{device!r}", f"one of {list(PROFILE_DEVICES)}")
     if "space" not in data:
-        raise ProfileError(file, "space", "missing", f"one of {list(SPACES)}")
+        raise ProfileError.of(file, "space", "missing", f"one of {list(SPACES)}")
     space_name = data["space"]
     if space_name not in SPACES:
-        raise ProfileError(file, "space", f"{space_name!r}", f"one of {list(SPACES)}")
+        raise ProfileError.of(file, "space", f"{space_name!r}", f"one of {list(SPACES)}")
     space = SPACES[space_name]
 
-    dm = data.get("deadman", {})
-    if not isinstance(dm, dict):
-        raise ProfileError(file, "deadman", "not a table", f"a table with keys {list(_DEADMAN_KEYS)}")
-    _unknown(file, "deadman.", dm, _DEADMAN_KEYS)
-    deadman = DeadmanConfig(
-        required=_bool(file, "deadman.required", dm.get("required", True)),
-        button=_int(file, "deadman.button", dm.get("button", 0), 0, 31),
-    )
-
+    deadman = load_section(DeadmanConfig, data.get("deadman", {}), source=file, section="deadman")
     stop = data.get("stop", {})
-    if not isinstance(stop, dict):
-        raise ProfileError(file, "stop", "not a table", f"a table with keys {list(_STOP_KEYS)}")
-    _unknown(file, "stop.", stop, _STOP_KEYS)
-    stop_button = _int(file, "stop.button", stop["button"], 0, 31) if "button" in stop else None
+    stop_config = load_section(StopConfig, stop, source=file, section="stop")
+    stop_button = stop_config.button if "button" in stop else None
     if stop_button is not None and deadman.required and stop_button == deadman.button:
-        raise ProfileError(file, "stop.button", f"{stop_button} is the deadman button", "another button")
+        raise ProfileError.of(file, "stop.button", f"{stop_button} is the deadman button", "another button")
 
     names = SIGNAL_NAMES[space]
     tables = data.get("signals")
     if not isinstance(tables, dict):
-        raise ProfileError(file, "signals", "missing or not a table",
-                           f"one table per signal: {list(names)}")
+        raise ProfileError.of(file, "signals", "missing or not a table",
+                              f"one table per signal: {list(names)}")
     tables = _current_signal_names(file, tables)
     _unknown(file, "signals.", tables, names)
     signals = []
     for sig_name in names:
         where = f"signals.{sig_name}"
         if sig_name not in tables:
-            raise ProfileError(file, where, "missing", f"every signal of space {space_name!r}: {list(names)}")
+            raise ProfileError.of(file, where, "missing", f"every signal of space {space_name!r}: {list(names)}")
         t = tables[sig_name]
         if not isinstance(t, dict):
-            raise ProfileError(file, where, "not a table", f"a table with keys {list(_SIGNAL_KEYS)}")
-        _unknown(file, f"{where}.", t, _SIGNAL_KEYS)
+            raise ProfileError.of(file, where, "not a table", "a table with keys source, "
+                                  + ", ".join(f.name for f in fields(SignalConfig) if f.name not in ("name", "source")))
         if "source" not in t:
-            raise ProfileError(file, f"{where}.source", "missing", ", ".join(SOURCE_FORMS))
+            raise ProfileError.of(file, f"{where}.source", "missing", ", ".join(SOURCE_FORMS))
         try:
             source = SignalSource.parse(_str(file, f"{where}.source", t["source"]))
         except ValueError:
-            raise ProfileError(file, f"{where}.source", f"{t['source']!r}", ", ".join(SOURCE_FORMS)) from None
-        signals.append(SignalConfig(
-            name=sig_name,
-            source=source,
-            scale=_number(file, f"{where}.scale", t.get("scale", 1.0), -MAX_SCALE_ABS, MAX_SCALE_ABS),
-            offset=_number(file, f"{where}.offset", t.get("offset", 0.0), -MAX_CORRECTION_ABS, MAX_CORRECTION_ABS),
-            deadzone=_number(file, f"{where}.deadzone", t.get("deadzone", 0.0), 0.0, MAX_DEADZONE),
-            invert=_bool(file, f"{where}.invert", t.get("invert", False)),
-            clamp=_number(file, f"{where}.clamp", t.get("clamp", MAX_CORRECTION_ABS), 0.0,
-                          MAX_CORRECTION_ABS, lo_open=True),
-            lowpass_hz=_number(file, f"{where}.lowpass_hz", t.get("lowpass_hz", 0.0), 0.0, MAX_LOWPASS_HZ),
-        ))
+            raise ProfileError.of(file, f"{where}.source", f"{t['source']!r}", ", ".join(SOURCE_FORMS)) from None
+        conditioning = {key: value for key, value in t.items() if key != "source"}
+        signals.append(load_section(SignalConfig, conditioning, source=file, section=where,
+                                    base=SignalConfig(sig_name, source)))
     return Profile(name, description, device, space, deadman, tuple(signals), file, stop_button)
 
 
@@ -254,8 +233,8 @@ def load_profile(name_or_file: str | Path) -> Profile:
         with open(path, "rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
-        raise ProfileError(file, "--profile", "file not found",
-                           f"an existing .toml file or one of {available_profiles()}") from None
+        raise ProfileError.of(file, "--profile", "file not found",
+                              f"an existing .toml file or one of {available_profiles()}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ProfileError(file, "(syntax)", f"not valid TOML ({exc})", "TOML 1.0") from None
+        raise ProfileError.of(file, "(syntax)", f"not valid TOML ({exc})", "TOML 1.0") from None
     return parse_profile(data, file=file, default_name=path.stem)

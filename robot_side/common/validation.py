@@ -129,7 +129,9 @@ def load_section(cls: type, table: Any, *, source: str, section: str, base: Any 
         if new is not None and new in table:
             raise ConfigError(f"{source}: [{section}] {key} is the old name of {new}; set only {new}")
     table = {renamed.get(key, key): value for key, value in table.items()}
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    # A file sets the fields with a default; the others (a name, a parsed source) come with ``base``.
+    fields = {f.name: f for f in dataclasses.fields(cls)
+              if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
     unknown = sorted(set(table) - set(fields))
     if unknown:
         raise ConfigError(f"{source}: [{section}] unknown key {unknown[0]!r}; allowed keys: {', '.join(fields)}")

@@ -65,15 +65,8 @@ def test_profile_by_file(tmp_path: Path):
         (lambda s: "colour = 1\n" + s, "colour", "['name'"),
         (lambda s: s.replace('space = "joint"', 'space = "cartesian"'), "space", "'joint', 'task'"),
         (lambda s: s.replace('device = "gamepad"', 'device = "theremin"'), "device", "'gamepad'"),
-        (lambda s: s.replace("scale = 0.1", "scale = 1000.0"), "signals.C_pitch_right.scale", "[-100.0, 100.0]"),
-        (lambda s: s.replace("scale = 0.1", "scale = true"), "signals.C_pitch_right.scale", "a number"),
-        (lambda s: s.replace("scale = 0.1", "clamp = 3.0"), "signals.C_pitch_right.clamp", f"(0.0, {MAX_CORRECTION_ABS}]"),
-        (lambda s: s.replace("scale = 0.1", "lowpass_hz = -1"), "signals.C_pitch_right.lowpass_hz", "[0.0, 500.0]"),
-        (lambda s: s.replace("scale = 0.1", "gain = 2"), "signals.C_pitch_right.gain", "'scale'"),
         (lambda s: s.replace('source = "axis:4"', 'source = "slider:4"'), "signals.C_pitch_right.source", "axis:<index>"),
         (lambda s: s.replace("[signals.C_roll_left]", "[signals.C_yaw_left]"), "signals.C_yaw_left", "'C_roll_left'"),
-        (lambda s: s.replace("button = 5", "button = 40"), "deadman.button", "[0, 31]"),
-        (lambda s: s.replace("button = 5", "required = 1"), "deadman.required", "true or false"),
         (lambda s: s.replace('space = "joint"', 'space = "task"'), "signals.C_roll_left", "'C_x_left'"),
         (lambda s: s.replace("[deadman]", "[deadman"), "(syntax)", "TOML"),
     ],
@@ -87,6 +80,46 @@ def test_bad_profiles_name_file_key_and_allowed(tmp_path: Path, edit, key, allow
     assert str(f) in msg
     assert f": {key}:" in msg
     assert "allowed" in msg and allowed in msg, msg
+
+
+# A table's values are checked by the fields' own ranges, in the words of every config's errors.
+@pytest.mark.parametrize(
+    "edit, error",
+    [
+        (lambda s: s.replace("scale = 0.1", "scale = 1000.0"),
+         "[signals.C_pitch_right] scale = 1000.0: allowed range is -100.0 .. 100.0"),
+        (lambda s: s.replace("scale = 0.1", "scale = true"), "[signals.C_pitch_right] scale = True: must be a number"),
+        (lambda s: s.replace("scale = 0.1", "clamp = 3.0"),
+         f"[signals.C_pitch_right] clamp = 3.0: allowed range is 0.0 (excluded) .. {MAX_CORRECTION_ABS}"),
+        (lambda s: s.replace("scale = 0.1", "lowpass_hz = -1"),
+         "[signals.C_pitch_right] lowpass_hz = -1.0: allowed range is 0.0 .. 500.0"),
+        (lambda s: s.replace("scale = 0.1", "gain = 2"),
+         "[signals.C_pitch_right] unknown key 'gain'; allowed keys: scale, offset, deadzone, invert, clamp, "
+         "lowpass_hz"),
+        (lambda s: s.replace("scale = 0.1", "name = \"C_roll_left\""), "[signals.C_pitch_right] unknown key 'name'"),
+        (lambda s: s.replace("button = 5", "button = 40"), "[deadman] button = 40: allowed range is 0 .. 31"),
+        (lambda s: s.replace("button = 5", "required = 1"), "[deadman] required = 1: must be true or false"),
+        (lambda s: s + "[stop]\nbutton = -1\n", "[stop] button = -1: allowed range is 0 .. 31"),
+        (lambda s: s + "[stop]\nbuton = 1\n", "[stop] unknown key 'buton'; allowed keys: button"),
+    ],
+)
+def test_a_bad_value_in_a_table_names_the_file_the_table_the_key_and_the_range(tmp_path: Path, edit, error):
+    f = tmp_path / "bad.toml"
+    f.write_text(edit(GOOD))
+    with pytest.raises(ProfileError) as info:
+        load_profile(f)
+    msg = str(info.value)
+    assert msg.startswith(f"{f}: {error}"), msg
+    assert "\n" not in msg
+
+
+def test_the_stop_button_is_not_the_deadman(tmp_path: Path):
+    f = tmp_path / "bad.toml"
+    f.write_text(GOOD + "[stop]\nbutton = 5\n")
+    with pytest.raises(ProfileError, match=r"bad\.toml: stop\.button: 5 is the deadman button; allowed: another"):
+        load_profile(f)
+    f.write_text(GOOD + "[stop]\nbutton = 1\n")
+    assert load_profile(f).stop_button == 1 and load_profile(tmp_path / "bad.toml").deadman.button == 5
 
 
 def test_unknown_profile_name_lists_the_shipped_ones():
