@@ -73,10 +73,15 @@ def check_value(where: str, f: dataclasses.Field, value: Any) -> None:
         raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(map(str, choices))}")
 
 
-def check_fields(obj: Any) -> None:
-    """Check every ranged field of the dataclass ``obj`` (call it from ``__post_init__``)."""
+def check_fields(obj: Any, *, owner: str | None = None) -> None:
+    """Check every ranged field of the dataclass ``obj`` (call it from ``__post_init__``).
+
+    Errors name ``owner: key`` (default: the class's name); ``owner=""`` names the key alone, for
+    the keyword options of a class whose caller names where they came from.
+    """
+    prefix = f"{type(obj).__name__ if owner is None else owner}: " if owner != "" else ""
     for f in dataclasses.fields(obj):
-        check_value(f"{type(obj).__name__}: {f.name}", f, getattr(obj, f.name))
+        check_value(f"{prefix}{f.name}", f, getattr(obj, f.name))
 
 
 def convert_value(where: str, f: dataclasses.Field, value: Any) -> Any:

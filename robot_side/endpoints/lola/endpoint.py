@@ -34,10 +34,12 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, ranged
 from robot_side.endpoints.lola import shared_memory as L
 from robot_side.endpoints.protocol import EndpointError, EndpointStalled, SensorFrame
 from robot_side.endpoints.lola.messages import DEFAULT_SOCKET_PATH, SensorMap
@@ -59,6 +61,43 @@ def parse_lola_url(url: str) -> str:
     return url[len(prefix):]
 
 
+@dataclass(frozen=True)
+class LolaOptions:
+    """A LoLA endpoint's options (``[endpoint.options]`` with a lola url): default and range once.
+
+    Attributes:
+        stiffness: the leg and arm stiffness once entered (LoLA's 0 .. 1).
+        stiffness_ramp_s: entering ramps the stiffness from LoLA's to ``stiffness`` over this.
+        target_timeout_ms: targets missing this long make the bridge rest the robot (at least
+            two 12 ms LoLA frames).
+        startup_timeout_ms: the same until the daemon's first target (its set-up after entering).
+        rest_speed_radps: the bridge's ramp to the crouch, no joint faster than this.
+        rest_stiffness_s: then the stiffness is lowered to zero over this.
+        connect_timeout_s: the bridge waits this long for LoLA's socket (entering, 2 s more for the
+            first sensor map).
+        silence_timeout_ms: LoLA silent this long ends the bridge (an endpoint error).
+        stale_frame_ms: ``read_sensors`` refuses a newest frame older than this.
+        period_s: the endpoint's control period (``RobotEndpoint.period_s``).
+    """
+
+    stiffness: float = ranged(1.0, 0.0, 1.0, "LoLA stiffness")
+    stiffness_ramp_s: float = ranged(0.5, 0.0, 10.0, "s")
+    target_timeout_ms: float = ranged(100.0, 24.0, 1000.0, "ms")
+    startup_timeout_ms: float = ranged(3000.0, 100.0, 30000.0, "ms")
+    rest_speed_radps: float = ranged(1.0, 0.1, 5.0, "rad/s")
+    rest_stiffness_s: float = ranged(0.5, 0.0, 5.0, "s")
+    connect_timeout_s: float = ranged(5.0, 0.1, 60.0, "s")
+    silence_timeout_ms: float = ranged(500.0, 24.0, 10000.0, "ms")
+    stale_frame_ms: float = ranged(100.0, 24.0, 10000.0, "ms")
+    period_s: float = ranged(0.02, 0.001, 0.1, "s")
+
+    def __post_init__(self) -> None:
+        check_fields(self, owner="")  # the daemon's config names [endpoint.options] before the key
+
+
+_DEFAULT = LolaOptions()
+
+
 class LolaEndpoint:
     """A Nao V6 over LoLA through a bridge process: RobotEndpoint (see the module docstring)."""
 
@@ -68,39 +107,35 @@ class LolaEndpoint:
         self,
         *,
         url: str = "lola",
-        stiffness: float = 1.0,
-        stiffness_ramp_s: float = 0.5,
-        target_timeout_ms: float = 100.0,
-        startup_timeout_ms: float = 3000.0,
-        rest_speed_radps: float = 1.0,
-        rest_stiffness_s: float = 0.5,
-        connect_timeout_s: float = 5.0,
-        silence_timeout_ms: float = 500.0,
-        stale_frame_ms: float = 100.0,
-        period_s: float = 0.02,
+        stiffness: float = _DEFAULT.stiffness,
+        stiffness_ramp_s: float = _DEFAULT.stiffness_ramp_s,
+        target_timeout_ms: float = _DEFAULT.target_timeout_ms,
+        startup_timeout_ms: float = _DEFAULT.startup_timeout_ms,
+        rest_speed_radps: float = _DEFAULT.rest_speed_radps,
+        rest_stiffness_s: float = _DEFAULT.rest_stiffness_s,
+        connect_timeout_s: float = _DEFAULT.connect_timeout_s,
+        silence_timeout_ms: float = _DEFAULT.silence_timeout_ms,
+        stale_frame_ms: float = _DEFAULT.stale_frame_ms,
+        period_s: float = _DEFAULT.period_s,
     ) -> None:
         self.socket_path = parse_lola_url(url)
         self.url = url
-        checks = (("stiffness", stiffness, 0.0, 1.0), ("stiffness_ramp_s", stiffness_ramp_s, 0.0, 10.0),
-                  ("target_timeout_ms", target_timeout_ms, 24.0, 1000.0),
-                  ("startup_timeout_ms", startup_timeout_ms, 100.0, 30000.0),
-                  ("rest_speed_radps", rest_speed_radps, 0.1, 5.0), ("rest_stiffness_s", rest_stiffness_s, 0.0, 5.0),
-                  ("connect_timeout_s", connect_timeout_s, 0.1, 60.0),
-                  ("silence_timeout_ms", silence_timeout_ms, 24.0, 10000.0),
-                  ("stale_frame_ms", stale_frame_ms, 24.0, 10000.0), ("period_s", period_s, 0.001, 0.1))
-        for name, value, lo, hi in checks:
-            if not lo <= float(value) <= hi:
-                raise ValueError(f"{name} = {value}: allowed range is {lo:g} .. {hi:g}")
-        self.stiffness = float(stiffness)
-        self.stiffness_ramp_s = float(stiffness_ramp_s)
-        self.target_timeout_ms = float(target_timeout_ms)
-        self.startup_timeout_ms = float(startup_timeout_ms)
-        self.rest_speed_radps = float(rest_speed_radps)
-        self.rest_stiffness_s = float(rest_stiffness_s)
-        self.connect_timeout_s = float(connect_timeout_s)
-        self.silence_timeout_ms = float(silence_timeout_ms)
-        self.stale_frame_ms = float(stale_frame_ms)
-        self.period_s = float(period_s)
+        options = LolaOptions(
+            stiffness=float(stiffness), stiffness_ramp_s=float(stiffness_ramp_s),
+            target_timeout_ms=float(target_timeout_ms), startup_timeout_ms=float(startup_timeout_ms),
+            rest_speed_radps=float(rest_speed_radps), rest_stiffness_s=float(rest_stiffness_s),
+            connect_timeout_s=float(connect_timeout_s), silence_timeout_ms=float(silence_timeout_ms),
+            stale_frame_ms=float(stale_frame_ms), period_s=float(period_s))
+        self.stiffness = options.stiffness
+        self.stiffness_ramp_s = options.stiffness_ramp_s
+        self.target_timeout_ms = options.target_timeout_ms
+        self.startup_timeout_ms = options.startup_timeout_ms
+        self.rest_speed_radps = options.rest_speed_radps
+        self.rest_stiffness_s = options.rest_stiffness_s
+        self.connect_timeout_s = options.connect_timeout_s
+        self.silence_timeout_ms = options.silence_timeout_ms
+        self.stale_frame_ms = options.stale_frame_ms
+        self.period_s = options.period_s
         self._link: L.LolaLink | None = None
         self._bridge: subprocess.Popen | None = None
         self._stiffness_body = np.zeros(_N)

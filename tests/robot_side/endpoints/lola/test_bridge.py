@@ -73,6 +73,20 @@ def test_urls():
             parse_lola_url(bad)
 
 
+def test_an_option_out_of_range_names_the_file_the_key_and_the_range(tmp_path):
+    from robot_side.config import ConfigError, load_config
+
+    cfg = tmp_path / "lola.toml"
+    cfg.write_text('[endpoint]\nurl = "lola"\n[endpoint.options]\ntarget_timeout_ms = 12.0\n')
+    with pytest.raises(ConfigError) as exc:
+        load_config(cfg)
+    assert str(exc.value) == (f"{cfg}: [endpoint.options] target_timeout_ms = 12.0: allowed range is 24.0 .. 1000.0 "
+                              "(ms)")
+    with pytest.raises(ValueError, match=r"^stiffness = 1.5: allowed range is 0.0 \.\. 1.0"):
+        LolaEndpoint(stiffness=1.5)
+    assert LolaEndpoint(stiffness=0, period_s=0.012).stiffness == 0.0
+
+
 def test_the_interpolation_lies_between_two_commands_and_never_beyond():
     interp = Interpolator()
     a, b = np.zeros(26), np.ones(26)
