@@ -50,11 +50,13 @@ import secrets
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, one_of, ranged
 from robot_side.endpoints.protocol import (
     ACCELEROMETER_KEYS,
     BATTERY_CHARGE_KEY,
@@ -188,6 +190,47 @@ class IoStats:
         }
 
 
+@dataclass(frozen=True)
+class NaoqiOptions:
+    """A NAOqi endpoint's options (``[endpoint.options]`` with a naoqi url): default and range once.
+
+    Attributes (see the module docstring for what each does):
+        mode: "almotion" (``ALMotion.setAngles``) or "dcm" (DCM timed commands).
+        fraction_max_speed: ``setAngles``' speed fraction (almotion mode).
+        stiffness: the stiffness once entered (NAOqi's 0 .. 1).
+        stiffness_ramp_s: entering ramps the stiffness up over this; leaving, down.
+        on_exit: "rest" (``ALMotion.rest()``) or "release" (stiffness to zero where it stands).
+        on_disconnect: "exit" (an EndpointError) or "reconnect" (within ``reconnect_timeout_s``).
+        reconnect_timeout_s: how long a reconnect may take.
+        call_timeout_ms: a sensor read unanswered this long has missed its tick (None: one period).
+        missed_ticks_allowed: unanswered reads in a row that return the previous frame.
+        connect_timeout_s: how long connecting may take.
+        dcm_lead_ms: a DCM command is reached this long after it is sent (None: one period).
+        resume_speed_radps: after a reconnect the commands approach the controller's at most this fast.
+        period_s: the endpoint's control period (``RobotEndpoint.period_s``).
+    """
+
+    mode: str = one_of("almotion", MODES)
+    fraction_max_speed: float = ranged(1.0, 0.0, 1.0, "fraction", low_open=True)
+    stiffness: float = ranged(1.0, 0.0, 1.0, "NAOqi stiffness")
+    stiffness_ramp_s: float = ranged(0.5, 0.0, 10.0, "s")
+    on_exit: str = one_of("rest", ON_EXIT)
+    on_disconnect: str = one_of("exit", ON_DISCONNECT)
+    reconnect_timeout_s: float = ranged(10.0, 0.0, 600.0, "s", low_open=True)
+    call_timeout_ms: float | None = ranged(None, 1.0, 10000.0, "ms, none: one period", optional=True)
+    missed_ticks_allowed: int = ranged(5, 0, 50, "ticks")
+    connect_timeout_s: float = ranged(5.0, 0.0, 60.0, "s", low_open=True)
+    dcm_lead_ms: float | None = ranged(None, 0.0, 1000.0, "ms, none: one period", optional=True)
+    resume_speed_radps: float = ranged(1.0, 0.01, 10.0, "rad/s")
+    period_s: float = ranged(0.02, 0.001, 0.1, "s")
+
+    def __post_init__(self) -> None:
+        check_fields(self, owner="")  # the daemon's config names [endpoint.options] before the key
+
+
+_DEFAULT = NaoqiOptions()
+
+
 class NaoqiEndpoint:
     """A Nao over NAOqi (libqi): RobotEndpoint; see the module docstring for the behaviour."""
 
@@ -197,19 +240,19 @@ class NaoqiEndpoint:
         self,
         *,
         url: str = f"naoqi://127.0.0.1:{DEFAULT_PORT}",
-        mode: str = "almotion",
-        fraction_max_speed: float = 1.0,
-        stiffness: float = 1.0,
-        stiffness_ramp_s: float = 0.5,
-        on_exit: str = "rest",
-        on_disconnect: str = "exit",
-        reconnect_timeout_s: float = 10.0,
-        call_timeout_ms: float | None = None,
-        missed_ticks_allowed: int = 5,
-        connect_timeout_s: float = 5.0,
-        dcm_lead_ms: float | None = None,
-        resume_speed_radps: float = 1.0,
-        period_s: float = 0.02,
+        mode: str = _DEFAULT.mode,
+        fraction_max_speed: float = _DEFAULT.fraction_max_speed,
+        stiffness: float = _DEFAULT.stiffness,
+        stiffness_ramp_s: float = _DEFAULT.stiffness_ramp_s,
+        on_exit: str = _DEFAULT.on_exit,
+        on_disconnect: str = _DEFAULT.on_disconnect,
+        reconnect_timeout_s: float = _DEFAULT.reconnect_timeout_s,
+        call_timeout_ms: float | None = _DEFAULT.call_timeout_ms,
+        missed_ticks_allowed: int = _DEFAULT.missed_ticks_allowed,
+        connect_timeout_s: float = _DEFAULT.connect_timeout_s,
+        dcm_lead_ms: float | None = _DEFAULT.dcm_lead_ms,
+        resume_speed_radps: float = _DEFAULT.resume_speed_radps,
+        period_s: float = _DEFAULT.period_s,
         user: str | None = None,
         password: str | None = None,
         token: str | None = None,
@@ -219,46 +262,28 @@ class NaoqiEndpoint:
         self.tls = naoqi_uses_tls(url)
         # NAOqi 2.9: from the environment or the config, never the command line (robot_side.endpoints.naoqi.auth).
         self.credentials = resolve_credentials(user=user, password=password, token=token)
-        if mode not in MODES:
-            raise ValueError(f"mode = {mode!r}: allowed values are {', '.join(MODES)}")
-        if on_disconnect not in ON_DISCONNECT:
-            raise ValueError(f"on_disconnect = {on_disconnect!r}: allowed values are {', '.join(ON_DISCONNECT)}")
-        if on_exit not in ON_EXIT:
-            raise ValueError(f"on_exit = {on_exit!r}: allowed values are {', '.join(ON_EXIT)}")
-        if not 0.0 < float(fraction_max_speed) <= 1.0:
-            raise ValueError(f"fraction_max_speed = {fraction_max_speed}: allowed range is (0, 1]")
-        if not 0.0 <= float(stiffness) <= 1.0:
-            raise ValueError(f"stiffness = {stiffness}: allowed range is 0 .. 1")
-        if not 0.0 <= float(stiffness_ramp_s) <= 10.0:
-            raise ValueError(f"stiffness_ramp_s = {stiffness_ramp_s}: allowed range is 0 .. 10")
-        if not 0.001 <= float(period_s) <= 0.1:
-            raise ValueError(f"period_s = {period_s}: allowed range is 0.001 .. 0.1")
-        if not 0.0 < float(reconnect_timeout_s) <= 600.0:
-            raise ValueError(f"reconnect_timeout_s = {reconnect_timeout_s}: allowed range is (0, 600]")
-        if not 0.0 < float(connect_timeout_s) <= 60.0:
-            raise ValueError(f"connect_timeout_s = {connect_timeout_s}: allowed range is (0, 60]")
-        if not 0 <= int(missed_ticks_allowed) <= 50:
-            raise ValueError(f"missed_ticks_allowed = {missed_ticks_allowed}: allowed range is 0 .. 50")
-        self.mode = mode
-        self.fraction_max_speed = float(fraction_max_speed)
-        self.stiffness = float(stiffness)
-        self.stiffness_ramp_s = float(stiffness_ramp_s)
-        self.on_exit = on_exit
-        self.on_disconnect = on_disconnect
-        self.reconnect_timeout_s = float(reconnect_timeout_s)
-        self.period_s = float(period_s)
+        options = NaoqiOptions(
+            mode=mode, fraction_max_speed=float(fraction_max_speed), stiffness=float(stiffness),
+            stiffness_ramp_s=float(stiffness_ramp_s), on_exit=on_exit, on_disconnect=on_disconnect,
+            reconnect_timeout_s=float(reconnect_timeout_s),
+            call_timeout_ms=None if call_timeout_ms is None else float(call_timeout_ms),
+            missed_ticks_allowed=int(missed_ticks_allowed), connect_timeout_s=float(connect_timeout_s),
+            dcm_lead_ms=None if dcm_lead_ms is None else float(dcm_lead_ms),
+            resume_speed_radps=float(resume_speed_radps), period_s=float(period_s))
+        self.mode = options.mode
+        self.fraction_max_speed = options.fraction_max_speed
+        self.stiffness = options.stiffness
+        self.stiffness_ramp_s = options.stiffness_ramp_s
+        self.on_exit = options.on_exit
+        self.on_disconnect = options.on_disconnect
+        self.reconnect_timeout_s = options.reconnect_timeout_s
+        self.period_s = options.period_s
         # One period by default: a read that has not come back by then has missed its tick.
-        self.call_timeout_ms = float(call_timeout_ms) if call_timeout_ms is not None else self.period_s * 1e3
-        if not 1.0 <= self.call_timeout_ms <= 10000.0:
-            raise ValueError(f"call_timeout_ms = {call_timeout_ms}: allowed range is 1 .. 10000")
-        self.missed_ticks_allowed = int(missed_ticks_allowed)
-        self.connect_timeout_s = float(connect_timeout_s)
-        self.dcm_lead_ms = float(dcm_lead_ms) if dcm_lead_ms is not None else self.period_s * 1e3
-        if not 0.0 <= self.dcm_lead_ms <= 1000.0:
-            raise ValueError(f"dcm_lead_ms = {dcm_lead_ms}: allowed range is 0 .. 1000")
-        if not 0.01 <= float(resume_speed_radps) <= 10.0:
-            raise ValueError(f"resume_speed_radps = {resume_speed_radps}: allowed range is 0.01 .. 10")
-        self.resume_speed_radps = float(resume_speed_radps)
+        self.call_timeout_ms = options.call_timeout_ms if options.call_timeout_ms is not None else self.period_s * 1e3
+        self.missed_ticks_allowed = options.missed_ticks_allowed
+        self.connect_timeout_s = options.connect_timeout_s
+        self.dcm_lead_ms = options.dcm_lead_ms if options.dcm_lead_ms is not None else self.period_s * 1e3
+        self.resume_speed_radps = options.resume_speed_radps
         self.io_stats = IoStats()
         self.reconnects = 0
         self._qi: Any = None

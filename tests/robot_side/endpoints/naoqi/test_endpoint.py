@@ -45,6 +45,10 @@ def test_url_and_options_are_validated():
         NaoqiEndpoint(fraction_max_speed=1.5)
     with pytest.raises(ValueError, match="on_disconnect"):
         NaoqiEndpoint(on_disconnect="retry")
+    # A derived option (None: one period) is checked when it is given.
+    with pytest.raises(ValueError, match=r"^call_timeout_ms = 0.5: allowed range is 1.0 \.\. 10000.0"):
+        NaoqiEndpoint(call_timeout_ms=0.5)
+    assert NaoqiEndpoint(period_s=0.01).call_timeout_ms == pytest.approx(10.0)
     ep = NaoqiEndpoint()
     # A real robot's time passes on its own: not a SteppedEndpoint, and no ground truth.
     assert isinstance(ep, RobotEndpoint) and not isinstance(ep, SteppedEndpoint)
