@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from robot_side.config import IntakeConfig
+from robot_side.config import CorrectionConfig, IntakeConfig
 from robot_side.tasks.dribble.model import DribbleModel
 from robot_side.tasks.dribble.teacher import TeacherConfig as DribbleTeacherConfig
 from robot_side.tasks.obstacle.behaviour import TrialConfig
@@ -14,7 +14,10 @@ from robot_side.tasks.obstacle.teacher import TeacherConfig as ObstacleTeacherCo
 from robot_side.common.validation import ConfigError, load_section, load_toml_section
 from teleop.devices.gamepad.configuration_gamepad import GamepadConfig
 from teleop.devices.orientation.configuration_orientation import OrientationConfig
+from sim_bridge.walk_engine.footsteps import GaitParams
+from teleop.conditioning import DeadmanConfig
 from teleop.devices.scripted.configuration_scripted import ScriptedConfig
+from teleop.teachers.walk_teacher import WalkTeacherConfig
 
 # Every config that uses the pattern, with one key, a value outside its range and the range text.
 CASES = [
@@ -29,6 +32,10 @@ CASES = [
     (ScriptedConfig, "amplitude", 1.5, "0.0 .. 1.0"),
     (GamepadConfig, "index", -1, "0 .. inf"),
     (OrientationConfig, "cutoff_hz", 0.0, "0.0 (excluded) .. inf"),
+    (WalkTeacherConfig, "release_fraction", 0.0, "0.0 (excluded) .. 1.0"),
+    (WalkTeacherConfig, "reaction_delay_s", -0.1, "0.0 .. inf"),
+    (GaitParams, "stand_ticks", -1, "0 .. inf"),
+    (DeadmanConfig, "button", 32, "0 .. 31"),
 ]
 
 
@@ -78,6 +85,26 @@ def test_a_choice_outside_its_values_names_them(tmp_path):
         load_toml_section(ScriptedConfig, f, "scripted")
     with pytest.raises(ConfigError, match=r"^ScriptedConfig: script = 'wobble'"):
         ScriptedConfig(script="wobble")
+
+
+def test_a_key_renamed_since_still_loads_and_both_names_at_once_are_refused():
+    renamed = {"apply_every_m_ticks": "every_n_ticks"}
+    loaded = load_section(CorrectionConfig, {"apply_every_m_ticks": 3}, source="x.toml", section="correction",
+                          renamed=renamed)
+    assert loaded.every_n_ticks == 3
+    with pytest.raises(ConfigError, match=r"^x.toml: \[correction\] apply_every_m_ticks is the old name of "
+                                          r"every_n_ticks; set only every_n_ticks$"):
+        load_section(CorrectionConfig, {"apply_every_m_ticks": 3, "every_n_ticks": 2}, source="x.toml",
+                     section="correction", renamed=renamed)
+
+
+def test_a_field_without_a_default_is_not_a_key_a_file_may_set():
+    from teleop.conditioning import SignalConfig, SignalSource
+
+    base = SignalConfig("C_roll_left", SignalSource("zero"))
+    assert load_section(SignalConfig, {"scale": 2}, source="p.toml", section="s", base=base).scale == 2.0
+    with pytest.raises(ConfigError, match=r"^p.toml: \[s\] unknown key 'name'; allowed keys: scale, "):
+        load_section(SignalConfig, {"name": "C_pitch_left"}, source="p.toml", section="s", base=base)
 
 
 def test_every_ranged_default_is_inside_its_range():
