@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, ranged
 from robot_side.endpoints.protocol import GroundTruth, SensorFrame
 from robot_side.link.vocabulary import model_sensor_vector
 from robot_side.walk.cycle import WalkCycle
@@ -42,16 +43,15 @@ class CaptureConfig:
         max_attempts: give up after this many walks in all.
     """
 
-    walks: int = 6
+    walks: int = ranged(6, 1, None, "walks")
     seed: int = 1000
-    seconds: float = 16.0
-    skip_cycles: int = 3
+    seconds: float = ranged(16.0, 0.0, None, "simulated s", low_open=True)
+    skip_cycles: int = ranged(3, 0, None, "cycles")
     uncertainty: Any = "default"
     max_attempts: int = 0  # 0: 3 * walks
 
     def __post_init__(self) -> None:
-        if self.walks < 1 or self.seconds <= 0 or self.skip_cycles < 0:
-            raise ValueError("walks must be >= 1, seconds > 0, skip_cycles >= 0")
+        check_fields(self)
 
 
 class _Recorder:

@@ -1,5 +1,9 @@
-import numpy as np
+import re
 
+import numpy as np
+import pytest
+
+from robot_side.common.validation import ConfigError
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, default_cycle_path, load_cycle
 from sim_bridge.walk_capture import CaptureConfig, capture_cycle
 
@@ -83,3 +87,10 @@ def _assert_same_capture(again, shipped, *, cycles):
     standard_error = np.maximum(shipped.sensor_std / np.sqrt(cycles), 1e-9)
     z = np.abs(again.sensor_mean - shipped.sensor_mean) / standard_error
     assert z.max() <= CROSS_CPU_MEAN_STANDARD_ERRORS, (float(z.max()), np.unravel_index(z.argmax(), z.shape))
+
+
+def test_a_capture_outside_its_ranges_names_the_key():
+    for key, bad, allowed in (("walks", 0, "1 .. inf"), ("seconds", 0.0, "0.0 (excluded) .. inf"),
+                              ("skip_cycles", -1, "0 .. inf")):
+        with pytest.raises(ConfigError, match=rf"^CaptureConfig: {key} = {bad}: allowed range is {re.escape(allowed)}"):
+            CaptureConfig(**{key: bad})
