@@ -36,12 +36,11 @@ space; those load as the ``C_`` names (``x_left`` -> ``C_x_left``, and so on).
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from robot_side.common.validation import ConfigError, load_section, ranged
+from robot_side.common.validation import ConfigError, load_section, ranged, read_toml
 from robot_side.link.vocabulary import current_signal_name
 from robot_side.link.wire import CorrectionSpace
 from teleop.conditioning import (
@@ -229,12 +228,11 @@ def load_profile(name_or_file: str | Path) -> Profile:
     """Load and validate a shipped profile by NAME, or a profile FILE."""
     path = resolve_profile_path(str(name_or_file))
     file = str(path)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
+    if not path.exists():
         raise ProfileError.of(file, "--profile", "file not found",
-                              f"an existing .toml file or one of {available_profiles()}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ProfileError.of(file, "(syntax)", f"not valid TOML ({exc})", "TOML 1.0") from None
+                              f"an existing .toml file or one of {available_profiles()}")
+    try:
+        data = read_toml(path)
+    except ConfigError as exc:  # unreadable, or not TOML: named as every config file is
+        raise ProfileError(str(exc)) from None
     return parse_profile(data, file=file, default_name=path.stem)

@@ -1,3 +1,4 @@
+import re
 from pathlib import Path
 
 import pytest
@@ -68,7 +69,6 @@ def test_profile_by_file(tmp_path: Path):
         (lambda s: s.replace('source = "axis:4"', 'source = "slider:4"'), "signals.C_pitch_right.source", "axis:<index>"),
         (lambda s: s.replace("[signals.C_roll_left]", "[signals.C_yaw_left]"), "signals.C_yaw_left", "'C_roll_left'"),
         (lambda s: s.replace('space = "joint"', 'space = "task"'), "signals.C_roll_left", "'C_x_left'"),
-        (lambda s: s.replace("[deadman]", "[deadman"), "(syntax)", "TOML"),
     ],
 )
 def test_bad_profiles_name_file_key_and_allowed(tmp_path: Path, edit, key, allowed):
@@ -120,6 +120,17 @@ def test_the_stop_button_is_not_the_deadman(tmp_path: Path):
         load_profile(f)
     f.write_text(GOOD + "[stop]\nbutton = 1\n")
     assert load_profile(f).stop_button == 1 and load_profile(tmp_path / "bad.toml").deadman.button == 5
+
+
+def test_a_file_that_is_not_toml_or_cannot_be_read_is_named(tmp_path: Path):
+    f = tmp_path / "bad.toml"
+    f.write_text(GOOD.replace("[deadman]", "[deadman"))
+    with pytest.raises(ProfileError, match=rf"^{re.escape(str(f))}: not valid TOML \("):
+        load_profile(f)
+    with pytest.raises(ProfileError, match=rf"^{re.escape(str(tmp_path))}: cannot read config"):
+        load_profile(tmp_path)  # a directory
+    with pytest.raises(ProfileError, match=r"absent\.toml: --profile: file not found; allowed: an existing \.toml"):
+        load_profile(tmp_path / "absent.toml")
 
 
 def test_unknown_profile_name_lists_the_shipped_ones():
