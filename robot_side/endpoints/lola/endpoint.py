@@ -126,15 +126,7 @@ class LolaEndpoint:
             rest_speed_radps=float(rest_speed_radps), rest_stiffness_s=float(rest_stiffness_s),
             connect_timeout_s=float(connect_timeout_s), silence_timeout_ms=float(silence_timeout_ms),
             stale_frame_ms=float(stale_frame_ms), period_s=float(period_s))
-        self.stiffness = options.stiffness
-        self.stiffness_ramp_s = options.stiffness_ramp_s
-        self.target_timeout_ms = options.target_timeout_ms
-        self.startup_timeout_ms = options.startup_timeout_ms
-        self.rest_speed_radps = options.rest_speed_radps
-        self.rest_stiffness_s = options.rest_stiffness_s
-        self.connect_timeout_s = options.connect_timeout_s
-        self.silence_timeout_ms = options.silence_timeout_ms
-        self.stale_frame_ms = options.stale_frame_ms
+        self.options = options
         self.period_s = options.period_s
         self._link: L.LolaLink | None = None
         self._bridge: subprocess.Popen | None = None
@@ -156,10 +148,12 @@ class LolaEndpoint:
         self._link = L.LolaLink.create()
         cmd = [sys.executable, "-m", "robot_side.endpoints.lola.bridge", "--socket", self.socket_path,
                "--link", self._link.path, "--parent-pid", str(os.getpid()),
-               "--target-timeout-ms", str(self.target_timeout_ms),
-               "--startup-timeout-ms", str(self.startup_timeout_ms), "--rest-speed-radps", str(self.rest_speed_radps),
-               "--rest-stiffness-s", str(self.rest_stiffness_s), "--connect-timeout-s", str(self.connect_timeout_s),
-               "--silence-timeout-ms", str(self.silence_timeout_ms)]
+               "--target-timeout-ms", str(self.options.target_timeout_ms),
+               "--startup-timeout-ms", str(self.options.startup_timeout_ms),
+               "--rest-speed-radps", str(self.options.rest_speed_radps),
+               "--rest-stiffness-s", str(self.options.rest_stiffness_s),
+               "--connect-timeout-s", str(self.options.connect_timeout_s),
+               "--silence-timeout-ms", str(self.options.silence_timeout_ms)]
         if logging.getLogger().isEnabledFor(logging.DEBUG):
             cmd.append("-v")  # the daemon's -v: the bridge's lines with their time and level too
         # Its own session: a Ctrl-C meant for the daemon must not reach the bridge mid-ramp.
@@ -172,13 +166,13 @@ class LolaEndpoint:
             self._shut_bridge()
             raise
         log.info("LoLA at %s: bridge pid %d driving (stiffness %.2f)", self.socket_path, self._bridge.pid,
-                 self.stiffness)
+                 self.options.stiffness)
         return self
 
     def _wait_first_frame(self) -> L.Sensors:
         link = self._link
         assert link is not None and self._bridge is not None
-        deadline = time.monotonic() + self.connect_timeout_s + 2.0
+        deadline = time.monotonic() + self.options.connect_timeout_s + 2.0
         while time.monotonic() < deadline:
             if self._bridge.poll() is not None:
                 raise EndpointError(link.message or f"the LoLA bridge exited with code {self._bridge.returncode}")
@@ -190,15 +184,16 @@ class LolaEndpoint:
             if link.state in (L.RESTING, L.RESTED):
                 raise EndpointError(f"LoLA at {self.socket_path}: {link.message}")
             time.sleep(0.005)
-        raise EndpointError(f"no LoLA sensor map from {self.socket_path} within {self.connect_timeout_s + 2.0:g} s")
+        raise EndpointError(f"no LoLA sensor map from {self.socket_path} within "
+                            f"{self.options.connect_timeout_s + 2.0:g} s")
 
     def _start_control(self, sensors: L.Sensors) -> None:
         smap = SensorMap(sensors.values)
         hold = clamp_to_limits(smap.body("Position"))
         start = smap.body("Stiffness")
-        steps = max(1, int(round(self.stiffness_ramp_s / _RAMP_STEP_S)))
+        steps = max(1, int(round(self.options.stiffness_ramp_s / _RAMP_STEP_S)))
         for i in range(1, steps + 1):
-            self._stiffness_body = start + (self.stiffness - start) * i / steps
+            self._stiffness_body = start + (self.options.stiffness - start) * i / steps
             self._write(hold)
             if i < steps:
                 time.sleep(_RAMP_STEP_S)
@@ -280,9 +275,9 @@ class LolaEndpoint:
             raise EndpointError("no LoLA sensor map yet")
         self._last_sensors = sensors
         age_ms = (time.monotonic_ns() - sensors.t_ns) / 1e6
-        if age_ms > self.stale_frame_ms:
-            raise EndpointError(f"the newest LoLA sensor map is {age_ms:.0f} ms old (> {self.stale_frame_ms:g} ms): "
-                                f"LoLA or its bridge stopped")
+        if age_ms > self.options.stale_frame_ms:
+            raise EndpointError(f"the newest LoLA sensor map is {age_ms:.0f} ms old "
+                                f"(> {self.options.stale_frame_ms:g} ms): LoLA or its bridge stopped")
         smap = SensorMap(sensors.values)
         return SensorFrame(
             t_mono_ns=sensors.t_ns,

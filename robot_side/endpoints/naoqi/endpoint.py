@@ -270,20 +270,11 @@ class NaoqiEndpoint:
             missed_ticks_allowed=int(missed_ticks_allowed), connect_timeout_s=float(connect_timeout_s),
             dcm_lead_ms=None if dcm_lead_ms is None else float(dcm_lead_ms),
             resume_speed_radps=float(resume_speed_radps), period_s=float(period_s))
-        self.mode = options.mode
-        self.fraction_max_speed = options.fraction_max_speed
-        self.stiffness = options.stiffness
-        self.stiffness_ramp_s = options.stiffness_ramp_s
-        self.on_exit = options.on_exit
-        self.on_disconnect = options.on_disconnect
-        self.reconnect_timeout_s = options.reconnect_timeout_s
+        self.options = options
         self.period_s = options.period_s
         # One period by default: a read that has not come back by then has missed its tick.
         self.call_timeout_ms = options.call_timeout_ms if options.call_timeout_ms is not None else self.period_s * 1e3
-        self.missed_ticks_allowed = options.missed_ticks_allowed
-        self.connect_timeout_s = options.connect_timeout_s
         self.dcm_lead_ms = options.dcm_lead_ms if options.dcm_lead_ms is not None else self.period_s * 1e3
-        self.resume_speed_radps = options.resume_speed_radps
         self.io_stats = IoStats()
         self.reconnects = 0
         self._qi: Any = None
@@ -364,29 +355,29 @@ class NaoqiEndpoint:
     def _open(self) -> None:
         qi = self._qi
         self._disconnected.clear()
-        timeout_ms = int(self.connect_timeout_s * 1000)
+        timeout_ms = int(self.options.connect_timeout_s * 1000)
         session = open_session(qi, url=self.qi_url, tls=self.tls, credentials=self.credentials, timeout_ms=timeout_ms)
         self._session = session
         try:
             session.disconnected.connect(self._on_disconnected)
             self._memory = session.service("ALMemory", _async=True).value(timeout_ms)
             self._motion = session.service("ALMotion", _async=True).value(timeout_ms)
-            if self.mode == "dcm":
+            if self.options.mode == "dcm":
                 self._dcm = session.service("DCM", _async=True).value(timeout_ms)
         except RuntimeError as exc:
             raise EndpointError(f"cannot reach NAOqi at {self.qi_url} (ALMemory, ALMotion"
-                                f"{', DCM' if self.mode == 'dcm' else ''}): {exc}") from exc
+                                f"{', DCM' if self.options.mode == 'dcm' else ''}): {exc}") from exc
         self._connected = True
         names = tuple(self._call(self._motion.getBodyNames, "Body"))
         if names != BODY_JOINT_NAMES:
             raise EndpointError(
                 f"ALMotion.getBodyNames('Body') at {self.qi_url} is {list(names)}; this endpoint drives a Nao H25 "
                 f"V5/V6 with hands ({len(BODY_JOINT_NAMES)} joints in robot_side.nao_model.body order)")
-        log.info("connected to NAOqi at %s (mode %s)", self.qi_url, self.mode)
+        log.info("connected to NAOqi at %s (mode %s)", self.qi_url, self.options.mode)
 
     def _call(self, method: Any, *args: Any, timeout_s: float | None = None) -> Any:
         # Setup/teardown calls: generous timeout, failures as EndpointError.
-        ms = int((timeout_s if timeout_s is not None else self.connect_timeout_s) * 1000)
+        ms = int((timeout_s if timeout_s is not None else self.options.connect_timeout_s) * 1000)
         try:
             return method(*args, _async=True).value(ms)
         except RuntimeError as exc:
@@ -400,38 +391,38 @@ class NaoqiEndpoint:
         self._write_error = None
         self._resume_from = None
         self._rested = False
-        frame = self._read_frame(timeout_ms=self.connect_timeout_s * 1000)
+        frame = self._read_frame(timeout_ms=self.options.connect_timeout_s * 1000)
         if frame is None:
-            raise EndpointError(f"ALMemory at {self.qi_url} did not answer within {self.connect_timeout_s} s")
+            raise EndpointError(f"ALMemory at {self.qi_url} did not answer within {self.options.connect_timeout_s} s")
         hold = clamp_to_limits(np.asarray(frame.joint_positions_rad, dtype=float))
-        if self.mode == "dcm":
+        if self.options.mode == "dcm":
             self._call(self._dcm.createAlias, [DCM_ALIAS, [f"Device/SubDeviceList/{n}/Position/Actuator/Value"
                                                           for n in DCM_JOINTS]])
             self._sync_dcm_clock()
         self._send(hold, wait=True)
         current = self._call(self._motion.getStiffnesses, "Body")
-        self._ramp_stiffness(float(np.max(current)) if len(current) else 0.0, self.stiffness)
+        self._ramp_stiffness(float(np.max(current)) if len(current) else 0.0, self.options.stiffness)
         self._marker = f"mrmc robot pid {os.getpid()} {secrets.token_hex(4)}"
         self._call(self._memory.insertData, REST_MARKER_KEY, self._marker)
         self._last_frame = frame
 
     def _ramp_stiffness(self, start: float, goal: float) -> None:
         # Already there (e.g. a robot left stiff): one call, no ramp.
-        steps = 1 if abs(goal - start) < 1e-3 else max(1, int(round(self.stiffness_ramp_s / _RAMP_STEP_S)))
+        steps = 1 if abs(goal - start) < 1e-3 else max(1, int(round(self.options.stiffness_ramp_s / _RAMP_STEP_S)))
         for i in range(1, steps + 1):
             self._call(self._motion.setStiffnesses, "Body", float(start + (goal - start) * i / steps))
             if i < steps:
                 time.sleep(_RAMP_STEP_S)
-        log.info("stiffness %.2f -> %.2f over %.2f s", start, goal, self.stiffness_ramp_s)
+        log.info("stiffness %.2f -> %.2f over %.2f s", start, goal, self.options.stiffness_ramp_s)
 
     def _release(self) -> None:
         self._wait_write()
-        if self.on_exit == "rest":
-            self._call(self._motion.rest, timeout_s=max(10.0, self.connect_timeout_s))
+        if self.options.on_exit == "rest":
+            self._call(self._motion.rest, timeout_s=max(10.0, self.options.connect_timeout_s))
             log.info("ALMotion.rest(): crouched, stiffness off")
             return
         current = self._call(self._motion.getStiffnesses, "Body")
-        self._ramp_stiffness(float(np.max(current)) if len(current) else self.stiffness, 0.0)
+        self._ramp_stiffness(float(np.max(current)) if len(current) else self.options.stiffness, 0.0)
 
     def rest(self) -> None:
         """The safe posture, NAOqi's way: ``ALMotion.rest()`` (crouch, then stiffness off).
@@ -443,7 +434,7 @@ class NaoqiEndpoint:
         if not self.connected:
             raise EndpointError(f"NAOqi at {self.qi_url} is unreachable: the robot cannot be rested")
         self._wait_write()
-        self._call(self._motion.rest, timeout_s=max(10.0, self.connect_timeout_s))
+        self._call(self._motion.rest, timeout_s=max(10.0, self.options.connect_timeout_s))
         self._rested = True
         log.info("ALMotion.rest(): crouched, stiffness off (safe posture)")
 
@@ -464,8 +455,8 @@ class NaoqiEndpoint:
         marker, hardness = values[0], [float(h) for h in values[1:] if h is not None]
         if marker != self._marker:
             return f"the robot was rested by another ({REST_MARKER_KEY} = {marker!r})"
-        if hardness and max(hardness) < 0.5 * self.stiffness:
-            return f"its stiffness dropped to {max(hardness):.2f} (this daemon set {self.stiffness:.2f})"
+        if hardness and max(hardness) < 0.5 * self.options.stiffness:
+            return f"its stiffness dropped to {max(hardness):.2f} (this daemon set {self.options.stiffness:.2f})"
         return None
 
     def leave_as_rested(self) -> None:
@@ -587,7 +578,7 @@ class NaoqiEndpoint:
             self.io_stats.missed_reads += 1
             if self._disconnected.is_set():
                 return self._lost("libqi reports the session disconnected")
-            if self._missed_in_row > self.missed_ticks_allowed or self._last_frame is None:
+            if self._missed_in_row > self.options.missed_ticks_allowed or self._last_frame is None:
                 return self._lost(f"ALMemory.getListData unanswered within {self.call_timeout_ms:.0f} ms, "
                                   f"{self._missed_in_row} ticks in a row")
             log.warning("ALMemory.getListData unanswered within %.0f ms (%d in a row): repeating the last frame, "
@@ -617,15 +608,16 @@ class NaoqiEndpoint:
         if self._resume_from is not None:
             # The controller does not know the robot was away: its target may be far from where
             # the robot now stands, so approach it gently.
-            step = self.resume_speed_radps * self.period_s
+            step = self.options.resume_speed_radps * self.period_s
             q = clamp_to_limits(self._resume_from + np.clip(q - self._resume_from, -step, step))
             self._resume_from = None if np.allclose(q, clamp_to_limits(t), atol=1e-6) else q
         self._send(q, wait=False)
 
     def _send(self, q: np.ndarray, *, wait: bool) -> None:
         t0 = time.perf_counter_ns()
-        if self.mode == "almotion":
-            fut = self._motion.setAngles(self._names, [float(x) for x in q], self.fraction_max_speed, _async=True)
+        if self.options.mode == "almotion":
+            fut = self._motion.setAngles(self._names, [float(x) for x in q], self.options.fraction_max_speed,
+                                         _async=True)
         else:
             self._maybe_resync_dcm()
             at_ms = int(round(self._local_ms() + self._dcm_offset_ms + self.dcm_lead_ms))
@@ -646,7 +638,7 @@ class NaoqiEndpoint:
         self._write_future = fut
         if wait:
             try:
-                fut.value(int(self.connect_timeout_s * 1000))
+                fut.value(int(self.options.connect_timeout_s * 1000))
             except RuntimeError as exc:
                 raise EndpointError(f"joint command to {self.qi_url} failed: {exc}") from exc
         if log.isEnabledFor(logging.DEBUG) and not math.isnan(self.io_stats.last_write_ms):
@@ -676,10 +668,10 @@ class NaoqiEndpoint:
         self._connected = False
         log.error("NAOqi connection to %s lost: %s; stopped sending joint commands", self.qi_url, reason)
         self._close_session()
-        if self.on_disconnect == "exit":
+        if self.options.on_disconnect == "exit":
             raise EndpointError(f"lost the NAOqi connection to {self.qi_url}: {reason}")
         t0 = time.monotonic()
-        deadline = t0 + self.reconnect_timeout_s
+        deadline = t0 + self.options.reconnect_timeout_s
         last = reason
         while time.monotonic() < deadline:
             try:
@@ -697,4 +689,4 @@ class NaoqiEndpoint:
             assert self._last_frame is not None
             return self._last_frame
         raise EndpointError(f"lost the NAOqi connection to {self.qi_url} and could not reconnect within "
-                            f"{self.reconnect_timeout_s} s: {last}")
+                            f"{self.options.reconnect_timeout_s} s: {last}")

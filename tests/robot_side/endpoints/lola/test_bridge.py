@@ -84,7 +84,7 @@ def test_an_option_out_of_range_names_the_file_the_key_and_the_range(tmp_path):
                               "(ms)")
     with pytest.raises(ValueError, match=r"^stiffness = 1.5: allowed range is 0.0 \.\. 1.0"):
         LolaEndpoint(stiffness=1.5)
-    assert LolaEndpoint(stiffness=0, period_s=0.012).stiffness == 0.0
+    assert LolaEndpoint(stiffness=0, period_s=0.012).options.stiffness == 0.0
 
 
 def test_the_interpolation_lies_between_two_commands_and_never_beyond():
