@@ -51,6 +51,7 @@ from robot_side.endpoints.lola.messages import (
     encode_actuator_map,
     unpacker,
 )
+from robot_side.endpoints.lola.options import DEFAULT_OPTIONS
 from robot_side.nao_model.body import MAX_VELOCITY_RADPS, clamp_to_limits
 from robot_side.safety.limits import safe_posture
 
@@ -87,9 +88,11 @@ class Interpolator:
 class Bridge:
     """The per-frame logic, apart from the socket (tests drive it frame by frame)."""
 
-    def __init__(self, link: L.LolaLink, *, parent_pid: int | None, target_timeout_ms: float = 100.0,
-                 startup_timeout_ms: float = 3000.0, rest_speed_radps: float = 1.0,
-                 rest_stiffness_s: float = 0.5) -> None:
+    def __init__(self, link: L.LolaLink, *, parent_pid: int | None,
+                 target_timeout_ms: float = DEFAULT_OPTIONS.target_timeout_ms,
+                 startup_timeout_ms: float = DEFAULT_OPTIONS.startup_timeout_ms,
+                 rest_speed_radps: float = DEFAULT_OPTIONS.rest_speed_radps,
+                 rest_stiffness_s: float = DEFAULT_OPTIONS.rest_stiffness_s) -> None:
         self.link = link
         self.parent_pid = parent_pid
         self.target_timeout_ns = int(target_timeout_ms * 1e6)
@@ -222,9 +225,13 @@ def _realtime_priority() -> None:
         log.debug("LoLA bridge: no real-time priority (not permitted)")
 
 
-def run_bridge(*, socket_path: str, link_path: str, parent_pid: int | None, target_timeout_ms: float = 100.0,
-               startup_timeout_ms: float = 3000.0, rest_speed_radps: float = 1.0, rest_stiffness_s: float = 0.5,
-               connect_timeout_s: float = 5.0, silence_timeout_ms: float = 500.0, linger_s: float = 0.3) -> int:
+def run_bridge(*, socket_path: str, link_path: str, parent_pid: int | None,
+               target_timeout_ms: float = DEFAULT_OPTIONS.target_timeout_ms,
+               startup_timeout_ms: float = DEFAULT_OPTIONS.startup_timeout_ms,
+               rest_speed_radps: float = DEFAULT_OPTIONS.rest_speed_radps,
+               rest_stiffness_s: float = DEFAULT_OPTIONS.rest_stiffness_s,
+               connect_timeout_s: float = DEFAULT_OPTIONS.connect_timeout_s,
+               silence_timeout_ms: float = DEFAULT_OPTIONS.silence_timeout_ms, linger_s: float = 0.3) -> int:
     """Serve one LoLA connection until the robot is rested and the daemon gone; the exit code."""
     link = L.LolaLink.attach(link_path)
     bridge = Bridge(link, parent_pid=parent_pid, target_timeout_ms=target_timeout_ms,
@@ -299,12 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--socket", required=True)
     parser.add_argument("--link", required=True)
     parser.add_argument("--parent-pid", type=int, default=None)
-    parser.add_argument("--target-timeout-ms", type=float, default=100.0)
-    parser.add_argument("--startup-timeout-ms", type=float, default=3000.0)
-    parser.add_argument("--rest-speed-radps", type=float, default=1.0)
-    parser.add_argument("--rest-stiffness-s", type=float, default=0.5)
-    parser.add_argument("--connect-timeout-s", type=float, default=5.0)
-    parser.add_argument("--silence-timeout-ms", type=float, default=500.0)
+    for name in ("target_timeout_ms", "startup_timeout_ms", "rest_speed_radps", "rest_stiffness_s",
+                 "connect_timeout_s", "silence_timeout_ms"):
+        parser.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(DEFAULT_OPTIONS, name))
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
     # Its lines share the daemon's terminal, so they take the commands' one style ("mrmc robot: ...")
