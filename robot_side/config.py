@@ -29,6 +29,7 @@ from robot_side.link.transport import (
     ZENOH_MODES,
     check_zenoh_endpoint,
 )
+from robot_side.link.vocabulary import CORRECTION_SPACES
 from robot_side.common.validation import ConfigError, load_section, one_of, ranged, read_toml
 
 
@@ -111,7 +112,7 @@ class CorrectionConfig:
         max_abs_m: task space: received feet offsets are clipped to +- this.
     """
 
-    space: str = one_of("joint", ("joint", "task"))
+    space: str = one_of("joint", CORRECTION_SPACES)
     every_n_ticks: int = ranged(1, 1, 100000, "ticks")
     gain: float = ranged(1.0, 0.0, 10.0, "factor")
     max_abs_rad: float = ranged(0.5, 0.0, 2.0, "rad")
