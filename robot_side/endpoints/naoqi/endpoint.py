@@ -50,11 +50,13 @@ import secrets
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
 
+from robot_side.common.validation import check_fields, one_of, ranged
 from robot_side.endpoints.protocol import (
     ACCELEROMETER_KEYS,
     BATTERY_CHARGE_KEY,
@@ -188,6 +190,47 @@ class IoStats:
         }
 
 
+@dataclass(frozen=True)
+class NaoqiOptions:
+    """A NAOqi endpoint's options (``[endpoint.options]`` with a naoqi url): default and range once.
+
+    Attributes (see the module docstring for what each does):
+        mode: "almotion" (``ALMotion.setAngles``) or "dcm" (DCM timed commands).
+        fraction_max_speed: ``setAngles``' speed fraction (almotion mode).
+        stiffness: the stiffness once entered (NAOqi's 0 .. 1).
+        stiffness_ramp_s: entering ramps the stiffness up over this; leaving, down.
+        on_exit: "rest" (``ALMotion.rest()``) or "release" (stiffness to zero where it stands).
+        on_disconnect: "exit" (an EndpointError) or "reconnect" (within ``reconnect_timeout_s``).
+        reconnect_timeout_s: how long a reconnect may take.
+        call_timeout_ms: a sensor read unanswered this long has missed its tick (None: one period).
+        missed_ticks_allowed: unanswered reads in a row that return the previous frame.
+        connect_timeout_s: how long connecting may take.
+        dcm_lead_ms: a DCM command is reached this long after it is sent (None: one period).
+        resume_speed_radps: after a reconnect the commands approach the controller's at most this fast.
+        period_s: the endpoint's control period (``RobotEndpoint.period_s``).
+    """
+
+    mode: str = one_of("almotion", MODES)
+    fraction_max_speed: float = ranged(1.0, 0.0, 1.0, "fraction", low_open=True)
+    stiffness: float = ranged(1.0, 0.0, 1.0, "NAOqi stiffness")
+    stiffness_ramp_s: float = ranged(0.5, 0.0, 10.0, "s")
+    on_exit: str = one_of("rest", ON_EXIT)
+    on_disconnect: str = one_of("exit", ON_DISCONNECT)
+    reconnect_timeout_s: float = ranged(10.0, 0.0, 600.0, "s", low_open=True)
+    call_timeout_ms: float | None = ranged(None, 1.0, 10000.0, "ms, none: one period", optional=True)
+    missed_ticks_allowed: int = ranged(5, 0, 50, "ticks")
+    connect_timeout_s: float = ranged(5.0, 0.0, 60.0, "s", low_open=True)
+    dcm_lead_ms: float | None = ranged(None, 0.0, 1000.0, "ms, none: one period", optional=True)
+    resume_speed_radps: float = ranged(1.0, 0.01, 10.0, "rad/s")
+    period_s: float = ranged(0.02, 0.001, 0.1, "s")
+
+    def __post_init__(self) -> None:
+        check_fields(self, owner="")  # the daemon's config names [endpoint.options] before the key
+
+
+_DEFAULT = NaoqiOptions()
+
+
 class NaoqiEndpoint:
     """A Nao over NAOqi (libqi): RobotEndpoint; see the module docstring for the behaviour."""
 
@@ -197,19 +240,19 @@ class NaoqiEndpoint:
         self,
         *,
         url: str = f"naoqi://127.0.0.1:{DEFAULT_PORT}",
-        mode: str = "almotion",
-        fraction_max_speed: float = 1.0,
-        stiffness: float = 1.0,
-        stiffness_ramp_s: float = 0.5,
-        on_exit: str = "rest",
-        on_disconnect: str = "exit",
-        reconnect_timeout_s: float = 10.0,
-        call_timeout_ms: float | None = None,
-        missed_ticks_allowed: int = 5,
-        connect_timeout_s: float = 5.0,
-        dcm_lead_ms: float | None = None,
-        resume_speed_radps: float = 1.0,
-        period_s: float = 0.02,
+        mode: str = _DEFAULT.mode,
+        fraction_max_speed: float = _DEFAULT.fraction_max_speed,
+        stiffness: float = _DEFAULT.stiffness,
+        stiffness_ramp_s: float = _DEFAULT.stiffness_ramp_s,
+        on_exit: str = _DEFAULT.on_exit,
+        on_disconnect: str = _DEFAULT.on_disconnect,
+        reconnect_timeout_s: float = _DEFAULT.reconnect_timeout_s,
+        call_timeout_ms: float | None = _DEFAULT.call_timeout_ms,
+        missed_ticks_allowed: int = _DEFAULT.missed_ticks_allowed,
+        connect_timeout_s: float = _DEFAULT.connect_timeout_s,
+        dcm_lead_ms: float | None = _DEFAULT.dcm_lead_ms,
+        resume_speed_radps: float = _DEFAULT.resume_speed_radps,
+        period_s: float = _DEFAULT.period_s,
         user: str | None = None,
         password: str | None = None,
         token: str | None = None,
@@ -219,46 +262,19 @@ class NaoqiEndpoint:
         self.tls = naoqi_uses_tls(url)
         # NAOqi 2.9: from the environment or the config, never the command line (robot_side.endpoints.naoqi.auth).
         self.credentials = resolve_credentials(user=user, password=password, token=token)
-        if mode not in MODES:
-            raise ValueError(f"mode = {mode!r}: allowed values are {', '.join(MODES)}")
-        if on_disconnect not in ON_DISCONNECT:
-            raise ValueError(f"on_disconnect = {on_disconnect!r}: allowed values are {', '.join(ON_DISCONNECT)}")
-        if on_exit not in ON_EXIT:
-            raise ValueError(f"on_exit = {on_exit!r}: allowed values are {', '.join(ON_EXIT)}")
-        if not 0.0 < float(fraction_max_speed) <= 1.0:
-            raise ValueError(f"fraction_max_speed = {fraction_max_speed}: allowed range is (0, 1]")
-        if not 0.0 <= float(stiffness) <= 1.0:
-            raise ValueError(f"stiffness = {stiffness}: allowed range is 0 .. 1")
-        if not 0.0 <= float(stiffness_ramp_s) <= 10.0:
-            raise ValueError(f"stiffness_ramp_s = {stiffness_ramp_s}: allowed range is 0 .. 10")
-        if not 0.001 <= float(period_s) <= 0.1:
-            raise ValueError(f"period_s = {period_s}: allowed range is 0.001 .. 0.1")
-        if not 0.0 < float(reconnect_timeout_s) <= 600.0:
-            raise ValueError(f"reconnect_timeout_s = {reconnect_timeout_s}: allowed range is (0, 600]")
-        if not 0.0 < float(connect_timeout_s) <= 60.0:
-            raise ValueError(f"connect_timeout_s = {connect_timeout_s}: allowed range is (0, 60]")
-        if not 0 <= int(missed_ticks_allowed) <= 50:
-            raise ValueError(f"missed_ticks_allowed = {missed_ticks_allowed}: allowed range is 0 .. 50")
-        self.mode = mode
-        self.fraction_max_speed = float(fraction_max_speed)
-        self.stiffness = float(stiffness)
-        self.stiffness_ramp_s = float(stiffness_ramp_s)
-        self.on_exit = on_exit
-        self.on_disconnect = on_disconnect
-        self.reconnect_timeout_s = float(reconnect_timeout_s)
-        self.period_s = float(period_s)
+        options = NaoqiOptions(
+            mode=mode, fraction_max_speed=float(fraction_max_speed), stiffness=float(stiffness),
+            stiffness_ramp_s=float(stiffness_ramp_s), on_exit=on_exit, on_disconnect=on_disconnect,
+            reconnect_timeout_s=float(reconnect_timeout_s),
+            call_timeout_ms=None if call_timeout_ms is None else float(call_timeout_ms),
+            missed_ticks_allowed=int(missed_ticks_allowed), connect_timeout_s=float(connect_timeout_s),
+            dcm_lead_ms=None if dcm_lead_ms is None else float(dcm_lead_ms),
+            resume_speed_radps=float(resume_speed_radps), period_s=float(period_s))
+        self.options = options
+        self.period_s = options.period_s
         # One period by default: a read that has not come back by then has missed its tick.
-        self.call_timeout_ms = float(call_timeout_ms) if call_timeout_ms is not None else self.period_s * 1e3
-        if not 1.0 <= self.call_timeout_ms <= 10000.0:
-            raise ValueError(f"call_timeout_ms = {call_timeout_ms}: allowed range is 1 .. 10000")
-        self.missed_ticks_allowed = int(missed_ticks_allowed)
-        self.connect_timeout_s = float(connect_timeout_s)
-        self.dcm_lead_ms = float(dcm_lead_ms) if dcm_lead_ms is not None else self.period_s * 1e3
-        if not 0.0 <= self.dcm_lead_ms <= 1000.0:
-            raise ValueError(f"dcm_lead_ms = {dcm_lead_ms}: allowed range is 0 .. 1000")
-        if not 0.01 <= float(resume_speed_radps) <= 10.0:
-            raise ValueError(f"resume_speed_radps = {resume_speed_radps}: allowed range is 0.01 .. 10")
-        self.resume_speed_radps = float(resume_speed_radps)
+        self.call_timeout_ms = options.call_timeout_ms if options.call_timeout_ms is not None else self.period_s * 1e3
+        self.dcm_lead_ms = options.dcm_lead_ms if options.dcm_lead_ms is not None else self.period_s * 1e3
         self.io_stats = IoStats()
         self.reconnects = 0
         self._qi: Any = None
@@ -339,29 +355,29 @@ class NaoqiEndpoint:
     def _open(self) -> None:
         qi = self._qi
         self._disconnected.clear()
-        timeout_ms = int(self.connect_timeout_s * 1000)
+        timeout_ms = int(self.options.connect_timeout_s * 1000)
         session = open_session(qi, url=self.qi_url, tls=self.tls, credentials=self.credentials, timeout_ms=timeout_ms)
         self._session = session
         try:
             session.disconnected.connect(self._on_disconnected)
             self._memory = session.service("ALMemory", _async=True).value(timeout_ms)
             self._motion = session.service("ALMotion", _async=True).value(timeout_ms)
-            if self.mode == "dcm":
+            if self.options.mode == "dcm":
                 self._dcm = session.service("DCM", _async=True).value(timeout_ms)
         except RuntimeError as exc:
             raise EndpointError(f"cannot reach NAOqi at {self.qi_url} (ALMemory, ALMotion"
-                                f"{', DCM' if self.mode == 'dcm' else ''}): {exc}") from exc
+                                f"{', DCM' if self.options.mode == 'dcm' else ''}): {exc}") from exc
         self._connected = True
         names = tuple(self._call(self._motion.getBodyNames, "Body"))
         if names != BODY_JOINT_NAMES:
             raise EndpointError(
                 f"ALMotion.getBodyNames('Body') at {self.qi_url} is {list(names)}; this endpoint drives a Nao H25 "
                 f"V5/V6 with hands ({len(BODY_JOINT_NAMES)} joints in robot_side.nao_model.body order)")
-        log.info("connected to NAOqi at %s (mode %s)", self.qi_url, self.mode)
+        log.info("connected to NAOqi at %s (mode %s)", self.qi_url, self.options.mode)
 
     def _call(self, method: Any, *args: Any, timeout_s: float | None = None) -> Any:
         # Setup/teardown calls: generous timeout, failures as EndpointError.
-        ms = int((timeout_s if timeout_s is not None else self.connect_timeout_s) * 1000)
+        ms = int((timeout_s if timeout_s is not None else self.options.connect_timeout_s) * 1000)
         try:
             return method(*args, _async=True).value(ms)
         except RuntimeError as exc:
@@ -375,38 +391,38 @@ class NaoqiEndpoint:
         self._write_error = None
         self._resume_from = None
         self._rested = False
-        frame = self._read_frame(timeout_ms=self.connect_timeout_s * 1000)
+        frame = self._read_frame(timeout_ms=self.options.connect_timeout_s * 1000)
         if frame is None:
-            raise EndpointError(f"ALMemory at {self.qi_url} did not answer within {self.connect_timeout_s} s")
+            raise EndpointError(f"ALMemory at {self.qi_url} did not answer within {self.options.connect_timeout_s} s")
         hold = clamp_to_limits(np.asarray(frame.joint_positions_rad, dtype=float))
-        if self.mode == "dcm":
+        if self.options.mode == "dcm":
             self._call(self._dcm.createAlias, [DCM_ALIAS, [f"Device/SubDeviceList/{n}/Position/Actuator/Value"
                                                           for n in DCM_JOINTS]])
             self._sync_dcm_clock()
         self._send(hold, wait=True)
         current = self._call(self._motion.getStiffnesses, "Body")
-        self._ramp_stiffness(float(np.max(current)) if len(current) else 0.0, self.stiffness)
+        self._ramp_stiffness(float(np.max(current)) if len(current) else 0.0, self.options.stiffness)
         self._marker = f"mrmc robot pid {os.getpid()} {secrets.token_hex(4)}"
         self._call(self._memory.insertData, REST_MARKER_KEY, self._marker)
         self._last_frame = frame
 
     def _ramp_stiffness(self, start: float, goal: float) -> None:
         # Already there (e.g. a robot left stiff): one call, no ramp.
-        steps = 1 if abs(goal - start) < 1e-3 else max(1, int(round(self.stiffness_ramp_s / _RAMP_STEP_S)))
+        steps = 1 if abs(goal - start) < 1e-3 else max(1, int(round(self.options.stiffness_ramp_s / _RAMP_STEP_S)))
         for i in range(1, steps + 1):
             self._call(self._motion.setStiffnesses, "Body", float(start + (goal - start) * i / steps))
             if i < steps:
                 time.sleep(_RAMP_STEP_S)
-        log.info("stiffness %.2f -> %.2f over %.2f s", start, goal, self.stiffness_ramp_s)
+        log.info("stiffness %.2f -> %.2f over %.2f s", start, goal, self.options.stiffness_ramp_s)
 
     def _release(self) -> None:
         self._wait_write()
-        if self.on_exit == "rest":
-            self._call(self._motion.rest, timeout_s=max(10.0, self.connect_timeout_s))
+        if self.options.on_exit == "rest":
+            self._call(self._motion.rest, timeout_s=max(10.0, self.options.connect_timeout_s))
             log.info("ALMotion.rest(): crouched, stiffness off")
             return
         current = self._call(self._motion.getStiffnesses, "Body")
-        self._ramp_stiffness(float(np.max(current)) if len(current) else self.stiffness, 0.0)
+        self._ramp_stiffness(float(np.max(current)) if len(current) else self.options.stiffness, 0.0)
 
     def rest(self) -> None:
         """The safe posture, NAOqi's way: ``ALMotion.rest()`` (crouch, then stiffness off).
@@ -418,7 +434,7 @@ class NaoqiEndpoint:
         if not self.connected:
             raise EndpointError(f"NAOqi at {self.qi_url} is unreachable: the robot cannot be rested")
         self._wait_write()
-        self._call(self._motion.rest, timeout_s=max(10.0, self.connect_timeout_s))
+        self._call(self._motion.rest, timeout_s=max(10.0, self.options.connect_timeout_s))
         self._rested = True
         log.info("ALMotion.rest(): crouched, stiffness off (safe posture)")
 
@@ -439,8 +455,8 @@ class NaoqiEndpoint:
         marker, hardness = values[0], [float(h) for h in values[1:] if h is not None]
         if marker != self._marker:
             return f"the robot was rested by another ({REST_MARKER_KEY} = {marker!r})"
-        if hardness and max(hardness) < 0.5 * self.stiffness:
-            return f"its stiffness dropped to {max(hardness):.2f} (this daemon set {self.stiffness:.2f})"
+        if hardness and max(hardness) < 0.5 * self.options.stiffness:
+            return f"its stiffness dropped to {max(hardness):.2f} (this daemon set {self.options.stiffness:.2f})"
         return None
 
     def leave_as_rested(self) -> None:
@@ -562,7 +578,7 @@ class NaoqiEndpoint:
             self.io_stats.missed_reads += 1
             if self._disconnected.is_set():
                 return self._lost("libqi reports the session disconnected")
-            if self._missed_in_row > self.missed_ticks_allowed or self._last_frame is None:
+            if self._missed_in_row > self.options.missed_ticks_allowed or self._last_frame is None:
                 return self._lost(f"ALMemory.getListData unanswered within {self.call_timeout_ms:.0f} ms, "
                                   f"{self._missed_in_row} ticks in a row")
             log.warning("ALMemory.getListData unanswered within %.0f ms (%d in a row): repeating the last frame, "
@@ -592,15 +608,16 @@ class NaoqiEndpoint:
         if self._resume_from is not None:
             # The controller does not know the robot was away: its target may be far from where
             # the robot now stands, so approach it gently.
-            step = self.resume_speed_radps * self.period_s
+            step = self.options.resume_speed_radps * self.period_s
             q = clamp_to_limits(self._resume_from + np.clip(q - self._resume_from, -step, step))
             self._resume_from = None if np.allclose(q, clamp_to_limits(t), atol=1e-6) else q
         self._send(q, wait=False)
 
     def _send(self, q: np.ndarray, *, wait: bool) -> None:
         t0 = time.perf_counter_ns()
-        if self.mode == "almotion":
-            fut = self._motion.setAngles(self._names, [float(x) for x in q], self.fraction_max_speed, _async=True)
+        if self.options.mode == "almotion":
+            fut = self._motion.setAngles(self._names, [float(x) for x in q], self.options.fraction_max_speed,
+                                         _async=True)
         else:
             self._maybe_resync_dcm()
             at_ms = int(round(self._local_ms() + self._dcm_offset_ms + self.dcm_lead_ms))
@@ -621,7 +638,7 @@ class NaoqiEndpoint:
         self._write_future = fut
         if wait:
             try:
-                fut.value(int(self.connect_timeout_s * 1000))
+                fut.value(int(self.options.connect_timeout_s * 1000))
             except RuntimeError as exc:
                 raise EndpointError(f"joint command to {self.qi_url} failed: {exc}") from exc
         if log.isEnabledFor(logging.DEBUG) and not math.isnan(self.io_stats.last_write_ms):
@@ -651,10 +668,10 @@ class NaoqiEndpoint:
         self._connected = False
         log.error("NAOqi connection to %s lost: %s; stopped sending joint commands", self.qi_url, reason)
         self._close_session()
-        if self.on_disconnect == "exit":
+        if self.options.on_disconnect == "exit":
             raise EndpointError(f"lost the NAOqi connection to {self.qi_url}: {reason}")
         t0 = time.monotonic()
-        deadline = t0 + self.reconnect_timeout_s
+        deadline = t0 + self.options.reconnect_timeout_s
         last = reason
         while time.monotonic() < deadline:
             try:
@@ -672,4 +689,4 @@ class NaoqiEndpoint:
             assert self._last_frame is not None
             return self._last_frame
         raise EndpointError(f"lost the NAOqi connection to {self.qi_url} and could not reconnect within "
-                            f"{self.reconnect_timeout_s} s: {last}")
+                            f"{self.options.reconnect_timeout_s} s: {last}")
