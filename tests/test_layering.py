@@ -149,14 +149,32 @@ def test_relative_imports_are_resolved():
 PACKAGES: tuple[str, ...] = ("robot_side", "sim_bridge", "teleop", "tools")
 
 
+def type_checking_lines(source: str) -> set[int]:
+    """The lines of ``if TYPE_CHECKING:`` blocks: imports there name types for a checker and
+    load nothing when the code runs."""
+    lines: set[int] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.If):
+            test = node.test
+            name = test.attr if isinstance(test, ast.Attribute) else test.id if isinstance(test, ast.Name) else ""
+            if name == "TYPE_CHECKING":
+                for child in node.body:
+                    lines.update(range(child.lineno, (child.end_lineno or child.lineno) + 1))
+    return lines
+
+
 def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
-    """Module -> the project's modules it imports (any import, module- or function-level)."""
+    """Module -> the project's modules it loads when it runs (any import, module- or
+    function-level; not a type hint's import under ``if TYPE_CHECKING:``)."""
     graph: dict[str, set[str]] = {}
     for package in PACKAGES:
         for path in sorted((root / package).rglob("*.py")):
             module = _module_name(path, root)
-            found = imported_modules(path.read_text(encoding="utf-8"), module, is_package=path.name == "__init__.py")
-            graph[module] = {m for _, m in found if m.split(".")[0] in PACKAGES and m != module}
+            source = path.read_text(encoding="utf-8")
+            hints = type_checking_lines(source)
+            found = imported_modules(source, module, is_package=path.name == "__init__.py")
+            graph[module] = {m for line, m in found if m.split(".")[0] in PACKAGES and m != module
+                             and line not in hints}
     return graph
 
 
@@ -200,6 +218,11 @@ def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_no_two_modules_import_each_other_even_through_others():
     circles = import_circles(import_graph())
     assert not circles, "import circles:\n" + "\n".join("  " + " -> ".join(c) for c in circles)
+
+
+def test_a_type_hints_import_is_not_a_dependency_at_run_time():
+    src = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from a import B\nimport c\n"
+    assert type_checking_lines(src) == {3}
 
 
 def test_the_circle_finder_sees_a_circle_through_a_third_module():
