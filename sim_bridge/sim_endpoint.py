@@ -290,6 +290,11 @@ class SimNaoEndpoint:
             hand_body=self._hand_body)
         self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
+        n_motors = len(self._pb_joints)
+        self._position_gains = [self._position_gain] * n_motors
+        self._velocity_gains = [1.0] * n_motors
+        self._zero_velocities = [0.0] * n_motors
+        self._cap_motor_speeds()
         self._couple_hip_yaw_pitch()
         self._spawn(self.initial_joint_positions_rad)
         self.sim_time_s = 0.0
@@ -403,16 +408,22 @@ class SimNaoEndpoint:
         self.servos.command(command)
         # The motors take the new targets at the start of the next physics step (step_tick).
 
-    def _apply_motors(self) -> None:
-        drive = self.servos.drive_targets_rad()
-        caps = self.servos.effort_caps_nm()
+    def _cap_motor_speeds(self) -> None:
+        # The speed cap is the one motor setting PyBullet's array call cannot carry; the motor
+        # keeps it until it is set again, so it is set once per episode, joint by joint (the
+        # targets and forces set here are replaced by the first _apply_motors, before any step).
         cid, rid = self.client_id, self.robot_id
-        for k, j in enumerate(self._pb_joints):
-            p.setJointMotorControl2(
-                rid, j, p.POSITION_CONTROL, targetPosition=float(drive[k]),
-                targetVelocity=0.0, force=float(caps[k]), positionGain=self._position_gain,
-                velocityGain=1.0, maxVelocity=float(self._max_velocity[k]), physicsClientId=cid,
-            )
+        for j, speed in zip(self._pb_joints, self._max_velocity.tolist()):
+            p.setJointMotorControl2(rid, j, p.POSITION_CONTROL, maxVelocity=speed, physicsClientId=cid)
+
+    def _apply_motors(self) -> None:
+        # Every motor's target and effort cap in one PyBullet call (the speed caps: _cap_motor_speeds).
+        p.setJointMotorControlArray(
+            self.robot_id, self._pb_joints, p.POSITION_CONTROL,
+            targetPositions=self.servos.drive_targets_rad().tolist(), targetVelocities=self._zero_velocities,
+            forces=self.servos.effort_caps_nm().tolist(), positionGains=self._position_gains,
+            velocityGains=self._velocity_gains, physicsClientId=self.client_id,
+        )
 
     def step_tick(self) -> None:
         """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""
