@@ -71,6 +71,12 @@ class ServoActuation:
             # The right HipYawPitch follows the left through the linkage: one offset for both.
             self.offset_rad[hip_yaw_pitch_pair] = self.offset_rad[hip_yaw_pitch_pair[0]]
         self.warmth_k = np.full(len(body_of_pb), float(episode.initial_warmth_k))
+        # update()'s constants, worked out once (the same values it used to compute every tick).
+        self._roll_play = self.servo_model and bool(np.any(self.roll_play_rad))
+        self._half_roll_play_rad = 0.5 * self.roll_play_rad
+        self._roll_play_crossover_nm = ROLL_PLAY_CROSSOVER * self.max_force
+        self._heating = self.servo_model and bool(config.heating_rise_at_max_effort_k)
+        self._heating_rate = self.period_s / config.heating_time_constant_s
         self.gear_rad = np.zeros(len(motor_strength))
         self.sag_rad = np.zeros(len(body_of_pb))
 
@@ -124,16 +130,16 @@ class ServoActuation:
         # Holding torque tau costs tau / Kp, Kp such that the full (episode-scaled) effort
         # costs the compliance.
         target = -torques_nm / self.max_force * self.compliance_rad()
-        if self.servo_model and np.any(self.roll_play_rad):
-            target = target - 0.5 * self.roll_play_rad * np.tanh(torques_nm / (ROLL_PLAY_CROSSOVER * self.max_force))
+        if self._roll_play:
+            target = target - self._half_roll_play_rad * np.tanh(torques_nm / self._roll_play_crossover_nm)
         # One motor drives both HipYawPitch joints: one sag for both.
-        target[self.hip_yaw_pitch_pair] = target[self.hip_yaw_pitch_pair].mean()
+        pair = self.hip_yaw_pitch_pair
+        target[pair] = target[pair].mean()
         self.sag_rad += SAG_FILTER * (target - self.sag_rad)
-        c = self.config
-        if self.servo_model and c.heating_rise_at_max_effort_k:
+        if self._heating:
             load = np.minimum(1.0, np.abs(torques_nm) / self.max_force)
-            steady = c.heating_rise_at_max_effort_k * load * load
-            self.warmth_k += (self.period_s / c.heating_time_constant_s) * (steady - self.warmth_k)
+            steady = self.config.heating_rise_at_max_effort_k * load * load
+            self.warmth_k += self._heating_rate * (steady - self.warmth_k)
 
 
 def _is_leg(name: str) -> bool:

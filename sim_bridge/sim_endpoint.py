@@ -183,6 +183,10 @@ class SimNaoEndpoint:
         # Wall-clock duration of every physics substep, when a benchmark asks for it.
         self.record_step_times = False
         self.step_times_ns: list[int] = []
+        # Wall-clock nanoseconds spent per part of the tick since the episode began (``mrmc bench sim``):
+        # actuation (command, servo model, motors), physics (the substeps), sensors (state read
+        # back, the frame synthesised and handed out).
+        self.tick_cost_ns = {"actuation": 0, "physics": 0, "sensors": 0}
         self._urdf_dir: Path | None = None
 
     # ----------------------------------------------------------------- session
@@ -270,6 +274,7 @@ class SimNaoEndpoint:
         )
         dyn = p.getDynamicsInfo(self.robot_id, -1, physicsClientId=cid)
         self._base_inertial_pose = (tuple(dyn[3]), tuple(dyn[4]))
+        self._torso_from_inertial = p.invertTransform(*self._base_inertial_pose)
         # No artificial damping: the servo model (lag, effort cap, sag) is the joints' dynamics.
         for j in self._pb_joints:
             p.changeDynamics(self.robot_id, j, linearDamping=0.0, angularDamping=0.0,
@@ -314,6 +319,7 @@ class SimNaoEndpoint:
         self._start_x_m = float(self.torso_pose()[0][0])
         self.sensors.restart()
         self._update_sensors()
+        self.tick_cost_ns = dict.fromkeys(self.tick_cost_ns, 0)
 
     def _couple_hip_yaw_pitch(self) -> None:
         # One motor drives both HipYawPitch joints through a rigid linkage: a gear constraint
@@ -343,6 +349,7 @@ class SimNaoEndpoint:
         self._body_of_pb = np.array([JOINT_INDEX[n] for n in model_joints])
         self._pb_joints = [self.joint_index[n] for n in model_joints]
         self._hand_body = np.array([JOINT_INDEX[n] for n in params.HAND_JOINTS])
+        self._imu_link = self.link_index[params.IMU_LINK]
         self._hyp_pair = np.array([model_joints.index("LHipYawPitch"), model_joints.index("RHipYawPitch")])
 
     def _spawn(self, q_body: np.ndarray) -> None:
@@ -385,9 +392,10 @@ class SimNaoEndpoint:
 
     # ----------------------------------------------------------------- protocol
     def read_sensors(self) -> SensorFrame:
+        t0 = time.perf_counter_ns()
         self._require()
         f = self._frame
-        return SensorFrame(
+        frame = SensorFrame(
             t_mono_ns=time.monotonic_ns(),
             accelerometer_mps2=f["acc"].copy(),
             gyroscope_radps=f["gyr"].copy(),
@@ -395,8 +403,11 @@ class SimNaoEndpoint:
             joint_positions_rad=f["q"].copy(),
             fsr_kg=f["fsr"].copy(),
         )
+        self.tick_cost_ns["sensors"] += time.perf_counter_ns() - t0
+        return frame
 
     def command_joints(self, targets_rad: np.ndarray) -> None:
+        t0 = time.perf_counter_ns()
         self._require()
         targets = np.asarray(targets_rad, dtype=float)
         if targets.shape != (len(BODY_JOINT_NAMES),):
@@ -407,6 +418,7 @@ class SimNaoEndpoint:
         self._command = command
         self.servos.command(command)
         # The motors take the new targets at the start of the next physics step (step_tick).
+        self.tick_cost_ns["actuation"] += time.perf_counter_ns() - t0
 
     def _cap_motor_speeds(self) -> None:
         # The speed cap is the one motor setting PyBullet's array call cannot carry; the motor
@@ -428,8 +440,13 @@ class SimNaoEndpoint:
     def step_tick(self) -> None:
         """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""
         self._require()
+        t0 = time.perf_counter_ns()
         self._apply_motors()
+        t1 = time.perf_counter_ns()
         self._substeps(apply_pushes=True)
+        costs = self.tick_cost_ns
+        costs["actuation"] += t1 - t0
+        costs["physics"] += time.perf_counter_ns() - t1
         self.tick += 1
         self.sim_time_s = self.tick * self.period_s
         self._update_sensors()
@@ -455,8 +472,7 @@ class SimNaoEndpoint:
         """The torso frame's world position and quaternion (x, y, z, w) — ground truth."""
         self._require()
         pos, orn = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client_id)
-        inv = p.invertTransform(*self._base_inertial_pose)
-        tpos, torn = p.multiplyTransforms(pos, orn, *inv)
+        tpos, torn = p.multiplyTransforms(pos, orn, *self._torso_from_inertial)
         return np.array(tpos), tuple(torn)
 
     def link_pose(self, link: str) -> tuple[np.ndarray, tuple[float, float, float, float]]:
@@ -545,16 +561,22 @@ class SimNaoEndpoint:
         self._next_push_s += self._draw_push_interval()
 
     def _update_sensors(self) -> None:
+        t0 = time.perf_counter_ns()
         cid, rid = self.client_id, self.robot_id
         _, torso_quat = self.torso_pose()
-        imu = p.getLinkState(rid, self.link_index[params.IMU_LINK], computeLinkVelocity=1,
-                             computeForwardKinematics=1, physicsClientId=cid)
+        imu = p.getLinkState(rid, self._imu_link, computeLinkVelocity=1, computeForwardKinematics=1,
+                             physicsClientId=cid)
         roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
+        t1 = time.perf_counter_ns()
         self.servos.update(np.array([s[3] for s in states]))
+        t2 = time.perf_counter_ns()
         self._frame = self.sensors.frame(
             torso_rotation=rotation(torso_quat), torso_rp_rad=(roll, pitch), imu_velocity_mps=np.array(imu[6]),
             torso_omega_radps=np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1]),
             joint_positions_pb_rad=[s[0] for s in states], command_rad=self._command,
             actuation_offset_pb_rad=self.servos.offset_rad,
             fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index))
+        costs = self.tick_cost_ns
+        costs["sensors"] += (t1 - t0) + (time.perf_counter_ns() - t2)
+        costs["actuation"] += t2 - t1

@@ -50,6 +50,16 @@ class SensorSynthesis:
         self.hand_body = hand_body
         self.previous_imu_velocity: np.ndarray | None = None
         self.accelerometer_counts = np.zeros(3, dtype=np.int16)
+        # The white noise of one frame in one draw: each reading's standard deviation where it is
+        # on, in the order the readings take theirs (accelerometer, gyroscope, angles, joints).
+        n_joints = len(joint_sensing_offset_rad)
+        noise = [(name, std, n) for name, std, n in (
+            ("acc", config.accelerometer_noise_std_mps2, 3), ("gyr", config.gyroscope_noise_std_radps, 3),
+            ("ang", config.torso_angle_noise_std_rad, 2), ("q", config.joint_sensing_noise_std_rad, n_joints))
+            if std]
+        self._noise_std = np.concatenate([np.full(n, std) for _, std, n in noise]) if noise else None
+        edges = np.cumsum([0] + [n for _, _, n in noise])
+        self._noise_slices = {name: slice(int(a), int(b)) for (name, _, _), a, b in zip(noise, edges[:-1], edges[1:])}
 
     def restart(self) -> None:
         """Forget the IMU's previous velocity (a held or respawned torso: no acceleration yet)."""
@@ -72,18 +82,20 @@ class SensorSynthesis:
         ang = np.array(torso_rp_rad)
         q = command_rad.copy()
         q[self.body_of_pb] = joint_positions_pb_rad
-        if u.accelerometer_noise_std_mps2:
-            acc = acc + rng.normal(0.0, u.accelerometer_noise_std_mps2, 3)
-        if u.gyroscope_noise_std_radps:
-            gyr = gyr + rng.normal(0.0, u.gyroscope_noise_std_radps, 3)
-        if u.torso_angle_noise_std_rad:
-            ang = ang + rng.normal(0.0, u.torso_angle_noise_std_rad, 2)
+        noise = None if self._noise_std is None else rng.normal(0.0, self._noise_std)
+        at = self._noise_slices
+        if "acc" in at:
+            acc = acc + noise[at["acc"]]
+        if "gyr" in at:
+            gyr = gyr + noise[at["gyr"]]
+        if "ang" in at:
+            ang = ang + noise[at["ang"]]
         # The encoder is calibrated with its servo: it reads the held position minus the
         # actuation offset (as if the servo held its command), plus its own sensing error.
         q[self.body_of_pb] -= actuation_offset_pb_rad
         q = q + self.joint_sensing_offset_rad
-        if u.joint_sensing_noise_std_rad:
-            q = q + rng.normal(0.0, u.joint_sensing_noise_std_rad, q.shape)
+        if "q" in at:
+            q = q + noise[at["q"]]
         q[self.hand_body] = command_rad[self.hand_body]
         self.accelerometer_counts = v2_accelerometer_counts(acc)
         if self.accelerometer_scale == "v2_counts":
@@ -91,23 +103,46 @@ class SensorSynthesis:
         return {"acc": acc, "gyr": gyr, "ang": ang, "q": q, "fsr": fsr}
 
 
+def _fsr_spans(foot: str) -> tuple[float, float, float, float]:
+    """A foot's FSR rectangle in its frame: rear x, front - rear, right y, left - right."""
+    (fl, fr, rl, rr) = params.FSR_XY_M[foot]
+    x_front, x_rear = 0.5 * (fl[0] + fr[0]), 0.5 * (rl[0] + rr[0])
+    y_left, y_right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
+    return x_rear, x_front - x_rear, y_right, y_left - y_right
+
+
+FSR_SPANS = {foot: _fsr_spans(foot) for foot in params.FOOT_LINKS}
+
+
 def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[str, int]) -> np.ndarray:
-    """(8,) kg: the feet's contact normal forces, each shared bilinearly among its foot's four FSRs."""
-    out = np.zeros(8)
+    """(8,) kg: the feet's contact normal forces, each shared bilinearly among its foot's four FSRs.
+
+    One contact query for the whole robot, each foot's contacts taken in the order it gives
+    them; a handful of contacts a foot, so the arithmetic is on Python floats (the contact's
+    position in the foot frame is ``rot.T @ d``, added up in numpy's order)."""
+    out = [0.0] * 8
+    contacts = p.getContactPoints(bodyA=robot_id, bodyB=floor_body_id, physicsClientId=client_id)
     for f, foot in enumerate(params.FOOT_LINKS):
         link = link_index[foot]
-        contacts = p.getContactPoints(bodyA=robot_id, bodyB=floor_body_id, linkIndexA=link, physicsClientId=client_id)
-        if not contacts:
+        mine = [c for c in contacts if c[3] == link]
+        if not mine:
             continue
         state = p.getLinkState(robot_id, link, computeForwardKinematics=1, physicsClientId=client_id)
-        origin, rot = np.array(state[4]), rotation(state[5])
-        (fl, fr, rl, rr) = params.FSR_XY_M[foot]
-        x_front, x_rear = 0.5 * (fl[0] + fr[0]), 0.5 * (rl[0] + rr[0])
-        y_left, y_right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
-        for c in contacts:
-            local = rot.T @ (np.array(c[5]) - origin)
-            force = max(0.0, float(c[9]))
-            a = min(1.0, max(0.0, (local[0] - x_rear) / (x_front - x_rear)))
-            b = min(1.0, max(0.0, (local[1] - y_right) / (y_left - y_right)))
-            out[4 * f: 4 * f + 4] += force * np.array([a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b)])
-    return out / STANDARD_GRAVITY_MPS2
+        ox, oy, oz = state[4]
+        r = p.getMatrixFromQuaternion(state[5])  # row-major 3 x 3
+        x_rear, x_span, y_right, y_span = FSR_SPANS[foot]
+        s0 = s1 = s2 = s3 = 0.0
+        for c in mine:
+            px, py, pz = c[5]
+            dx, dy, dz = px - ox, py - oy, pz - oz
+            local_x = (r[0] * dx + r[3] * dy) + r[6] * dz
+            local_y = (r[1] * dx + r[4] * dy) + r[7] * dz
+            force = max(0.0, c[9])
+            a = min(1.0, max(0.0, (local_x - x_rear) / x_span))
+            b = min(1.0, max(0.0, (local_y - y_right) / y_span))
+            s0 += force * (a * b)
+            s1 += force * (a * (1 - b))
+            s2 += force * ((1 - a) * b)
+            s3 += force * ((1 - a) * (1 - b))
+        out[4 * f: 4 * f + 4] = (s0, s1, s2, s3)
+    return np.array(out) / STANDARD_GRAVITY_MPS2
