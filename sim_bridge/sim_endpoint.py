@@ -349,7 +349,7 @@ class SimNaoEndpoint:
         self._body_of_pb = np.array([JOINT_INDEX[n] for n in model_joints])
         self._pb_joints = [self.joint_index[n] for n in model_joints]
         self._hand_body = np.array([JOINT_INDEX[n] for n in params.HAND_JOINTS])
-        self._imu_link = self.link_index[params.IMU_LINK]
+        self._sensed_links = [self.link_index[n] for n in (params.IMU_LINK, *params.FOOT_LINKS)]
         self._hyp_pair = np.array([model_joints.index("LHipYawPitch"), model_joints.index("RHipYawPitch")])
 
     def _spawn(self, q_body: np.ndarray) -> None:
@@ -412,7 +412,7 @@ class SimNaoEndpoint:
         targets = np.asarray(targets_rad, dtype=float)
         if targets.shape != (len(BODY_JOINT_NAMES),):
             raise ValueError(f"command must have shape ({len(BODY_JOINT_NAMES)},), got {targets.shape}")
-        if not np.all(np.isfinite(targets)):
+        if not np.isfinite(targets).all():
             raise ValueError("command holds non-finite values")
         command = clamp_to_limits(targets)
         self._command = command
@@ -564,8 +564,9 @@ class SimNaoEndpoint:
         t0 = time.perf_counter_ns()
         cid, rid = self.client_id, self.robot_id
         _, torso_quat = self.torso_pose()
-        imu = p.getLinkState(rid, self._imu_link, computeLinkVelocity=1, computeForwardKinematics=1,
-                             physicsClientId=cid)
+        # The IMU frame and the feet (for the FSRs) in one read of the links.
+        imu, *feet = p.getLinkStates(rid, self._sensed_links, computeLinkVelocity=1, computeForwardKinematics=1,
+                                     physicsClientId=cid)
         roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
         t1 = time.perf_counter_ns()
@@ -576,7 +577,8 @@ class SimNaoEndpoint:
             torso_omega_radps=np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1]),
             joint_positions_pb_rad=[s[0] for s in states], command_rad=self._command,
             actuation_offset_pb_rad=self.servos.offset_rad,
-            fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index))
+            fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index,
+                       {foot: (s[4], s[5]) for foot, s in zip(params.FOOT_LINKS, feet)}))
         costs = self.tick_cost_ns
         costs["sensors"] += (t1 - t0) + (time.perf_counter_ns() - t2)
         costs["actuation"] += t2 - t1

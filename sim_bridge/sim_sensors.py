@@ -82,7 +82,8 @@ class SensorSynthesis:
         ang = np.array(torso_rp_rad)
         q = command_rad.copy()
         q[self.body_of_pb] = joint_positions_pb_rad
-        noise = None if self._noise_std is None else rng.normal(0.0, self._noise_std)
+        # rng.normal(0, std, n) is 0 + std * a standard normal draw, value for value.
+        noise = None if self._noise_std is None else 0.0 + self._noise_std * rng.standard_normal(len(self._noise_std))
         at = self._noise_slices
         if "acc" in at:
             acc = acc + noise[at["acc"]]
@@ -114,12 +115,15 @@ def _fsr_spans(foot: str) -> tuple[float, float, float, float]:
 FSR_SPANS = {foot: _fsr_spans(foot) for foot in params.FOOT_LINKS}
 
 
-def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[str, int]) -> np.ndarray:
+def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[str, int],
+           foot_poses: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] | None = None) -> np.ndarray:
     """(8,) kg: the feet's contact normal forces, each shared bilinearly among its foot's four FSRs.
 
-    One contact query for the whole robot, each foot's contacts taken in the order it gives
-    them; a handful of contacts a foot, so the arithmetic is on Python floats (the contact's
-    position in the foot frame is ``rot.T @ d``, added up in numpy's order)."""
+    ``foot_poses``: each foot link's world position and quaternion where the caller has just
+    read them (None: read here). One contact query for the whole robot, each foot's contacts
+    taken in the order it gives them; a handful of contacts a foot, so the arithmetic is on
+    Python floats (the contact's position in the foot frame is ``rot.T @ d``, added up in
+    numpy's order)."""
     out = [0.0] * 8
     contacts = p.getContactPoints(bodyA=robot_id, bodyB=floor_body_id, physicsClientId=client_id)
     for f, foot in enumerate(params.FOOT_LINKS):
@@ -127,9 +131,13 @@ def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[s
         mine = [c for c in contacts if c[3] == link]
         if not mine:
             continue
-        state = p.getLinkState(robot_id, link, computeForwardKinematics=1, physicsClientId=client_id)
-        ox, oy, oz = state[4]
-        r = p.getMatrixFromQuaternion(state[5])  # row-major 3 x 3
+        if foot_poses is None:
+            state = p.getLinkState(robot_id, link, computeForwardKinematics=1, physicsClientId=client_id)
+            position, quat = state[4], state[5]
+        else:
+            position, quat = foot_poses[foot]
+        ox, oy, oz = position
+        r = p.getMatrixFromQuaternion(quat)  # row-major 3 x 3
         x_rear, x_span, y_right, y_span = FSR_SPANS[foot]
         s0 = s1 = s2 = s3 = 0.0
         for c in mine:

@@ -1,10 +1,30 @@
-"""``mrmc bench sim``: real-time factor of the walking simulated Nao (DIRECT, default uncertainty).
+"""``mrmc bench sim``: real-time factor of the walking simulated Nao (DIRECT, default uncertainty),
+against the physics floor of the same world and with the tick's own cost split into its parts.
 
 The load is the shipped open-loop walk cycle when it exists, otherwise an in-place stepping
 motion (alternate knee lifts with a hip-roll sway, one cycle per 52 ticks as the thesis's
 walk), so contacts make and break as in a walk. RTF = simulated seconds / wall seconds of
 the control loop (commands, physics, sensors; world building excluded). ``step_us_p50`` is
 the median wall time of one physics substep.
+
+One run steps several copies of the same world (same seed, same physics), in turns of
+``BLOCK_TICKS`` ticks so that a machine shared with other work slows them alike:
+
+* ``floor``: raw ``stepSimulation`` and nothing else, no control (the motors hold the posture
+  the world settled in, so the robot stands): the physics floor, the fastest this world runs;
+* ``control``: the walk as ``mrmc`` runs it (read sensors, command, step: the endpoint's
+  sensors, servo model, motors, physics); ``rtf_vs_floor`` = its RTF / the floor's;
+* ``logging``: the same with every tick also recorded to an .rrd as the daemon records it
+  (``robot_side.recording.logger``, body included), its chunks sent from the tick itself so
+  that the tick pays all of it (``[log] send_thread = false``);
+* ``no_uncertainty``: the same walk in the ``none`` world, whose mrmc cost set against
+  ``control``'s is what the uncertainty model (noise, servo model) costs a tick.
+
+``tick_us`` splits a ``control`` tick (wall microseconds, means): ``physics`` (its substeps),
+``actuation`` (command clamping, servo model, motor call), ``sensors`` (state read back, the
+frame synthesised and handed out), ``load`` (the walk cycle's command and the loop itself),
+``uncertainty`` (see above; part of actuation and sensors, not added again) and ``logging``
+(the ``logging`` world's recorder). ``share_of_physics`` divides each by the floor's tick.
 
 Physics choice (see ``sim_bridge.sim_endpoint``): 250 Hz, 20 solver iterations, a 5 cm
 carpet heightfield. Measured while choosing, this load on this 2-core machine shared with
@@ -16,13 +36,21 @@ under 10 % of a substep (~0.24 ms); 250 Hz x 20 iterations gives about 12.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import logging
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 log = logging.getLogger(__name__)
+
+# Ticks a world runs before the next one takes its turn (0.5 simulated seconds).
+BLOCK_TICKS = 25
+ENDPOINT_PARTS = ("actuation", "physics", "sensors")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,52 +85,181 @@ def stepping_motion(stand: np.ndarray, tick: int, *, period_ticks: int = 52) -> 
     return q
 
 
-def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz: int | None = None,
-              solver_iterations: int | None = None, seed: int = 0) -> dict:
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
-    from sim_bridge.sim_endpoint import CONTROL_PERIOD_S, SimNaoEndpoint
+@dataclasses.dataclass
+class _World:
+    """One copy of the world in the run and what its turns cost."""
 
-    options: dict = {"seed": seed, "uncertainty": uncertainty}
+    name: str
+    endpoint: object
+    controlled: bool
+    logger: object = None
+    tick: int = 0
+    wall_ns: int = 0
+    logging_ns: int = 0
+
+
+class _Walk:
+    """The load: the walk cycle's command of a tick, or the stepping motion."""
+
+    def __init__(self, stand: np.ndarray) -> None:
+        from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+        self.cycle = load_cycle(default_cycle_path()) if default_cycle_path().exists() else None
+        self.name = "default_cycle" if self.cycle is not None else "stepping_motion"
+        self.stand = stand
+
+    def command(self, tick: int) -> np.ndarray:
+        return self.cycle.command(tick) if self.cycle is not None else stepping_motion(self.stand, tick)
+
+    def sensor_band(self, tick: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.cycle is None:
+            return np.zeros(7), np.ones(7)
+        phase = tick % self.cycle.length
+        return self.cycle.sensor_mean[phase], self.cycle.sensor_std[phase]
+
+
+def _record(world: _World, walk: _Walk, tick: int, frame: object, command: np.ndarray) -> None:
+    """Log one tick as the daemon does: its sensors, command and joints, no correction."""
+    from robot_side.link.vocabulary import model_sensor_vector
+    from robot_side.recording.logger import TickFrame
+
+    raw = model_sensor_vector(frame)
+    mean, std = walk.sensor_band(tick)
+    zeros = np.zeros(len(command))
+    world.logger.log_frame(TickFrame(
+        tick=tick, t_mono_ns=frame.t_mono_ns, period_ms=20.0, period_error_ms=0.0, tick_work_ms=0.0,
+        logging_ms=0.0, walk_phase=tick % 52 if walk.cycle is None else tick % walk.cycle.length,
+        sensors_raw=raw, sensors_smoothed=raw, sensor_mean=mean, sensor_std=std, model_action=command,
+        command=command, measured_joints=frame.joint_positions_rad, received_values=None, scaled_values=None,
+        applied_correction=np.zeros(4), joint_deltas=zeros, received=False, fresh=False, deadman=False,
+        intervening=False, applied=False, fallen=False, counters=(0, 0, 0, 0, 0), sample_age_ms=None,
+        fsr_kg=frame.fsr_kg))
+
+
+def _turn(world: _World, walk: _Walk, ticks: int) -> None:
+    """Run ``ticks`` ticks of one world, adding their wall time to its account."""
+    import pybullet as p
+
+    ep = world.endpoint
+    t0 = time.perf_counter_ns()
+    if not world.controlled:
+        cid = ep.client_id
+        for _ in range(ticks * ep.substeps_per_tick):
+            p.stepSimulation(physicsClientId=cid)
+        world.wall_ns += time.perf_counter_ns() - t0
+        world.tick += ticks
+        return
+    logging_ns = 0
+    for k in range(world.tick, world.tick + ticks):
+        frame = ep.read_sensors()
+        command = walk.command(k)
+        ep.command_joints(command)
+        ep.step_tick()
+        if world.logger is not None:
+            s = time.perf_counter_ns()
+            _record(world, walk, k, frame, command)
+            logging_ns += time.perf_counter_ns() - s
+    world.wall_ns += time.perf_counter_ns() - t0
+    world.logging_ns += logging_ns
+    world.tick += ticks
+
+
+def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz: int | None = None,
+              solver_iterations: int | None = None, seed: int = 0, show_progress: bool = False) -> dict:
+    from robot_side.config import load_config
+    from robot_side.recording.logger import TickLogger
+    from sim_bridge.sim_endpoint import CONTROL_PERIOD_S, SimNaoEndpoint
+    from tools.progress import progress
+
+    options: dict = {"seed": seed}
     if physics_hz is not None:
         options["physics_hz"] = physics_hz
     if solver_iterations is not None:
         options["solver_iterations"] = solver_iterations
-    cycle = load_cycle(default_cycle_path()) if default_cycle_path().exists() else None
-    load = "default_cycle" if cycle is not None else "stepping_motion"
-    ticks = int(round(seconds / CONTROL_PERIOD_S))
-    with SimNaoEndpoint(**options) as ep:
-        stand = ep.initial_joint_positions_rad
-        ep.record_step_times = True
-        t0 = time.perf_counter()
-        for k in range(ticks):
-            ep.read_sensors()
-            ep.command_joints(cycle.command(k) if cycle is not None else stepping_motion(stand, k))
-            ep.step_tick()
-        wall_s = time.perf_counter() - t0
+    ticks = max(1, int(round(seconds / CONTROL_PERIOD_S)))
+    log_config = dataclasses.replace(load_config().log, send_thread=False)
+    with tempfile.TemporaryDirectory(prefix="mrmc-bench-sim-") as tmp, contextlib.ExitStack() as stack:
+        def world(name: str, *, controlled: bool = True, level: str = uncertainty, logged: bool = False) -> _World:
+            ep = stack.enter_context(SimNaoEndpoint(uncertainty=level, **options))
+            logger = None
+            if logged:
+                logger = stack.enter_context(TickLogger(log_config, record_path=Path(tmp) / "bench.rrd",
+                                                        recording_name="bench sim"))
+            return _World(name, ep, controlled, logger)
+
+        worlds = [world("floor", controlled=False), world("control"), world("logging", logged=True)]
+        if uncertainty != "none":
+            worlds.append(world("no_uncertainty", level="none"))
+        control = worlds[1]
+        control.endpoint.record_step_times = True
+        walk = _Walk(control.endpoint.initial_joint_positions_rad)
+        bar = progress(ticks, "bench sim") if show_progress else contextlib.nullcontext()
+        with bar:
+            done = 0
+            while done < ticks:
+                n = min(BLOCK_TICKS, ticks - done)
+                # Each world takes its turn first once in a while: none always runs behind another.
+                turn = done // BLOCK_TICKS
+                for w in worlds[turn % len(worlds):] + worlds[:turn % len(worlds)]:
+                    _turn(w, walk, n)
+                done += n
+                if show_progress:
+                    bar.update(n)
+        sim_s = ticks * CONTROL_PERIOD_S
+        ep = control.endpoint
         truth = ep.ground_truth()
         steps = np.asarray(ep.step_times_ns, dtype=float)
+        by_name = {w.name: w for w in worlds}
+
+        def rtf(name: str) -> float:
+            return sim_s / (by_name[name].wall_ns / 1e9)
+
+        def mrmc_ns(w: _World) -> int:
+            return w.endpoint.tick_cost_ns["actuation"] + w.endpoint.tick_cost_ns["sensors"]
+
+        floor_us = by_name["floor"].wall_ns / ticks / 1e3
+        costs = {part: ep.tick_cost_ns[part] / ticks / 1e3 for part in ENDPOINT_PARTS}
+        costs["load"] = control.wall_ns / ticks / 1e3 - sum(costs.values())
+        no_u = by_name.get("no_uncertainty")
+        costs["uncertainty"] = 0.0 if no_u is None else (mrmc_ns(control) - mrmc_ns(no_u)) / ticks / 1e3
+        costs["logging"] = by_name["logging"].logging_ns / ticks / 1e3
+        overhead = ("actuation", "sensors", "load", "uncertainty", "logging")
         result = {
-            "rtf": ticks * CONTROL_PERIOD_S / wall_s,
+            "rtf": rtf("control"),
+            "physics_floor_rtf": rtf("floor"),
+            "rtf_vs_floor": rtf("control") / rtf("floor"),
+            "rtf_logging": rtf("logging"),
+            "rtf_logging_vs_floor": rtf("logging") / rtf("floor"),
+            "floor_tick_us": floor_us,
+            "tick_us": costs,
+            "share_of_physics": {part: costs[part] / floor_us for part in overhead},
             "physics_hz": ep.physics_hz,
             "step_us_p50": float(np.median(steps) / 1e3),
             "step_us_p99": float(np.percentile(steps, 99) / 1e3),
             "solver_iterations": ep.solver_iterations,
-            "sim_seconds": ticks * CONTROL_PERIOD_S,
-            "wall_seconds": wall_s,
+            "sim_seconds": sim_s,
+            "wall_seconds": control.wall_ns / 1e9,
             "uncertainty": uncertainty,
-            "load": load,
+            "load": walk.name,
             "fell": truth.fallen,
+            "worlds": [w.name for w in worlds],
         }
     return result
 
 
 def main(args: argparse.Namespace) -> int:
     result = run_bench(seconds=args.seconds, uncertainty=args.uncertainty, physics_hz=args.physics_hz,
-                       solver_iterations=args.solver_iterations, seed=args.seed)
+                       solver_iterations=args.solver_iterations, seed=args.seed, show_progress=not args.json)
     if args.json:
         print(json.dumps(result))
-    else:
-        log.info("load %s, uncertainty %s", result["load"], result["uncertainty"])
-        print(f"rtf {result['rtf']:.2f}  physics {result['physics_hz']} Hz x {result['solver_iterations']} iterations  "
-              f"step p50 {result['step_us_p50']:.0f} us  p99 {result['step_us_p99']:.0f} us  fell {result['fell']}")
+        return 0
+    log.info("load %s, uncertainty %s", result["load"], result["uncertainty"])
+    print(f"rtf {result['rtf']:.2f}  physics floor {result['physics_floor_rtf']:.2f}  "
+          f"ratio {result['rtf_vs_floor']:.3f}  (logging on: rtf {result['rtf_logging']:.2f}, "
+          f"ratio {result['rtf_logging_vs_floor']:.3f})")
+    print(f"physics {result['physics_hz']} Hz x {result['solver_iterations']} iterations  "
+          f"step p50 {result['step_us_p50']:.0f} us  p99 {result['step_us_p99']:.0f} us  fell {result['fell']}")
+    t, s = result["tick_us"], result["share_of_physics"]
+    print(f"per tick (us): physics floor {result['floor_tick_us']:.0f}, in the walk {t['physics']:.0f}; "
+          + ", ".join(f"{part} {t[part]:.0f} ({s[part]:.1%})" for part in s))
     return 0
