@@ -77,6 +77,7 @@ class ServoActuation:
         self._roll_play_crossover_nm = ROLL_PLAY_CROSSOVER * self.max_force
         self._heating = self.servo_model and bool(config.heating_rise_at_max_effort_k)
         self._heating_rate = self.period_s / config.heating_time_constant_s
+        self._hip_yaw_pitch = (int(hip_yaw_pitch_pair[0]), int(hip_yaw_pitch_pair[1]))
         self.gear_rad = np.zeros(len(motor_strength))
         self.sag_rad = np.zeros(len(body_of_pb))
 
@@ -107,9 +108,10 @@ class ServoActuation:
 
     def effort_caps_nm(self) -> np.ndarray:
         """Each motor's force cap now (the right HipYawPitch has none: the linkage drives it)."""
-        caps = self.max_force.copy()
         if self.servo_model and self.config.effort_loss_per_k:
-            caps = caps * np.maximum(MIN_EFFORT_FRACTION, 1.0 - self.config.effort_loss_per_k * self.warmth_k)
+            caps = self.max_force * np.maximum(MIN_EFFORT_FRACTION, 1.0 - self.config.effort_loss_per_k * self.warmth_k)
+        else:
+            caps = self.max_force.copy()
         caps[self.hip_yaw_pitch_pair[1]] = 0.0
         return caps
 
@@ -129,15 +131,17 @@ class ServoActuation:
             return
         # Holding torque tau costs tau / Kp, Kp such that the full (episode-scaled) effort
         # costs the compliance.
-        target = -torques_nm / self.max_force * self.compliance_rad()
+        # (-tau) / F is -(tau / F) and |tau| / F is |tau / F| to the last bit: one division serves both.
+        share = torques_nm / self.max_force
+        target = -share * self.compliance_rad()
         if self._roll_play:
             target = target - self._half_roll_play_rad * np.tanh(torques_nm / self._roll_play_crossover_nm)
-        # One motor drives both HipYawPitch joints: one sag for both.
-        pair = self.hip_yaw_pitch_pair
-        target[pair] = target[pair].mean()
+        # One motor drives both HipYawPitch joints: one sag for both (their mean, added as numpy's mean adds).
+        left, right = self._hip_yaw_pitch
+        target[left] = target[right] = (target[left] + (0.0 + target[right])) / 2.0
         self.sag_rad += SAG_FILTER * (target - self.sag_rad)
         if self._heating:
-            load = np.minimum(1.0, np.abs(torques_nm) / self.max_force)
+            load = np.minimum(1.0, np.abs(share))
             steady = self.config.heating_rise_at_max_effort_k * load * load
             self.warmth_k += self._heating_rate * (steady - self.warmth_k)
 

@@ -187,6 +187,8 @@ class SimNaoEndpoint:
         # actuation (command, servo model, motors), physics (the substeps), sensors (state read
         # back, the frame synthesised and handed out).
         self.tick_cost_ns = {"actuation": 0, "physics": 0, "sensors": 0}
+        # Each tick's motor targets and effort caps, when a benchmark asks for them (replay_motors).
+        self.motor_log: list[tuple[list[float], list[float]]] | None = None
         self._urdf_dir: Path | None = None
 
     # ----------------------------------------------------------------- session
@@ -429,13 +431,30 @@ class SimNaoEndpoint:
             p.setJointMotorControl2(rid, j, p.POSITION_CONTROL, maxVelocity=speed, physicsClientId=cid)
 
     def _apply_motors(self) -> None:
+        targets, caps = self.servos.drive_targets_rad().tolist(), self.servos.effort_caps_nm().tolist()
+        if self.motor_log is not None:
+            self.motor_log.append((targets, caps))
+        self._set_motors(targets, caps)
+
+    def _set_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
         # Every motor's target and effort cap in one PyBullet call (the speed caps: _cap_motor_speeds).
         p.setJointMotorControlArray(
-            self.robot_id, self._pb_joints, p.POSITION_CONTROL,
-            targetPositions=self.servos.drive_targets_rad().tolist(), targetVelocities=self._zero_velocities,
-            forces=self.servos.effort_caps_nm().tolist(), positionGains=self._position_gains,
+            self.robot_id, self._pb_joints, p.POSITION_CONTROL, targetPositions=targets_rad,
+            targetVelocities=self._zero_velocities, forces=caps_nm, positionGains=self._position_gains,
             velocityGains=self._velocity_gains, physicsClientId=self.client_id,
         )
+
+    def replay_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
+        """One control period of bare physics: the motors set to a tick's targets and caps as
+        another copy of this world logged them (``motor_log``), then the substeps, and nothing
+        else (no servo model, no sensors, no pushes). Replayed into a fresh copy of the same
+        world, a push-free walk repeats bit for bit: ``mrmc bench sim``'s physics floor."""
+        self._set_motors(targets_rad, caps_nm)
+        cid = self.client_id
+        for _ in range(self.substeps_per_tick):
+            p.stepSimulation(physicsClientId=cid)
+        self.tick += 1
+        self.sim_time_s = self.tick * self.period_s
 
     def step_tick(self) -> None:
         """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""

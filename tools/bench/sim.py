@@ -10,10 +10,16 @@ the median wall time of one physics substep.
 One run steps several copies of the same world (same seed, same physics), in turns of
 ``BLOCK_TICKS`` ticks so that a machine shared with other work slows them alike:
 
-* ``floor``: raw ``stepSimulation`` and nothing else, no control (the motors hold the posture
-  the world settled in, so the robot stands): the physics floor, the fastest this world runs;
 * ``control``: the walk as ``mrmc`` runs it (read sensors, command, step: the endpoint's
-  sensors, servo model, motors, physics); ``rtf_vs_floor`` = its RTF / the floor's;
+  sensors, servo model, motors, physics);
+* ``floor``: the physics floor: the same walk's physics and nothing else: each tick the motor
+  targets and caps ``control`` set (``SimNaoEndpoint.replay_motors``), then raw
+  ``stepSimulation``; no sensors, no servo model, no controller. It repeats the walk bit for
+  bit (``floor_repeats_walk``), so the two step the same contacts; ``rtf_vs_floor`` = the
+  walk's RTF / the floor's, the share of the tick that is physics;
+* ``standing``: raw ``stepSimulation`` with no control at all (the motors hold the posture the
+  world settled in, so the robot stands): cheaper than walking physics (fewer contacts made
+  and broken), so ``rtf_vs_standing`` mixes that in with mrmc's cost;
 * ``logging``: the same with every tick also recorded to an .rrd as the daemon records it
   (``robot_side.recording.logger``, body included), its chunks sent from the tick itself so
   that the tick pays all of it (``[log] send_thread = false``);
@@ -25,6 +31,7 @@ One run steps several copies of the same world (same seed, same physics), in tur
 frame synthesised and handed out), ``load`` (the walk cycle's command and the loop itself),
 ``uncertainty`` (see above; part of actuation and sensors, not added again) and ``logging``
 (the ``logging`` world's recorder). ``share_of_physics`` divides each by the floor's tick.
+The worlds are push-free (``none`` and ``default``), so the floor needs only the motors.
 
 Physics choice (see ``sim_bridge.sim_endpoint``): 250 Hz, 20 solver iterations, a 5 cm
 carpet heightfield. Measured while choosing, this load on this 2-core machine shared with
@@ -91,7 +98,7 @@ class _World:
 
     name: str
     endpoint: object
-    controlled: bool
+    kind: str  # "control", "replay" (of control's motor log) or "raw" (stepSimulation alone)
     logger: object = None
     tick: int = 0
     wall_ns: int = 0
@@ -136,16 +143,23 @@ def _record(world: _World, walk: _Walk, tick: int, frame: object, command: np.nd
         fsr_kg=frame.fsr_kg))
 
 
-def _turn(world: _World, walk: _Walk, ticks: int) -> None:
-    """Run ``ticks`` ticks of one world, adding their wall time to its account."""
+def _turn(world: _World, walk: _Walk, ticks: int, motor_log: list) -> None:
+    """Run ``ticks`` ticks of one world (a replay: what the log holds beyond it, at most
+    ``ticks``), adding their wall time to its account."""
     import pybullet as p
 
     ep = world.endpoint
+    if world.kind == "replay":
+        ticks = min(ticks, len(motor_log) - world.tick)
     t0 = time.perf_counter_ns()
-    if not world.controlled:
+    if world.kind == "raw":
         cid = ep.client_id
         for _ in range(ticks * ep.substeps_per_tick):
             p.stepSimulation(physicsClientId=cid)
+    elif world.kind == "replay":
+        for targets, caps in motor_log[world.tick:world.tick + ticks]:
+            ep.replay_motors(targets, caps)
+    if world.kind != "control":
         world.wall_ns += time.perf_counter_ns() - t0
         world.tick += ticks
         return
@@ -167,6 +181,8 @@ def _turn(world: _World, walk: _Walk, ticks: int) -> None:
 def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz: int | None = None,
               solver_iterations: int | None = None, seed: int = 0, show_progress: bool = False) -> dict:
     from robot_side.config import load_config
+    from robot_side.nao_model.body import BODY_JOINT_NAMES
+    from robot_side.nao_model.params import HAND_JOINTS
     from robot_side.recording.logger import TickLogger
     from sim_bridge.sim_endpoint import CONTROL_PERIOD_S, SimNaoEndpoint
     from tools.progress import progress
@@ -179,19 +195,22 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
     ticks = max(1, int(round(seconds / CONTROL_PERIOD_S)))
     log_config = dataclasses.replace(load_config().log, send_thread=False)
     with tempfile.TemporaryDirectory(prefix="mrmc-bench-sim-") as tmp, contextlib.ExitStack() as stack:
-        def world(name: str, *, controlled: bool = True, level: str = uncertainty, logged: bool = False) -> _World:
+        def world(name: str, *, kind: str = "control", level: str = uncertainty, logged: bool = False) -> _World:
             ep = stack.enter_context(SimNaoEndpoint(uncertainty=level, **options))
             logger = None
             if logged:
                 logger = stack.enter_context(TickLogger(log_config, record_path=Path(tmp) / "bench.rrd",
                                                         recording_name="bench sim"))
-            return _World(name, ep, controlled, logger)
+            return _World(name, ep, kind, logger)
 
-        worlds = [world("floor", controlled=False), world("control"), world("logging", logged=True)]
+        control = world("control")
+        floor = world("floor", kind="replay")
+        worlds = [control, floor, world("standing", kind="raw"), world("logging", logged=True)]
         if uncertainty != "none":
             worlds.append(world("no_uncertainty", level="none"))
-        control = worlds[1]
         control.endpoint.record_step_times = True
+        motor_log: list = []
+        control.endpoint.motor_log = motor_log
         walk = _Walk(control.endpoint.initial_joint_positions_rad)
         bar = progress(ticks, "bench sim") if show_progress else contextlib.nullcontext()
         with bar:
@@ -201,10 +220,11 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
                 # Each world takes its turn first once in a while: none always runs behind another.
                 turn = done // BLOCK_TICKS
                 for w in worlds[turn % len(worlds):] + worlds[:turn % len(worlds)]:
-                    _turn(w, walk, n)
+                    _turn(w, walk, n, motor_log)
                 done += n
                 if show_progress:
                     bar.update(n)
+            _turn(floor, walk, ticks, motor_log)  # the ticks it waited for
         sim_s = ticks * CONTROL_PERIOD_S
         ep = control.endpoint
         truth = ep.ground_truth()
@@ -217,7 +237,13 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
         def mrmc_ns(w: _World) -> int:
             return w.endpoint.tick_cost_ns["actuation"] + w.endpoint.tick_cost_ns["sensors"]
 
-        floor_us = by_name["floor"].wall_ns / ticks / 1e3
+        floor_us = floor.wall_ns / ticks / 1e3
+        # The floor stepped the same physics: the same pose and joint angles to the last bit
+        # (the hands are no joints of the model: true_joint_positions_rad gives their command).
+        motors = [i for i, name in enumerate(BODY_JOINT_NAMES) if name not in HAND_JOINTS]
+        repeats = (ep.torso_pose()[0].tobytes() == floor.endpoint.torso_pose()[0].tobytes()
+                   and ep.true_joint_positions_rad()[motors].tobytes()
+                   == floor.endpoint.true_joint_positions_rad()[motors].tobytes())
         costs = {part: ep.tick_cost_ns[part] / ticks / 1e3 for part in ENDPOINT_PARTS}
         costs["load"] = control.wall_ns / ticks / 1e3 - sum(costs.values())
         no_u = by_name.get("no_uncertainty")
@@ -228,6 +254,9 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
             "rtf": rtf("control"),
             "physics_floor_rtf": rtf("floor"),
             "rtf_vs_floor": rtf("control") / rtf("floor"),
+            "floor_repeats_walk": repeats,
+            "standing_rtf": rtf("standing"),
+            "rtf_vs_standing": rtf("control") / rtf("standing"),
             "rtf_logging": rtf("logging"),
             "rtf_logging_vs_floor": rtf("logging") / rtf("floor"),
             "floor_tick_us": floor_us,
