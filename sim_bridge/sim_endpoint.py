@@ -582,7 +582,8 @@ class SimNaoEndpoint:
     def _update_sensors(self) -> None:
         t0 = time.perf_counter_ns()
         cid, rid = self.client_id, self.robot_id
-        _, torso_quat = self.torso_pose()
+        position, orientation = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        torso_quat = p.multiplyTransforms(position, orientation, *self._torso_from_inertial)[1]
         # The IMU frame and the feet (for the FSRs) in one read of the links.
         imu, *feet = p.getLinkStates(rid, self._sensed_links, computeLinkVelocity=1, computeForwardKinematics=1,
                                      physicsClientId=cid)

@@ -49,7 +49,7 @@ class SensorSynthesis:
         self.body_of_pb = body_of_pb
         self.hand_body = hand_body
         self.previous_imu_velocity: np.ndarray | None = None
-        self.accelerometer_counts = np.zeros(3, dtype=np.int16)
+        self._accelerometer_mps2 = np.zeros(3)
         # The white noise of one frame in one draw: each reading's standard deviation where it is
         # on, in the order the readings take theirs (accelerometer, gyroscope, angles, joints).
         n_joints = len(joint_sensing_offset_rad)
@@ -61,6 +61,11 @@ class SensorSynthesis:
         edges = np.cumsum([0] + [n for _, _, n in noise])
         self._noise_slices = {name: slice(int(a), int(b)) for (name, _, _), a, b in zip(noise, edges[:-1], edges[1:])}
 
+    @property
+    def accelerometer_counts(self) -> np.ndarray:
+        """The last frame's accelerometer in Nao V2 counts (worked out when asked for)."""
+        return v2_accelerometer_counts(self._accelerometer_mps2)
+
     def restart(self) -> None:
         """Forget the IMU's previous velocity (a held or respawned torso: no acceleration yet)."""
         self.previous_imu_velocity = None
@@ -69,7 +74,7 @@ class SensorSynthesis:
               imu_velocity_mps: np.ndarray, torso_omega_radps: np.ndarray, joint_positions_pb_rad: list[float],
               command_rad: np.ndarray, actuation_offset_pb_rad: np.ndarray, fsr: np.ndarray) -> dict[str, np.ndarray]:
         """This tick's readings from the true state."""
-        u, rng, rot = self.config, self.rng, torso_rotation
+        rng, rot = self.rng, torso_rotation
         v = imu_velocity_mps
         if self.previous_imu_velocity is None:
             accel_world = np.zeros(3)
@@ -81,7 +86,6 @@ class SensorSynthesis:
         gyr = rot.T @ torso_omega_radps
         ang = np.array(torso_rp_rad)
         q = command_rad.copy()
-        q[self.body_of_pb] = joint_positions_pb_rad
         # rng.normal(0, std, n) is 0 + std * a standard normal draw, value for value.
         noise = None if self._noise_std is None else 0.0 + self._noise_std * rng.standard_normal(len(self._noise_std))
         at = self._noise_slices
@@ -93,14 +97,14 @@ class SensorSynthesis:
             ang = ang + noise[at["ang"]]
         # The encoder is calibrated with its servo: it reads the held position minus the
         # actuation offset (as if the servo held its command), plus its own sensing error.
-        q[self.body_of_pb] -= actuation_offset_pb_rad
+        q[self.body_of_pb] = np.array(joint_positions_pb_rad) - actuation_offset_pb_rad
         q = q + self.joint_sensing_offset_rad
         if "q" in at:
             q = q + noise[at["q"]]
         q[self.hand_body] = command_rad[self.hand_body]
-        self.accelerometer_counts = v2_accelerometer_counts(acc)
+        self._accelerometer_mps2 = acc
         if self.accelerometer_scale == "v2_counts":
-            acc = self.accelerometer_counts.astype(float) * (2.0 * STANDARD_GRAVITY_MPS2 / 128.0)
+            acc = v2_accelerometer_counts(acc).astype(float) * (2.0 * STANDARD_GRAVITY_MPS2 / 128.0)
         return {"acc": acc, "gyr": gyr, "ang": ang, "q": q, "fsr": fsr}
 
 
