@@ -283,9 +283,10 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(result))
         return 0
     log.info("load %s, uncertainty %s", result["load"], result["uncertainty"])
-    print(f"rtf {result['rtf']:.2f}  physics floor {result['physics_floor_rtf']:.2f}  "
+    repeats = "repeats the walk" if result["floor_repeats_walk"] else "DID NOT repeat the walk"
+    print(f"rtf {result['rtf']:.2f}  physics floor {result['physics_floor_rtf']:.2f} ({repeats})  "
           f"ratio {result['rtf_vs_floor']:.3f}  (logging on: rtf {result['rtf_logging']:.2f}, "
-          f"ratio {result['rtf_logging_vs_floor']:.3f})")
+          f"ratio {result['rtf_logging_vs_floor']:.3f}; standing robot, no control: rtf {result['standing_rtf']:.2f})")
     print(f"physics {result['physics_hz']} Hz x {result['solver_iterations']} iterations  "
           f"step p50 {result['step_us_p50']:.0f} us  p99 {result['step_us_p99']:.0f} us  fell {result['fell']}")
     t, s = result["tick_us"], result["share_of_physics"]
