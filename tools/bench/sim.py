@@ -31,6 +31,7 @@ One run steps several copies of the same world (same seed, same physics), in tur
 frame synthesised and handed out), ``load`` (the walk cycle's command and the loop itself),
 ``uncertainty`` (see above; part of actuation and sensors, not added again) and ``logging``
 (the ``logging`` world's recorder). ``share_of_physics`` divides each by the floor's tick.
+``--plot OUT.png`` draws the floor's tick beside the walk's, stacked by part.
 The worlds are push-free (``none`` and ``default``), so the floor needs only the motors.
 
 Physics choice (see ``sim_bridge.sim_endpoint``): 250 Hz, 20 solver iterations, a 5 cm
@@ -69,6 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver-iterations", type=int, default=None,
                         help="PyBullet solver iterations per substep (default: the endpoint's)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    parser.add_argument("--plot", metavar="OUT.png", help="the floor's tick beside the walk's, by part")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -276,9 +278,39 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
     return result
 
 
+def plot_tick(result: dict, path: str) -> None:
+    """One bar for the floor's tick, one for the walk's stacked by part, one for the walk logged."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = result["tick_us"]
+    parts = ("physics", "actuation", "sensors", "load")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.bar(0, result["floor_tick_us"] / 1e3, color="0.6", label="physics floor (the walk replayed)")
+    for x, logged in ((1, False), (2, True)):
+        bottom = 0.0
+        for i, part in enumerate(parts + (("logging",) if logged else ())):
+            ax.bar(x, t[part] / 1e3, bottom=bottom, color=f"C{i}", label=part if x == 2 else None)
+            bottom += t[part] / 1e3
+    ax.set_xticks([0, 1, 2], ["floor", f"walk\n(ratio {result['rtf_vs_floor']:.2f})",
+                              f"walk, logged\n(ratio {result['rtf_logging_vs_floor']:.2f})"])
+    ax.set_ylabel("wall time per 20 ms tick (ms)")
+    ax.set_title(f"mrmc bench sim: {result['sim_seconds']:g} s, uncertainty {result['uncertainty']}, "
+                 f"{result['physics_hz']} Hz x {result['solver_iterations']}")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(args: argparse.Namespace) -> int:
     result = run_bench(seconds=args.seconds, uncertainty=args.uncertainty, physics_hz=args.physics_hz,
                        solver_iterations=args.solver_iterations, seed=args.seed, show_progress=not args.json)
+    if args.plot:
+        plot_tick(result, args.plot)
+        result["plot"] = args.plot
     if args.json:
         print(json.dumps(result))
         return 0

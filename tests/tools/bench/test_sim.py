@@ -7,9 +7,11 @@ import pytest
 from tools.cli import main as mrmc
 
 
-def test_cli_reports_floor_ratio_and_shares(capsys):
-    assert mrmc(["bench", "sim", "--seconds", "1", "--json"]) == 0
+def test_cli_reports_floor_ratio_and_shares(capsys, tmp_path):
+    plot = tmp_path / "tick.png"
+    assert mrmc(["bench", "sim", "--seconds", "1", "--plot", str(plot), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
+    assert plot.stat().st_size > 0 and r["plot"] == str(plot)
     assert r["sim_seconds"] == pytest.approx(1.0)
     # The floor replays the walk's own motor commands: the same physics to the last bit.
     assert r["floor_repeats_walk"] is True
