@@ -48,6 +48,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -180,6 +181,16 @@ def _turn(world: _World, walk: _Walk, ticks: int, motor_log: list) -> None:
     world.tick += ticks
 
 
+def world_options(*, seed: int = 0, physics_hz: int | None = None, solver_iterations: int | None = None) -> dict:
+    """The endpoint options of every world in the run (None: the endpoint's default)."""
+    options: dict = {"seed": seed}
+    if physics_hz is not None:
+        options["physics_hz"] = physics_hz
+    if solver_iterations is not None:
+        options["solver_iterations"] = solver_iterations
+    return options
+
+
 def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz: int | None = None,
               solver_iterations: int | None = None, seed: int = 0, show_progress: bool = False) -> dict:
     from robot_side.config import load_config
@@ -189,11 +200,7 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
     from sim_bridge.sim_endpoint import CONTROL_PERIOD_S, SimNaoEndpoint
     from tools.progress import progress
 
-    options: dict = {"seed": seed}
-    if physics_hz is not None:
-        options["physics_hz"] = physics_hz
-    if solver_iterations is not None:
-        options["solver_iterations"] = solver_iterations
+    options = world_options(seed=seed, physics_hz=physics_hz, solver_iterations=solver_iterations)
     ticks = max(1, int(round(seconds / CONTROL_PERIOD_S)))
     log_config = dataclasses.replace(load_config().log, send_thread=False)
     with tempfile.TemporaryDirectory(prefix="mrmc-bench-sim-") as tmp, contextlib.ExitStack() as stack:
@@ -306,6 +313,14 @@ def plot_tick(result: dict, path: str) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from sim_bridge.sim_endpoint import SimNaoEndpoint
+
+    try:  # the endpoint checks its options when made, before anything is built
+        SimNaoEndpoint(uncertainty=args.uncertainty, **world_options(
+            seed=args.seed, physics_hz=args.physics_hz, solver_iterations=args.solver_iterations))
+    except ValueError as exc:
+        print(f"mrmc bench sim: {exc}", file=sys.stderr)
+        return 2
     result = run_bench(seconds=args.seconds, uncertainty=args.uncertainty, physics_hz=args.physics_hz,
                        solver_iterations=args.solver_iterations, seed=args.seed, show_progress=not args.json)
     if args.plot:

@@ -38,3 +38,10 @@ def test_no_uncertainty_world_costs_nothing_extra(capsys):
     r = json.loads(capsys.readouterr().out)
     assert r["floor_repeats_walk"] is True
     assert "no_uncertainty" not in r["worlds"] and r["tick_us"]["uncertainty"] == 0.0
+
+
+@pytest.mark.parametrize("argv", [["--physics-hz", "123"], ["--solver-iterations", "0"]])
+def test_bad_physics_settings_are_one_line_and_exit_2(capsys, argv):
+    assert mrmc(["bench", "sim", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mrmc bench sim: ") and "Traceback" not in err[0]
