@@ -145,11 +145,13 @@ def fsr_kg(client_id: int, robot_id: int, floor_body_id: int, link_index: dict[s
         x_rear, x_span, y_right, y_span = FSR_SPANS[foot]
         s0 = s1 = s2 = s3 = 0.0
         for c in mine:
+            force = c[9]
+            if not force > 0.0:
+                continue  # a contact pushing nothing adds 0.0 to sums that are >= 0: no change to any bit
             px, py, pz = c[5]
             dx, dy, dz = px - ox, py - oy, pz - oz
             local_x = (r[0] * dx + r[3] * dy) + r[6] * dz
             local_y = (r[1] * dx + r[4] * dy) + r[7] * dz
-            force = max(0.0, c[9])
             a = min(1.0, max(0.0, (local_x - x_rear) / x_span))
             b = min(1.0, max(0.0, (local_y - y_right) / y_span))
             s0 += force * (a * b)
