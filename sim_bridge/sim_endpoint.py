@@ -183,6 +183,12 @@ class SimNaoEndpoint:
         # Wall-clock duration of every physics substep, when a benchmark asks for it.
         self.record_step_times = False
         self.step_times_ns: list[int] = []
+        # Wall-clock nanoseconds spent per part of the tick since the episode began (``mrmc bench sim``):
+        # actuation (command, servo model, motors), physics (the substeps), sensors (state read
+        # back, the frame synthesised and handed out).
+        self.tick_cost_ns = {"actuation": 0, "physics": 0, "sensors": 0}
+        # Each tick's motor targets and effort caps, when a benchmark asks for them (replay_motors).
+        self.motor_log: list[tuple[list[float], list[float]]] | None = None
         self._urdf_dir: Path | None = None
 
     # ----------------------------------------------------------------- session
@@ -270,6 +276,7 @@ class SimNaoEndpoint:
         )
         dyn = p.getDynamicsInfo(self.robot_id, -1, physicsClientId=cid)
         self._base_inertial_pose = (tuple(dyn[3]), tuple(dyn[4]))
+        self._torso_from_inertial = p.invertTransform(*self._base_inertial_pose)
         # No artificial damping: the servo model (lag, effort cap, sag) is the joints' dynamics.
         for j in self._pb_joints:
             p.changeDynamics(self.robot_id, j, linearDamping=0.0, angularDamping=0.0,
@@ -290,6 +297,11 @@ class SimNaoEndpoint:
             hand_body=self._hand_body)
         self._max_velocity = np.array([spec[BODY_JOINT_NAMES[b]].max_velocity_radps for b in self._body_of_pb])
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
+        n_motors = len(self._pb_joints)
+        self._position_gains = [self._position_gain] * n_motors
+        self._velocity_gains = [1.0] * n_motors
+        self._zero_velocities = [0.0] * n_motors
+        self._cap_motor_speeds()
         self._couple_hip_yaw_pitch()
         self._spawn(self.initial_joint_positions_rad)
         self.sim_time_s = 0.0
@@ -309,6 +321,7 @@ class SimNaoEndpoint:
         self._start_x_m = float(self.torso_pose()[0][0])
         self.sensors.restart()
         self._update_sensors()
+        self.tick_cost_ns = dict.fromkeys(self.tick_cost_ns, 0)
 
     def _couple_hip_yaw_pitch(self) -> None:
         # One motor drives both HipYawPitch joints through a rigid linkage: a gear constraint
@@ -338,6 +351,7 @@ class SimNaoEndpoint:
         self._body_of_pb = np.array([JOINT_INDEX[n] for n in model_joints])
         self._pb_joints = [self.joint_index[n] for n in model_joints]
         self._hand_body = np.array([JOINT_INDEX[n] for n in params.HAND_JOINTS])
+        self._sensed_links = [self.link_index[n] for n in (params.IMU_LINK, *params.FOOT_LINKS)]
         self._hyp_pair = np.array([model_joints.index("LHipYawPitch"), model_joints.index("RHipYawPitch")])
 
     def _spawn(self, q_body: np.ndarray) -> None:
@@ -380,9 +394,10 @@ class SimNaoEndpoint:
 
     # ----------------------------------------------------------------- protocol
     def read_sensors(self) -> SensorFrame:
+        t0 = time.perf_counter_ns()
         self._require()
         f = self._frame
-        return SensorFrame(
+        frame = SensorFrame(
             t_mono_ns=time.monotonic_ns(),
             accelerometer_mps2=f["acc"].copy(),
             gyroscope_radps=f["gyr"].copy(),
@@ -390,35 +405,67 @@ class SimNaoEndpoint:
             joint_positions_rad=f["q"].copy(),
             fsr_kg=f["fsr"].copy(),
         )
+        self.tick_cost_ns["sensors"] += time.perf_counter_ns() - t0
+        return frame
 
     def command_joints(self, targets_rad: np.ndarray) -> None:
+        t0 = time.perf_counter_ns()
         self._require()
         targets = np.asarray(targets_rad, dtype=float)
         if targets.shape != (len(BODY_JOINT_NAMES),):
             raise ValueError(f"command must have shape ({len(BODY_JOINT_NAMES)},), got {targets.shape}")
-        if not np.all(np.isfinite(targets)):
+        if not np.isfinite(targets).all():
             raise ValueError("command holds non-finite values")
         command = clamp_to_limits(targets)
         self._command = command
         self.servos.command(command)
         # The motors take the new targets at the start of the next physics step (step_tick).
+        self.tick_cost_ns["actuation"] += time.perf_counter_ns() - t0
+
+    def _cap_motor_speeds(self) -> None:
+        # The speed cap is the one motor setting PyBullet's array call cannot carry; the motor
+        # keeps it until it is set again, so it is set once per episode, joint by joint (the
+        # targets and forces set here are replaced by the first _apply_motors, before any step).
+        cid, rid = self.client_id, self.robot_id
+        for j, speed in zip(self._pb_joints, self._max_velocity.tolist()):
+            p.setJointMotorControl2(rid, j, p.POSITION_CONTROL, maxVelocity=speed, physicsClientId=cid)
 
     def _apply_motors(self) -> None:
-        drive = self.servos.drive_targets_rad()
-        caps = self.servos.effort_caps_nm()
-        cid, rid = self.client_id, self.robot_id
-        for k, j in enumerate(self._pb_joints):
-            p.setJointMotorControl2(
-                rid, j, p.POSITION_CONTROL, targetPosition=float(drive[k]),
-                targetVelocity=0.0, force=float(caps[k]), positionGain=self._position_gain,
-                velocityGain=1.0, maxVelocity=float(self._max_velocity[k]), physicsClientId=cid,
-            )
+        targets, caps = self.servos.drive_targets_rad().tolist(), self.servos.effort_caps_nm().tolist()
+        if self.motor_log is not None:
+            self.motor_log.append((targets, caps))
+        self._set_motors(targets, caps)
+
+    def _set_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
+        # Every motor's target and effort cap in one PyBullet call (the speed caps: _cap_motor_speeds).
+        p.setJointMotorControlArray(
+            self.robot_id, self._pb_joints, p.POSITION_CONTROL, targetPositions=targets_rad,
+            targetVelocities=self._zero_velocities, forces=caps_nm, positionGains=self._position_gains,
+            velocityGains=self._velocity_gains, physicsClientId=self.client_id,
+        )
+
+    def replay_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
+        """One control period of bare physics: the motors set to a tick's targets and caps as
+        another copy of this world logged them (``motor_log``), then the substeps, and nothing
+        else (no servo model, no sensors, no pushes). Replayed into a fresh copy of the same
+        world, a push-free walk repeats bit for bit: ``mrmc bench sim``'s physics floor."""
+        self._set_motors(targets_rad, caps_nm)
+        cid = self.client_id
+        for _ in range(self.substeps_per_tick):
+            p.stepSimulation(physicsClientId=cid)
+        self.tick += 1
+        self.sim_time_s = self.tick * self.period_s
 
     def step_tick(self) -> None:
         """Advance one control period (``substeps_per_tick`` physics steps, pushes included)."""
         self._require()
+        t0 = time.perf_counter_ns()
         self._apply_motors()
+        t1 = time.perf_counter_ns()
         self._substeps(apply_pushes=True)
+        costs = self.tick_cost_ns
+        costs["actuation"] += t1 - t0
+        costs["physics"] += time.perf_counter_ns() - t1
         self.tick += 1
         self.sim_time_s = self.tick * self.period_s
         self._update_sensors()
@@ -444,8 +491,7 @@ class SimNaoEndpoint:
         """The torso frame's world position and quaternion (x, y, z, w) — ground truth."""
         self._require()
         pos, orn = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client_id)
-        inv = p.invertTransform(*self._base_inertial_pose)
-        tpos, torn = p.multiplyTransforms(pos, orn, *inv)
+        tpos, torn = p.multiplyTransforms(pos, orn, *self._torso_from_inertial)
         return np.array(tpos), tuple(torn)
 
     def link_pose(self, link: str) -> tuple[np.ndarray, tuple[float, float, float, float]]:
@@ -534,16 +580,25 @@ class SimNaoEndpoint:
         self._next_push_s += self._draw_push_interval()
 
     def _update_sensors(self) -> None:
+        t0 = time.perf_counter_ns()
         cid, rid = self.client_id, self.robot_id
-        _, torso_quat = self.torso_pose()
-        imu = p.getLinkState(rid, self.link_index[params.IMU_LINK], computeLinkVelocity=1,
-                             computeForwardKinematics=1, physicsClientId=cid)
+        position, orientation = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        torso_quat = p.multiplyTransforms(position, orientation, *self._torso_from_inertial)[1]
+        # The IMU frame and the feet (for the FSRs) in one read of the links.
+        imu, *feet = p.getLinkStates(rid, self._sensed_links, computeLinkVelocity=1, computeForwardKinematics=1,
+                                     physicsClientId=cid)
         roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
+        t1 = time.perf_counter_ns()
         self.servos.update(np.array([s[3] for s in states]))
+        t2 = time.perf_counter_ns()
         self._frame = self.sensors.frame(
             torso_rotation=rotation(torso_quat), torso_rp_rad=(roll, pitch), imu_velocity_mps=np.array(imu[6]),
             torso_omega_radps=np.array(p.getBaseVelocity(rid, physicsClientId=cid)[1]),
             joint_positions_pb_rad=[s[0] for s in states], command_rad=self._command,
             actuation_offset_pb_rad=self.servos.offset_rad,
-            fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index))
+            fsr=fsr_kg(cid, rid, self.floor.body_id, self.link_index,
+                       {foot: (s[4], s[5]) for foot, s in zip(params.FOOT_LINKS, feet)}))
+        costs = self.tick_cost_ns
+        costs["sensors"] += (t1 - t0) + (time.perf_counter_ns() - t2)
+        costs["actuation"] += t2 - t1
