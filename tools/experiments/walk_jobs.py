@@ -2,7 +2,9 @@
 
 A job carries what it needs (the cycle and policy objects themselves, the world), so a worker
 loads nothing from disk and keeps no cache between jobs; the same job gives the same episode in
-this process, on a local pool or on a cluster.
+this process, on a local pool or on a cluster. So a job is also its own cache key
+(:mod:`tools.result_cache`): the jobs are :func:`~tools.result_cache.cacheable` with the code
+they run, :data:`WALK_CODE`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,13 @@ import numpy as np
 
 from robot_side.walk.cycle import WalkCycle
 from sim_bridge.walk_uncertainty import UncertaintyConfig
+from tools.result_cache import cacheable
 
+# The code an episode or a teaching session runs (their code version; a test checks that every
+# project module they import is under these).
+WALK_CODE: tuple[str, ...] = ("robot_side", "sim_bridge", "teleop", "tools/__init__.py", "tools/result_cache.py",
+                              "tools/experiments/__init__.py", "tools/experiments/walk_jobs.py",
+                              "tools/experiments/teaching_episode.py", "tools/logs")
 # The running-mean window of the smoothed sensors (rows recorded for the sensor model).
 SENSOR_COLUMNS = 7
 # Ticks dropped before a fall when recording the sensor model (2 s): it is of walking without
@@ -71,6 +79,7 @@ class TeachingJob:
     teacher: dict[str, Any] = field(default_factory=dict)
 
 
+@cacheable(*WALK_CODE)
 def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
     """Run one :class:`EpisodeJob`; its distance, fall, time, cap, applied ticks (and sensors)."""
     from robot_side.walk.controller import MCWalkController
@@ -110,6 +119,7 @@ def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
     return out
 
 
+@cacheable(*WALK_CODE)
 def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
     """Run one :class:`TeachingJob`: the session's summary and its log."""
     from dataclasses import replace

@@ -1,0 +1,131 @@
+"""tools.result_cache: keys that change with every input and with the code, entries that are
+checked before they are trusted."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tools import result_cache
+from tools.result_cache import ResultCache, UnkeyableJob, cacheable, canonical_digest, code_version, job_key
+
+
+@dataclasses.dataclass(frozen=True)
+class _Job:
+    seed: int
+    cap_s: float
+    arrays: dict
+    provenance: dict = dataclasses.field(default_factory=dict)
+
+
+@cacheable("tools/result_cache.py")
+def _double(job: _Job) -> float:
+    return 2.0 * job.seed
+
+
+def _job(**change) -> _Job:
+    base = {"seed": 3, "cap_s": 150.0, "arrays": {"a": np.arange(4.0), "b": np.eye(2)}}
+    return _Job(**{**base, **change})
+
+
+def test_equal_jobs_share_a_key_and_every_changed_input_gets_another():
+    key = job_key(_double, _job())
+    assert key == job_key(_double, _job()) and len(key) == 64
+    # Who made a cycle or a policy, and when, is not what a job computes.
+    assert job_key(_double, _job(provenance={"saved_utc": "2026-12-23T23:00:00Z"})) == key
+    # Dict order is not content.
+    assert job_key(_double, _job(arrays={"b": np.eye(2), "a": np.arange(4.0)})) == key
+    changed = [_job(seed=4), _job(cap_s=149.0), _job(cap_s=150.0 + 1e-12),
+               _job(arrays={"a": np.arange(4.0) + [0, 0, 0, 1e-15], "b": np.eye(2)}),
+               _job(arrays={"a": np.arange(4.0).astype(np.float32), "b": np.eye(2)}),
+               _job(arrays={"a": np.arange(4.0).reshape(2, 2), "b": np.eye(2)})]
+    keys = {job_key(_double, j) for j in changed}
+    assert key not in keys and len(keys) == len(changed)
+    assert canonical_digest(0.0) != canonical_digest(-0.0) != canonical_digest(0)
+    assert canonical_digest((1, 2)) != canonical_digest([1, 2])
+
+
+def test_a_key_is_the_same_in_another_process_whatever_its_hash_seed():
+    code = ("from tests.tools.test_result_cache import _double, _job; from tools.result_cache import job_key, "
+            "canonical_digest; print(job_key(_double, _job()), canonical_digest({'x', 'y', 'z'}).hex())")
+    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
+    assert len(outs) == 1 and outs.pop().split()[0] == job_key(_double, _job())
+
+
+def test_a_job_that_cannot_be_encoded_is_run_uncached():
+    assert job_key(_double, lambda: 0) is None
+    assert job_key(abs, 3) is None  # not declared cacheable
+    with pytest.raises(UnkeyableJob):
+        canonical_digest(iter([]))  # an iterator: no fields to encode
+
+
+def test_the_code_version_changes_with_a_declared_file_and_only_with_one(tmp_path, monkeypatch):
+    monkeypatch.setattr(result_cache, "REPO", tmp_path)
+    code_version.cache_clear()
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text("X = 1\n")
+    (tmp_path / "other.py").write_text("Y = 1\n")
+    try:
+        v1 = code_version(("pkg",))
+        (tmp_path / "other.py").write_text("Y = 2\n")
+        (tmp_path / "pkg" / "__pycache__").mkdir()
+        (tmp_path / "pkg" / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"\0")
+        code_version.cache_clear()
+        assert code_version(("pkg",)) == v1
+        (tmp_path / "pkg" / "a.py").write_text("X = 2\n")
+        code_version.cache_clear()
+        assert code_version(("pkg",)) != v1
+        with pytest.raises(FileNotFoundError, match="missing"):
+            code_version(("missing",))
+    finally:
+        code_version.cache_clear()
+
+
+def test_a_damaged_or_partial_entry_is_a_miss_and_is_removed(tmp_path):
+    cache = ResultCache(tmp_path)
+    cache.put("ab" * 32, {"distance_m": 1.5, "sensors": np.ones((3, 7))})
+    hit, value = cache.get("ab" * 32)
+    assert hit and value["distance_m"] == 1.5 and value["sensors"].shape == (3, 7)
+    path = next(tmp_path.rglob("*.pkl"))
+    data = path.read_bytes()
+    for damaged in (data[: len(data) // 2], data[:-1] + bytes([data[-1] ^ 1]), b"", b"junk" + data):
+        path.write_bytes(damaged)
+        assert cache.get("ab" * 32) == (False, None)
+        assert not path.exists()
+    assert cache.corrupt == 4 and cache.summary()["hits"] == 1 and cache.summary()["misses"] == 4
+    assert not list(tmp_path.rglob(".partial-*")), "no temporary file is left behind"
+
+
+def test_the_walk_jobs_declare_every_project_module_they_import(tmp_path):
+    """The code version of the walk jobs covers the code they run: one episode and one teaching
+    session in a fresh interpreter import nothing of the project outside WALK_CODE."""
+    script = """
+import json, sys
+from robot_side.walk.cycle import default_cycle_path, load_cycle
+from sim_bridge.walk_uncertainty import resolve_uncertainty
+from tools.experiments.walk_jobs import EpisodeJob, TeachingJob, run_episode_job, run_teaching_job
+from robot_side.walk.policies import hand_tuned_linear
+cycle, world = load_cycle(default_cycle_path()), resolve_uncertainty("servo")
+run_episode_job(EpisodeJob(key="e", seed=1, cycle=cycle, world=world, max_seconds=0.5, policy=hand_tuned_linear(),
+                           gate="every_nth", record_sensors=True))
+run_teaching_job(TeachingJob(key="t", seed=1, cycle=cycle, world=world, space="task", max_seconds=0.5))
+print(json.dumps(sorted({m.__file__ for m in list(sys.modules.values()) if getattr(m, "__file__", None)})))
+"""
+    repo = Path(result_cache.REPO)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=repo, check=True,
+                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+    ours = [Path(f).resolve().relative_to(repo) for f in json.loads(done.stdout.splitlines()[-1])
+            if Path(f).resolve().is_relative_to(repo)]
+    from tools.experiments.walk_jobs import WALK_CODE
+
+    assert len(ours) > 20
+    outside = [str(p) for p in ours if not any(p == Path(c) or Path(c) in p.parents for c in WALK_CODE)]
+    assert not outside, f"imported by the walk jobs but not in WALK_CODE: {outside}"
