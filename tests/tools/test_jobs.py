@@ -13,9 +13,27 @@ import time
 
 import pytest
 
-from tools.jobs import Interrupted, JobRunner, parse_cluster
+from tools.jobs import Interrupted, JobRunner, Node, graph_order, parse_cluster, prefixed, run_graph
+from tools.result_cache import ResultCache, cacheable
 
 JOBS = [7, -3, 0, 12, -5, 4, -1, 9]
+
+
+@cacheable("tools/jobs.py")
+def _logged_square(job: tuple[int, str]) -> dict:
+    """n squared; each run appends a line to the job's log file (how a test sees what ran)."""
+    n, log_file = job
+    with open(log_file, "a") as f:
+        f.write(f"{n}\n")
+    return {"n": n, "square": n * n}
+
+
+def _spans(job: tuple[str, float]) -> tuple[str, float, float]:
+    """(label, start, end) of a short wait, in wall-clock seconds."""
+    label, seconds = job
+    t0 = time.time()
+    time.sleep(seconds)
+    return label, t0, time.time()
 
 
 @pytest.mark.parametrize("where", [{"workers": 1}, {"workers": 2}, {"cluster": "local:2"}],
@@ -77,3 +95,72 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path, ctrl_c):
     runs = partial["runs_finished"]
     assert 1 <= len(runs) < 6 and partial["cases"]["a"]["distances_m"] == [r["distance_m"] for r in runs]
     assert all(r["distance_m"] > 0 for r in runs)
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=["serial", "pool"])
+def test_a_cache_hit_returns_the_stored_result_without_running_the_job(tmp_path, workers):
+    ran = tmp_path / "ran.txt"
+    jobs = [(n, str(ran)) for n in (3, -2, 5)]
+    with JobRunner(workers=workers, cache=ResultCache(tmp_path / "cache")) as runner:
+        cold = runner.map(_logged_square, jobs, "cold")
+    assert sorted(ran.read_text().split()) == ["-2", "3", "5"]
+    cache = ResultCache(tmp_path / "cache")
+    with JobRunner(workers=workers, cache=cache) as runner:
+        warm = runner.map(_logged_square, jobs, "warm")
+        # One changed input: only that job runs.
+        changed = runner.map(_logged_square, [*jobs[:2], (6, str(ran))], "changed")
+    assert warm == cold == [{"n": n, "square": n * n} for n, _ in jobs]
+    assert changed[2] == {"n": 6, "square": 36}
+    assert sorted(ran.read_text().split()) == ["-2", "3", "5", "6"]
+    assert cache.summary()["by_job"]["_logged_square"] == {"hits": 5, "misses": 1}
+
+
+def test_a_corrupt_or_partial_entry_is_recomputed_and_no_cache_runs_everything(tmp_path):
+    ran = tmp_path / "ran.txt"
+    jobs = [(n, str(ran)) for n in range(4)]
+    with JobRunner(cache=ResultCache(tmp_path / "cache")) as runner:
+        cold = runner.map(_logged_square, jobs, "cold")
+    entries = sorted((tmp_path / "cache").rglob("*.pkl"))
+    assert len(entries) == 4
+    entries[0].write_bytes(entries[0].read_bytes()[:-3])               # cut short
+    data = bytearray(entries[1].read_bytes())
+    data[-1] ^= 0xFF                                                   # one byte flipped
+    entries[1].write_bytes(bytes(data))
+    ran.write_text("")
+    cache = ResultCache(tmp_path / "cache")
+    with JobRunner(cache=cache) as runner:
+        assert runner.map(_logged_square, jobs, "mended") == cold
+    assert len(ran.read_text().split()) == 2 and cache.corrupt == 2
+    with JobRunner(cache=None) as runner:
+        assert runner.map(_logged_square, jobs, "bypass") == cold
+    assert len(ran.read_text().split()) == 2 + 4
+
+
+def test_the_graph_runs_each_stage_after_what_it_needs_and_independent_stages_side_by_side():
+    with JobRunner(workers=2) as runner:
+        def waits(label: str):
+            return lambda done: runner.map(_spans, [(label, 0.6)], label)[0]
+
+        nodes = {"slow": Node(waits("slow"), priority=1), "beside": Node(waits("beside")),
+                 "after": Node(lambda done: (done["slow"], runner.map(_spans, [("after", 0.05)], "after")[0]),
+                               ("slow",))}
+        done = run_graph(runner, nodes)
+    slow, beside, (seen, after) = done["slow"], done["beside"], done["after"]
+    assert seen == slow and after[1] >= slow[2]
+    # The two independent stages shared the two workers: their waits overlapped.
+    assert beside[1] < slow[2] and slow[1] < beside[2]
+    assert graph_order(nodes) == ["slow", "beside", "after"]
+
+
+def test_a_graph_names_its_circles_and_unknown_stages_and_raises_a_stage_error():
+    with pytest.raises(ValueError, match="circle"):
+        graph_order({"a": Node(lambda d: 0, ("b",)), "b": Node(lambda d: 0, ("a",))})
+    with pytest.raises(ValueError, match="unknown"):
+        graph_order({"a": Node(lambda d: 0, ("z",))})
+    joined = {**prefixed({"x": Node(lambda d: 1), "y": Node(lambda d: d["x"] + 1, ("x",))}, "r1: "),
+              **prefixed({"x": Node(lambda d: 10), "y": Node(lambda d: d["x"] + 1, ("x",))}, "r2: ")}
+    for workers in (1, 2):
+        with JobRunner(workers=workers) as runner:
+            assert run_graph(runner, joined)["r2: y"] == 11
+            with pytest.raises(ZeroDivisionError):
+                run_graph(runner, {"bad": Node(lambda d: 1 / 0), "fine": Node(lambda d: 1)})
