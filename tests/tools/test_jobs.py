@@ -77,8 +77,8 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path, ctrl_c):
             if not line:
                 break
             seen.append(line)
-            # The evaluation's progress is per robot ("robot 0": the default robot seed).
-            if re.search(r"robot 0.*\b[1-5]/6", line):  # a run has finished, others are under way
+            # The experiment's one bar: its 6 evaluation runs (no learning with case a alone).
+            if re.search(r"experiment walk.*\b[1-5]/6", line):  # a run has finished, others are under way
                 break
         assert proc.poll() is None, "".join(seen)
         stdout, stderr, exit_s = ctrl_c(proc)

@@ -54,6 +54,7 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -63,11 +64,12 @@ import numpy as np
 from robot_side.walk.controller import DEFAULT_BLEND_TICKS
 from sim_bridge.walk_uncertainty import UNCERTAINTY_LEVEL_NAMES, UncertaintyConfig, resolve_uncertainty
 from tools.experiments import significance
-from tools.jobs import Interrupted, JobRunner, add_runner_arguments, run_command
+from tools.jobs import Interrupted, JobRunner, Node, add_runner_arguments, prefixed, run_command, run_graph
 from tools.experiments.preregistration import PAIRINGS
 from tools.report import print_report
 from tools.experiments.walk_jobs import EpisodeJob, TeachingJob, run_episode_job, run_teaching_job
 from tools.experiments.plots import CASE_LABELS, box_plot, box_plot_rows  # noqa: F401  (re-exported)
+from tools.result_cache import ResultCache, add_cache_arguments, cache_from_args
 
 log = logging.getLogger("experiment.walk")
 
@@ -201,27 +203,39 @@ def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, ou
     best_ops: list[Any] = []
     history: list[dict[str, Any]] = []
 
-    def evaluate(path: Path, label: str, record: bool = False) -> list[dict[str, Any]]:
+    def walks(path: Path, label: str) -> list[EpisodeJob]:
         cycle = load_cycle(path)
-        jobs = [EpisodeJob(key=f"{label}:{s}", seed=s, cycle=cycle, world=world, max_seconds=cfg.advice_seconds,
-                           blend_ticks=DEFAULT_BLEND_TICKS, record_sensors=record) for s in seeds]
-        return runner.map(run_episode_job, jobs, f"advice {label}"[:14])
+        return [EpisodeJob(key=f"{label}:{s}", seed=s, cycle=cycle, world=world, max_seconds=cfg.advice_seconds,
+                           blend_ticks=DEFAULT_BLEND_TICKS, record_sensors=True) for s in seeds]
 
-    base = evaluate(best_path, "base", record=True)
-    best_mean = float(np.mean([r["distance_m"] for r in base]))
-    best_results = base
-    history.append({"advice": [], "mean_m": best_mean})
+    def mean_m(results: list[dict[str, Any]]) -> float:
+        return float(np.mean([r["distance_m"] for r in results]))
+
+    # The first iteration's candidates walk with the base cycle, each iteration's candidates
+    # together: one stage per iteration, whatever the number of candidates.
+    base_jobs = walks(best_path, "base")
+    best_mean = best_results = None
     n = 0
-    for name, values in cfg.candidates():
-        current_best = None
+    for it, (name, values) in enumerate(cfg.candidates()):
+        tried: list[tuple[list[Any], Path, int]] = []
+        jobs = list(base_jobs) if it == 0 else []
         for v in values:
             n += 1
             ops = [*best_ops, _advice_op(name, v)]
             cand = apply_advice(load_cycle(cycle_path), ops)
             path = out / f"advice_candidate_{n}.npz"
             cand.save(path)
-            res = evaluate(path, f"cand{n}", record=True)
-            mean = float(np.mean([r["distance_m"] for r in res]))
+            tried.append((ops, path, len(jobs)))
+            jobs += walks(path, f"cand{n}")
+        results = runner.map(run_episode_job, jobs, f"advice {it + 1}")
+        if it == 0:
+            best_results = results[: len(base_jobs)]
+            best_mean = mean_m(best_results)
+            history.append({"advice": [], "mean_m": best_mean})
+        current_best = None
+        for ops, path, first in tried:
+            res = results[first: first + len(seeds)]
+            mean = mean_m(res)
             history.append({"advice": [{"operator": o.name, **o.args()} for o in ops], "mean_m": mean})
             log.info("advice %s: %.2f m mean on %d training seeds (best so far %.2f m)",
                      [f"{o.name}({next(iter(o.args().values())):g})" for o in ops], mean, len(seeds), best_mean)
@@ -229,6 +243,10 @@ def advice_search(runner: JobRunner, cycle_path: Path, cfg: ExperimentConfig, ou
                 current_best = (mean, ops, path, res)
         if current_best is not None:
             best_mean, best_ops, best_path, best_results = current_best
+    if best_results is None:  # no candidates at all: the base cycle's walks alone
+        best_results = runner.map(run_episode_job, base_jobs, "advice 1")
+        best_mean = mean_m(best_results)
+        history.append({"advice": [], "mean_m": best_mean})
     chosen = load_cycle(best_path)
     # Re-estimate the sensor model of the chosen cycle from its own walks, on the smoothed
     # sensors, robustly: median and 1.4826 MAD per phase. Pushes strike every few seconds, so
@@ -452,9 +470,9 @@ def table_text(cases: dict[str, dict[str, Any]], tests: dict[str, Any],
     return "\n".join(lines)
 
 
-def _runner(cfg: ExperimentConfig) -> JobRunner:
+def _runner(cfg: ExperimentConfig, cache: ResultCache | None = None) -> JobRunner:
     # A fresh worker process every 50 episodes keeps PyBullet's memory in check.
-    return JobRunner(workers=cfg.workers, cluster=cfg.cluster, max_tasks_per_child=50)
+    return JobRunner(workers=cfg.workers, cluster=cfg.cluster, max_tasks_per_child=50, cache=cache)
 
 
 def summarise(results: list[dict[str, Any]], run: set[str]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
@@ -521,87 +539,177 @@ class TrainedRobot:
 
     def case_specs(self) -> dict[str, tuple[Any, Any, str | None]]:
         """(cycle, policy, gate) of every case."""
-        from robot_side.mc.correction import load_policy
-        from robot_side.walk.cycle import load_cycle
-        from robot_side.walk.policies import hand_tuned_linear
+        return {c: case_spec(c, self.shipped, self.improved_path, self.policies) for c in CASES}
 
-        def policy(case: str) -> Any:
-            return load_policy(self.policies[case]) if self.policies.get(case) else None
 
-        improved = load_cycle(self.improved_path)
-        return {
-            "a": (self.shipped, None, None),
-            "b": (self.shipped, hand_tuned_linear(), "every_nth"),
-            "c": (self.shipped, policy("c"), "every_nth"),
-            "d": (improved, None, None),
-            "e": (improved, policy("e"), "anomaly"),
-            "f": (improved, policy("f"), "anomaly"),
-        }
+# Priorities of the stages' jobs when they wait for the same workers: the critical path (advice
+# search, then task-space teaching, then the cases fitted from it) first, the cases that need
+# nothing learned last, so they fill the workers whenever a stage waits for its last jobs.
+STAGE_PRIORITY: dict[str, int] = {"advice": 6, "teach task": 5, "evaluate ef": 4, "teach joint": 3,
+                                  "evaluate c": 2, "evaluate d": 2, "evaluate ab": 1}
+# Which cases each evaluation stage walks, and the learning stage it waits for.
+EVALUATION_STAGES: dict[str, tuple[str, str | None]] = {"evaluate ab": ("ab", None), "evaluate c": ("c", "fit c"),
+                                                        "evaluate d": ("d", "advice"),
+                                                        "evaluate ef": ("ef", "fit ef")}
+
+
+def training_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> dict[str, Node]:
+    """One robot's learning as stages: advice search; joint-space teaching (on the shipped
+    cycle) beside it; task-space teaching on the advice-improved cycle; the fits of (c) and of
+    (e, f). Every stage's result is the part of :class:`TrainedRobot` it makes."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    world = replace(cfg.world, robot_seed=int(robot_seed))
+    shipped = default_cycle_path()
+    run = set(cfg.cases)
+
+    def advice(_: dict[str, Any]) -> tuple[Path, dict[str, Any]]:
+        out.mkdir(parents=True, exist_ok=True)
+        if run & {"d", "e", "f"}:  # (d) A-OPI on training seeds
+            return advice_search(runner, shipped, cfg, out, world)
+        return shipped, {"chosen": [], "training_seeds": []}
+
+    def teach_joint(_: dict[str, Any]) -> dict[str, Any]:
+        if "c" not in run:
+            return {"demo": None, "info": None, "logs": []}
+        demo, info, logs = teaching(runner, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED, cfg, world)
+        if cfg.pairing != "same_tick":
+            demo = pipeline_demonstrations(logs, load_cycle(shipped), cfg)
+        return {"demo": demo, "info": info, "logs": logs}
+
+    def teach_task(needs: dict[str, Any]) -> dict[str, Any]:
+        improved_path = needs["advice"][0]
+        if not run & {"e", "f"}:
+            return {"demo": None, "info": None, "logs": [], "delay_demo": None, "delay": None}
+        demo, info, logs = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg,
+                                    world)
+        delay_demo = delay = None
+        if "f" in run:
+            delay_demo, delay = delay_paired_demonstrations(logs, load_cycle(improved_path), cfg.delay_max_lag_s)
+        return {"demo": demo, "info": info, "logs": logs, "delay_demo": delay_demo, "delay": delay}
+
+    def fit(space: str) -> Callable[[dict[str, Any]], dict[str, str | None]]:
+        def run_fit(needs: dict[str, Any]) -> dict[str, str | None]:
+            taught = needs[f"teach {space}"]
+            out.mkdir(parents=True, exist_ok=True)
+            if space == "joint":
+                return fit_policies(taught["demo"], None, load_cycle(shipped).length, out,
+                                    lwr_bandwidth=cfg.lwr_bandwidth)
+            return fit_policies(None, taught["demo"], load_cycle(shipped).length, out,
+                                lwr_bandwidth=cfg.lwr_bandwidth, demo_delay=taught["delay_demo"])
+        return run_fit
+
+    return {"advice": Node(advice, priority=STAGE_PRIORITY["advice"]),
+            "teach joint": Node(teach_joint, priority=STAGE_PRIORITY["teach joint"]),
+            "teach task": Node(teach_task, ("advice",), STAGE_PRIORITY["teach task"]),
+            "fit c": Node(fit("joint"), ("teach joint",)),
+            "fit ef": Node(fit("task"), ("teach task",))}
+
+
+def trained_robot(cfg: ExperimentConfig, robot_seed: int, done: dict[str, Any]) -> TrainedRobot:
+    """The :class:`TrainedRobot` of a training graph's results."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    improved_path, advice_info = done["advice"]
+    joint, task = done["teach joint"], done["teach task"]
+    policies = {"c": done["fit c"]["c"], "e": done["fit ef"]["e"], "f": done["fit ef"]["f"]}
+    return TrainedRobot(world=replace(cfg.world, robot_seed=int(robot_seed)), shipped=load_cycle(default_cycle_path()),
+                        improved_path=improved_path, advice=advice_info,
+                        training={"joint": joint["info"], "task": task["info"], "delay": task["delay"]},
+                        policies=policies, logs={"joint": joint["logs"], "task": task["logs"]},
+                        demos={"c": joint["demo"], "e": task["demo"], "f": task["delay_demo"]})
 
 
 def train_robot(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> TrainedRobot:
     """One robot's advice search, teaching and fitted policies (training seeds only)."""
-    from robot_side.walk.cycle import default_cycle_path, load_cycle
-
-    out.mkdir(parents=True, exist_ok=True)
-    world = replace(cfg.world, robot_seed=int(robot_seed))
-    shipped = default_cycle_path()
-    run = set(cfg.cases)
-    shipped_cycle = load_cycle(shipped)
-    improved_path, advice_info = shipped, {"chosen": [], "training_seeds": []}
-    if run & {"d", "e", "f"}:
-        # (d) A-OPI on training seeds.
-        improved_path, advice_info = advice_search(runner, shipped, cfg, out, world)
-    # Teaching sessions: joint space on the shipped cycle, task space on the improved one.
-    demo_joint = demo_task = demo_delay = None
-    teach_joint = teach_task = delay_info = None
-    logs: dict[str, list[Any]] = {"joint": [], "task": []}
-    if "c" in run:
-        demo_joint, teach_joint, logs["joint"] = teaching(runner, shipped, "joint", cfg.seed + TRAIN_JOINT_SEED,
-                                                          cfg, world)
-        demo_joint = pipeline_demonstrations(logs["joint"], shipped_cycle, cfg) if cfg.pairing != "same_tick" \
-            else demo_joint
-    if run & {"e", "f"}:
-        demo_task, teach_task, logs["task"] = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED,
-                                                       cfg, world)
-        if "f" in run:
-            demo_delay, delay_info = delay_paired_demonstrations(logs["task"], load_cycle(improved_path),
-                                                                 cfg.delay_max_lag_s)
-    policies = fit_policies(demo_joint, demo_task, shipped_cycle.length, out, lwr_bandwidth=cfg.lwr_bandwidth,
-                            demo_delay=demo_delay)
-    return TrainedRobot(world=world, shipped=shipped_cycle, improved_path=improved_path, advice=advice_info,
-                        training={"joint": teach_joint, "task": teach_task, "delay": delay_info},
-                        policies=policies, logs=logs, demos={"c": demo_joint, "e": demo_task, "f": demo_delay})
+    return trained_robot(cfg, robot_seed, run_graph(runner, training_graph(runner, cfg, robot_seed, out)))
 
 
-def case_job(cfg: ExperimentConfig, trained: TrainedRobot, specs: dict[str, Any], case: str, seed: int,
+def case_job(cfg: ExperimentConfig, world: UncertaintyConfig, spec: tuple[Any, Any, str | None], seed: int,
              key: str, **extra: Any) -> EpisodeJob:
-    """The episode of ``case`` on ``seed`` with the experiment's gate settings."""
-    cycle, policy, gate = specs[case]
-    return EpisodeJob(key=key, seed=seed, cycle=cycle, world=trained.world, max_seconds=cfg.max_seconds,
+    """The episode of a case (its ``spec``: cycle, policy, gate) on ``seed`` with the experiment's gate settings."""
+    cycle, policy, gate = spec
+    return EpisodeJob(key=key, seed=seed, cycle=cycle, world=world, max_seconds=cfg.max_seconds,
                       policy=policy, gate=gate if policy else None, every_n_ticks=cfg.every_n_ticks, hold=cfg.hold,
                       k_sigma=cfg.k_sigma, blend_ticks=DEFAULT_BLEND_TICKS, **extra)
 
 
+def case_spec(case: str, shipped: Any, improved_path: Path, policies: dict[str, str | None]) -> tuple[Any, Any, str | None]:
+    """(cycle, policy, gate) of one case."""
+    from robot_side.mc.correction import load_policy
+    from robot_side.walk.cycle import load_cycle
+    from robot_side.walk.policies import hand_tuned_linear
+
+    def policy(c: str) -> Any:
+        return load_policy(policies[c]) if policies.get(c) else None
+
+    if case in "abc":
+        return {"a": (shipped, None, None), "b": (shipped, hand_tuned_linear(), "every_nth"),
+                "c": (shipped, policy("c"), "every_nth")}[case]
+    improved = load_cycle(improved_path)
+    return {"d": (improved, None, None), "e": (improved, policy("e"), "anomaly"),
+            "f": (improved, policy("f"), "anomaly")}[case]
+
+
+def robot_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> dict[str, Node]:
+    """One robot's whole pipeline as stages: :func:`training_graph`, each case's evaluation
+    walks as soon as what it walks is learned, and the robot's report (``"report"``)."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    nodes = training_graph(runner, cfg, robot_seed, out)
+    world = replace(cfg.world, robot_seed=int(robot_seed))
+    run = set(cfg.cases)
+    seeds = evaluation_seeds(cfg)
+
+    def evaluate(cases: str, needs_stage: str | None) -> Callable[[dict[str, Any]], dict[str, Any]]:
+        def walk(done: dict[str, Any]) -> dict[str, Any]:
+            mine = [c for c in cases if c in run]
+            if not mine:
+                return {}
+            improved_path = done["advice"][0] if "advice" in done else default_cycle_path()
+            policies = done.get(needs_stage, {}) if needs_stage and needs_stage.startswith("fit") else {}
+            shipped = load_cycle(default_cycle_path())
+            specs = {c: case_spec(c, shipped, improved_path, policies) for c in mine}
+            jobs = [case_job(cfg, world, specs[c], s, f"robot{robot_seed}:{c}:{s}") for s in seeds for c in mine]
+            return dict(zip((j.key for j in jobs), runner.map(run_episode_job, jobs,
+                                                                           f"robot {robot_seed}")))
+        return walk
+
+    for name, (cases, needs_stage) in EVALUATION_STAGES.items():
+        needs = ("advice",) if needs_stage == "fit ef" else ()
+        nodes[name] = Node(evaluate(cases, needs_stage), (*needs, *((needs_stage,) if needs_stage else ())),
+                           STAGE_PRIORITY[name])
+
+    def report(done: dict[str, Any]) -> dict[str, Any]:
+        trained = trained_robot(cfg, robot_seed, done)
+        walked = {k: v for name in EVALUATION_STAGES for k, v in done[name].items()}
+        results = [walked[f"robot{robot_seed}:{c}:{s}"] for s in seeds for c in CASES if c in run]
+        cases, tests, paired = summarise(results, run)
+        png = box_plot(cases, out / "fig4_17.png", title=_title(cfg, f"robot {robot_seed}"))
+        result = {"robot_seed": int(robot_seed), "cases": cases, "tests": tests, "tests_paired": paired,
+                  "advice": trained.advice, "training": trained.training, "policies": trained.policies,
+                  "cycles": {"shipped": str(default_cycle_path()), "advice_improved": str(trained.improved_path)},
+                  "evaluation_seeds": seeds, "seed_set": "validation" if cfg.validation else "evaluation",
+                  "plot": str(png), "runs": [_paired_key(r) for r in results]}
+        (out / "results.json").write_text(json.dumps(result, indent=1))
+        return result
+
+    nodes["report"] = Node(report, tuple(nodes))
+    return nodes
+
+
+def expected_jobs(cfg: ExperimentConfig) -> int:
+    """About how many jobs a run has (teaching sessions that fall early add more): the one bar's total."""
+    run = set(cfg.cases)
+    advice = (1 + sum(len(v) for _, v in cfg.candidates())) * cfg.advice_seeds if run & set("def") else 0
+    sessions = math.ceil(cfg.train_minutes * 60.0 / cfg.session_seconds)
+    teaching = sessions * (("c" in run) + bool(run & set("ef")))
+    return len(cfg.robot_seeds) * (advice + teaching + len(run) * cfg.runs)
+
+
 def run_robot(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> dict[str, Any]:
     """Every case on one robot: its advice search, teaching, policies and evaluation runs."""
-    from robot_side.walk.cycle import default_cycle_path
-
-    trained = train_robot(runner, cfg, robot_seed, out)
-    run = set(cfg.cases)
-    specs = trained.case_specs()
-    seeds = evaluation_seeds(cfg)
-    jobs = [case_job(cfg, trained, specs, c, s, f"robot{robot_seed}:{c}:{s}") for s in seeds for c in CASES if c in run]
-    results = runner.map(run_episode_job, jobs, f"robot {robot_seed}")
-    cases, tests, paired = summarise(results, run)
-    png = box_plot(cases, out / "fig4_17.png", title=_title(cfg, f"robot {robot_seed}"))
-    result = {"robot_seed": int(robot_seed), "cases": cases, "tests": tests, "tests_paired": paired,
-              "advice": trained.advice, "training": trained.training, "policies": trained.policies,
-              "cycles": {"shipped": str(default_cycle_path()), "advice_improved": str(trained.improved_path)},
-              "evaluation_seeds": seeds, "seed_set": "validation" if cfg.validation else "evaluation",
-              "plot": str(png), "runs": [_paired_key(r) for r in results]}
-    (out / "results.json").write_text(json.dumps(result, indent=1))
-    return result
+    return run_graph(runner, robot_graph(runner, cfg, robot_seed, out))["report"]
 
 
 def evaluation_seeds(cfg: ExperimentConfig) -> list[int]:
@@ -629,7 +737,13 @@ def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> di
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
-    robots = [run_robot(runner, cfg, r, out / f"robot_{r}") for r in cfg.robot_seeds]
+    # Every robot's stages in one graph: the robots share the workers.
+    nodes: dict[str, Node] = {}
+    for r in cfg.robot_seeds:
+        nodes.update(prefixed(robot_graph(runner, cfg, r, out / f"robot_{r}"), f"robot {r}: "))
+    with runner.one_bar("experiment walk", expected_jobs(cfg)):
+        done = run_graph(runner, nodes)
+    robots = [done[f"robot {r}: report"] for r in cfg.robot_seeds]
     run = set(cfg.cases)
     pooled_runs = [r for rb in robots for r in rb["runs"]]
     cases, tests, paired = summarise(pooled_runs, run)
@@ -683,7 +797,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = ExperimentConfig()
     parser.add_argument("--preregistration", default=None, metavar="FILE",
                         help="take the whole design from this pre-registration file (the options below are then "
-                             "not allowed, except --out, --workers, --cluster, --json)")
+                             "not allowed, except --out, --workers, --cluster, --cache, --no-cache, --json)")
     parser.add_argument("--runs", type=int, default=None, help=f"evaluation runs per case (default {d.runs})")
     parser.add_argument("--seed", type=int, default=None, help="first evaluation seed (default 0)")
     parser.add_argument("--out", default=d.out, help=f"output folder (default {d.out})")
@@ -692,6 +806,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-seconds", type=float, default=None,
                         help=f"evaluation episode cap in simulated seconds (default {d.max_seconds:g})")
     add_runner_arguments(parser, workers_default=d.workers)
+    add_cache_arguments(parser)
     parser.add_argument("--advice-seeds", type=int, default=None,
                         help=f"training seeds per advice candidate (default {d.advice_seeds})")
     parser.add_argument("--advice-seconds", type=float, default=None,
@@ -798,12 +913,17 @@ def main(args: argparse.Namespace) -> int:
         log.info("design: %s (%s, commit %s)", cfg.preregistration["path"], cfg.preregistration["status"],
                  cfg.preregistration["commit"])
     try:
-        runner = _runner(cfg)
+        cache = cache_from_args(args, cfg.out)
+        runner = _runner(cfg, cache)
     except ValueError as exc:
         log.error("%s", exc)
         return 2
     result = run_command(runner, lambda r: run_experiment(cfg, r), lambda stop: partial_report(stop, cfg),
                          out=Path(cfg.out), as_json=args.json)
+    if cache is not None:
+        log.info("%s", cache.summary_line())
+        Path(cfg.out).mkdir(parents=True, exist_ok=True)
+        (Path(cfg.out) / "cache_use.json").write_text(json.dumps(cache.summary(), indent=1))
     if isinstance(result, int):
         return result
     header = ""

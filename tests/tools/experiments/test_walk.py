@@ -98,3 +98,39 @@ def test_a_validation_seed_never_equals_an_evaluation_seed():
 def test_more_runs_than_a_seed_range_is_refused_in_one_line(capsys):
     assert mrmc(["experiment", "walk", "--runs", "10001"]) == 2
     assert mrmc(["experiment", "walk", "--teacher", '{"no_such_key": 1}']) == 2
+
+
+def _walk(out, *extra):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        rc = mrmc(["experiment", "walk", "--cases", "ad", "--runs", "2", "--max-seconds", "3", "--advice-seeds", "1",
+                   "--advice-seconds", "2", "--workers", "2", "--out", str(out), "--json", *extra])
+    assert rc == 0
+    return json.loads(buf.getvalue())
+
+
+def test_a_warm_rerun_gives_the_same_json_and_recomputes_only_what_changed(tmp_path):
+    out = tmp_path / "exp"
+    cold = _walk(out)
+    assert json.loads((out / "cache_use.json").read_text())["hits"] == 0
+    warm = _walk(out)
+    use = json.loads((out / "cache_use.json").read_text())
+    assert use["misses"] == 0 and use["hits"] == 2 * 7 + 2 * 2  # 7 advice cycles x 1 seed, 2 cases x 2 runs
+    assert {k: v for k, v in warm.items() if k != "wall_s"} == {k: v for k, v in cold.items() if k != "wall_s"}
+    # Only the evaluation's cap changed: the advice search is served, the evaluation walks run.
+    _walk(out, "--max-seconds", "2.5")
+    use = json.loads((out / "cache_use.json").read_text())
+    assert use["by_job"]["run_episode_job"] == {"hits": 7, "misses": 4}
+    # --no-cache: every job runs, nothing is read or written.
+    entries = sorted(p.name for p in (out / "cache").rglob("*.pkl"))
+    (out / "cache_use.json").unlink()
+    assert _walk(out, "--no-cache")["cases"] == cold["cases"]
+    assert sorted(p.name for p in (out / "cache").rglob("*.pkl")) == entries
+    assert not (out / "cache_use.json").exists()
+
+
+def test_cache_and_no_cache_together_are_refused_in_one_line(tmp_path, caplog):
+    rc = mrmc(["experiment", "walk", "--cache", str(tmp_path), "--no-cache", "--out", str(tmp_path)])
+    assert rc == 2
+    assert [r.getMessage() for r in caplog.records if r.levelname == "ERROR"] == ["--cache and --no-cache: choose one"]
+    assert not list(tmp_path.iterdir()), "nothing written"
