@@ -547,10 +547,10 @@ class TrainedRobot:
 # nothing learned last, so they fill the workers whenever a stage waits for its last jobs.
 STAGE_PRIORITY: dict[str, int] = {"advice": 6, "teach task": 5, "evaluate ef": 4, "teach joint": 3,
                                   "evaluate c": 2, "evaluate d": 2, "evaluate ab": 1}
-# Which cases each evaluation stage walks, and the learning stage it waits for.
-EVALUATION_STAGES: dict[str, tuple[str, str | None]] = {"evaluate ab": ("ab", None), "evaluate c": ("c", "fit c"),
-                                                        "evaluate d": ("d", "advice"),
-                                                        "evaluate ef": ("ef", "fit ef")}
+# Which cases each evaluation stage walks, and the learning stages it waits for.
+EVALUATION_STAGES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "evaluate ab": ("ab", ()), "evaluate c": ("c", ("fit c",)), "evaluate d": ("d", ("advice",)),
+    "evaluate ef": ("ef", ("advice", "fit ef"))}
 
 
 def training_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: Path) -> dict[str, Node]:
@@ -581,8 +581,7 @@ def training_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, ou
         improved_path = needs["advice"][0]
         if not run & {"e", "f"}:
             return {"demo": None, "info": None, "logs": [], "delay_demo": None, "delay": None}
-        demo, info, logs = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg,
-                                    world)
+        demo, info, logs = teaching(runner, improved_path, "task", cfg.seed + TRAIN_TASK_SEED, cfg, world)
         delay_demo = delay = None
         if "f" in run:
             delay_demo, delay = delay_paired_demonstrations(logs, load_cycle(improved_path), cfg.delay_max_lag_s)
@@ -661,24 +660,21 @@ def robot_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: 
     run = set(cfg.cases)
     seeds = evaluation_seeds(cfg)
 
-    def evaluate(cases: str, needs_stage: str | None) -> Callable[[dict[str, Any]], dict[str, Any]]:
+    def evaluate(cases: str) -> Callable[[dict[str, Any]], dict[str, Any]]:
         def walk(done: dict[str, Any]) -> dict[str, Any]:
             mine = [c for c in cases if c in run]
             if not mine:
                 return {}
             improved_path = done["advice"][0] if "advice" in done else default_cycle_path()
-            policies = done.get(needs_stage, {}) if needs_stage and needs_stage.startswith("fit") else {}
+            policies = {c: p for name, paths in done.items() if name.startswith("fit") for c, p in paths.items()}
             shipped = load_cycle(default_cycle_path())
             specs = {c: case_spec(c, shipped, improved_path, policies) for c in mine}
             jobs = [case_job(cfg, world, specs[c], s, f"robot{robot_seed}:{c}:{s}") for s in seeds for c in mine]
-            return dict(zip((j.key for j in jobs), runner.map(run_episode_job, jobs,
-                                                                           f"robot {robot_seed}")))
+            return dict(zip((j.key for j in jobs), runner.map(run_episode_job, jobs, f"robot {robot_seed}")))
         return walk
 
-    for name, (cases, needs_stage) in EVALUATION_STAGES.items():
-        needs = ("advice",) if needs_stage == "fit ef" else ()
-        nodes[name] = Node(evaluate(cases, needs_stage), (*needs, *((needs_stage,) if needs_stage else ())),
-                           STAGE_PRIORITY[name])
+    for name, (cases, needs) in EVALUATION_STAGES.items():
+        nodes[name] = Node(evaluate(cases), needs, STAGE_PRIORITY[name])
 
     def report(done: dict[str, Any]) -> dict[str, Any]:
         trained = trained_robot(cfg, robot_seed, done)

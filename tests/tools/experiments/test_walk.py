@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 from contextlib import redirect_stdout
 
 import numpy as np
@@ -12,12 +13,16 @@ import pytest
 from tools.cli import main as mrmc
 from tools.experiments.walk import (
     CASES,
+    ExperimentConfig,
     box_plot,
     box_plot_rows,
     case_stats,
     mann_whitney_tests,
+    run_experiment,
     table_text,
 )
+from tools.jobs import JobRunner
+from tools.result_cache import ResultCache
 
 
 def _fake(distances, fell=True):
@@ -100,33 +105,45 @@ def test_more_runs_than_a_seed_range_is_refused_in_one_line(capsys):
     assert mrmc(["experiment", "walk", "--teacher", '{"no_such_key": 1}']) == 2
 
 
-def _walk(out, *extra):
-    buf = io.StringIO()
-    with redirect_stdout(buf):
-        rc = mrmc(["experiment", "walk", "--cases", "ad", "--runs", "2", "--max-seconds", "3", "--advice-seeds", "1",
-                   "--advice-seconds", "2", "--workers", "2", "--out", str(out), "--json", *extra])
-    assert rc == 0
-    return json.loads(buf.getvalue())
+def _tiny(out, cache, **change):
+    """A tiny walk experiment (one advice candidate, cases a and d) on a serial runner with ``cache``."""
+    design = {"cases": ("a", "d"), "runs": 2, "max_seconds": 2.0, "advice_seeds": 1, "advice_seconds": 1.5,
+              "advice_candidates": (("ScaleSwing", (0.8,)),), "workers": 1, "out": str(out)}
+    cfg = ExperimentConfig(**{**design, **change})
+    with JobRunner(cache=cache) as runner:
+        return run_experiment(cfg, runner)
+
+
+def _text(result):
+    return json.dumps({k: v for k, v in result.items() if k != "wall_s"}, sort_keys=True)
 
 
 def test_a_warm_rerun_gives_the_same_json_and_recomputes_only_what_changed(tmp_path):
     out = tmp_path / "exp"
-    cold = _walk(out)
-    assert json.loads((out / "cache_use.json").read_text())["hits"] == 0
-    warm = _walk(out)
-    use = json.loads((out / "cache_use.json").read_text())
-    assert use["misses"] == 0 and use["hits"] == 2 * 7 + 2 * 2  # 7 advice cycles x 1 seed, 2 cases x 2 runs
-    assert {k: v for k, v in warm.items() if k != "wall_s"} == {k: v for k, v in cold.items() if k != "wall_s"}
+    cold_cache, warm_cache, capped_cache = (ResultCache(out / "cache") for _ in range(3))
+    cold = _tiny(out, cold_cache)
+    cold_json = (out / "results.json").read_text()
+    assert cold_cache.summary()["hits"] == 0 and cold_cache.summary()["misses"] == 2 + 4
+    warm = _tiny(out, warm_cache)
+    assert warm_cache.summary()["misses"] == 0 and warm_cache.summary()["hits"] == 2 + 4
+    assert _text(warm) == _text(cold)  # as JSON: a NaN p-value equals itself there
+    # Byte for byte but for the run's wall time.
+    assert re.sub(r'"wall_s": [0-9.e-]+', "", (out / "results.json").read_text()) == \
+        re.sub(r'"wall_s": [0-9.e-]+', "", cold_json)
     # Only the evaluation's cap changed: the advice search is served, the evaluation walks run.
-    _walk(out, "--max-seconds", "2.5")
-    use = json.loads((out / "cache_use.json").read_text())
-    assert use["by_job"]["run_episode_job"] == {"hits": 7, "misses": 4}
-    # --no-cache: every job runs, nothing is read or written.
-    entries = sorted(p.name for p in (out / "cache").rglob("*.pkl"))
-    (out / "cache_use.json").unlink()
-    assert _walk(out, "--no-cache")["cases"] == cold["cases"]
-    assert sorted(p.name for p in (out / "cache").rglob("*.pkl")) == entries
-    assert not (out / "cache_use.json").exists()
+    capped = _tiny(out, capped_cache, max_seconds=1.0)
+    assert capped_cache.summary()["by_job"]["run_episode_job"] == {"hits": 2, "misses": 4}
+    assert capped["advice"] == cold["advice"] and capped["cases"]["a"]["mean_time_s"] <= 1.0
+
+
+def test_no_cache_runs_every_job_and_touches_no_cache(tmp_path):
+    argv = ["experiment", "walk", "--cases", "a", "--runs", "1", "--max-seconds", "1", "--workers", "1", "--json"]
+    with redirect_stdout(io.StringIO()):
+        assert mrmc([*argv, "--out", str(tmp_path / "cached")]) == 0
+        assert mrmc([*argv, "--out", str(tmp_path / "bypass"), "--no-cache"]) == 0
+    assert len(list((tmp_path / "cached" / "cache").rglob("*.pkl"))) == 1
+    assert json.loads((tmp_path / "cached" / "cache_use.json").read_text())["misses"] == 1
+    assert not (tmp_path / "bypass" / "cache").exists() and not (tmp_path / "bypass" / "cache_use.json").exists()
 
 
 def test_cache_and_no_cache_together_are_refused_in_one_line(tmp_path, caplog):
