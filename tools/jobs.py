@@ -50,7 +50,7 @@ from typing import Any
 
 from tools.progress import progress
 from tools.report import print_report
-from tools.result_cache import ResultCache, job_key
+from tools.result_cache import ResultCache
 
 log = logging.getLogger(__name__)
 
@@ -321,11 +321,11 @@ class JobRunner:
         if self._aborted:
             raise _Aborted("the runner was stopped")
         priority = getattr(self._thread, "priority", 0) if priority is None else int(priority)
-        keys = [job_key(fn, job) for job in jobs] if self.cache is not None else [None] * len(jobs)
+        where: list[Any] = [None] * len(jobs)
         done: dict[int, Any] = {}
-        for i, key in enumerate(keys):
-            if key is not None:
-                hit, value = self.cache.get(key, kind=fn.__name__)
+        if self.cache is not None:
+            for i, job in enumerate(jobs):
+                where[i], hit, value = self.cache.fetch(fn, job)
                 if hit:
                     done[i] = value
         todo = [i for i in range(len(jobs)) if i not in done]
@@ -340,8 +340,8 @@ class JobRunner:
                 if shared is None and done:
                     bar.update(len(done))
                 for i, result in self._unordered(fn, jobs, todo, priority):
-                    if keys[i] is not None:
-                        self.cache.put(keys[i], result)
+                    if where[i] is not None:
+                        self.cache.store(where[i], fn, result)
                     with self._lock:
                         done[i] = result
                     bar.update()

@@ -55,12 +55,29 @@ _LIBRARIES = ("numpy", "pybullet", "scipy")
 METADATA_FIELDS = frozenset({"provenance"})
 
 
-def cacheable(*code_paths: str) -> Callable[[Callable[[Any], Any]], Callable[[Any], Any]]:
+@dataclasses.dataclass(frozen=True)
+class Cap:
+    """A job's time cap that only stops it: a run that ended before the cap is the same run
+    under any cap it ended within.
+
+    Attributes:
+        field: the job's cap field (seconds).
+        ended_s: the time a result ended at before its cap (None: it ran to the cap).
+    """
+
+    field: str
+    ended_s: Callable[[Any], float | None]
+
+
+def cacheable(*code_paths: str, cap: Cap | None = None) -> Callable[[Callable[[Any], Any]], Callable[[Any], Any]]:
     """Mark a job function as cacheable; ``code_paths`` (relative to the project root: packages
-    or single files) are the code it runs, whose bytes make its code version."""
+    or single files) are the code it runs, whose bytes make its code version. With ``cap``, a
+    result that ended before its cap is also kept under the job's key without the cap, and
+    serves the same job under any cap it ended within (see :meth:`ResultCache.fetch`)."""
 
     def mark(fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
         fn.cache_code_paths = tuple(code_paths)  # type: ignore[attr-defined]
+        fn.cache_cap = cap  # type: ignore[attr-defined]
         return fn
 
     return mark
@@ -193,6 +210,14 @@ def job_key(fn: Callable[[Any], Any], job: Any) -> str | None:
     return h.hexdigest()
 
 
+@dataclasses.dataclass(frozen=True)
+class Lookup:
+    """Where a job's result is kept: its key, and (a job with a :class:`Cap`) its key without the cap."""
+
+    key: str
+    uncapped: str | None = None
+
+
 class ResultCache:
     """Results by key under ``root``; counts hits, misses and corrupt entries per job function."""
 
@@ -203,25 +228,60 @@ class ResultCache:
         self.corrupt = 0
         self._lock = threading.Lock()
 
+    def fetch(self, fn: Callable[[Any], Any], job: Any) -> tuple[Lookup | None, bool, Any]:
+        """(where the result is kept, found, result) of ``fn(job)``; (None, False, None) when not cacheable.
+
+        A job with a :class:`Cap` whose exact entry is missing is served by the entry kept without
+        its cap when that run ended (by a fall, say) within this job's cap: its trajectory never
+        met a cap, so any cap it ended within gives the same result. A test checks this of the
+        walk episodes.
+        """
+        key = job_key(fn, job)
+        if key is None:
+            return None, False, None
+        cap: Cap | None = getattr(fn, "cache_cap", None)
+        where = Lookup(key, None if cap is None else job_key(fn, dataclasses.replace(job, **{cap.field: None})))
+        found, value = self.get(key, kind=fn.__name__, count=where.uncapped is None)
+        if not found and where.uncapped is not None:
+            found, value = self.get(where.uncapped, kind=fn.__name__, count=False)
+            ended = cap.ended_s(value) if found else None
+            found = found and ended is not None and ended <= float(getattr(job, cap.field)) + 1e-6
+            self._count(self.hits if found else self.misses, fn.__name__)
+            value = value if found else None
+        elif where.uncapped is not None:
+            self._count(self.hits, fn.__name__)
+        return where, found, value
+
+    def store(self, where: Lookup, fn: Callable[[Any], Any], result: Any) -> None:
+        """Keep ``result`` where :meth:`fetch` looks for it (without the cap too when it ended before it)."""
+        self.put(where.key, result)
+        cap: Cap | None = getattr(fn, "cache_cap", None)
+        if where.uncapped is not None and cap is not None and cap.ended_s(result) is not None:
+            self.put(where.uncapped, result)
+
     def _path(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.pkl"
 
-    def get(self, key: str, *, kind: str = "job") -> tuple[bool, Any]:
-        """(True, result) for a sound entry, else (False, None); a damaged entry is removed."""
+    def get(self, key: str, *, kind: str = "job", count: bool = True) -> tuple[bool, Any]:
+        """(True, result) for a sound entry, else (False, None); a damaged entry is removed.
+        ``count``: count the hit or miss under ``kind``."""
         path = self._path(key)
         try:
             data = path.read_bytes()
         except FileNotFoundError:
-            self._count(self.misses, kind)
+            if count:
+                self._count(self.misses, kind)
             return False, None
         value = self._decode(data, path)
         if value is _DAMAGED:
             with self._lock:
                 self.corrupt += 1
             path.unlink(missing_ok=True)
-            self._count(self.misses, kind)
+            if count:
+                self._count(self.misses, kind)
             return False, None
-        self._count(self.hits, kind)
+        if count:
+            self._count(self.hits, kind)
         return True, value
 
     def put(self, key: str, result: Any) -> None:

@@ -3,6 +3,7 @@ stops it all within 2 s with the finished runs printed and saved."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -14,7 +15,7 @@ import time
 import pytest
 
 from tools.jobs import Interrupted, JobRunner, Node, graph_order, parse_cluster, prefixed, run_graph
-from tools.result_cache import ResultCache, cacheable
+from tools.result_cache import Cap, ResultCache, cacheable
 
 JOBS = [7, -3, 0, 12, -5, 4, -1, 9]
 
@@ -26,6 +27,23 @@ def _logged_square(job: tuple[int, str]) -> dict:
     with open(log_file, "a") as f:
         f.write(f"{n}\n")
     return {"n": n, "square": n * n}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Walk:
+    """A stand-in walk: it "falls" at ``falls_at_s`` unless its cap comes first."""
+
+    falls_at_s: float
+    max_seconds: float
+    log_file: str
+
+
+@cacheable("tools/jobs.py", cap=Cap("max_seconds", lambda r: r["time_s"] if r["fell"] else None))
+def _logged_walk(job: _Walk) -> dict:
+    with open(job.log_file, "a") as f:
+        f.write(f"{job.falls_at_s} {job.max_seconds}\n")
+    fell = job.falls_at_s <= job.max_seconds
+    return {"fell": fell, "time_s": job.falls_at_s if fell else job.max_seconds}
 
 
 def _spans(job: tuple[str, float]) -> tuple[str, float, float]:
@@ -164,3 +182,18 @@ def test_a_graph_names_its_circles_and_unknown_stages_and_raises_a_stage_error()
             assert run_graph(runner, joined)["r2: y"] == 11
             with pytest.raises(ZeroDivisionError):
                 run_graph(runner, {"bad": Node(lambda d: 1 / 0), "fine": Node(lambda d: 1)})
+
+
+def test_a_walk_that_ended_before_its_cap_serves_every_cap_it_ended_within(tmp_path):
+    ran = tmp_path / "ran.txt"
+    walks = [_Walk(2.0, 10.0, str(ran)), _Walk(50.0, 10.0, str(ran))]  # one falls, one reaches the cap
+    cache = ResultCache(tmp_path / "cache")
+    with JobRunner(cache=cache) as runner:
+        cold = runner.map(_logged_walk, walks, "cap 10")
+        longer = runner.map(_logged_walk, [dataclasses.replace(w, max_seconds=20.0) for w in walks], "cap 20")
+        shorter = runner.map(_logged_walk, [dataclasses.replace(w, max_seconds=1.5) for w in walks], "cap 1.5")
+    assert longer[0] == cold[0] == {"fell": True, "time_s": 2.0}
+    assert longer[1] == {"fell": False, "time_s": 20.0} and shorter == [{"fell": False, "time_s": 1.5}] * 2
+    # Ran: both at 10; at 20 only the one that reached its cap; at 1.5 both (the fall comes after it).
+    assert ran.read_text().split("\n")[:-1] == ["2.0 10.0", "50.0 10.0", "50.0 20.0", "2.0 1.5", "50.0 1.5"]
+    assert cache.summary()["by_job"]["_logged_walk"] == {"hits": 1, "misses": 5}

@@ -127,5 +127,38 @@ print(json.dumps(sorted({m.__file__ for m in list(sys.modules.values()) if getat
     from tools.experiments.walk_jobs import WALK_CODE
 
     assert len(ours) > 20
-    outside = [str(p) for p in ours if not any(p == Path(c) or Path(c) in p.parents for c in WALK_CODE)]
+    # The cache's own module decides where a result is kept, never what it is.
+    declared = (*WALK_CODE, "tools/result_cache.py")
+    outside = [str(p) for p in ours if not any(p == Path(c) or Path(c) in p.parents for c in declared)]
     assert not outside, f"imported by the walk jobs but not in WALK_CODE: {outside}"
+
+
+def test_a_walk_that_fell_is_the_same_walk_under_any_cap_it_fell_within_and_is_served_so(tmp_path):
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+    from sim_bridge.walk_uncertainty import resolve_uncertainty
+    from tools.experiments.walk_jobs import EpisodeJob, run_episode_job
+    from tools.jobs import JobRunner
+
+    # Hard pushes every half second: seed 0 falls in under a second.
+    world = resolve_uncertainty({"level": "pushes", "push_impulse_ns": 20.0, "push_mean_interval_s": 0.5})
+    job = EpisodeJob(key="fall", seed=0, cycle=load_cycle(default_cycle_path()), world=world, max_seconds=3.0,
+                     record_sensors=True)
+    first = run_episode_job(job)
+    assert first["fell"] and first["time_s"] < 2.0
+    fell_at = first["time_s"]
+
+    def same(a, b):
+        return all(np.array_equal(a[k], b[k]) for k in a if k != "wall_s") and set(a) == set(b)
+
+    # The cap only stops a walk: under a cap it fell within, the same walk to the last number.
+    assert same(run_episode_job(dataclasses.replace(job, max_seconds=fell_at)), first)
+    cache = ResultCache(tmp_path)
+    with JobRunner(cache=cache) as runner:
+        runner.map(run_episode_job, [job], "cold")
+        longer = runner.map(run_episode_job, [dataclasses.replace(job, max_seconds=60.0)], "longer cap")[0]
+        assert cache.summary()["by_job"]["run_episode_job"] == {"hits": 1, "misses": 1}
+        assert same(longer, first)
+        # A cap before the fall is another walk: it runs, to its cap.
+        shorter = runner.map(run_episode_job, [dataclasses.replace(job, max_seconds=fell_at - 0.1)], "shorter")[0]
+    assert cache.summary()["by_job"]["run_episode_job"] == {"hits": 1, "misses": 2}
+    assert not shorter["fell"] and shorter["capped"] and shorter["time_s"] == pytest.approx(fell_at - 0.1)

@@ -633,7 +633,8 @@ def case_job(cfg: ExperimentConfig, world: UncertaintyConfig, spec: tuple[Any, A
                       k_sigma=cfg.k_sigma, blend_ticks=DEFAULT_BLEND_TICKS, **extra)
 
 
-def case_spec(case: str, shipped: Any, improved_path: Path, policies: dict[str, str | None]) -> tuple[Any, Any, str | None]:
+def case_spec(case: str, shipped: Any, improved_path: Path,
+              policies: dict[str, str | None]) -> tuple[Any, Any, str | None]:
     """(cycle, policy, gate) of one case."""
     from robot_side.mc.correction import load_policy
     from robot_side.walk.cycle import load_cycle

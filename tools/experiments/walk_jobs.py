@@ -17,13 +17,19 @@ import numpy as np
 
 from robot_side.walk.cycle import WalkCycle
 from sim_bridge.walk_uncertainty import UncertaintyConfig
-from tools.result_cache import cacheable
+from tools.result_cache import Cap, cacheable
 
 # The code an episode or a teaching session runs (their code version; a test checks that every
-# project module they import is under these).
-WALK_CODE: tuple[str, ...] = ("robot_side", "sim_bridge", "teleop", "tools/__init__.py", "tools/result_cache.py",
+# project module they import is under these, the cache's own module aside: it decides where a
+# result is kept, never what it is).
+WALK_CODE: tuple[str, ...] = ("robot_side", "sim_bridge", "teleop", "tools/__init__.py",
                               "tools/experiments/__init__.py", "tools/experiments/walk_jobs.py",
                               "tools/experiments/teaching_episode.py", "tools/logs")
+
+
+def _fell_at_s(result: dict[str, Any]) -> float | None:
+    """When an episode ended before its cap: at its fall (None: it walked to the cap)."""
+    return float(result["time_s"]) if result["fell"] else None
 # The running-mean window of the smoothed sensors (rows recorded for the sensor model).
 SENSOR_COLUMNS = 7
 # Ticks dropped before a fall when recording the sensor model (2 s): it is of walking without
@@ -79,7 +85,9 @@ class TeachingJob:
     teacher: dict[str, Any] = field(default_factory=dict)
 
 
-@cacheable(*WALK_CODE)
+# The cap only stops an episode (sim_bridge.episodes.run_episode: nothing else sees it), so a walk
+# that fell is the same walk under any cap it fell within.
+@cacheable(*WALK_CODE, cap=Cap("max_seconds", _fell_at_s))
 def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
     """Run one :class:`EpisodeJob`; its distance, fall, time, cap, applied ticks (and sensors)."""
     from robot_side.walk.controller import MCWalkController
