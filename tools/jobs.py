@@ -342,9 +342,9 @@ class JobRunner:
                 for i, result in self._unordered(fn, jobs, todo, priority):
                     if where[i] is not None:
                         self.cache.store(where[i], fn, result)
-                    with self._lock:
+                    with self._lock:  # stages in other threads count on the same bar
                         done[i] = result
-                    bar.update()
+                        bar.update()
         except KeyboardInterrupt:
             t0 = time.monotonic()
             stop = self.interrupted(stage)
