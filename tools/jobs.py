@@ -149,6 +149,7 @@ class JobRunner:
     def kind(self) -> str:
         """"serial", "pool", or the cluster's address."""
         return self.cluster or ("pool" if self.workers > 1 else "serial")
+
     def __enter__(self) -> JobRunner:
         if self.cluster is not None:
             self._start_cluster()
