@@ -3,6 +3,7 @@ a daemon config, the simulated Nao's NAOqi server with a daemon on it."""
 
 import dataclasses
 import os
+import signal
 import socket
 
 import pytest
@@ -13,6 +14,12 @@ from robot_side.link.transport import loopback_endpoint, make_config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+# A suite started in the background by a non-interactive shell (`pytest &`, nohup) inherits SIGINT
+# ignored, and so would every mrmc process it starts: the Ctrl-C tests would then see a Ctrl-C
+# ignored. They test a terminal's Ctrl-C, so the processes they start get SIGINT as a terminal's do.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def free_tcp_port() -> int:
