@@ -122,8 +122,11 @@ print(json.dumps(sorted({m.__file__ for m in list(sys.modules.values()) if getat
     repo = Path(result_cache.REPO)
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=repo, check=True,
                           env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+    # The project's own modules: its four packages (a virtual environment inside the checkout,
+    # as the quick start makes one, holds other people's code).
     ours = [Path(f).resolve().relative_to(repo) for f in json.loads(done.stdout.splitlines()[-1])
-            if Path(f).resolve().is_relative_to(repo)]
+            if Path(f).resolve().is_relative_to(repo)
+            and Path(f).resolve().relative_to(repo).parts[0] in ("robot_side", "sim_bridge", "teleop", "tools")]
     from tools.experiments.walk_jobs import WALK_CODE
 
     assert len(ours) > 20
