@@ -6,8 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("robot_side", "teleop", "sim_bridge", "tools")
+from tests.test_layering import PACKAGES, ROOT
+
 MOST_MODULES_PER_PACKAGE = 15
 MOST_TOP_LEVEL_MODULES = {"robot_side": 8, "tools": 8}
 

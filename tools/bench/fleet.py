@@ -92,7 +92,7 @@ def teacher_name(i: int) -> str:
 def parse_sizes(text: str) -> list[int]:
     """``"1,2,4"`` -> [1, 2, 4] (ValueError: not whole numbers in 1..MAX_ROBOTS)."""
     try:
-        sizes = [int(part) for part in text.split(",") if part.strip()]
+        sizes = [int(part) for part in text.split(",")]
     except ValueError:
         raise ValueError(f"--robots {text!r}: team sizes separated by commas, e.g. 1,2,4") from None
     if not sizes or any(not 1 <= n <= MAX_ROBOTS for n in sizes):

@@ -48,6 +48,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import math
 import sys
 import tempfile
 import time
@@ -315,6 +316,10 @@ def plot_tick(result: dict, path: str) -> None:
 def main(args: argparse.Namespace) -> int:
     from sim_bridge.sim_endpoint import SimNaoEndpoint
 
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        print(f"mrmc bench sim: --seconds {args.seconds:g}: must be a positive number of simulated seconds",
+              file=sys.stderr)
+        return 2
     try:  # the endpoint checks its options when made, before anything is built
         SimNaoEndpoint(uncertainty=args.uncertainty, **world_options(
             seed=args.seed, physics_hz=args.physics_hz, solver_iterations=args.solver_iterations))

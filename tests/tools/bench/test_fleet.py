@@ -45,7 +45,7 @@ def test_over_plain_tcp_the_cross_teachers_samples_reach_the_robot():
     assert CROSS_ID in nao2["lease_holders"] or cross["robot_refused_not_lease_holder"] > 0, (nao2, cross)
 
 
-@pytest.mark.parametrize("text", ["", "0", "1,x", "17"])
+@pytest.mark.parametrize("text", ["", "0", "1,x", "17", "1,,2", "1,"])
 def test_team_sizes_are_checked(text):
     with pytest.raises(ValueError, match="--robots"):
         parse_sizes(text)

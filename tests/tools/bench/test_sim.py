@@ -40,7 +40,8 @@ def test_no_uncertainty_world_costs_nothing_extra(capsys):
     assert "no_uncertainty" not in r["worlds"] and r["tick_us"]["uncertainty"] == 0.0
 
 
-@pytest.mark.parametrize("argv", [["--physics-hz", "123"], ["--solver-iterations", "0"]])
+@pytest.mark.parametrize("argv", [["--physics-hz", "123"], ["--solver-iterations", "0"], ["--seconds", "0"],
+                                  ["--seconds", "-1"], ["--seconds", "nan"]])
 def test_bad_physics_settings_are_one_line_and_exit_2(capsys, argv):
     assert mrmc(["bench", "sim", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
