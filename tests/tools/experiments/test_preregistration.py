@@ -110,3 +110,27 @@ def test_an_unknown_pairing_names_the_key(tmp_path):
     path.write_text(FIG417_SERVO.read_text().replace("every_n_ticks = 26", 'every_n_ticks = 26\npairing = "later"'))
     with pytest.raises(PreregistrationError, match="policy.pairing"):
         load_preregistration(path)
+
+
+def test_a_registration_only_moved_keeps_the_commit_that_wrote_it(tmp_path):
+    import subprocess
+
+    from tools.experiments.preregistration import file_provenance
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "plan.toml").write_text("[evaluation]\nruns_per_case = 20\n")
+    git("add", ".")
+    git("commit", "-qm", "register")
+    written = subprocess.run(["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True).stdout.strip()
+    (tmp_path / "new").mkdir()
+    git("mv", "old/plan.toml", "new/plan.toml")
+    git("commit", "-qm", "move")
+    moved = file_provenance(tmp_path / "new" / "plan.toml")
+    assert moved.commit == written and not moved.changed_since_commit
+    (tmp_path / "new" / "plan.toml").write_text("[evaluation]\nruns_per_case = 21\n")
+    assert file_provenance(tmp_path / "new" / "plan.toml").changed_since_commit

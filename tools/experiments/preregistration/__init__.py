@@ -82,18 +82,23 @@ class Fig417Design:
 
 
 def file_provenance(path: Path) -> Provenance:
-    """The last commit of ``path`` and whether the working copy differs from it (git; None outside a repository)."""
+    """The last commit that wrote ``path``'s content and whether the working copy differs from it
+    (git; None outside a repository). A commit that only moved the file (a rename, content
+    unchanged) did not write it: the registration's commit stays the one that did."""
     path = Path(path).resolve()
     cwd = path.parent
 
     def git(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=False)
 
-    res = git("log", "-1", "--format=%H", "--", path.name)
-    commit = res.stdout.strip() or None if res.returncode == 0 else None
-    if commit is None:
+    # The commit, then the file's path (from the repository's top) as that commit wrote it.
+    res = git("log", "-1", "--follow", "--diff-filter=AM", "--format=%H", "--name-only", "--", path.name)
+    lines = [ln for ln in res.stdout.splitlines() if ln.strip()] if res.returncode == 0 else []
+    if len(lines) < 2:
         return Provenance(str(path), None, True)
-    changed = git("diff", "--quiet", commit, "--", path.name).returncode != 0
+    commit, written_as = lines[0], lines[-1]
+    committed = subprocess.run(["git", "show", f"{commit}:{written_as}"], cwd=cwd, capture_output=True, check=False)
+    changed = committed.returncode != 0 or committed.stdout != path.read_bytes()
     return Provenance(str(path), commit, changed)
 
 
