@@ -49,8 +49,9 @@ class EpisodeResult:
         return asdict(self)
 
 
-# Called once per tick with (tick, frame, command, ground truth after the step).
-TickObserver = Callable[[int, SensorFrame, np.ndarray, GroundTruth], None]
+# Called once per tick with (tick, frame, command, ground truth after the step; None when the
+# episode was told its observer does not look at it).
+TickObserver = Callable[[int, SensorFrame, np.ndarray, GroundTruth | None], None]
 
 
 def engine_stand_pose_rad() -> np.ndarray:
@@ -68,12 +69,15 @@ def run_episode(
     max_seconds: float = 60.0,
     initial_posture_rad: np.ndarray | None = None,
     observer: TickObserver | None = None,
+    observe_truth: bool = True,
     endpoint_options: dict[str, Any] | None = None,
 ) -> EpisodeResult:
     """Run ``controller`` on a fresh simulated Nao until it falls or ``max_seconds`` pass.
 
     ``uncertainty`` is a level name or anything ``sim_bridge.walk_uncertainty.resolve_uncertainty``
     takes (a config, or a table such as ``{"level": "default", "push_impulse_ns": 0.8}``).
+    ``observe_truth`` False: the observer is handed None for the ground truth, and each tick
+    reads only the torso (fall and distance), not the whole body's centre of mass.
     """
     from sim_bridge.sim_endpoint import SimNaoEndpoint
 
@@ -87,6 +91,8 @@ def run_episode(
     max_ticks = int(round(max_seconds / period_s))
     fell = False
     ticks = 0
+    distance = 0.0
+    full_truth = observer is not None and observe_truth
     truth: GroundTruth | None = None
     with endpoint:
         for tick in range(max_ticks):
@@ -94,14 +100,17 @@ def run_episode(
             command = np.asarray(controller.command(frame, tick), dtype=float)
             endpoint.command_joints(command)
             endpoint.step_tick()
-            truth = endpoint.ground_truth()
+            if full_truth:
+                truth = endpoint.ground_truth()
+                fallen, distance = truth.fallen, float(truth.distance_walked_m)
+            else:
+                fallen, distance = endpoint.walk_progress()
             ticks = tick + 1
             if observer is not None:
                 observer(tick, frame, command, truth)
-            if truth.fallen:
+            if fallen:
                 fell = True
                 break
-        distance = 0.0 if truth is None else float(truth.distance_walked_m)
     return EpisodeResult(seed=int(seed), distance_m=distance, fell=fell, time_s=round(ticks * period_s, 6))
 
 

@@ -138,6 +138,7 @@ class SimNaoEndpoint:
         compliance_rad_at_max_effort: float = DEFAULT_COMPLIANCE_RAD,
         initial_joint_positions_rad: np.ndarray | list[float] | None = None,
         gui: bool = False,
+        stripes: bool | None = None,
         url: str | None = None,
         period_s: float = CONTROL_PERIOD_S,
     ) -> None:
@@ -169,6 +170,10 @@ class SimNaoEndpoint:
                 raise ValueError(f"initial_joint_positions_rad must be ({len(BODY_JOINT_NAMES)},) finite values")
         self.initial_joint_positions_rad = clamp_to_limits(initial)
         self.gui = bool(gui)
+        # The floor's metre stripes are only seen: built where something renders (the GUI, a
+        # snapshot: stripes=True); left out they leave the physics as it is and each physics
+        # step about 2 % cheaper (21 bodies fewer for Bullet to step).
+        self.stripes = self.gui if stripes is None else bool(stripes)
         if url is not None and not str(url).startswith("sim"):
             raise ValueError(f"url {url!r} is not a sim URL")
         # Set on __enter__:
@@ -259,7 +264,7 @@ class SimNaoEndpoint:
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
-            slope_rp_rad=self.episode.floor_slope_rp_rad,
+            slope_rp_rad=self.episode.floor_slope_rp_rad, stripes=self.stripes,
         )
         k = self.servo_episode.carpet_stiffness_npm
         if k > 0.0:
@@ -471,6 +476,22 @@ class SimNaoEndpoint:
         self._update_sensors()
 
     def ground_truth(self) -> GroundTruth:
+        pos, rpy, fallen, distance_m = self._torso_progress()
+        return GroundTruth(
+            base_position_m=np.array(pos),
+            base_rpy_rad=rpy,
+            com_position_m=self.center_of_mass(),
+            fallen=fallen,
+            distance_walked_m=distance_m,
+        )
+
+    def walk_progress(self) -> tuple[bool, float]:
+        """(fallen, distance walked in m): the two facts of :meth:`ground_truth` an episode
+        needs every tick, without the whole-body centre of mass (a read of every link)."""
+        _, _, fallen, distance_m = self._torso_progress()
+        return fallen, distance_m
+
+    def _torso_progress(self) -> tuple[np.ndarray, np.ndarray, bool, float]:
         self._require()
         pos, quat = self.torso_pose()
         rpy = np.array(p.getEulerFromQuaternion(quat))
@@ -478,13 +499,7 @@ class SimNaoEndpoint:
         # the carpet's millimetres do not matter for a fall).
         height = pos[2] - self.floor.plane_height_at(pos[0], pos[1])
         fallen = bool(height < FALLEN_TORSO_HEIGHT_M or abs(rpy[0]) > FALLEN_TILT_RAD or abs(rpy[1]) > FALLEN_TILT_RAD)
-        return GroundTruth(
-            base_position_m=np.array(pos),
-            base_rpy_rad=rpy,
-            com_position_m=self.center_of_mass(),
-            fallen=fallen,
-            distance_walked_m=float(pos[0]) - self._start_x_m,
-        )
+        return pos, rpy, fallen, float(pos[0]) - self._start_x_m
 
     # ----------------------------------------------------------------- helpers for others
     def torso_pose(self) -> tuple[np.ndarray, tuple[float, float, float, float]]:

@@ -26,6 +26,8 @@ FLAT_SPAWN_RADIUS_M = 0.25
 FADE_IN_M = 0.5
 
 FLOOR_RGBA = (0.30, 0.55, 0.32, 1.0)
+# The carpet's look: a sheet this thick (half) whose top is the floor plane.
+FLOOR_LOOK_HALF_THICKNESS_M = 0.001
 STRIPE_RGBA = (0.95, 0.95, 0.95, 1.0)
 
 
@@ -117,12 +119,21 @@ def build_floor(client_id: int, *, friction: float, carpet_amplitude_m: float = 
         )
         # Rotated with the floor about the origin (the spawn point stays at height 0).
         position = (_rotation(tilt) @ np.array(center)).tolist()
-        body = p.createMultiBody(0, shape, -1, position, tilt, physicsClientId=client_id)
+        # Seen as a flat sheet at the plane's height: left to PyBullet, the carpet's look would be
+        # a mesh of its ~97,000 triangles, built for the renderer in every episode (60 % of the
+        # floor's build time) to show bumps of millimetres. Only the look: a visual shape has no
+        # part in the physics.
+        half_x, half_y = 0.5 * (FIELD_X_M[1] - FIELD_X_M[0]), 0.5 * (FIELD_Y_M[1] - FIELD_Y_M[0])
+        look = p.createVisualShape(p.GEOM_BOX, halfExtents=[half_x, half_y, FLOOR_LOOK_HALF_THICKNESS_M],
+                                   rgbaColor=FLOOR_RGBA,
+                                   visualFramePosition=[0.0, 0.0, -center[2] - FLOOR_LOOK_HALF_THICKNESS_M],
+                                   physicsClientId=client_id)
+        body = p.createMultiBody(0, shape, look, position, tilt, physicsClientId=client_id)
     else:
         shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client_id)
         body = p.createMultiBody(0, shape, -1, (0.0, 0.0, 0.0), tilt, physicsClientId=client_id)
+        p.changeVisualShape(body, -1, rgbaColor=FLOOR_RGBA, physicsClientId=client_id)
     p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client_id)
-    p.changeVisualShape(body, -1, rgbaColor=FLOOR_RGBA, physicsClientId=client_id)
     if stripes:
         _add_stripes(client_id)
     return Floor(body_id=body, friction=friction, heights_m=heights,

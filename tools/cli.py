@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 # (command words) -> (module, one-line help). Nested commands share their first word.
@@ -123,8 +124,26 @@ def _build_parser(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Ar
     return parser, chosen
 
 
+# The variables OpenBLAS reads for its thread count, in its order of precedence.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def one_blas_thread() -> None:
+    """One BLAS thread per process, unless the user chose a count: set before numpy loads.
+
+    mrmc's matrices are small (a policy's few thousand points, 3 x 3 rotations), and after a
+    threaded product OpenBLAS's idle threads spin on the CPU for a while: on two cores they took
+    about a tenth of an experiment's CPU time from the physics of the other worker (and would
+    take it from a 50 Hz tick). Parallel work is the job runner's, one process per core; the
+    processes it starts inherit the setting. Results are the same either way.
+    """
+    if not any(os.environ.get(v) for v in BLAS_THREAD_VARIABLES):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    one_blas_thread()
     try:
         parser, chosen = _build_parser(argv)
     except KeyboardInterrupt:

@@ -144,6 +144,10 @@ class JobRunner:
         self._bar_expected = 0
         self._bar_seen = 0
         self._bar_cached = 0
+        # Worker occupancy (pool and serial): seconds jobs held a worker, and when each started.
+        self.busy_s = 0.0
+        self.jobs_run = 0
+        self._started_at: dict[Future, float] = {}
 
     @property
     def kind(self) -> str:
@@ -221,6 +225,7 @@ class JobRunner:
             futures = [w[-1] for w in self._waiting] + list(self._running)
             self._waiting.clear()
             self._running.clear()
+            self._started_at.clear()
         for fut in futures:
             if not fut.done():
                 fut.set_exception(_Aborted("the runner was stopped"))
@@ -243,6 +248,7 @@ class JobRunner:
             if not fut.set_running_or_notify_cancel():
                 continue
             self._running.add(fut)
+            self._started_at[fut] = time.monotonic()
             self._pool.apply_async(fn, (job,), callback=functools.partial(self._settle, fut, True),
                                    error_callback=functools.partial(self._settle, fut, False))
 
@@ -251,6 +257,7 @@ class JobRunner:
             if fut not in self._running:
                 return  # aborted meanwhile
             self._running.discard(fut)
+            self._count_busy(time.monotonic() - self._started_at.pop(fut))
             self._start_waiting()
         if ok:
             fut.set_result(value)
@@ -276,7 +283,28 @@ class JobRunner:
                 yield index[fut], fut.result()
         else:
             for i in todo:
-                yield i, fn(jobs[i])
+                t0 = time.monotonic()
+                result = fn(jobs[i])
+                with self._lock:
+                    self._count_busy(time.monotonic() - t0)
+                yield i, result
+
+    def _count_busy(self, seconds: float) -> None:
+        # Under self._lock.
+        self.busy_s += seconds
+        self.jobs_run += 1
+
+    def occupancy(self, span_s: float) -> dict[str, Any]:
+        """How busy the workers were over ``span_s`` seconds of a run: the seconds jobs held a
+        worker over ``workers * span_s`` (``busy_share``; 1.0: no worker ever waited). A job's
+        time on a pool counts from its hand-over to its result's return, so the share also
+        holds the pool's hand-over costs. None for a cluster (its scheduler queues the jobs)."""
+        if self.cluster is not None:
+            return {"kind": self.kind, "busy_share": None}
+        with self._lock:
+            busy, n = self.busy_s, self.jobs_run
+        return {"kind": self.kind, "workers": self.workers, "jobs_run": n, "busy_s": busy, "span_s": span_s,
+                "busy_share": busy / (self.workers * span_s) if span_s > 0 else None}
 
     @contextlib.contextmanager
     def one_bar(self, label: str, expected_jobs: int) -> Iterator[Any]:

@@ -75,3 +75,35 @@ def test_playback_controller_blends_in_then_loops_the_cycle():
     np.testing.assert_allclose(out[10 : 10 + cycle.length], cycle.commands_rad)
     np.testing.assert_allclose(out[10 + cycle.length], cycle.commands_rad[0])
     assert np.abs(out[0] - start).max() < np.abs(cycle.commands_rad[0] - start).max()
+
+
+def test_an_episode_that_does_not_observe_the_truth_walks_and_falls_the_same():
+    """The cheap per-tick read (fall and distance only) ends the same walk at the same tick."""
+    from robot_side.walk.cycle import default_cycle_path, load_cycle
+
+    cycle = load_cycle(default_cycle_path())
+    runs = {}
+    for observe_truth in (True, False):
+        seen: list[tuple[int, object]] = []
+        res = run_episode(open_loop_controller(cycle, start_posture_rad=engine_stand_pose_rad()), seed=0,
+                          uncertainty="servo", max_seconds=14.0, observe_truth=observe_truth,
+                          observer=lambda tick, frame, command, truth: seen.append((tick, truth)))
+        runs[observe_truth] = (res, seen)
+    (full, seen_full), (cheap, seen_cheap) = runs[True], runs[False]
+    assert full == cheap and full.fell  # a walk that falls: the fall is found at the same tick
+    assert [t for t, _ in seen_full] == [t for t, _ in seen_cheap]
+    assert all(truth is None for _, truth in seen_cheap)
+    assert seen_full[-1][1].fallen and seen_full[-1][1].distance_walked_m == full.distance_m
+
+
+def test_walk_progress_is_the_ground_truths_fall_and_distance():
+    from sim_bridge.sim_endpoint import SimNaoEndpoint
+
+    with SimNaoEndpoint(seed=2, uncertainty="default", initial_joint_positions_rad=engine_stand_pose_rad()) as ep:
+        pose = engine_stand_pose_rad()
+        for tick in range(60):
+            pose = pose + 0.01  # a slow lean: the torso moves and tilts
+            ep.command_joints(pose)
+            ep.step_tick()
+            truth = ep.ground_truth()
+            assert ep.walk_progress() == (truth.fallen, truth.distance_walked_m)

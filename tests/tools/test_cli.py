@@ -64,3 +64,49 @@ def test_a_ctrl_c_while_the_command_still_loads_exits_130_quietly(monkeypatch, c
     assert code == 130
     captured = capsys.readouterr()
     assert captured.out == "" and "Traceback" not in captured.err
+
+
+def _blas_threads_in_a_fresh_interpreter(env: dict[str, str]) -> int:
+    """OpenBLAS's thread count in a new Python that runs the CLI's start then loads numpy."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import glob, ctypes, os\n"
+            "from tools import cli\n"
+            "cli.one_blas_thread()\n"
+            "import numpy\n"
+            "libs = glob.glob(os.path.join(os.path.dirname(numpy.__file__), os.pardir, 'numpy.libs', '*openblas*'))\n"
+            "get = [getattr(ctypes.CDLL(l), n) for l in libs for n in ('scipy_openblas_get_num_threads64_',"
+            " 'openblas_get_num_threads64_', 'openblas_get_num_threads') if hasattr(ctypes.CDLL(l), n)]\n"
+            "print(get[0]() if get else -1)\n")
+    clean = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREAD_VARIABLES}
+    out = subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True,
+                         timeout=60, check=True)
+    n = int(out.stdout.strip().splitlines()[-1])
+    if n < 0:
+        pytest.skip("this numpy build has no OpenBLAS library to ask")
+    return n
+
+
+def test_a_command_runs_one_blas_thread_unless_the_user_chose_a_count():
+    import os
+
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one CPU: OpenBLAS starts one thread anyway")
+    assert _blas_threads_in_a_fresh_interpreter({}) == 1
+    assert _blas_threads_in_a_fresh_interpreter({"OPENBLAS_NUM_THREADS": "2"}) == 2
+    assert _blas_threads_in_a_fresh_interpreter({"OMP_NUM_THREADS": "2"}) == 2
+
+
+def test_main_sets_one_blas_thread_before_any_command_loads(monkeypatch):
+    import os
+
+    for v in cli.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    assert cli.main([]) == 2
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS")
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    cli.main([])
+    assert "OPENBLAS_NUM_THREADS" not in os.environ

@@ -170,6 +170,27 @@ def test_the_graph_runs_each_stage_after_what_it_needs_and_independent_stages_si
     assert graph_order(nodes) == ["slow", "beside", "after"]
 
 
+def test_the_runner_counts_how_long_its_workers_were_busy():
+    # Two workers: two stages side by side keep both busy; one job alone leaves one idle.
+    with JobRunner(workers=2) as runner:
+        t0 = time.monotonic()
+        run_graph(runner, {s: Node(lambda done, s=s: runner.map(_spans, [(s, 0.4)] * 2, s)) for s in "ab"})
+        both = runner.occupancy(time.monotonic() - t0)
+    with JobRunner(workers=2) as runner:
+        t1 = time.monotonic()
+        runner.map(_spans, [("alone", 0.8)], "alone")
+        alone = runner.occupancy(time.monotonic() - t1)
+    assert both["jobs_run"] == 4 and both["busy_s"] >= 1.6 and both["workers"] == 2
+    assert 0.75 <= both["busy_share"] <= 1.0
+    assert alone["jobs_run"] == 1 and alone["busy_s"] >= 0.8 and alone["busy_share"] <= 0.55
+    with JobRunner(workers=1) as serial:
+        t2 = time.monotonic()
+        serial.map(_spans, [("one", 0.3)] * 2, "one")
+        one = serial.occupancy(time.monotonic() - t2)
+    assert one["jobs_run"] == 2 and 0.9 <= one["busy_share"] <= 1.0
+    assert JobRunner(cluster="local:1").occupancy(1.0)["busy_share"] is None
+
+
 def test_a_graph_names_its_circles_and_unknown_stages_and_raises_a_stage_error():
     with pytest.raises(ValueError, match="circle"):
         graph_order({"a": Node(lambda d: 0, ("b",)), "b": Node(lambda d: 0, ("a",))})

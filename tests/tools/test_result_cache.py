@@ -105,18 +105,23 @@ def test_a_damaged_or_partial_entry_is_a_miss_and_is_removed(tmp_path):
 
 
 def test_the_walk_jobs_declare_every_project_module_they_import(tmp_path):
-    """The code version of the walk jobs covers the code they run: one episode and one teaching
-    session in a fresh interpreter import nothing of the project outside WALK_CODE."""
+    """The code version of the walk jobs covers the code they run: one episode, teaching sessions
+    and the fits of their logs in a fresh interpreter import nothing of the project outside WALK_CODE."""
     script = """
 import json, sys
 from robot_side.walk.cycle import default_cycle_path, load_cycle
 from sim_bridge.walk_uncertainty import resolve_uncertainty
-from tools.experiments.walk_jobs import EpisodeJob, TeachingJob, run_episode_job, run_teaching_job
+from tools.experiments.walk_jobs import (EpisodeJob, FitJob, TeachingJob, run_episode_job, run_fit_job,
+                                         run_teaching_job)
 from robot_side.walk.policies import hand_tuned_linear
 cycle, world = load_cycle(default_cycle_path()), resolve_uncertainty("servo")
 run_episode_job(EpisodeJob(key="e", seed=1, cycle=cycle, world=world, max_seconds=0.5, policy=hand_tuned_linear(),
                            gate="every_nth", record_sensors=True))
-run_teaching_job(TeachingJob(key="t", seed=1, cycle=cycle, world=world, space="task", max_seconds=0.5))
+from tools.logs.selection import select
+for space, case in (("task", "e"), ("joint", "c")):
+    log = run_teaching_job(TeachingJob(key="t", seed=1, cycle=cycle, world=world, space=space, max_seconds=4.0))["log"]
+    demo = log.slice(select(log, cycle).mask)
+    assert run_fit_job(FitJob(key="f", case=case, demo=demo, cycle_length=cycle.length))["points"] == len(demo) > 0
 print(json.dumps(sorted({m.__file__ for m in list(sys.modules.values()) if getattr(m, "__file__", None)})))
 """
     repo = Path(result_cache.REPO)

@@ -42,6 +42,7 @@ import numpy as np
 
 from robot_side.walk.cycle import MODEL_SENSOR_NAMES, WalkCycle
 from sim_bridge.walk_uncertainty import UncertaintyConfig
+from tools.experiments.walk_jobs import fit_case_policy
 from tools.jobs import JobRunner, run_command
 from tools.report import print_report
 
@@ -344,14 +345,6 @@ def lag_structure(logs: list[Any], cycle: WalkCycle) -> dict[str, Any]:
     return out
 
 
-def _fit_case(case: str, demo: Any, cycle_length: int, lwr_bandwidth: float) -> Any:
-    from tools.experiments.walk import fit_nf_case_c
-    from robot_side.walk.policies import NF_STATE, fit_lwr, walk_state_matrix
-
-    counts = walk_state_matrix(NF_STATE, demo.phase, demo.sensors_smoothed)
-    if case == "c":
-        return fit_nf_case_c(counts, demo.received)
-    return fit_lwr(demo.phase, counts, demo.received, cycle_length=cycle_length, bandwidth=lwr_bandwidth)
 
 
 def held_out_agreement(case: str, logs: list[Any], cycle: WalkCycle, cycle_length: int,
@@ -366,7 +359,7 @@ def held_out_agreement(case: str, logs: list[Any], cycle: WalkCycle, cycle_lengt
         demo = select_logs(others, cycle)
         if demo is None or len(demo) < 10:
             continue
-        pol = _fit_case(case, demo, cycle_length, lwr_bandwidth)
+        pol = fit_case_policy(case, demo, cycle_length, lwr_bandwidth)
         m = held.intervening & held.has_correction & (held.phase >= 0)
         if not m.any():
             continue

@@ -17,7 +17,7 @@ the robot falls or ``--max-seconds``:
   N-th tick only, fig. 4.15 literally, which barely moves a servo in 20 ms);
 - (c) joint space, normal fits per accelerometer bin (256 bins, V2 counts), every N = 26 ticks,
   fitted from scripted-teacher joint-space sessions on the shipped cycle (roll on AccY, pitch on
-  AccX: :data:`NF_INPUT_FOR_OUTPUT`);
+  AccX: :data:`tools.experiments.walk_jobs.NF_INPUT_FOR_OUTPUT`);
 - (d) open loop after advice operators: an A-OPI loop (fig. 4.4) in which the "teacher" tries
   a few ScaleSwing / ChangeFeetDistance / ChangeArms values on TRAINING seeds and keeps each
   that walks farther;
@@ -67,7 +67,8 @@ from tools.experiments import significance
 from tools.jobs import Interrupted, JobRunner, Node, add_runner_arguments, prefixed, run_command, run_graph
 from tools.experiments.preregistration import PAIRINGS
 from tools.report import print_report
-from tools.experiments.walk_jobs import EpisodeJob, TeachingJob, run_episode_job, run_teaching_job
+from tools.experiments.walk_jobs import (EpisodeJob, FitJob, TeachingJob, run_episode_job, run_fit_job,
+                                         run_teaching_job)
 from tools.experiments.plots import CASE_LABELS, box_plot, box_plot_rows  # noqa: F401  (re-exported)
 from tools.result_cache import ResultCache, add_cache_arguments, cache_from_args
 
@@ -369,46 +370,26 @@ def pipeline_demonstrations(logs: list[Any], cycle: Any, cfg: "ExperimentConfig"
     return selected_demonstrations(logs, cycle)[0]
 
 
-# Which accelerometer axis each joint-space signal is fitted on (indices into <AccX, AccY>). The
-# thesis's fig. 4.14 pairs AccX with roll and AccY with pitch; on the simulated Nao (NAOqi axes:
-# x forward, y left) the roll corrections follow AccY and the pitch corrections AccX, so the
-# single-sensor association uses the axis that carries the tilt the teacher answered.
-NF_INPUT_FOR_OUTPUT: tuple[int, int, int, int] = (1, 0, 1, 0)
-
-
-def fit_nf_case_c(acc_counts: np.ndarray, corrections_rad: np.ndarray):
-    """Case (c): 256-bin normal fits, C_roll_{L,R} on AccY counts, C_pitch_{L,R} on AccX counts."""
-    from robot_side.mc.generalisers import NormalFitPerBin
-    from robot_side.walk.joint_space import SIGNAL_NAMES
-    from robot_side.walk.policies import NF_STATE
-
-    return NormalFitPerBin.fit(acc_counts, corrections_rad, state_names=NF_STATE, action_names=SIGNAL_NAMES,
-                               input_for_output=NF_INPUT_FOR_OUTPUT, bin_low=-128, bin_high=127,
-                               min_points=3, empty="nearest")
-
-
-def fit_policies(demo_joint: Any, demo_task: Any, cycle_len: int, out: Path, *,
-                 lwr_bandwidth: float = 1.0, demo_delay: Any = None) -> dict[str, str | None]:
-    """Case (c)'s normal fits, case (e)'s LWR and case (f)'s (the delay-paired demonstrations)
-    from the selected demonstrations; saved files."""
+def fit_policies(runner: JobRunner, demos: dict[str, Any], cycle_len: int, out: Path, *,
+                 lwr_bandwidth: float = 1.0, robot: str = "robot") -> dict[str, str | None]:
+    """The policies of the cases in ``demos`` (case -> selected demonstrations, None: not run):
+    case (c)'s normal fits, case (e)'s LWR and case (f)'s (the delay-paired demonstrations), each
+    fitted as a job (:func:`~tools.experiments.walk_jobs.run_fit_job`, so a rerun takes an
+    unchanged fit from the cache); saved files."""
     from robot_side.mc.correction import save_policy
-    from robot_side.walk.policies import NF_STATE, fit_lwr, walk_state_matrix
 
-    paths: dict[str, str | None] = {"c": None, "e": None, "f": None}
-    if demo_joint is not None and len(demo_joint) > 0:
-        counts = walk_state_matrix(NF_STATE, demo_joint.phase, demo_joint.sensors_smoothed)
-        nf = fit_nf_case_c(counts, demo_joint.received)
-        p = out / "policy_c_nf.npz"
-        save_policy(nf, p, {"source": "experiment walk: scripted teacher, joint space", "points": len(demo_joint)})
-        paths["c"] = str(p)
-    for case, demo, what in (("e", demo_task, "task space"), ("f", demo_delay, "task space, delay-paired")):
-        if demo is not None and len(demo) > 0:
-            counts = walk_state_matrix(NF_STATE, demo.phase, demo.sensors_smoothed)
-            lwr = fit_lwr(demo.phase, counts, demo.received, cycle_length=cycle_len, bandwidth=lwr_bandwidth)
-            p = out / f"policy_{case}_lwr.npz"
-            save_policy(lwr, p, {"source": f"experiment walk: scripted teacher, {what}", "points": len(demo),
-                                 "bandwidth": lwr_bandwidth})
-            paths[case] = str(p)
+    what = {"c": "joint space", "e": "task space", "f": "task space, delay-paired"}
+    paths: dict[str, str | None] = {c: None for c in demos}
+    jobs = [FitJob(key=f"{robot}:fit {c}", case=c, demo=demo, cycle_length=cycle_len, lwr_bandwidth=lwr_bandwidth)
+            for c, demo in demos.items() if demo is not None and len(demo) > 0]
+    for job, fitted in zip(jobs, runner.map(run_fit_job, jobs, f"fit {''.join(j.case for j in jobs)}")):
+        meta: dict[str, Any] = {"source": f"experiment walk: scripted teacher, {what[job.case]}",
+                                "points": fitted["points"]}
+        if job.case != "c":
+            meta["bandwidth"] = lwr_bandwidth
+        p = out / (f"policy_{job.case}_nf.npz" if job.case == "c" else f"policy_{job.case}_lwr.npz")
+        save_policy(fitted["policy"], p, meta)
+        paths[job.case] = str(p)
     return paths
 
 
@@ -545,8 +526,8 @@ class TrainedRobot:
 # Priorities of the stages' jobs when they wait for the same workers: the critical path (advice
 # search, then task-space teaching, then the cases fitted from it) first, the cases that need
 # nothing learned last, so they fill the workers whenever a stage waits for its last jobs.
-STAGE_PRIORITY: dict[str, int] = {"advice": 6, "teach task": 5, "evaluate ef": 4, "teach joint": 3,
-                                  "evaluate c": 2, "evaluate d": 2, "evaluate ab": 1}
+STAGE_PRIORITY: dict[str, int] = {"advice": 6, "teach task": 5, "fit ef": 5, "evaluate ef": 4, "teach joint": 3,
+                                  "fit c": 3, "evaluate c": 2, "evaluate d": 2, "evaluate ab": 1}
 # Which cases each evaluation stage walks, and the learning stages it waits for.
 EVALUATION_STAGES: dict[str, tuple[str, tuple[str, ...]]] = {
     "evaluate ab": ("ab", ()), "evaluate c": ("c", ("fit c",)), "evaluate d": ("d", ("advice",)),
@@ -591,18 +572,16 @@ def training_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, ou
         def run_fit(needs: dict[str, Any]) -> dict[str, str | None]:
             taught = needs[f"teach {space}"]
             out.mkdir(parents=True, exist_ok=True)
-            if space == "joint":
-                return fit_policies(taught["demo"], None, load_cycle(shipped).length, out,
-                                    lwr_bandwidth=cfg.lwr_bandwidth)
-            return fit_policies(None, taught["demo"], load_cycle(shipped).length, out,
-                                lwr_bandwidth=cfg.lwr_bandwidth, demo_delay=taught["delay_demo"])
+            demos = {"c": taught["demo"]} if space == "joint" else {"e": taught["demo"], "f": taught["delay_demo"]}
+            return fit_policies(runner, demos, load_cycle(shipped).length, out, lwr_bandwidth=cfg.lwr_bandwidth,
+                                robot=f"robot{robot_seed}")
         return run_fit
 
     return {"advice": Node(advice, priority=STAGE_PRIORITY["advice"]),
             "teach joint": Node(teach_joint, priority=STAGE_PRIORITY["teach joint"]),
             "teach task": Node(teach_task, ("advice",), STAGE_PRIORITY["teach task"]),
-            "fit c": Node(fit("joint"), ("teach joint",)),
-            "fit ef": Node(fit("task"), ("teach task",))}
+            "fit c": Node(fit("joint"), ("teach joint",), STAGE_PRIORITY["fit c"]),
+            "fit ef": Node(fit("task"), ("teach task",), STAGE_PRIORITY["fit ef"])}
 
 
 def trained_robot(cfg: ExperimentConfig, robot_seed: int, done: dict[str, Any]) -> TrainedRobot:
@@ -740,6 +719,11 @@ def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> di
         nodes.update(prefixed(robot_graph(runner, cfg, r, out / f"robot_{r}"), f"robot {r}: "))
     with runner.one_bar("experiment walk", expected_jobs(cfg)):
         done = run_graph(runner, nodes)
+    use = runner.occupancy(time.monotonic() - t_start)
+    (out / "workers_use.json").write_text(json.dumps(use, indent=1))
+    if use["busy_share"] is not None:
+        log.info("workers busy %.1f %% of the %.0f s run (%d jobs, %.0f s on %d workers)", 100 * use["busy_share"],
+                 use["span_s"], use["jobs_run"], use["busy_s"], use["workers"])
     robots = [done[f"robot {r}: report"] for r in cfg.robot_seeds]
     run = set(cfg.cases)
     pooled_runs = [r for rb in robots for r in rb["runs"]]

@@ -1,4 +1,5 @@
-"""The walk experiment's jobs: one typed, picklable description per episode, run in any worker.
+"""The walk experiment's jobs: one typed, picklable description per episode, teaching session or
+fit, run in any worker.
 
 A job carries what it needs (the cycle and policy objects themselves, the world), so a worker
 loads nothing from disk and keeps no cache between jobs; the same job gives the same episode in
@@ -115,7 +116,7 @@ def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     res = run_episode(ctl, seed=job.seed, uncertainty=job.world, max_seconds=job.max_seconds,
-                      initial_posture_rad=posture, observer=observer)
+                      initial_posture_rad=posture, observer=observer, observe_truth=False)
     out = {"key": job.key, "seed": res.seed, "distance_m": res.distance_m, "fell": res.fell,
            "time_s": res.time_s, "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6,
            "applied_ticks": applied[0], "wall_s": time.perf_counter() - t0}
@@ -139,3 +140,62 @@ def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
     res = run_teaching_session(job.cycle, seed=job.seed, config=cfg, max_seconds=job.max_seconds,
                                uncertainty=job.world)
     return {"key": job.key, "summary": res.summary(), "log": res.log}
+
+
+# Which accelerometer axis each joint-space signal is fitted on (indices into <AccX, AccY>). The
+# thesis's fig. 4.14 pairs AccX with roll and AccY with pitch; on the simulated Nao (NAOqi axes:
+# x forward, y left) the roll corrections follow AccY and the pitch corrections AccX, so the
+# single-sensor association uses the axis that carries the tilt the teacher answered.
+NF_INPUT_FOR_OUTPUT: tuple[int, int, int, int] = (1, 0, 1, 0)
+# What each case's policy is fitted with: normal fits per bin (joint space) or LWR (task space).
+FIT_KIND: dict[str, str] = {"c": "normal fits per bin", "e": "LWR", "f": "LWR"}
+
+
+def fit_nf_case_c(acc_counts: np.ndarray, corrections_rad: np.ndarray):
+    """Case (c): 256-bin normal fits, C_roll_{L,R} on AccY counts, C_pitch_{L,R} on AccX counts."""
+    from robot_side.mc.generalisers import NormalFitPerBin
+    from robot_side.walk.joint_space import SIGNAL_NAMES
+    from robot_side.walk.policies import NF_STATE
+
+    return NormalFitPerBin.fit(acc_counts, corrections_rad, state_names=NF_STATE, action_names=SIGNAL_NAMES,
+                               input_for_output=NF_INPUT_FOR_OUTPUT, bin_low=-128, bin_high=127,
+                               min_points=3, empty="nearest")
+
+
+def fit_case_policy(case: str, demo: Any, cycle_length: int, lwr_bandwidth: float) -> Any:
+    """Case ``case``'s correction policy from its selected demonstrations: (c) the normal fits,
+    (e) and (f) the LWR of kernel width ``lwr_bandwidth``."""
+    from robot_side.walk.policies import NF_STATE, fit_lwr, walk_state_matrix
+
+    if case not in FIT_KIND:
+        raise ValueError(f"case {case!r} has no fitted policy (one of {sorted(FIT_KIND)})")
+    counts = walk_state_matrix(NF_STATE, demo.phase, demo.sensors_smoothed)
+    if case == "c":
+        return fit_nf_case_c(counts, demo.received)
+    return fit_lwr(demo.phase, counts, demo.received, cycle_length=cycle_length, bandwidth=lwr_bandwidth)
+
+
+@dataclass(frozen=True)
+class FitJob:
+    """One case's policy fit.
+
+    Attributes:
+        key: ``"<robot>:fit <case>"``, how the driver finds the result again.
+        case: ``"c"``, ``"e"`` or ``"f"`` (:data:`FIT_KIND`).
+        demo: the selected demonstrations (a :class:`tools.logs.walk_log.WalkSessionLog`).
+        cycle_length: the walk cycle's number of phases.
+        lwr_bandwidth: the LWR's kernel width (cases e and f).
+    """
+
+    key: str
+    case: str
+    demo: Any
+    cycle_length: int
+    lwr_bandwidth: float = 1.0
+
+
+@cacheable(*WALK_CODE)
+def run_fit_job(job: FitJob) -> dict[str, Any]:
+    """Fit one :class:`FitJob`: the policy and how many points it was fitted from."""
+    return {"key": job.key, "policy": fit_case_policy(job.case, job.demo, job.cycle_length, job.lwr_bandwidth),
+            "points": len(job.demo)}

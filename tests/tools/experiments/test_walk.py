@@ -136,6 +136,38 @@ def test_a_warm_rerun_gives_the_same_json_and_recomputes_only_what_changed(tmp_p
     assert capped["advice"] == cold["advice"] and capped["cases"]["a"]["mean_time_s"] <= 1.0
 
 
+def _policy_content(path):
+    """A policy file's arrays (bytes) and its record but for the save time."""
+    from robot_side.mc.correction import read_policy_meta
+
+    with np.load(path) as z:
+        arrays = {k: z[k].tobytes() for k in z.files if k != "meta"}
+    meta = read_policy_meta(path)
+    meta.pop("saved_utc")
+    return arrays, json.dumps(meta, sort_keys=True)
+
+
+def test_a_fit_is_a_cached_job_and_a_changed_fit_setting_refits_and_rewalks_only_its_case(tmp_path):
+    out = tmp_path / "exp"
+    change = {"cases": ("e",), "train_minutes": 0.2, "session_seconds": 6.0}
+    cold_cache, warm_cache, wider_cache = (ResultCache(out / "cache") for _ in range(3))
+    cold = _tiny(out, cold_cache, **change)
+    by_job = cold_cache.summary()["by_job"]
+    assert by_job["run_fit_job"] == {"hits": 0, "misses": 1}  # (e) only: (f) is not run
+    fitted = _policy_content(cold["policies"]["e"])
+    warm = _tiny(out, warm_cache, **change)
+    assert warm_cache.summary()["misses"] == 0 and warm_cache.summary()["by_job"]["run_fit_job"]["hits"] == 1
+    assert _text(warm) == _text(cold)
+    # The served fit is saved again: the same policy (only the file's save time differs).
+    assert _policy_content(warm["policies"]["e"]) == fitted
+    # A wider kernel: the teaching and the advice are served, the fit and (e)'s walks run again.
+    _tiny(out, wider_cache, **change, lwr_bandwidth=2.0)
+    by_job = wider_cache.summary()["by_job"]
+    assert by_job["run_fit_job"] == {"hits": 0, "misses": 1}
+    assert by_job["run_teaching_job"]["misses"] == 0 and by_job["run_teaching_job"]["hits"] >= 2
+    assert by_job["run_episode_job"] == {"hits": 2, "misses": 2}  # advice served; (e)'s evaluation walks rerun
+
+
 def test_no_cache_runs_every_job_and_touches_no_cache(tmp_path):
     argv = ["experiment", "walk", "--cases", "a", "--runs", "1", "--max-seconds", "1", "--workers", "1", "--json"]
     with redirect_stdout(io.StringIO()):
