@@ -45,6 +45,7 @@ from sim_bridge.walk_uncertainty import UncertaintyConfig
 from tools.experiments.walk_jobs import fit_case_policy
 from tools.jobs import JobRunner, run_command
 from tools.report import print_report
+from tools.result_cache import cache_from_args
 
 log = logging.getLogger("experiment.diagnose")
 
@@ -611,7 +612,10 @@ def main(args: argparse.Namespace) -> int:
         log.error("%s", cfg)
         return 2
     try:
-        runner = JobRunner(workers=cfg.workers, cluster=cfg.cluster, max_tasks_per_child=50)
+        # The training (advice, teaching, fits) is the walk experiment's cached jobs: a rerun with the
+        # same training takes them from --cache (the diagnosis's own walks run again).
+        cache = cache_from_args(args, cfg.out)
+        runner = JobRunner(workers=cfg.workers, cluster=cfg.cluster, max_tasks_per_child=50, cache=cache)
     except ValueError as exc:
         log.error("%s", exc)
         return 2
@@ -624,6 +628,10 @@ def main(args: argparse.Namespace) -> int:
         return result
 
     result = run_command(runner, run, lambda stop: ("interrupted", {}), out=Path(cfg.out), as_json=args.json)
+    if cache is not None:
+        log.info("%s", cache.summary_line())
+        Path(cfg.out).mkdir(parents=True, exist_ok=True)
+        (Path(cfg.out) / "cache_use.json").write_text(json.dumps(cache.summary(), indent=1))
     if isinstance(result, int):
         return result
     print_report(summary_text(result["robots"]), {"robots": [{k: v for k, v in r.items() if k not in ("lags",)}

@@ -70,14 +70,25 @@ def test_the_step_test_recovers_a_toy_plants_gain_and_the_loop_sign_follows_it()
     assert loop_gain(feeding, measured)["positive_phases"] == 3
 
 
-def test_a_tiny_diagnosis_writes_the_report_and_the_plot(tmp_path):
+def test_a_tiny_diagnosis_writes_the_report_and_the_plot_and_a_rerun_takes_its_training_from_the_cache(tmp_path):
     out = tmp_path / "diag"
+    argv = ["experiment", "diagnose", "--cases", "ac", "--runs", "1", "--max-seconds", "8",
+            "--train-minutes", "0.3", "--session-seconds", "9", "--workers", "2", "--out", str(out), "--json"]
     buf = io.StringIO()
     with redirect_stdout(buf):
-        rc = mrmc(["experiment", "diagnose", "--cases", "ac", "--runs", "1", "--max-seconds", "8",
-                   "--train-minutes", "0.3", "--session-seconds", "9", "--workers", "2", "--out", str(out), "--json"])
+        rc = mrmc(argv)
     assert rc == 0
     result = json.loads(buf.getvalue())
+    cold = json.loads((out / "cache_use.json").read_text())["by_job"]
+    assert cold["run_teaching_job"]["hits"] == 0 and cold["run_teaching_job"]["misses"] >= 2
+    rerun = io.StringIO()
+    with redirect_stdout(rerun):
+        assert mrmc(argv) == 0
+    warm = json.loads((out / "cache_use.json").read_text())["by_job"]
+    assert warm["run_teaching_job"] == {"hits": cold["run_teaching_job"]["misses"], "misses": 0}
+    assert warm["run_fit_job"] == {"hits": 1, "misses": 0}
+    assert {k: v for k, v in json.loads(rerun.getvalue()).items() if k != "wall_s"} == \
+        {k: v for k, v in result.items() if k != "wall_s"}
     robot = result["robots"][0]
     assert robot["validation_seeds"] == [40000]
     assert set(robot["validation"]) == {"a", "c"}
