@@ -115,15 +115,16 @@ def test_one_ctrl_c_stops_the_walk_experiment_within_2_s(tmp_path, ctrl_c):
     assert all(r["distance_m"] > 0 for r in runs)
 
 
-@pytest.mark.parametrize("workers", [1, 2], ids=["serial", "pool"])
-def test_a_cache_hit_returns_the_stored_result_without_running_the_job(tmp_path, workers):
+@pytest.mark.parametrize("where", [{"workers": 1}, {"workers": 2}, {"cluster": "local:2"}],
+                         ids=["serial", "pool", "dask-local"])
+def test_a_cache_hit_returns_the_stored_result_without_running_the_job(tmp_path, where):
     ran = tmp_path / "ran.txt"
     jobs = [(n, str(ran)) for n in (3, -2, 5)]
-    with JobRunner(workers=workers, cache=ResultCache(tmp_path / "cache")) as runner:
+    with JobRunner(**where, cache=ResultCache(tmp_path / "cache")) as runner:
         cold = runner.map(_logged_square, jobs, "cold")
     assert sorted(ran.read_text().split()) == ["-2", "3", "5"]
     cache = ResultCache(tmp_path / "cache")
-    with JobRunner(workers=workers, cache=cache) as runner:
+    with JobRunner(**where, cache=cache) as runner:
         warm = runner.map(_logged_square, jobs, "warm")
         # One changed input: only that job runs.
         changed = runner.map(_logged_square, [*jobs[:2], (6, str(ran))], "changed")
@@ -154,8 +155,9 @@ def test_a_corrupt_or_partial_entry_is_recomputed_and_no_cache_runs_everything(t
     assert len(ran.read_text().split()) == 2 + 4
 
 
-def test_the_graph_runs_each_stage_after_what_it_needs_and_independent_stages_side_by_side():
-    with JobRunner(workers=2) as runner:
+@pytest.mark.parametrize("where", [{"workers": 2}, {"cluster": "local:2"}], ids=["pool", "dask-local"])
+def test_the_graph_runs_each_stage_after_what_it_needs_and_independent_stages_side_by_side(where):
+    with JobRunner(**where) as runner:
         def waits(label: str):
             return lambda done: runner.map(_spans, [(label, 0.6)], label)[0]
 
