@@ -6,11 +6,18 @@ import os
 import signal
 import socket
 
-import pytest
-import zenoh
+# The suite runs with what every mrmc command runs with, one BLAS thread per process, set before
+# numpy loads here and inherited by every process a test starts (tools.cli.one_blas_thread: idle
+# OpenBLAS threads spin on the cores the simulations and the other processes need).
+from tools.cli import one_blas_thread
 
-from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config
-from robot_side.link.transport import loopback_endpoint, make_config
+one_blas_thread()
+
+import pytest  # noqa: E402
+import zenoh  # noqa: E402
+
+from robot_side.config import EndpointConfig, WalkConfig, ZenohConfig, load_config  # noqa: E402
+from robot_side.link.transport import loopback_endpoint, make_config  # noqa: E402
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")

@@ -66,20 +66,24 @@ def test_a_ctrl_c_while_the_command_still_loads_exits_130_quietly(monkeypatch, c
     assert captured.out == "" and "Traceback" not in captured.err
 
 
+# Asks the OpenBLAS that numpy loaded for its thread count (``threads``; -1: no such library).
+_OPENBLAS_THREADS_IN_THIS_PROCESS = (
+    "import glob, ctypes, os\n"
+    "import numpy\n"
+    "libs = glob.glob(os.path.join(os.path.dirname(numpy.__file__), os.pardir, 'numpy.libs', '*openblas*'))\n"
+    "get = [getattr(ctypes.CDLL(l), n) for l in libs for n in ('scipy_openblas_get_num_threads64_',"
+    " 'openblas_get_num_threads64_', 'openblas_get_num_threads') if hasattr(ctypes.CDLL(l), n)]\n"
+    "threads = get[0]() if get else -1\n")
+
+
 def _blas_threads_in_a_fresh_interpreter(env: dict[str, str]) -> int:
     """OpenBLAS's thread count in a new Python that runs the CLI's start then loads numpy."""
     import os
     import subprocess
     import sys
 
-    code = ("import glob, ctypes, os\n"
-            "from tools import cli\n"
-            "cli.one_blas_thread()\n"
-            "import numpy\n"
-            "libs = glob.glob(os.path.join(os.path.dirname(numpy.__file__), os.pardir, 'numpy.libs', '*openblas*'))\n"
-            "get = [getattr(ctypes.CDLL(l), n) for l in libs for n in ('scipy_openblas_get_num_threads64_',"
-            " 'openblas_get_num_threads64_', 'openblas_get_num_threads') if hasattr(ctypes.CDLL(l), n)]\n"
-            "print(get[0]() if get else -1)\n")
+    code = ("from tools import cli\n"
+            "cli.one_blas_thread()\n" + _OPENBLAS_THREADS_IN_THIS_PROCESS + "print(threads)\n")
     clean = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREAD_VARIABLES}
     out = subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True,
                          timeout=60, check=True)
@@ -110,3 +114,17 @@ def test_main_sets_one_blas_thread_before_any_command_loads(monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     cli.main([])
     assert "OPENBLAS_NUM_THREADS" not in os.environ
+
+
+def test_the_suite_itself_runs_one_blas_thread_as_the_commands_do():
+    import os
+
+    if os.environ.get("OPENBLAS_NUM_THREADS") != "1":
+        pytest.skip("the suite was started with its own BLAS thread count")
+    code = _OPENBLAS_THREADS_IN_THIS_PROCESS
+    namespace: dict = {}
+    exec(code, namespace)
+    n = namespace["threads"]
+    if n < 0:
+        pytest.skip("this numpy build has no OpenBLAS library to ask")
+    assert n == 1
