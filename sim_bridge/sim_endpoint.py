@@ -172,7 +172,7 @@ class SimNaoEndpoint:
         self.gui = bool(gui)
         # The floor's metre stripes are only seen: built where something renders (the GUI, a
         # snapshot: stripes=True); left out they leave the physics as it is and each physics
-        # step about 2 % cheaper (21 bodies fewer for Bullet to step).
+        # step a little cheaper (21 bodies fewer for Bullet to step).
         self.stripes = self.gui if stripes is None else bool(stripes)
         if url is not None and not str(url).startswith("sim"):
             raise ValueError(f"url {url!r} is not a sim URL")

@@ -120,7 +120,7 @@ def build_floor(client_id: int, *, friction: float, carpet_amplitude_m: float = 
         # Rotated with the floor about the origin (the spawn point stays at height 0).
         position = (_rotation(tilt) @ np.array(center)).tolist()
         # Seen as a flat sheet at the plane's height: left to PyBullet, the carpet's look would be
-        # a mesh of its ~97,000 triangles, built for the renderer in every episode (60 % of the
+        # a mesh of its ~97,000 triangles, built for the renderer in every episode (most of the
         # floor's build time) to show bumps of millimetres. Only the look: a visual shape has no
         # part in the physics.
         half_x, half_y = 0.5 * (FIELD_X_M[1] - FIELD_X_M[0]), 0.5 * (FIELD_Y_M[1] - FIELD_Y_M[0])

@@ -346,8 +346,6 @@ def lag_structure(logs: list[Any], cycle: WalkCycle) -> dict[str, Any]:
     return out
 
 
-
-
 def held_out_agreement(case: str, logs: list[Any], cycle: WalkCycle, cycle_length: int,
                        lwr_bandwidth: float, select_logs: Any) -> list[dict[str, float]]:
     """Each session held out of the fit in turn; the fit's answer against the held-out
