@@ -138,7 +138,7 @@ class SimNaoEndpoint:
         compliance_rad_at_max_effort: float = DEFAULT_COMPLIANCE_RAD,
         initial_joint_positions_rad: np.ndarray | list[float] | None = None,
         gui: bool = False,
-        stripes: bool | None = None,
+        looks: bool | None = None,
         url: str | None = None,
         period_s: float = CONTROL_PERIOD_S,
     ) -> None:
@@ -170,10 +170,11 @@ class SimNaoEndpoint:
                 raise ValueError(f"initial_joint_positions_rad must be ({len(BODY_JOINT_NAMES)},) finite values")
         self.initial_joint_positions_rad = clamp_to_limits(initial)
         self.gui = bool(gui)
-        # The floor's metre stripes are only seen: built where something renders (the GUI, a
-        # snapshot: stripes=True); left out they leave the physics as it is and each physics
-        # step a little cheaper (21 bodies fewer for Bullet to step).
-        self.stripes = self.gui if stripes is None else bool(stripes)
+        # What is only seen (the robot's visual shapes, the floor's metre stripes) is built where
+        # something renders (the GUI, a snapshot: looks=True). Left out, the physics is as it is
+        # (a test checks every sensed frame), each episode is quicker to build (the renderer
+        # gets no shapes to convert) and each physics step a little cheaper (21 bodies fewer).
+        self.looks = self.gui if looks is None else bool(looks)
         if url is not None and not str(url).startswith("sim"):
             raise ValueError(f"url {url!r} is not a sim URL")
         # Set on __enter__:
@@ -264,7 +265,7 @@ class SimNaoEndpoint:
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
-            slope_rp_rad=self.episode.floor_slope_rp_rad, stripes=self.stripes,
+            slope_rp_rad=self.episode.floor_slope_rp_rad, stripes=self.looks,
         )
         k = self.servo_episode.carpet_stiffness_npm
         if k > 0.0:
@@ -273,7 +274,8 @@ class SimNaoEndpoint:
             p.changeDynamics(self.floor.body_id, -1, contactStiffness=k, contactDamping=damping, physicsClientId=cid)
         self.robot_id = p.loadURDF(
             str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
-            flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid,
+            flags=p.URDF_USE_INERTIA_FROM_FILE | (0 if self.looks else p.URDF_IGNORE_VISUAL_SHAPES),
+            physicsClientId=cid,
         )
         self._index_model()
         self._masses = np.array(
@@ -304,8 +306,6 @@ class SimNaoEndpoint:
         self._position_gain = min(1.0, dt / JOINT_TIME_CONSTANT_S)
         n_motors = len(self._pb_joints)
         self._position_gains = [self._position_gain] * n_motors
-        self._velocity_gains = [1.0] * n_motors
-        self._zero_velocities = [0.0] * n_motors
         self._cap_motor_speeds()
         self._couple_hip_yaw_pitch()
         self._spawn(self.initial_joint_positions_rad)
@@ -442,11 +442,11 @@ class SimNaoEndpoint:
         self._set_motors(targets, caps)
 
     def _set_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
-        # Every motor's target and effort cap in one PyBullet call (the speed caps: _cap_motor_speeds).
+        # Every motor's target and effort cap in one PyBullet call (the speed caps: _cap_motor_speeds);
+        # the target velocity (0) and the velocity gain (1) are PyBullet's own defaults.
         p.setJointMotorControlArray(
-            self.robot_id, self._pb_joints, p.POSITION_CONTROL, targetPositions=targets_rad,
-            targetVelocities=self._zero_velocities, forces=caps_nm, positionGains=self._position_gains,
-            velocityGains=self._velocity_gains, physicsClientId=self.client_id,
+            self.robot_id, self._pb_joints, p.POSITION_CONTROL, targetPositions=targets_rad, forces=caps_nm,
+            positionGains=self._position_gains, physicsClientId=self.client_id,
         )
 
     def replay_motors(self, targets_rad: list[float], caps_nm: list[float]) -> None:
@@ -476,9 +476,12 @@ class SimNaoEndpoint:
         self._update_sensors()
 
     def ground_truth(self) -> GroundTruth:
-        pos, rpy, fallen, distance_m = self._torso_progress()
+        self._require()
+        pos, quat = self.torso_pose()
+        rpy = np.array(p.getEulerFromQuaternion(quat))
+        fallen, distance_m = self._fall_and_distance(pos, rpy)
         return GroundTruth(
-            base_position_m=np.array(pos),
+            base_position_m=pos,
             base_rpy_rad=rpy,
             com_position_m=self.center_of_mass(),
             fallen=fallen,
@@ -486,20 +489,18 @@ class SimNaoEndpoint:
         )
 
     def walk_progress(self) -> tuple[bool, float]:
-        """(fallen, distance walked in m): the two facts of :meth:`ground_truth` an episode
-        needs every tick, without the whole-body centre of mass (a read of every link)."""
-        _, _, fallen, distance_m = self._torso_progress()
-        return fallen, distance_m
-
-    def _torso_progress(self) -> tuple[np.ndarray, np.ndarray, bool, float]:
+        """(fallen, distance walked in m) after the last step: the two facts of
+        :meth:`ground_truth` an episode needs every tick, from the torso pose the step's sensors
+        were synthesised from (no further read of the physics, and no whole-body centre of mass)."""
         self._require()
-        pos, quat = self.torso_pose()
-        rpy = np.array(p.getEulerFromQuaternion(quat))
+        return self._fall_and_distance(*self._sensed_torso)
+
+    def _fall_and_distance(self, pos: Any, rpy: Any) -> tuple[bool, float]:
         # Height above the floor plane under the torso (on an inclined floor the world z drifts;
         # the carpet's millimetres do not matter for a fall).
         height = pos[2] - self.floor.plane_height_at(pos[0], pos[1])
         fallen = bool(height < FALLEN_TORSO_HEIGHT_M or abs(rpy[0]) > FALLEN_TILT_RAD or abs(rpy[1]) > FALLEN_TILT_RAD)
-        return pos, rpy, fallen, float(pos[0]) - self._start_x_m
+        return fallen, float(pos[0]) - self._start_x_m
 
     # ----------------------------------------------------------------- helpers for others
     def torso_pose(self) -> tuple[np.ndarray, tuple[float, float, float, float]]:
@@ -598,11 +599,14 @@ class SimNaoEndpoint:
         t0 = time.perf_counter_ns()
         cid, rid = self.client_id, self.robot_id
         position, orientation = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
-        torso_quat = p.multiplyTransforms(position, orientation, *self._torso_from_inertial)[1]
+        torso_position, torso_quat = p.multiplyTransforms(position, orientation, *self._torso_from_inertial)
         # The IMU frame and the feet (for the FSRs) in one read of the links.
         imu, *feet = p.getLinkStates(rid, self._sensed_links, computeLinkVelocity=1, computeForwardKinematics=1,
                                      physicsClientId=cid)
-        roll, pitch, _ = p.getEulerFromQuaternion(torso_quat)
+        torso_rpy = p.getEulerFromQuaternion(torso_quat)
+        roll, pitch, _ = torso_rpy
+        # What walk_progress reads (the torso's world position and roll, pitch, yaw).
+        self._sensed_torso = (torso_position, torso_rpy)
         states = p.getJointStates(rid, self._pb_joints, physicsClientId=cid)
         t1 = time.perf_counter_ns()
         self.servos.update(np.array([s[3] for s in states]))

@@ -7,6 +7,7 @@ primitive, so the file references no mesh or package.
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -46,8 +47,10 @@ def _shapes_xml(link_name: str) -> list[str]:
     return out
 
 
+@functools.cache
 def nao_urdf() -> str:
-    """The whole model as URDF text (torso is the root link)."""
+    """The whole model as URDF text (torso is the root link); built once per process, as
+    :mod:`robot_side.nao_model.params` is."""
     lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(ROBOT_NAME)}>"]
     for link in LINKS:
         lines.append(f"  <link name={quoteattr(link.name)}>")
