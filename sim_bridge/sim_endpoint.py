@@ -193,6 +193,10 @@ class SimNaoEndpoint:
         # actuation (command, servo model, motors), physics (the substeps), sensors (state read
         # back, the frame synthesised and handed out).
         self.tick_cost_ns = {"actuation": 0, "physics": 0, "sensors": 0}
+        # Wall-clock nanoseconds the episode took to build (``mrmc bench sim``): the floor (the
+        # carpet's heightfield), the robot (its model loaded, indexed, its servos drawn and
+        # spawned) and the settle in the initial posture (its physics and servo model).
+        self.build_cost_ns = {"floor": 0, "robot": 0, "settle": 0}
         # Each tick's motor targets and effort caps, when a benchmark asks for them (replay_motors).
         self.motor_log: list[tuple[list[float], list[float]]] | None = None
         self._urdf_dir: Path | None = None
@@ -262,6 +266,7 @@ class SimNaoEndpoint:
         n_model = len(BODY_JOINT_NAMES)
         self.episode = draw_episode(u, episode_rng, n_model)
         self.servo_episode = draw_servo_episode(u, np.random.default_rng([seed, 4]))
+        t_floor = time.perf_counter_ns()
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
@@ -272,6 +277,7 @@ class SimNaoEndpoint:
             # The carpet gives: a spring-damper contact instead of Bullet's rigid one.
             damping = u.carpet_damping_ratio * 2.0 * math.sqrt(k * CARPET_DAMPING_MASS_KG)
             p.changeDynamics(self.floor.body_id, -1, contactStiffness=k, contactDamping=damping, physicsClientId=cid)
+        t_robot = time.perf_counter_ns()
         self.robot_id = p.loadURDF(
             str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
             flags=p.URDF_USE_INERTIA_FROM_FILE | (0 if self.looks else p.URDF_IGNORE_VISUAL_SHAPES),
@@ -314,6 +320,7 @@ class SimNaoEndpoint:
         self._holds: list[int] = []
         self._next_push_s = self._draw_push_interval()
         self.pushes_applied = 0
+        t_settle = time.perf_counter_ns()
         # Settle in the initial posture (not counted as episode time).
         for _ in range(int(round(SETTLE_S / self.period_s))):
             self.command_joints(self.initial_joint_positions_rad)
@@ -327,6 +334,8 @@ class SimNaoEndpoint:
         self.sensors.restart()
         self._update_sensors()
         self.tick_cost_ns = dict.fromkeys(self.tick_cost_ns, 0)
+        self.build_cost_ns = {"floor": t_robot - t_floor, "robot": t_settle - t_robot,
+                              "settle": time.perf_counter_ns() - t_settle}
 
     def _couple_hip_yaw_pitch(self) -> None:
         # One motor drives both HipYawPitch joints through a rigid linkage: a gear constraint

@@ -31,6 +31,11 @@ One run steps several copies of the same world (same seed, same physics), in tur
 frame synthesised and handed out), ``load`` (the walk cycle's command and the loop itself),
 ``uncertainty`` (see above; part of actuation and sensors, not added again) and ``logging``
 (the ``logging`` world's recorder). ``share_of_physics`` divides each by the floor's tick.
+``build_ms`` is what one episode costs before its first tick (wall milliseconds, the median
+over the run's worlds): ``floor`` (the carpet's heightfield: PyBullet builds its collision
+shape, and its triangles for a renderer, from the heights), ``robot`` (the model loaded and
+set up, the servos drawn, the spawn) and ``settle`` (half a second of physics in the initial
+posture); an experiment pays it once per episode.
 ``--plot OUT.png`` draws the floor's tick beside the walk's, stacked by part.
 The worlds are push-free (``none`` and ``default``), so the floor needs only the motors.
 
@@ -61,6 +66,7 @@ log = logging.getLogger(__name__)
 # Ticks a world runs before the next one takes its turn (0.5 simulated seconds).
 BLOCK_TICKS = 25
 ENDPOINT_PARTS = ("actuation", "physics", "sensors")
+BUILD_PARTS = ("floor", "robot", "settle")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -260,6 +266,10 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
         costs["uncertainty"] = 0.0 if no_u is None else (mrmc_ns(control) - mrmc_ns(no_u)) / ticks / 1e3
         costs["logging"] = by_name["logging"].logging_ns / ticks / 1e3
         overhead = ("actuation", "sensors", "load", "uncertainty", "logging")
+        # What an episode costs before its first tick, each part the median over the run's worlds.
+        build = {part: float(np.median([w.endpoint.build_cost_ns[part] for w in worlds])) / 1e6
+                 for part in BUILD_PARTS}
+        build["total"] = float(np.median([sum(w.endpoint.build_cost_ns.values()) for w in worlds])) / 1e6
         result = {
             "rtf": rtf("control"),
             "physics_floor_rtf": rtf("floor"),
@@ -272,6 +282,7 @@ def run_bench(*, seconds: float = 20.0, uncertainty: str = "default", physics_hz
             "floor_tick_us": floor_us,
             "tick_us": costs,
             "share_of_physics": {part: costs[part] / floor_us for part in overhead},
+            "build_ms": build,
             "physics_hz": ep.physics_hz,
             "step_us_p50": float(np.median(steps) / 1e3),
             "step_us_p99": float(np.percentile(steps, 99) / 1e3),
@@ -344,4 +355,7 @@ def main(args: argparse.Namespace) -> int:
     t, s = result["tick_us"], result["share_of_physics"]
     print(f"per tick (us): physics floor {result['floor_tick_us']:.0f}, in the walk {t['physics']:.0f}; "
           + ", ".join(f"{part} {t[part]:.0f} ({s[part]:.1%})" for part in s))
+    b = result["build_ms"]
+    print(f"an episode's build (ms, before its first tick): {b['total']:.0f}: "
+          + ", ".join(f"{part} {b[part]:.0f}" for part in BUILD_PARTS))
     return 0

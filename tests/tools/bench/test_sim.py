@@ -31,6 +31,13 @@ def test_cli_reports_floor_ratio_and_shares(capsys, tmp_path):
     assert t["physics"] > t["actuation"] and t["physics"] > t["sensors"]
     for part, value in share.items():
         assert value == pytest.approx(t[part] / r["floor_tick_us"]), part
+    # An episode's build, by part: each takes time (the settle is 25 ticks of physics), and the
+    # median of the totals lies within the parts' medians' reach.
+    b = r["build_ms"]
+    assert set(b) == {"floor", "robot", "settle", "total"}
+    assert all(b[part] > 0.0 for part in ("floor", "robot", "settle"))
+    assert b["settle"] > 25 * 5 * r["step_us_p50"] / 1e3 * 0.5
+    assert max(b["floor"], b["robot"], b["settle"]) < b["total"] < 3 * (b["floor"] + b["robot"] + b["settle"])
 
 
 def test_no_uncertainty_world_costs_nothing_extra(capsys):
