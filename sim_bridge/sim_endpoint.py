@@ -138,7 +138,7 @@ class SimNaoEndpoint:
         compliance_rad_at_max_effort: float = DEFAULT_COMPLIANCE_RAD,
         initial_joint_positions_rad: np.ndarray | list[float] | None = None,
         gui: bool = False,
-        looks: bool | None = None,
+        stripes: bool | None = None,
         url: str | None = None,
         period_s: float = CONTROL_PERIOD_S,
     ) -> None:
@@ -170,11 +170,10 @@ class SimNaoEndpoint:
                 raise ValueError(f"initial_joint_positions_rad must be ({len(BODY_JOINT_NAMES)},) finite values")
         self.initial_joint_positions_rad = clamp_to_limits(initial)
         self.gui = bool(gui)
-        # What is only seen (the robot's visual shapes, the floor's metre stripes) is built where
-        # something renders (the GUI, a snapshot: looks=True). Left out, the physics is as it is
-        # (a test checks every sensed frame), each episode is quicker to build (the renderer
-        # gets no shapes to convert) and each physics step a little cheaper (21 bodies fewer).
-        self.looks = self.gui if looks is None else bool(looks)
+        # The floor's metre stripes are only seen: built where something renders (the GUI, a
+        # snapshot: stripes=True); left out they leave the physics as it is and each physics
+        # step a little cheaper (21 bodies fewer for Bullet to step).
+        self.stripes = self.gui if stripes is None else bool(stripes)
         if url is not None and not str(url).startswith("sim"):
             raise ValueError(f"url {url!r} is not a sim URL")
         # Set on __enter__:
@@ -270,7 +269,7 @@ class SimNaoEndpoint:
         self.floor = build_floor(
             cid, friction=self.episode.floor_friction, carpet_amplitude_m=u.carpet_amplitude_m,
             carpet_wavelength_m=u.carpet_wavelength_m, carpet_seed=self.episode.carpet_seed,
-            slope_rp_rad=self.episode.floor_slope_rp_rad, stripes=self.looks,
+            slope_rp_rad=self.episode.floor_slope_rp_rad, stripes=self.stripes,
         )
         k = self.servo_episode.carpet_stiffness_npm
         if k > 0.0:
@@ -280,8 +279,7 @@ class SimNaoEndpoint:
         t_robot = time.perf_counter_ns()
         self.robot_id = p.loadURDF(
             str(self._urdf_path), basePosition=(0.0, 0.0, 1.0),
-            flags=p.URDF_USE_INERTIA_FROM_FILE | (0 if self.looks else p.URDF_IGNORE_VISUAL_SHAPES),
-            physicsClientId=cid,
+            flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid,
         )
         self._index_model()
         self._masses = np.array(

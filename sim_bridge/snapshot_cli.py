@@ -76,7 +76,7 @@ def main(args: argparse.Namespace) -> int:
         log.error("--at-seconds must be >= 0")
         return 2
     ticks = int(round(args.at_seconds / CONTROL_PERIOD_S))
-    with SimNaoEndpoint(seed=args.seed, uncertainty=args.uncertainty, looks=True) as ep:
+    with SimNaoEndpoint(seed=args.seed, uncertainty=args.uncertainty, stripes=True) as ep:
         stand = ep.initial_joint_positions_rad
         for k in range(ticks):
             ep.command_joints(cycle.command(k) if cycle is not None else stand)

@@ -11,7 +11,6 @@ distance walked readable in a snapshot.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,15 +73,8 @@ def _rotation(quat) -> np.ndarray:
     return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
 
 
-# Carpets kept per process: an experiment walks the same evaluation or training seeds (the same
-# carpet) in case after case.
-CARPETS_KEPT = 32
-
-
-@functools.lru_cache(maxsize=CARPETS_KEPT)
 def carpet_heights(amplitude_m: float, wavelength_m: float, seed: int) -> np.ndarray:
-    """Smooth random bumps with peak |height| = amplitude, flat near the origin (read-only:
-    one array serves every episode on this carpet)."""
+    """Smooth random bumps with peak |height| = amplitude, flat near the origin."""
     rng = np.random.default_rng(seed)
     nx = int(round((FIELD_X_M[1] - FIELD_X_M[0]) / CARPET_CELL_M)) + 1
     ny = int(round((FIELD_Y_M[1] - FIELD_Y_M[0]) / CARPET_CELL_M)) + 1
@@ -97,9 +89,7 @@ def carpet_heights(amplitude_m: float, wavelength_m: float, seed: int) -> np.nda
     ys = FIELD_Y_M[0] + CARPET_CELL_M * np.arange(ny)
     r = np.hypot(xs[:, None], ys[None, :])
     fade = np.clip((r - FLAT_SPAWN_RADIUS_M) / FADE_IN_M, 0.0, 1.0)
-    heights = amplitude_m * fine * fade
-    heights.flags.writeable = False
-    return heights
+    return amplitude_m * fine * fade
 
 
 def build_floor(client_id: int, *, friction: float, carpet_amplitude_m: float = 0.0,
