@@ -28,6 +28,7 @@ import enum
 import functools
 import hashlib
 import importlib.metadata
+import json
 import logging
 import os
 import pickle
@@ -334,6 +335,12 @@ class ResultCache:
         return (f"cache {s['dir']}: {s['hits']} of {s['hits'] + s['misses']} jobs served from the cache "
                 f"({s['served_share']:.0%}; {parts})" + (f", {s['corrupt']} damaged entries recomputed"
                                                           if s["corrupt"] else ""))
+
+    def write_use(self, out: Path | str) -> None:
+        """Log :meth:`summary_line` and keep the summary as ``OUT/cache_use.json``."""
+        log.info("%s", self.summary_line())
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "cache_use.json").write_text(json.dumps(self.summary(), indent=1))
 
 
 _DAMAGED = object()

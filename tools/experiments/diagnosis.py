@@ -627,9 +627,7 @@ def main(args: argparse.Namespace) -> int:
 
     result = run_command(runner, run, lambda stop: ("interrupted", {}), out=Path(cfg.out), as_json=args.json)
     if cache is not None:
-        log.info("%s", cache.summary_line())
-        Path(cfg.out).mkdir(parents=True, exist_ok=True)
-        (Path(cfg.out) / "cache_use.json").write_text(json.dumps(cache.summary(), indent=1))
+        cache.write_use(cfg.out)
     if isinstance(result, int):
         return result
     print_report(summary_text(result["robots"]), {"robots": [{k: v for k, v in r.items() if k not in ("lags",)}

@@ -67,7 +67,7 @@ from tools.experiments import significance
 from tools.jobs import Interrupted, JobRunner, Node, add_runner_arguments, prefixed, run_command, run_graph
 from tools.experiments.preregistration import PAIRINGS
 from tools.report import print_report
-from tools.experiments.walk_jobs import (EpisodeJob, FitJob, TeachingJob, run_episode_job, run_fit_job,
+from tools.experiments.walk_jobs import (FIT_KIND, EpisodeJob, FitJob, TeachingJob, run_episode_job, run_fit_job,
                                          run_teaching_job)
 from tools.experiments.plots import CASE_LABELS, box_plot, box_plot_rows  # noqa: F401  (re-exported)
 from tools.result_cache import ResultCache, add_cache_arguments, cache_from_args
@@ -387,7 +387,7 @@ def fit_policies(runner: JobRunner, demos: dict[str, Any], cycle_len: int, out: 
                                 "points": fitted["points"]}
         if job.case != "c":
             meta["bandwidth"] = lwr_bandwidth
-        p = out / (f"policy_{job.case}_nf.npz" if job.case == "c" else f"policy_{job.case}_lwr.npz")
+        p = out / f"policy_{job.case}_{FIT_KIND[job.case]}.npz"
         save_policy(fitted["policy"], p, meta)
         paths[job.case] = str(p)
     return paths
@@ -902,9 +902,7 @@ def main(args: argparse.Namespace) -> int:
     result = run_command(runner, lambda r: run_experiment(cfg, r), lambda stop: partial_report(stop, cfg),
                          out=Path(cfg.out), as_json=args.json)
     if cache is not None:
-        log.info("%s", cache.summary_line())
-        Path(cfg.out).mkdir(parents=True, exist_ok=True)
-        (Path(cfg.out) / "cache_use.json").write_text(json.dumps(cache.summary(), indent=1))
+        cache.write_use(cfg.out)
     if isinstance(result, int):
         return result
     header = ""

@@ -147,8 +147,9 @@ def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
 # x forward, y left) the roll corrections follow AccY and the pitch corrections AccX, so the
 # single-sensor association uses the axis that carries the tilt the teacher answered.
 NF_INPUT_FOR_OUTPUT: tuple[int, int, int, int] = (1, 0, 1, 0)
-# What each case's policy is fitted with: normal fits per bin (joint space) or LWR (task space).
-FIT_KIND: dict[str, str] = {"c": "normal fits per bin", "e": "LWR", "f": "LWR"}
+# What each case's policy is fitted with, as its file names it: normal fits per bin ("nf", joint
+# space) or LWR ("lwr", task space).
+FIT_KIND: dict[str, str] = {"c": "nf", "e": "lwr", "f": "lwr"}
 
 
 def fit_nf_case_c(acc_counts: np.ndarray, corrections_rad: np.ndarray):
