@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -38,15 +38,22 @@ class WalkController(Protocol):
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """One episode: its seed, distance walked before falling (or at the cap), and the simulated time."""
+    """One episode: its seed, distance walked before falling (or at the cap), and the simulated time.
+
+    ``cost_s``: where the episode's wall time went, in seconds: its build (``floor``, ``robot``,
+    ``settle``) and its ticks (``actuation``, ``physics``: PyBullet's substeps, ``sensors``), as
+    :class:`~sim_bridge.sim_endpoint.SimNaoEndpoint` counts them. Wall time, so not part of what
+    the episode is: it is left out of comparisons and of :meth:`as_dict`.
+    """
 
     seed: int
     distance_m: float
     fell: bool
     time_s: float
+    cost_s: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {"seed": self.seed, "distance_m": self.distance_m, "fell": self.fell, "time_s": self.time_s}
 
 
 # Called once per tick with (tick, frame, command, ground truth after the step; None when the
@@ -111,7 +118,9 @@ def run_episode(
             if fallen:
                 fell = True
                 break
-    return EpisodeResult(seed=int(seed), distance_m=distance, fell=fell, time_s=round(ticks * period_s, 6))
+    spent_ns = {**endpoint.build_cost_ns, **endpoint.tick_cost_ns}
+    return EpisodeResult(seed=int(seed), distance_m=distance, fell=fell, time_s=round(ticks * period_s, 6),
+                         cost_s={part: ns / 1e9 for part, ns in spent_ns.items()})
 
 
 def open_loop_controller(cycle: WalkCycle, *, start_posture_rad: np.ndarray,

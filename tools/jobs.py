@@ -41,6 +41,7 @@ import re
 import signal
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future
 from concurrent.futures import as_completed as as_completed_futures
@@ -147,6 +148,9 @@ class JobRunner:
         # Worker occupancy (pool and serial): seconds jobs held a worker, and when each started.
         self.busy_s = 0.0
         self.jobs_run = 0
+        # Where the jobs run here spent their time, part by part, as the jobs themselves report it
+        # (a result dict's "cost_s"; a result served from the cache was not run and adds nothing).
+        self.cost_s: Counter[str] = Counter()
         self._started_at: dict[Future, float] = {}
 
     @property
@@ -294,17 +298,28 @@ class JobRunner:
         self.busy_s += seconds
         self.jobs_run += 1
 
+    def _count_cost(self, result: Any) -> None:
+        # Under self._lock.
+        parts = result.get("cost_s") if isinstance(result, dict) else None
+        if isinstance(parts, dict):
+            self.cost_s.update({str(k): float(v) for k, v in parts.items()})
+
     def occupancy(self, span_s: float) -> dict[str, Any]:
         """How busy the workers were over ``span_s`` seconds of a run: the seconds jobs held a
         worker over ``workers * span_s`` (``busy_share``; 1.0: no worker ever waited). A job's
         time on a pool counts from its hand-over to its result's return, so the share also
-        holds the pool's hand-over costs. None for a cluster (its scheduler queues the jobs)."""
-        if self.cluster is not None:
-            return {"kind": self.kind, "busy_share": None}
+        holds the pool's hand-over costs. None for a cluster (its scheduler queues the jobs).
+
+        ``cost_s``: the seconds the jobs run here reported per part (their results' ``cost_s``,
+        e.g. an episode's ``physics``), and ``cost_share`` each part over ``busy_s`` (None for a
+        cluster): how much of the workers' time a part such as PyBullet's stepping took."""
         with self._lock:
-            busy, n = self.busy_s, self.jobs_run
+            busy, n, cost = self.busy_s, self.jobs_run, dict(sorted(self.cost_s.items()))
+        if self.cluster is not None:
+            return {"kind": self.kind, "busy_share": None, "cost_s": cost, "cost_share": None}
         return {"kind": self.kind, "workers": self.workers, "jobs_run": n, "busy_s": busy, "span_s": span_s,
-                "busy_share": busy / (self.workers * span_s) if span_s > 0 else None}
+                "busy_share": busy / (self.workers * span_s) if span_s > 0 else None, "cost_s": cost,
+                "cost_share": {k: v / busy for k, v in cost.items()} if busy > 0 else None}
 
     @contextlib.contextmanager
     def one_bar(self, label: str, expected_jobs: int) -> Iterator[Any]:
@@ -373,6 +388,7 @@ class JobRunner:
                         self.cache.store(where[i], fn, result)
                     with self._lock:  # stages in other threads count on the same bar
                         done[i] = result
+                        self._count_cost(result)
                         bar.update()
         except KeyboardInterrupt:
             t0 = time.monotonic()

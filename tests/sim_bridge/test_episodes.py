@@ -1,4 +1,5 @@
 import json
+import time
 
 import numpy as np
 
@@ -55,6 +56,21 @@ def test_walk_run_json_shape(capsys):
         assert 0 < r["time_s"] <= 1.5
     assert out["max_distance_m"] >= out["mean_distance_m"]
     assert 0.0 <= out["fall_fraction"] <= 1.0
+
+
+def test_an_episode_says_where_its_wall_time_went_and_is_the_same_episode_without_it():
+    # Two runs of one seed: the same episode (equal results, the same JSON) although their wall
+    # times differ; each run's cost_s holds its build and its ticks, PyBullet's substeps included.
+    first, second = (run_episode(ZmpWalkEngine(EngineParams()), seed=3, max_seconds=0.4) for _ in range(2))
+    assert first == second and first.as_dict() == second.as_dict()
+    assert "cost_s" not in first.as_dict()
+    assert set(first.cost_s) == {"floor", "robot", "settle", "actuation", "physics", "sensors"}
+    assert all(v >= 0.0 for v in first.cost_s.values())
+    assert first.cost_s["physics"] > 0.0 and first.cost_s["settle"] > 0.0
+    # 20 ticks of five substeps: the physics alone cannot take longer than the whole call.
+    t0 = time.perf_counter()
+    third = run_episode(ZmpWalkEngine(EngineParams()), seed=3, max_seconds=0.4)
+    assert sum(third.cost_s.values()) <= time.perf_counter() - t0
 
 
 def test_summary_of_known_results():

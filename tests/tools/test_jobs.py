@@ -29,6 +29,14 @@ def _logged_square(job: tuple[int, str]) -> dict:
     return {"n": n, "square": n * n}
 
 
+@cacheable("tools/jobs.py")
+def _costed(job: tuple[int, float]) -> dict:
+    """A job that reports where its time went: ``seconds`` of "physics" and a tenth of it of "sensors"."""
+    n, seconds = job
+    time.sleep(0.01)
+    return {"n": n, "cost_s": {"physics": seconds, "sensors": seconds / 10}}
+
+
 @dataclasses.dataclass(frozen=True)
 class _Walk:
     """A stand-in walk: it "falls" at ``falls_at_s`` unless its cap comes first."""
@@ -220,3 +228,18 @@ def test_a_walk_that_ended_before_its_cap_serves_every_cap_it_ended_within(tmp_p
     # Ran: both at 10; at 20 only the one that reached its cap; at 1.5 both (the fall comes after it).
     assert ran.read_text().split("\n")[:-1] == ["2.0 10.0", "50.0 10.0", "50.0 20.0", "2.0 1.5", "50.0 1.5"]
     assert cache.summary()["by_job"]["_logged_walk"] == {"hits": 1, "misses": 5}
+
+
+@pytest.mark.parametrize("where", [{"workers": 1}, {"workers": 2}], ids=["serial", "pool"])
+def test_the_runner_adds_up_the_costs_its_jobs_report_and_nothing_for_a_cached_one(tmp_path, where):
+    jobs = [(1, 0.5), (2, 0.25), (3, 1.0)]
+    with JobRunner(**where, cache=ResultCache(tmp_path / "cache")) as runner:
+        runner.map(_costed, jobs, "cold")
+        runner.map(abs, [4, -5], "no costs")            # results without cost_s add nothing
+        cold = runner.occupancy(10.0)
+    assert cold["cost_s"] == pytest.approx({"physics": 1.75, "sensors": 0.175})
+    assert cold["cost_share"]["physics"] == pytest.approx(1.75 / cold["busy_s"])
+    with JobRunner(**where, cache=ResultCache(tmp_path / "cache")) as runner:
+        runner.map(_costed, [*jobs, (4, 2.0)], "warm")   # three served, one run
+        warm = runner.occupancy(10.0)
+    assert warm["cost_s"] == pytest.approx({"physics": 2.0, "sensors": 0.2})

@@ -14,7 +14,7 @@ a :class:`tools.logs.walk_log.WalkSessionLog` with the same per-tick arrays a da
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -96,7 +96,8 @@ class TeachingController:
 
 @dataclass(frozen=True)
 class TeachingResult:
-    """One teaching session: the episode's result, the recorded log and the teacher's counters."""
+    """One teaching session: the episode's result, the recorded log and the teacher's counters
+    (and, in ``cost_s``, where the episode's wall time went: :class:`sim_bridge.episodes.EpisodeResult`)."""
 
     seed: int
     distance_m: float
@@ -105,6 +106,7 @@ class TeachingResult:
     log: WalkSessionLog
     interventions: int
     lapses: int
+    cost_s: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def summary(self) -> dict[str, Any]:
         n = len(self.log)
@@ -125,4 +127,5 @@ def run_teaching_session(cycle: WalkCycle, *, seed: int, config: WalkTeacherConf
                       initial_posture_rad=posture, observer=ctl.observe)
     return TeachingResult(seed=int(seed), distance_m=res.distance_m, fell=res.fell, time_s=res.time_s,
                           log=ctl.session_log(f"teaching:seed={seed}:space={config.space}"),
-                          interventions=teacher.intervention_count, lapses=teacher.lapse_count)
+                          interventions=teacher.intervention_count, lapses=teacher.lapse_count,
+                          cost_s=res.cost_s)

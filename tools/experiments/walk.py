@@ -674,6 +674,19 @@ def robot_graph(runner: JobRunner, cfg: ExperimentConfig, robot_seed: int, out: 
     return nodes
 
 
+# The parts of an episode's wall time (sim_bridge.episodes.EpisodeResult.cost_s) as the run's log names them.
+COST_PARTS: dict[str, tuple[str, ...]] = {"physics": ("physics",), "builds": ("floor", "robot", "settle"),
+                                          "actuation": ("actuation",), "sensors": ("sensors",)}
+
+
+def cost_share_text(share: dict[str, float]) -> str:
+    """One line of where the workers' time went: PyBullet's substeps, the episodes' builds, the
+    servo model, the sensors, and the rest (controllers, teacher, logs, fits, the pool's hand-over)."""
+    parts = {name: sum(share.get(k, 0.0) for k in keys) for name, keys in COST_PARTS.items()}
+    parts["the rest"] = max(0.0, 1.0 - sum(parts.values()))
+    return ", ".join(f"{name} {100 * v:.1f} %" for name, v in parts.items())
+
+
 def expected_jobs(cfg: ExperimentConfig) -> int:
     """About how many jobs a run has (teaching sessions that fall early add more): the one bar's total."""
     run = set(cfg.cases)
@@ -724,6 +737,8 @@ def run_experiment(cfg: ExperimentConfig, runner: JobRunner | None = None) -> di
     if use["busy_share"] is not None:
         log.info("workers busy %.1f %% of the %.0f s run (%d jobs, %.0f s on %d workers)", 100 * use["busy_share"],
                  use["span_s"], use["jobs_run"], use["busy_s"], use["workers"])
+    if use["cost_share"]:
+        log.info("of the workers' time: %s", cost_share_text(use["cost_share"]))
     robots = [done[f"robot {r}: report"] for r in cfg.robot_seeds]
     run = set(cfg.cases)
     pooled_runs = [r for rb in robots for r in rb["runs"]]

@@ -90,7 +90,8 @@ class TeachingJob:
 # that fell is the same walk under any cap it fell within.
 @cacheable(*WALK_CODE, cap=Cap("max_seconds", _fell_at_s))
 def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
-    """Run one :class:`EpisodeJob`; its distance, fall, time, cap, applied ticks (and sensors)."""
+    """Run one :class:`EpisodeJob`; its distance, fall, time, cap, applied ticks (and sensors), and
+    where its wall time went (``cost_s``: :class:`sim_bridge.episodes.EpisodeResult`)."""
     from robot_side.walk.controller import MCWalkController
     from sim_bridge.episodes import engine_stand_pose_rad, run_episode
 
@@ -119,7 +120,7 @@ def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
                       initial_posture_rad=posture, observer=observer, observe_truth=False)
     out = {"key": job.key, "seed": res.seed, "distance_m": res.distance_m, "fell": res.fell,
            "time_s": res.time_s, "capped": (not res.fell) and res.time_s >= job.max_seconds - 1e-6,
-           "applied_ticks": applied[0], "wall_s": time.perf_counter() - t0}
+           "applied_ticks": applied[0], "wall_s": time.perf_counter() - t0, "cost_s": res.cost_s}
     if job.record_sensors:
         keep = len(rows) - (DROP_BEFORE_FALL_TICKS if res.fell else 0)
         rows = rows[: max(0, keep)]
@@ -130,7 +131,7 @@ def run_episode_job(job: EpisodeJob) -> dict[str, Any]:
 
 @cacheable(*WALK_CODE)
 def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
-    """Run one :class:`TeachingJob`: the session's summary and its log."""
+    """Run one :class:`TeachingJob`: the session's summary, its log and where its wall time went."""
     from dataclasses import replace
 
     from tools.experiments.teaching_episode import run_teaching_session
@@ -139,7 +140,7 @@ def run_teaching_job(job: TeachingJob) -> dict[str, Any]:
     cfg = replace(WalkTeacherConfig(), space=job.space, **job.teacher)
     res = run_teaching_session(job.cycle, seed=job.seed, config=cfg, max_seconds=job.max_seconds,
                                uncertainty=job.world)
-    return {"key": job.key, "summary": res.summary(), "log": res.log}
+    return {"key": job.key, "summary": res.summary(), "log": res.log, "cost_s": res.cost_s}
 
 
 # Which accelerometer axis each joint-space signal is fitted on (indices into <AccX, AccY>). The

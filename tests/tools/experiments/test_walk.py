@@ -68,6 +68,12 @@ def test_tiny_experiment_prints_the_json_shape_and_writes_the_plot(tmp_path):
     png = out / "fig4_17.png"
     assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "results.json").exists()
+    # Where the workers' time went, by the episodes' own counters: PyBullet's substeps are the
+    # largest part, and the parts together never exceed the time the workers were busy.
+    use = json.loads((out / "workers_use.json").read_text())
+    assert set(use["cost_s"]) == {"floor", "robot", "settle", "actuation", "physics", "sensors"}
+    assert max(use["cost_share"], key=use["cost_share"].get) == "physics"
+    assert sum(use["cost_share"].values()) <= 1.0
     training = result["training"]
     assert training["joint"]["ticks"] > 0 and training["task"]["ticks"] > 0
     assert training["joint"]["intervening_ticks"] > 0
@@ -183,3 +189,12 @@ def test_cache_and_no_cache_together_are_refused_in_one_line(tmp_path, caplog):
     assert rc == 2
     assert [r.getMessage() for r in caplog.records if r.levelname == "ERROR"] == ["--cache and --no-cache: choose one"]
     assert not list(tmp_path.iterdir()), "nothing written"
+
+
+def test_the_cost_line_groups_the_builds_and_gives_the_rest():
+    from tools.experiments.walk import cost_share_text
+
+    share = {"physics": 0.8, "floor": 0.05, "robot": 0.01, "settle": 0.04, "sensors": 0.03}
+    assert cost_share_text(share) == "physics 80.0 %, builds 10.0 %, actuation 0.0 %, sensors 3.0 %, the rest 7.0 %"
+    # Parts that add up past the busy time (a clock's rounding) leave no negative rest.
+    assert cost_share_text({"physics": 1.01}).endswith("the rest 0.0 %")
