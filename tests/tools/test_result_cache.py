@@ -156,7 +156,8 @@ def test_a_walk_that_fell_is_the_same_walk_under_any_cap_it_fell_within_and_is_s
     fell_at = first["time_s"]
 
     def same(a, b):
-        return all(np.array_equal(a[k], b[k]) for k in a if k != "wall_s") and set(a) == set(b)
+        # wall_s and cost_s are the wall clock's, not the walk's.
+        return all(np.array_equal(a[k], b[k]) for k in a if k not in ("wall_s", "cost_s")) and set(a) == set(b)
 
     # The cap only stops a walk: under a cap it fell within, the same walk to the last number.
     assert same(run_episode_job(dataclasses.replace(job, max_seconds=fell_at)), first)

@@ -28,7 +28,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[2]
 
 # Keys that carry wall-clock time, machine paths or provenance, never behaviour.
-_VOLATILE_KEY = re.compile(r"(_ms$|_ms_|_us$|_us_|^cost_us|wall|elapsed|duration|timing|^rrd$|^out$|path|^commit$|git|^files$|"
+_VOLATILE_KEY = re.compile(r"(_ms$|_ms_|_us$|_us_|^cost_us|^cost_s$|^cost_share$|wall|elapsed|duration|timing|^rrd$|^out$|path|^commit$|git|^files$|"
                            r"plot|^started|^finished|^host|^workers$|^cluster$|^progress|^version$)")
 
 
