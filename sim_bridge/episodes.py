@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -53,7 +53,8 @@ class EpisodeResult:
     cost_s: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"seed": self.seed, "distance_m": self.distance_m, "fell": self.fell, "time_s": self.time_s}
+        # What the episode is: the fields its equality compares (cost_s is the wall clock's).
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.compare}
 
 
 # Called once per tick with (tick, frame, command, ground truth after the step; None when the
