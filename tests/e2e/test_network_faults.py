@@ -39,9 +39,10 @@ def test_stalled_link_backlog_is_never_applied():
     # Every held-up sample is accounted for: refused as late when decoded, dropped unread past the
     # per-tick drain limit (overflow), or never delivered (the sender's queue drops under back-pressure:
     # sequence gaps). How the backlog splits depends on how much of it the sender's queue kept and how
-    # fast the relay releases it, which the machine's load decides: on this host 135 late (a CI run
-    # under the whole suite) to 1325 late (both cores busy), the rest lost or overflowed. So the split
-    # is not asserted, only that part of the backlog reached the daemon and was refused as late.
+    # fast the relay releases it, which the machine's load decides: on this host 135 late in a CI run
+    # under the whole suite, 391-392 quiet and 727-903 with both cores busy (`mrmc bench faults
+    # --scenario link-stall`), the rest lost or overflowed. So the split is not asserted, only that
+    # part of the backlog reached the daemon and was refused as late.
     intake = r["daemon_intake"]
     late = r["daemon_rejected_by_reason"].get("late", 0)
     assert late > 0
